@@ -1,0 +1,79 @@
+"""``hashi-plan robot build|info``: generate the URDFs and show the robot description."""
+
+from __future__ import annotations
+
+import argparse
+
+from hashi_plan.robot.geometry import available_profiles, load_geometry
+from hashi_plan.robot.servos import load_servos
+from hashi_plan.robot.urdf import build_all, build_urdf, urdf_path
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    from hashi_plan.cli import add_profile_option
+
+    robot = subparsers.add_parser(
+        "robot",
+        help="build or inspect the robot description in robots/",
+        description="Generate robots/hashi*.urdf from robots/hashi.toml and robots/servos.toml, "
+        "or show a profile's parameters with their provenance.",
+    )
+    actions = robot.add_subparsers(dest="action", metavar="ACTION", required=True)
+    build = actions.add_parser(
+        "build",
+        help="regenerate the URDF of every profile",
+        description="Regenerate the URDF of every profile (written atomically).",
+    )
+    build.add_argument(
+        "--check",
+        action="store_true",
+        help="write nothing; exit 1 if a checked-in URDF differs from what would be generated",
+    )
+    build.set_defaults(func=_run_build)
+    info = actions.add_parser(
+        "info",
+        help="print a profile's parameters in mm/deg with their sources",
+        description="Print every parameter of a profile with its unit and provenance.",
+    )
+    add_profile_option(info)
+    info.set_defaults(func=_run_info)
+
+
+def _run_build(args: argparse.Namespace) -> int:
+    if args.check:
+        stale = []
+        for profile in available_profiles():
+            geometry = load_geometry(profile)
+            path = urdf_path(profile)
+            text = build_urdf(geometry, load_servos(geometry))
+            if not path.is_file() or path.read_text(encoding="utf-8") != text:
+                stale.append(str(path))
+        if stale:
+            print("stale URDF (run `hashi-plan robot build`): " + ", ".join(stale))
+            return 1
+        print("URDFs are up to date")
+        return 0
+    for path in build_all():
+        print(f"wrote {path}")
+    return 0
+
+
+def _run_info(args: argparse.Namespace) -> int:
+    g = load_geometry(args.profile)
+    print(f"profile {g.profile!r}")
+    rows = [
+        ("stick_length", "l_c", g.stick_length * 1e3, "mm"),
+        ("linkage_length", "l_j", g.linkage_length * 1e3, "mm"),
+        ("pitch_horn_length", "l_p", g.pitch_horn_length * 1e3, "mm"),
+        ("yaw_horn_length", "l_y", g.yaw_horn_length * 1e3, "mm"),
+        ("servo_offset", "a", g.servo_offset * 1e3, "mm"),
+        ("pivot_height", "z_offset", g.pivot_height * 1e3, "mm"),
+        ("platform_travel", "", g.platform_travel * 1e3, "mm"),
+        ("servo_angle_limit", "", g.servo_angle_limit * 180 / 3.141592653589793, "deg"),
+        ("pivot_spacing", "", g.pivot_spacing * 1e3, "mm"),
+        ("ft_sensor_offset", "", g.ft_sensor_offset * 1e3, "mm"),
+        ("sock_radius", "", g.sock_radius * 1e3, "mm"),
+    ]
+    for key, symbol, value, unit in rows:
+        print(f"  {key:<18} {symbol:<8} {value:9.3f} {unit:<4} {g.sources[key]}")
+    return 0

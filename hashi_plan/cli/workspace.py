@@ -1,0 +1,96 @@
+"""``hashi-plan workspace``: the paper's kinematic validation, replayed in the model."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict
+
+from hashi_plan.kinematics.workspace import PAPER_TABLE_II, analyse_workspace
+from hashi_plan.robot.model import load_robot
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    from hashi_plan.cli import add_profile_option
+
+    sub = subparsers.add_parser(
+        "workspace",
+        help="sample the workspace: reachable fraction, hull volumes, Table II errors",
+        description="Uniform samples in the paper's validation box (x, y within +-40 mm, 35 mm "
+        "of height from the home tip) for each stick: reachable fraction, convex hull volume "
+        "of each stick's reachable tips and of their shared workspace, and the commanded-vs-"
+        "reached tip errors in the layout of the paper's Table II under a perturbation model.",
+    )
+    sub.add_argument("--samples", type=int, default=1000, help="samples per stick (default 1000)")
+    sub.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sub.add_argument(
+        "--backlash",
+        type=float,
+        default=0.0,
+        metavar="TICKS",
+        help="servo backlash: reached position off by U(-b, b) ticks (default 0)",
+    )
+    sub.add_argument(
+        "--slop",
+        type=float,
+        default=0.0,
+        metavar="MM",
+        help="linkage slop: each linkage length off by U(-s, s) mm (default 0)",
+    )
+    sub.add_argument("--json", action="store_true", help="print one JSON object")
+    add_profile_option(sub)
+    sub.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    robot = load_robot(args.profile)
+    report = analyse_workspace(
+        robot,
+        samples=args.samples,
+        seed=args.seed,
+        backlash_ticks=args.backlash,
+        linkage_slop=args.slop * 1e-3,
+    )
+    if args.json:
+        out = {
+            "profile": robot.profile,
+            "samples": report.samples,
+            "seed": report.seed,
+            "backlash_ticks": report.backlash_ticks,
+            "linkage_slop": report.linkage_slop,
+            "sticks": [
+                {
+                    "reachable_fraction": s.reachable_fraction,
+                    "hull_volume": s.hull_volume,
+                    "errors": asdict(s.errors),
+                }
+                for s in report.sticks
+            ],
+            "shared_volume": report.shared_volume,
+            "paper_table_ii": PAPER_TABLE_II,
+            "units": "m, m^3",
+        }
+        print(json.dumps(out, indent=2))
+        return 0
+    print(
+        f"workspace, profile {robot.profile!r}: {report.samples} samples per stick, seed "
+        f"{report.seed}, backlash {report.backlash_ticks:g} ticks, slop {args.slop:g} mm"
+    )
+    for index, stick in enumerate(report.sticks):
+        print(
+            f"  stick {index}: reachable {100 * stick.reachable_fraction:5.1f} %, hull volume "
+            f"{stick.hull_volume * 1e6:8.2f} cm^3"
+        )
+    print(f"  shared workspace (hull intersection): {report.shared_volume * 1e6:8.2f} cm^3\n")
+    print(
+        f"  {'tip error (mean ± std)':<22} {'L2 [mm]':>14} {'x [mm]':>14} {'y [mm]':>14} "
+        f"{'z [mm]':>14}"
+    )
+    rows = [(f"model, stick {i}", asdict(s.errors)) for i, s in enumerate(report.sticks)]
+    rows.append(("paper Table II", PAPER_TABLE_II))
+    for name, stats in rows:
+        cells = "".join(
+            f" {stats[k][0] * 1e3:6.2f} ± {stats[k][1] * 1e3:4.2f}" for k in ("l2", "x", "y", "z")
+        )
+        print(f"  {name:<22}{cells}")
+    return 0

@@ -1,0 +1,97 @@
+"""The one exception hierarchy of hashi-plan.
+
+Every error the library raises on purpose derives from :class:`HashiPlanError`. Errors caused by a
+value the caller passed (a tip outside the workspace, a tick beyond a servo limit, a malformed
+robot file) also derive from :class:`ValueError`, so generic code can catch them as such.
+
+Example:
+    >>> from hashi_plan.errors import LimitError
+    >>> try:
+    ...     robot.sticks[0].ik([0.0, 0.0, 0.5])
+    ... except LimitError as err:
+    ...     print(err.limit, err.value, err.lower, err.upper)
+"""
+
+from __future__ import annotations
+
+
+class HashiPlanError(Exception):
+    """Base class of every error raised by hashi-plan."""
+
+
+class ConfigError(HashiPlanError, ValueError):
+    """A robot, servo or scenario file is missing, malformed or inconsistent."""
+
+
+class InputError(HashiPlanError, ValueError):
+    """An argument has the wrong shape, type or a non-finite value."""
+
+
+class LimitError(HashiPlanError, ValueError):
+    """A value lies beyond a kinematic or hardware limit.
+
+    Attributes:
+        limit: human-readable name of the violated limit, e.g. ``"platform travel"``.
+        value: the offending value, in SI units unless ``unit`` says otherwise.
+        lower: the lower bound of the limit (``None`` if one-sided).
+        upper: the upper bound of the limit (``None`` if one-sided).
+        unit: unit of ``value``, ``lower`` and ``upper``.
+        index: position of the first offending row in a vectorised call (``None`` for scalars).
+        count: number of offending rows in a vectorised call.
+    """
+
+    def __init__(
+        self,
+        limit: str,
+        value: float,
+        lower: float | None,
+        upper: float | None,
+        unit: str,
+        *,
+        index: int | None = None,
+        count: int = 1,
+        detail: str = "",
+    ) -> None:
+        self.limit = limit
+        self.value = float(value)
+        self.lower = lower
+        self.upper = upper
+        self.unit = unit
+        self.index = index
+        self.count = count
+        bounds = f"[{_fmt(lower)}, {_fmt(upper)}] {unit}"
+        where = "" if index is None else f" at row {index}"
+        more = "" if count <= 1 else f" ({count} rows violate it)"
+        extra = f": {detail}" if detail else ""
+        super().__init__(
+            f"{limit} limit violated{where}: {self.value:.6g} {unit} is outside {bounds}"
+            f"{more}{extra}"
+        )
+
+
+class TravelLimitError(LimitError):
+    """The platform travel needed (or given) lies outside the leadscrew's range."""
+
+
+class ServoLimitError(LimitError):
+    """A pitch or yaw servo angle lies outside its software range."""
+
+
+class LinkageGeometryError(LimitError):
+    """The linkage cannot close: the backend point is out of the horn's reach.
+
+    ``value`` is the squared-distance deficit of the two circles that must intersect (the
+    quantity that must be non-negative), ``lower`` is 0.
+    """
+
+
+class ReachError(LimitError):
+    """The tip is farther from the pivot axis than the stick is long."""
+
+
+class TickLimitError(LimitError):
+    """A Dynamixel goal position lies outside the servo's tick limits."""
+
+
+def _fmt(bound: float | None) -> str:
+    return "-inf" if bound is None else f"{bound:.6g}"

@@ -1,0 +1,1 @@
+"""The HASHI robot description: geometry, servos, URDF and the loaded models."""

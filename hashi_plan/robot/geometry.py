@@ -1,0 +1,247 @@
+"""The robot's geometry, read from ``robots/hashi.toml``.
+
+Every number in the file is a quantity ``{ value, unit, source }``; :func:`load_geometry` converts
+it to SI and keeps the provenance, so a user can ask where any number came from
+(``geometry.sources["stick_length"]``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from hashi_plan.errors import ConfigError
+
+SCHEMA = "hashi-robot/1"
+
+# Unit name -> factor to SI. Only the units the robot files use; anything else is refused.
+_UNIT_TO_SI: dict[str, float] = {
+    "m": 1.0,
+    "mm": 1e-3,
+    "rad": 1.0,
+    "deg": math.pi / 180.0,
+    "kg": 1.0,
+    "g": 1e-3,
+    "kg/m^3": 1.0,
+    "rev/min": 2.0 * math.pi / 60.0,
+    "N*m": 1.0,
+    "1": 1.0,
+}
+
+
+def robots_dir() -> Path:
+    """Directory holding the shipped robot files.
+
+    In a source checkout (or an editable install) this is the top-level ``robots/``; in a wheel
+    the same files are shipped as the data package ``hashi_plan.robots_data``.
+    """
+    source_tree = Path(__file__).resolve().parents[2] / "robots"
+    if (source_tree / "hashi.toml").is_file():
+        return source_tree
+    return Path(str(resources.files("hashi_plan.robots_data")))
+
+
+@dataclass(frozen=True)
+class StickMount:
+    """Placement of one stick's pivot frame (at zero travel) in the gripper frame.
+
+    Attributes:
+        position: pivot centre in the gripper frame [m].
+        yaw: rotation of the pivot frame about the gripper z axis [rad].
+    """
+
+    position: tuple[float, float, float]
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """All lengths, limits and masses of one HASHI profile, in SI units.
+
+    Attributes:
+        profile: profile name, e.g. ``"paper"``.
+        stick_length: l_c, pivot centre to tip [m].
+        linkage_length: l_j, M2 linkage between the ball centres [m].
+        pitch_horn_length: l_p, pitch horn = backend lever to the pitch linkage [m].
+        yaw_horn_length: l_y, yaw horn = backend lever to the yaw linkage [m].
+        servo_offset: a, servo axis to pivot in the horn's plane [m].
+        pivot_height: pivot centre below the top of the base plate at zero travel [m].
+        platform_travel: leadscrew travel [m]; the travel range is [0, platform_travel].
+        servo_angle_limit: symmetric software limit of the horn angles [rad].
+        pivot_spacing: distance between the two pivots [m] (assumption).
+        ft_sensor_offset: F/T sensor origin above the pivot, on the stick axis [m] (assumption).
+        sock_radius: outer radius of the silicone sock at the tip [m] (assumption).
+        stick_radius: radius of the stick rod [m].
+        horn_servo_speed: no-load speed of the pitch and yaw servos [rad/s].
+        horn_servo_torque: stall torque of the pitch and yaw servos [N m].
+        linear_servo_speed: no-load speed of the leadscrew servos [rad/s].
+        linear_servo_torque: stall torque of the leadscrew servos [N m].
+        leadscrew_lead: platform advance per leadscrew revolution [m].
+        pitch_servo_side: +1 puts the pitch servo axis at y = +a, -1 at y = -a.
+        yaw_servo_side: +1 puts the yaw servo axis at x = +a, -1 at x = -a.
+        mounts: the two sticks' pivot frames in the gripper frame.
+        masses: link masses [kg] by name, and ``stick_density`` [kg/m^3].
+        sources: provenance string of every quantity by name.
+    """
+
+    profile: str
+    stick_length: float
+    linkage_length: float
+    pitch_horn_length: float
+    yaw_horn_length: float
+    servo_offset: float
+    pivot_height: float
+    platform_travel: float
+    servo_angle_limit: float
+    pivot_spacing: float
+    ft_sensor_offset: float
+    sock_radius: float
+    stick_radius: float
+    horn_servo_speed: float
+    horn_servo_torque: float
+    linear_servo_speed: float
+    linear_servo_torque: float
+    leadscrew_lead: float
+    pitch_servo_side: int
+    yaw_servo_side: int
+    mounts: tuple[StickMount, StickMount]
+    masses: MappingProxyType[str, float] = field(repr=False)
+    sources: MappingProxyType[str, str] = field(repr=False)
+
+
+_POSITIVE = (
+    "stick_length",
+    "linkage_length",
+    "pitch_horn_length",
+    "yaw_horn_length",
+    "servo_offset",
+    "pivot_height",
+    "platform_travel",
+    "pivot_spacing",
+    "ft_sensor_offset",
+    "sock_radius",
+    "stick_radius",
+    "horn_servo_speed",
+    "horn_servo_torque",
+    "linear_servo_speed",
+    "linear_servo_torque",
+    "leadscrew_lead",
+)
+_MASSES = (
+    "ft_sensor_mass",
+    "backend_mass",
+    "platform_mass",
+    "horn_mass",
+    "linkage_mass",
+    "gimbal_mass",
+)
+
+
+def load_geometry(profile: str | None = None, path: str | Path | None = None) -> Geometry:
+    """Read one profile of the robot description.
+
+    Args:
+        profile: profile name (``"paper"`` or ``"as_built"`` in the shipped file); ``None`` takes
+            the file's ``default_profile``.
+        path: robot description file; defaults to the shipped ``robots/hashi.toml``.
+
+    Returns:
+        The profile's geometry in SI units.
+
+    Raises:
+        ConfigError: the file is missing or malformed, the profile is unknown, or a value is out
+            of its physical range (non-positive length, side not +-1, ...).
+    """
+    path = Path(path) if path is not None else robots_dir() / "hashi.toml"
+    doc = _read_toml(path)
+    if doc.get("schema") != SCHEMA:
+        raise ConfigError(f"{path}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
+    profiles = doc.get("profiles", {})
+    name = profile if profile is not None else doc.get("default_profile", "")
+    if name not in profiles:
+        raise ConfigError(f"unknown robot profile {name!r}; valid profiles: {sorted(profiles)}")
+    entries: dict[str, Any] = dict(doc.get("common", {}))
+    entries.update({k: v for k, v in profiles[name].items() if k != "description"})
+
+    values: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    for key, entry in entries.items():
+        values[key], sources[key] = _quantity(path, key, entry)
+
+    for key in (*_POSITIVE, "servo_angle_limit", "stick_density", *_MASSES):
+        if key not in values:
+            raise ConfigError(f"{path}: profile {name!r} lacks {key!r}")
+        if not values[key] > 0.0:
+            raise ConfigError(f"{path}: {key} must be positive, got {values[key]!r}")
+    sides = {k: _side(path, k, values[k]) for k in ("pitch_servo_side", "yaw_servo_side")}
+
+    sticks = doc.get("sticks", {})
+    mounts = []
+    for index in ("0", "1"):
+        if index not in sticks:
+            raise ConfigError(f"{path}: missing [sticks.{index}]")
+        side, sources[f"stick{index}_side"] = _quantity(path, "side", sticks[index].get("side"))
+        yaw, sources[f"stick{index}_yaw"] = _quantity(
+            path, "mount_yaw", sticks[index].get("mount_yaw")
+        )
+        x = 0.5 * _side(path, "side", side) * values["pivot_spacing"]
+        mounts.append(StickMount(position=(x, 0.0, values["pivot_height"]), yaw=yaw))
+
+    return Geometry(
+        profile=name,
+        **{key: values[key] for key in _POSITIVE},
+        servo_angle_limit=values["servo_angle_limit"],
+        pitch_servo_side=sides["pitch_servo_side"],
+        yaw_servo_side=sides["yaw_servo_side"],
+        mounts=(mounts[0], mounts[1]),
+        masses=MappingProxyType({k: values[k] for k in (*_MASSES, "stick_density")}),
+        sources=MappingProxyType(sources),
+    )
+
+
+def default_profile(path: str | Path | None = None) -> str:
+    """The profile a robot description file names as its default."""
+    path = Path(path) if path is not None else robots_dir() / "hashi.toml"
+    name = _read_toml(path).get("default_profile")
+    if not isinstance(name, str):
+        raise ConfigError(f"{path}: default_profile must be a profile name, got {name!r}")
+    return name
+
+
+def available_profiles(path: str | Path | None = None) -> tuple[str, ...]:
+    """Names of the profiles in a robot description file (the shipped one by default)."""
+    path = Path(path) if path is not None else robots_dir() / "hashi.toml"
+    return tuple(sorted(_read_toml(path).get("profiles", {})))
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as stream:
+            return tomllib.load(stream)
+    except FileNotFoundError as err:
+        raise ConfigError(f"robot file not found: {path}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+
+
+def _quantity(path: Path, key: str, entry: Any) -> tuple[float, str]:
+    if not isinstance(entry, dict) or not {"value", "unit", "source"} <= entry.keys():
+        raise ConfigError(f"{path}: {key} must be a table {{ value, unit, source }}, got {entry!r}")
+    unit = entry["unit"]
+    if unit not in _UNIT_TO_SI:
+        raise ConfigError(f"{path}: {key} has unit {unit!r}; valid units: {sorted(_UNIT_TO_SI)}")
+    value = entry["value"]
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{path}: {key} value must be a finite number, got {value!r}")
+    return float(value) * _UNIT_TO_SI[unit], str(entry["source"])
+
+
+def _side(path: Path, key: str, value: float) -> int:
+    if value not in (-1.0, 1.0):
+        raise ConfigError(f"{path}: {key} must be +1 or -1, got {value!r}")
+    return int(value)

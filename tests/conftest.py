@@ -1,0 +1,31 @@
+"""Shared fixtures: the loaded robot of each profile (loading compiles both models once)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hashi_plan
+
+
+@pytest.fixture(scope="session", params=["paper", "as_built"])
+def robot(request: pytest.FixtureRequest) -> hashi_plan.Robot:
+    """The robot of each shipped profile."""
+    return hashi_plan.load_robot(request.param)
+
+
+@pytest.fixture(scope="session")
+def paper_robot() -> hashi_plan.Robot:
+    """The robot of the default (paper) profile."""
+    return hashi_plan.load_robot()
+
+
+def reachable_samples(robot: hashi_plan.Robot, stick: int, n: int, seed: int) -> np.ndarray:
+    """``n`` reachable tips of one stick, drawn uniformly in the paper's validation box."""
+    rng = np.random.default_rng(seed)
+    lc, travel = robot.geometry.stick_length, robot.geometry.platform_travel
+    out = np.empty((0, 3))
+    while len(out) < n:
+        tips = rng.uniform([-0.045, -0.045, lc], [0.045, 0.045, lc + travel], size=(2 * n, 3))
+        out = np.vstack([out, tips[robot.sticks[stick].reachable(tips)]])
+    return out[:n]
