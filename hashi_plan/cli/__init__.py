@@ -8,6 +8,7 @@ Sub-commands register themselves through ``add_parser(subparsers)`` functions; e
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -39,6 +40,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HashiPlanError as err:
         print(f"hashi-plan {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader (e.g. `| head`) went away: stop quietly, as Unix tools do.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 def add_profile_option(parser: argparse.ArgumentParser) -> None:

@@ -105,9 +105,13 @@ def _report(robot: Robot, stick: int, joints: np.ndarray, as_json: bool) -> None
     j, t = state["joints"], state["ticks"]
     print(f"stick {stick}, profile {robot.profile!r}, pivot frame at zero travel")
     print(f"  {'tip':<16}" + "  ".join(f"{v * 1e3:9.3f}" for v in state["tip"]) + "  mm")
-    print(f"  {'platform travel':<16}{j['platform'] * 1e3:9.3f} mm      ticks {t['linear']:>7d}")
-    print(f"  {'pitch servo':<16}{np.degrees(j['pitch']):9.3f} deg     ticks {t['pitch']:>7d}")
-    print(f"  {'yaw servo':<16}{np.degrees(j['yaw']):9.3f} deg     ticks {t['yaw']:>7d}")
+    print(
+        f"  {'platform travel':<16}{_fixed(j['platform'] * 1e3, 9)} mm      ticks {t['linear']:>7d}"
+    )
+    print(
+        f"  {'pitch servo':<16}{_fixed(np.degrees(j['pitch']), 9)} deg     ticks {t['pitch']:>7d}"
+    )
+    print(f"  {'yaw servo':<16}{_fixed(np.degrees(j['yaw']), 9)} deg     ticks {t['yaw']:>7d}")
     for name in POINT_NAMES[:-1]:
         print(
             f"  {name:<16}" + "  ".join(f"{v * 1e3:9.3f}" for v in state["points"][name]) + "  mm"
@@ -145,7 +149,14 @@ def _run_demo(args: argparse.Namespace) -> int:
             x, y, z = (1e3 * v for v in tip)
             tick_text = f"{tk[0]:>7d} {tk[1]:>6d} {tk[2]:>6d}"
             print(
-                f"{stick:>5} {name:<14} {x:7.2f} {y:7.2f} {z:7.2f}  {q[0] * 1e3:7.3f} "
-                f"{np.degrees(q[1]):7.3f} {np.degrees(q[2]):7.3f}  {tick_text:>24}  {err:8.1e}"
+                f"{stick:>5} {name:<14} {x:7.2f} {y:7.2f} {z:7.2f}  {_fixed(q[0] * 1e3)} "
+                f"{_fixed(np.degrees(q[1]))} {_fixed(np.degrees(q[2]))}  {tick_text:>24}  "
+                f"{err:8.1e}"
             )
     return 0
+
+
+def _fixed(value: float, width: int = 7) -> str:
+    """``value`` with 3 decimals; a round-off residue below the last digit prints as 0.000."""
+    text = f"{value:{width}.3f}"
+    return text.replace("-0.000", " 0.000")
