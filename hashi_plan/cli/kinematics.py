@@ -104,7 +104,7 @@ def _report(robot: Robot, stick: int, joints: np.ndarray, as_json: bool) -> None
         return
     j, t = state["joints"], state["ticks"]
     print(f"stick {stick}, profile {robot.profile!r}, pivot frame at zero travel")
-    print(f"  {'tip':<16}" + "  ".join(f"{v * 1e3:9.3f}" for v in state["tip"]) + "  mm")
+    print(f"  {'tip':<16}" + "  ".join(_fixed(v * 1e3, 9) for v in state["tip"]) + "  mm")
     print(
         f"  {'platform travel':<16}{_fixed(j['platform'] * 1e3, 9)} mm      ticks {t['linear']:>7d}"
     )

@@ -7,10 +7,10 @@ it to SI and keeps the provenance, so a user can ask where any number came from
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -43,7 +43,11 @@ def robots_dir() -> Path:
     source_tree = Path(__file__).resolve().parents[2] / "robots"
     if (source_tree / "hashi.toml").is_file():
         return source_tree
-    return Path(str(resources.files("hashi_plan.robots_data")))
+    spec = importlib.util.find_spec("hashi_plan.robots_data")
+    locations = [] if spec is None else list(spec.submodule_search_locations or [])
+    if not locations:
+        raise ConfigError("the robot files are not installed (hashi_plan.robots_data is missing)")
+    return Path(locations[0])
 
 
 @dataclass(frozen=True)

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import ConfigError, InputError, LimitError
 from hashi_plan.kinematics import JOINT_NAMES, StickKinematics, stick_kinematics
@@ -16,6 +18,10 @@ from hashi_plan.robot.loops import LoopClosure, read_loop_closures
 from hashi_plan.robot.mujoco_model import build_mujoco_model
 from hashi_plan.robot.servos import ROLES, ServoLayout, load_servos
 from hashi_plan.robot.urdf import urdf_path
+
+if TYPE_CHECKING:  # the heavy libraries load only when a robot is loaded
+    import mujoco
+    import pinocchio as pin
 
 #: URDF joint names of a stick's actuated joints, in JOINT_NAMES order.
 ACTUATED = ("platform", "pitch_servo", "yaw_servo")
@@ -42,9 +48,9 @@ class Robot:
     sticks: tuple[StickKinematics, StickKinematics]
     urdf_path: Path
     loops: tuple[LoopClosure, ...]
-    pin_model: object
-    pin_constraints: tuple[object, ...]
-    mj_model: object
+    pin_model: pin.Model
+    pin_constraints: tuple[pin.RigidConstraintModel, ...]
+    mj_model: mujoco.MjModel
 
     @property
     def profile(self) -> str:
@@ -67,13 +73,9 @@ class Robot:
         """Map tip positions ``(..., 3)`` from a stick's pivot frame at zero travel to the gripper
         frame (top of the base plate, z toward the tips) [m]."""
         mount = self.geometry.mounts[_stick_index(stick)]
-        c, s = np.cos(mount.yaw), np.sin(mount.yaw)
-        p = np.asarray(tip_in_mount, dtype=float)
-        out = np.empty_like(p)
-        out[..., 0] = c * p[..., 0] - s * p[..., 1] + mount.position[0]
-        out[..., 1] = s * p[..., 0] + c * p[..., 1] + mount.position[1]
-        out[..., 2] = p[..., 2] + mount.position[2]
-        return out
+        points = np.asarray(tip_in_mount, dtype=float)
+        rotated = Rotation.from_euler("z", mount.yaw).apply(points.reshape(-1, 3))
+        return rotated.reshape(points.shape) + np.asarray(mount.position)
 
 
 def load_robot(profile: str | None = None, *, robot_dir: str | Path | None = None) -> Robot:
@@ -103,7 +105,7 @@ def load_robot(profile: str | None = None, *, robot_dir: str | Path | None = Non
         )
     loops = read_loop_closures(path)
     model = pin.buildModelFromUrdf(str(path))
-    constraints = tuple(_pin_constraint(pin, model, loop) for loop in loops)
+    constraints = tuple(_pin_constraint(model, loop) for loop in loops)
     return Robot(
         geometry=geometry,
         servos=servos,
@@ -116,7 +118,9 @@ def load_robot(profile: str | None = None, *, robot_dir: str | Path | None = Non
     )
 
 
-def _pin_constraint(pin, model, loop: LoopClosure):
+def _pin_constraint(model: pin.Model, loop: LoopClosure) -> pin.RigidConstraintModel:
+    import pinocchio as pin
+
     frames = []
     for name in (loop.frame1, loop.frame2):
         if not model.existFrame(name, pin.BODY):

@@ -16,6 +16,11 @@ stick's orientation is ``R_x(alpha) R_y(beta)``. URDF has no spherical joint, so
 ball joint at the horn is three revolutes (x, y, z) through the ball centre; the ball at the
 backend is the loop closure itself (a 3-D point constraint). The four closures are declared in
 ``<hashi:loop_closure>`` elements, which URDF parsers ignore and :mod:`.loops` reads.
+
+Joint limits: the actuated joints' ranges are :func:`~hashi_plan.kinematics.joint_limits` (the
+geometry's limits intersected with the servo tick limits); velocity and effort are the XC330
+no-load speed and stall torque, mapped through an ideal leadscrew (no friction) for the platform.
+Passive joints get a wide range and zero effort.
 """
 
 from __future__ import annotations
