@@ -122,21 +122,21 @@ class StickKinematics:
         reach = _Check(
             ReachError,
             "stick reach (tip distance from the pivot axis)",
-            radius,
-            0.0,
-            lc,
-            "m",
-            radial > 0.0,
+            value=radius,
+            lower=0.0,
+            upper=lc,
+            unit="m",
+            ok=radial > 0.0,
         )
         linkages = [
             _Check(
                 LinkageGeometryError,
                 f"{horn.name} linkage geometry (circle-intersection margin)",
-                margin,
-                0.0,
-                None,
-                "m^2",
-                margin >= 0.0,
+                value=margin,
+                lower=0.0,
+                upper=None,
+                unit="m^2",
+                ok=margin >= 0.0,
             )
             for horn, margin in ((self.pitch, margin_p), (self.yaw, margin_y))
         ]
@@ -160,11 +160,11 @@ class StickKinematics:
             assembly = _Check(
                 LinkageGeometryError,
                 "linkage assembly (1 - |u0|^2)",
-                margin,
-                0.0,
-                None,
-                "1",
-                margin > 0.0,
+                value=margin,
+                lower=0.0,
+                upper=None,
+                unit="1",
+                ok=margin > 0.0,
             )
             _apply_checks(q, [assembly], "raise")
         return u
