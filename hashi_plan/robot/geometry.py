@@ -7,7 +7,6 @@ it to SI and keeps the provenance, so a user can ask where any number came from
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -15,6 +14,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from hashi_plan._data import data_dir
 from hashi_plan.errors import ConfigError
 
 SCHEMA = "hashi-robot/1"
@@ -35,19 +35,8 @@ _UNIT_TO_SI: dict[str, float] = {
 
 
 def robots_dir() -> Path:
-    """Directory holding the shipped robot files.
-
-    In a source checkout (or an editable install) this is the top-level ``robots/``; in a wheel
-    the same files are shipped as the data package ``hashi_plan.robots_data``.
-    """
-    source_tree = Path(__file__).resolve().parents[2] / "robots"
-    if (source_tree / "hashi.toml").is_file():
-        return source_tree
-    spec = importlib.util.find_spec("hashi_plan.robots_data")
-    locations = [] if spec is None else list(spec.submodule_search_locations or [])
-    if not locations:
-        raise ConfigError("the robot files are not installed (hashi_plan.robots_data is missing)")
-    return Path(locations[0])
+    """Directory holding the shipped robot files (``robots/``)."""
+    return data_dir("robots")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,288 @@
+"""Food items: shape, mass, inertia, friction, stiffness and damage limit.
+
+An item lives in its own frame: origin at the centre of mass, axes along the shape's axes, z up
+when it rests on the support. ``dimensions`` are the full extents along the item's x, y, z [m]:
+
+- ``box``: edge lengths; ``ellipsoid``: full axis lengths; ``sphere``: three equal diameters;
+- ``cylinder`` and ``capsule``: the extent along ``axis`` is the total length (a capsule's
+  includes its two hemispherical caps), the other two are equal diameters.
+
+Files in ``scenarios/items/`` give each quantity as ``{ value, unit, source }`` (see
+``robots/hashi.toml``); mass and dimensions come from the paper's grasping table, the contact
+properties are assumptions with a one-line rationale each.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hashi_plan._data import data_dir
+from hashi_plan.errors import ConfigError, InputError
+
+SCHEMA = "hashi-item/1"
+SHAPES = ("box", "cylinder", "capsule", "ellipsoid", "sphere")
+AXES = ("x", "y", "z")
+_UNITS = {"m": 1.0, "mm": 1e-3, "kg": 1.0, "g": 1e-3, "N": 1.0, "N/m": 1.0, "N/mm": 1e3, "1": 1.0}
+
+
+@dataclass(frozen=True)
+class Item:
+    """A food item as the planner sees it: a rigid body with contact properties.
+
+    Attributes:
+        name: item name, e.g. ``"grape"``.
+        shape: one of :data:`SHAPES`.
+        dimensions: full extents along the item's x, y, z [m].
+        mass: [kg].
+        inertia: principal moments about the centre of mass along the item axes [kg m^2].
+        friction: Coulomb friction coefficient against the silicone sock.
+        support_friction: Coulomb friction coefficient against the support.
+        torsional_friction: soft-finger torsional friction: the largest torque about the contact
+            normal is ``torsional_friction * normal_force`` [m].
+        contact_stiffness: normal stiffness of one sock contact [N/m].
+        damage_force: largest squeeze (normal) force the item tolerates at one contact [N].
+        axis: symmetry axis of a cylinder or capsule (``"x"``, ``"y"`` or ``"z"``).
+        description: one line on what the item is.
+        sources: provenance of every quantity by name.
+    """
+
+    name: str
+    shape: str
+    dimensions: tuple[float, float, float]
+    mass: float
+    inertia: tuple[float, float, float]
+    friction: float
+    support_friction: float
+    torsional_friction: float
+    contact_stiffness: float
+    damage_force: float
+    axis: str = "z"
+    description: str = ""
+    sources: MappingProxyType[str, str] = field(default_factory=lambda: MappingProxyType({}))
+
+    @property
+    def half_extents(self) -> NDArray[np.float64]:
+        """Half the dimensions [m]."""
+        return 0.5 * np.asarray(self.dimensions)
+
+    def surface_point(
+        self, direction: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Where the ray from the centre along ``direction`` leaves the item, and the outward
+        unit normal there (item frame) [m].
+        """
+        d = np.asarray(direction, dtype=float)
+        norm = np.linalg.norm(d)
+        if d.shape != (3,) or not np.isfinite(norm) or norm == 0.0:
+            raise InputError(f"direction must be a non-zero 3-vector, got {direction!r}")
+        d = d / norm
+        h = self.half_extents
+        if self.shape == "box":
+            with np.errstate(divide="ignore"):
+                scale = np.min(np.where(np.abs(d) > 0, h / np.abs(d), np.inf))
+            point = scale * d
+            face = int(np.argmax(np.abs(point) / h))
+            normal = np.zeros(3)
+            normal[face] = np.sign(point[face])
+            return point, normal
+        if self.shape in ("ellipsoid", "sphere"):
+            point = d / np.sqrt(np.sum((d / h) ** 2))
+            normal = point / h**2
+            return point, normal / np.linalg.norm(normal)
+        # cylinder, capsule
+        k = AXES.index(self.axis)
+        radial = [i for i in range(3) if i != k]
+        radius = h[radial[0]]
+        half_body = h[k] - (radius if self.shape == "capsule" else 0.0)
+        d_rad = np.hypot(d[radial[0]], d[radial[1]])
+        if self.shape == "cylinder":
+            t_side = radius / d_rad if d_rad > 0 else np.inf
+            t_cap = half_body / abs(d[k]) if d[k] != 0 else np.inf
+            point = min(t_side, t_cap) * d
+            normal = np.zeros(3)
+            if t_side <= t_cap:
+                normal[radial] = point[radial] / radius
+            else:
+                normal[k] = np.sign(d[k])
+            return point, normal
+        # capsule: the distance to the axis segment equals the radius
+        # solve |d t - clamp(d_k t) e_k| = r: on the side (|d_k t| <= half_body) t = r / d_rad
+        t = radius / d_rad if d_rad > 0 else np.inf
+        if abs(d[k]) * t > half_body:
+            # on a cap: |d t - c e_k| = r with c = sign(d_k) half_body
+            c = np.sign(d[k]) * half_body
+            b = d[k] * c
+            t = b + math.sqrt(b * b - c * c + radius * radius)
+        point = t * d
+        centre = np.zeros(3)
+        centre[k] = np.clip(point[k], -half_body, half_body)
+        normal = point - centre
+        return point, normal / np.linalg.norm(normal)
+
+    def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
+        """Whether item-frame points ``(..., 3)`` [m] lie inside the item (surface counts)."""
+        p = np.asarray(points, dtype=float)
+        h = self.half_extents
+        if self.shape == "box":
+            return np.all(np.abs(p) <= h, axis=-1)
+        if self.shape in ("ellipsoid", "sphere"):
+            return np.sum((p / h) ** 2, axis=-1) <= 1.0
+        k = AXES.index(self.axis)
+        radial = [i for i in range(3) if i != k]
+        radius = h[radial[0]]
+        r2 = p[..., radial[0]] ** 2 + p[..., radial[1]] ** 2
+        if self.shape == "cylinder":
+            return (r2 <= radius**2) & (np.abs(p[..., k]) <= h[k])
+        half_body = h[k] - radius
+        along = np.clip(p[..., k], -half_body, half_body)
+        return r2 + (p[..., k] - along) ** 2 <= radius**2
+
+
+def uniform_inertia(
+    shape: str, dimensions: tuple[float, float, float], mass: float, axis: str = "z"
+) -> tuple[float, float, float]:
+    """Principal moments of a uniform solid about its centre of mass [kg m^2]."""
+    a, b, c = (0.5 * x for x in dimensions)
+    if shape == "box":
+        dx, dy, dz = dimensions
+        return (
+            mass * (dy**2 + dz**2) / 12,
+            mass * (dx**2 + dz**2) / 12,
+            mass * (dx**2 + dy**2) / 12,
+        )
+    if shape in ("ellipsoid", "sphere"):
+        return (mass * (b**2 + c**2) / 5, mass * (a**2 + c**2) / 5, mass * (a**2 + b**2) / 5)
+    k = AXES.index(axis)
+    radius = 0.5 * dimensions[(k + 1) % 3]
+    length = dimensions[k]
+    if shape == "cylinder":
+        along, across = mass * radius**2 / 2, mass * (3 * radius**2 + length**2) / 12
+    else:  # capsule: a cylinder of length h plus two hemispheres, one density
+        h = length - 2 * radius
+        v_cyl, v_hemi = math.pi * radius**2 * h, 2.0 / 3.0 * math.pi * radius**3
+        m_cyl = mass * v_cyl / (v_cyl + 2 * v_hemi)
+        m_hemi = mass * v_hemi / (v_cyl + 2 * v_hemi)
+        along = m_cyl * radius**2 / 2 + 2 * (2.0 / 5.0) * m_hemi * radius**2
+        hemi_own = 83.0 / 320.0 * m_hemi * radius**2  # about its centroid, perpendicular axis
+        offset = h / 2 + 3.0 * radius / 8.0  # hemisphere centroid from the capsule centre
+        across = m_cyl * (3 * radius**2 + h**2) / 12 + 2 * (hemi_own + m_hemi * offset**2)
+    moments = [across, across, across]
+    moments[k] = along
+    return (moments[0], moments[1], moments[2])
+
+
+def items_dir() -> Path:
+    """The shipped item folder, ``scenarios/items/``."""
+    return data_dir("scenarios") / "items"
+
+
+def available_items(directory: str | Path | None = None) -> tuple[str, ...]:
+    """Names of the item files in a folder (the shipped ``scenarios/items/`` by default)."""
+    folder = Path(directory) if directory is not None else items_dir()
+    return tuple(sorted(p.stem for p in folder.glob("*.toml")))
+
+
+def load_item(name_or_path: str | Path, directory: str | Path | None = None) -> Item:
+    """Load an item by name (from ``scenarios/items/``) or from a TOML file path.
+
+    Raises:
+        ConfigError: unknown item (the message lists the valid names) or a malformed file.
+    """
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" and candidate.is_file():
+        path = candidate
+    else:
+        folder = Path(directory) if directory is not None else items_dir()
+        path = folder / f"{name_or_path}.toml"
+        if not path.is_file():
+            raise ConfigError(
+                f"unknown item {str(name_or_path)!r}; valid items: {list(available_items(folder))}"
+            )
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    return _item_from_doc(path, doc)
+
+
+def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
+    if doc.get("schema") != SCHEMA:
+        raise ConfigError(f"{path}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
+    shape = doc.get("shape")
+    if shape not in SHAPES:
+        raise ConfigError(f"{path}: shape {shape!r}; valid shapes: {SHAPES}")
+    axis = doc.get("axis", "z")
+    if axis not in AXES:
+        raise ConfigError(f"{path}: axis {axis!r}; valid axes: {AXES}")
+    values, sources = {}, {}
+    for key in ("mass", "friction", "support_friction", "torsional_friction",
+                "contact_stiffness", "damage_force"):  # fmt: skip
+        values[key], sources[key] = _quantity(path, key, doc.get(key))
+        if not values[key] > 0.0:
+            raise ConfigError(f"{path}: {key} must be positive, got {values[key]}")
+    dims_entry = doc.get("dimensions")
+    if not isinstance(dims_entry, dict) or len(dims_entry.get("value", [])) != 3:
+        raise ConfigError(f"{path}: dimensions must be {{ value = [x, y, z], unit, source }}")
+    factor = _UNITS.get(dims_entry.get("unit", ""))
+    if factor is None:
+        raise ConfigError(
+            f"{path}: dimensions unit {dims_entry.get('unit')!r}; valid: {sorted(_UNITS)}"
+        )
+    dims = tuple(float(v) * factor for v in dims_entry["value"])
+    sources["dimensions"] = str(dims_entry.get("source", ""))
+    if not all(d > 0.0 for d in dims):
+        raise ConfigError(f"{path}: dimensions must be positive, got {dims}")
+    _check_shape(path, shape, dims, axis)
+    inertia = uniform_inertia(shape, dims, values["mass"], axis)  # type: ignore[arg-type]
+    return Item(
+        name=str(doc.get("name", path.stem)),
+        shape=shape,
+        dimensions=dims,  # type: ignore[arg-type]
+        mass=values["mass"],
+        inertia=inertia,
+        friction=values["friction"],
+        support_friction=values["support_friction"],
+        torsional_friction=values["torsional_friction"],
+        contact_stiffness=values["contact_stiffness"],
+        damage_force=values["damage_force"],
+        axis=axis,
+        description=str(doc.get("description", "")),
+        sources=MappingProxyType(sources),
+    )
+
+
+def _check_shape(path: Path, shape: str, dims: tuple[float, ...], axis: str) -> None:
+    if shape == "sphere" and not (
+        math.isclose(dims[0], dims[1]) and math.isclose(dims[1], dims[2])
+    ):
+        raise ConfigError(f"{path}: a sphere needs three equal dimensions, got {dims}")
+    if shape in ("cylinder", "capsule"):
+        k = AXES.index(axis)
+        across = [dims[i] for i in range(3) if i != k]
+        if not math.isclose(across[0], across[1]):
+            raise ConfigError(
+                f"{path}: a {shape} needs equal diameters across its {axis} axis, got {dims}"
+            )
+        if shape == "capsule" and dims[k] < across[0]:
+            raise ConfigError(
+                f"{path}: a capsule's length must be at least its diameter, got {dims}"
+            )
+
+
+def _quantity(path: Path, key: str, entry: Any) -> tuple[float, str]:
+    if not isinstance(entry, dict) or not {"value", "unit", "source"} <= entry.keys():
+        raise ConfigError(f"{path}: {key} must be a table {{ value, unit, source }}, got {entry!r}")
+    if entry["unit"] not in _UNITS:
+        raise ConfigError(f"{path}: {key} unit {entry['unit']!r}; valid units: {sorted(_UNITS)}")
+    value = entry["value"]
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{path}: {key} must be a finite number, got {value!r}")
+    return float(value) * _UNITS[entry["unit"]], str(entry["source"])
