@@ -33,6 +33,7 @@ and :math:`\lVert u\rVert = 1` gives a plane: :math:`h\cdot u = (l_j^2 - \lVert 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -99,12 +100,16 @@ class Horn:
         uy: NDArray[np.float64],
         uz: NDArray[np.float64],
         branch: int | None = None,
+        ops: Any = np,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Horn angle that closes the loop for stick direction ``u`` (inverse kinematics).
 
         Args:
-            ux, uy, uz: components of the unit stick direction.
+            ux, uy, uz: components of the unit stick direction (arrays, or CasADi symbols).
             branch: root to take; defaults to :attr:`branch`.
+            ops: namespace with ``sqrt``, ``maximum`` and ``arctan2``: ``numpy`` (default) or
+                :data:`hashi_plan.ocp.stick_casadi.CASADI_OPS` to build the same expression in
+                CasADi. One implementation serves both, so the two cannot drift apart.
 
         Returns:
             ``(theta, margin)``: the angle [rad] and :math:`\\lVert g\\rVert^2 - c^2` [m^2]. Where
@@ -119,9 +124,9 @@ class Horn:
         c = (self.linkage**2 - (qx * qx + qy * qy + qz * qz) - self.length**2) / (2.0 * self.length)
         g2 = gc * gc + gs * gs
         margin = g2 - c * c
-        root = sigma * np.sqrt(np.maximum(margin, 0.0))
+        root = sigma * ops.sqrt(ops.maximum(margin, 0.0))
         # atan2 is invariant to the common positive factor 1 / |g|^2 of both components.
-        theta = np.arctan2(c * gs + root * gc, c * gc - root * gs)
+        theta = ops.arctan2(c * gs + root * gc, c * gc - root * gs)
         return theta, margin
 
     def plane(self, theta: NDArray[np.float64]) -> tuple[Arrays3, NDArray[np.float64]]:

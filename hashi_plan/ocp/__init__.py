@@ -1,0 +1,1 @@
+"""Trajectory optimisation in CasADi, built from the robot model in ``robots/``."""
