@@ -93,5 +93,31 @@ class TickLimitError(LimitError):
     """A Dynamixel goal position lies outside the servo's tick limits."""
 
 
+class PlanningError(HashiPlanError):
+    """No plan satisfies every limit, or the solver could not find one.
+
+    Attributes:
+        limit: the limit that binds (e.g. ``"sensor torque"``), or ``None`` if unknown.
+        needed: what the task needs of that quantity (SI units), if known.
+        allowed: what the limit allows, if known.
+        status: the solver's return status, when the solver failed.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        limit: str | None = None,
+        needed: float | None = None,
+        allowed: float | None = None,
+        status: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.limit = limit
+        self.needed = needed
+        self.allowed = allowed
+        self.status = status
+
+
 def _fmt(bound: float | None) -> str:
     return "-inf" if bound is None else f"{bound:.6g}"

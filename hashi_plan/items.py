@@ -74,58 +74,83 @@ class Item:
         return 0.5 * np.asarray(self.dimensions)
 
     def surface_point(
-        self, direction: ArrayLike
+        self, direction: ArrayLike, origin: ArrayLike | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Where the ray from the centre along ``direction`` leaves the item, and the outward
-        unit normal there (item frame) [m].
+        """Where the ray from ``origin`` (inside; the centre by default) along ``direction``
+        leaves the item, and the outward unit normal there (item frame) [m].
+
+        The exit is found by bisection on :meth:`contains` (to round-off), the normal from the
+        shape's implicit surface at that point.
+
+        Raises:
+            InputError: a zero or non-finite direction, or an origin outside the item.
         """
         d = np.asarray(direction, dtype=float)
         norm = np.linalg.norm(d)
         if d.shape != (3,) or not np.isfinite(norm) or norm == 0.0:
             raise InputError(f"direction must be a non-zero 3-vector, got {direction!r}")
         d = d / norm
+        start = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
+        if not self.contains(start):
+            raise InputError(f"ray origin {start.tolist()} is outside the item {self.name!r}")
+        inside, outside = 0.0, float(np.linalg.norm(self.dimensions) + np.linalg.norm(start))
+        for _ in range(200):
+            middle = 0.5 * (inside + outside)
+            if middle in (inside, outside):
+                break
+            if self.contains(start + middle * d):
+                inside = middle
+            else:
+                outside = middle
+        point = start + inside * d
+        return point, self.normal_at(point)
+
+    def normal_at(self, point: ArrayLike) -> NDArray[np.float64]:
+        """Outward unit normal of the surface at ``point`` (item frame)."""
+        p = np.asarray(point, dtype=float)
         h = self.half_extents
         if self.shape == "box":
-            with np.errstate(divide="ignore"):
-                scale = np.min(np.where(np.abs(d) > 0, h / np.abs(d), np.inf))
-            point = scale * d
-            face = int(np.argmax(np.abs(point) / h))
+            face = int(np.argmax(np.abs(p) / h))
             normal = np.zeros(3)
-            normal[face] = np.sign(point[face])
-            return point, normal
+            normal[face] = 1.0 if p[face] >= 0 else -1.0
+            return normal
         if self.shape in ("ellipsoid", "sphere"):
-            point = d / np.sqrt(np.sum((d / h) ** 2))
-            normal = point / h**2
-            return point, normal / np.linalg.norm(normal)
-        # cylinder, capsule
+            normal = p / h**2
+            return normal / np.linalg.norm(normal)
         k = AXES.index(self.axis)
         radial = [i for i in range(3) if i != k]
         radius = h[radial[0]]
-        half_body = h[k] - (radius if self.shape == "capsule" else 0.0)
-        d_rad = np.hypot(d[radial[0]], d[radial[1]])
         if self.shape == "cylinder":
-            t_side = radius / d_rad if d_rad > 0 else np.inf
-            t_cap = half_body / abs(d[k]) if d[k] != 0 else np.inf
-            point = min(t_side, t_cap) * d
             normal = np.zeros(3)
-            if t_side <= t_cap:
-                normal[radial] = point[radial] / radius
+            rho = np.hypot(p[radial[0]], p[radial[1]])
+            if abs(p[k]) / h[k] >= rho / radius:
+                normal[k] = 1.0 if p[k] >= 0 else -1.0
             else:
-                normal[k] = np.sign(d[k])
-            return point, normal
-        # capsule: the distance to the axis segment equals the radius
-        # solve |d t - clamp(d_k t) e_k| = r: on the side (|d_k t| <= half_body) t = r / d_rad
-        t = radius / d_rad if d_rad > 0 else np.inf
-        if abs(d[k]) * t > half_body:
-            # on a cap: |d t - c e_k| = r with c = sign(d_k) half_body
-            c = np.sign(d[k]) * half_body
-            b = d[k] * c
-            t = b + math.sqrt(b * b - c * c + radius * radius)
-        point = t * d
+                normal[radial] = p[radial] / rho
+            return normal
+        half_body = h[k] - radius
         centre = np.zeros(3)
-        centre[k] = np.clip(point[k], -half_body, half_body)
-        normal = point - centre
-        return point, normal / np.linalg.norm(normal)
+        centre[k] = np.clip(p[k], -half_body, half_body)
+        normal = p - centre
+        return normal / np.linalg.norm(normal)
+
+    def support(self, direction: ArrayLike) -> float:
+        """Support function: the largest ``direction . p`` over the item's points ``p`` [m]
+        (item frame, from the centre), for a unit ``direction``."""
+        w = np.asarray(direction, dtype=float)
+        w = w / np.linalg.norm(w)
+        h = self.half_extents
+        if self.shape == "box":
+            return float(np.sum(h * np.abs(w)))
+        if self.shape in ("ellipsoid", "sphere"):
+            return float(np.sqrt(np.sum((h * w) ** 2)))
+        k = AXES.index(self.axis)
+        radius = h[(k + 1) % 3]
+        half_body = h[k] - (radius if self.shape == "capsule" else 0.0)
+        across = np.sqrt(max(0.0, 1.0 - w[k] ** 2))
+        if self.shape == "cylinder":
+            return float(half_body * abs(w[k]) + radius * across)
+        return float(half_body * abs(w[k]) + radius)
 
     def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Whether item-frame points ``(..., 3)`` [m] lie inside the item (surface counts)."""

@@ -1,0 +1,364 @@
+r"""The grasp problem: approach, close, squeeze, lift off the support, optionally transport.
+
+Decision variables at knot k (gripper frame G): the stick states
+:math:`x_k = (d, \alpha, \beta)_{0,1}` (platform travel and pivot angles, the URDF tree's
+coordinates), their rates :math:`v_k`, each contact's force in its frame
+:math:`(t_1, t_2, n)` and torsional moment :math:`\tau_n`, and the support force
+:math:`(t_1, t_2, n)` in the world frame. Dynamics :math:`x_{k+1} = x_k + \Delta t_k v_k`.
+
+Constraints at every knot (all of them the plan file lets a reader re-check):
+
+- item Newton-Euler in G: the item moves with the gripper (at rest until the lift), so
+  :math:`\sum f = m R^T(a - g)` and :math:`\sum (p - c)\times f + \tau_n n = I\alpha +
+  \omega\times I\omega`;
+- friction cones with margin :math:`s`: :math:`t_1^2 + t_2^2 \le (\mu/s)^2 n^2`,
+  :math:`\tau_n^2 \le (\mu_t/s)^2 n^2`, :math:`n \ge 0` (smooth second-order cones), the same
+  for the support with its own friction; the support force is zero from the lift on;
+- squeeze :math:`n \le` the item's damage force; sensor force and torque per axis within
+  :math:`\pm 25` N and :math:`\pm 125` mN m; servo angles, rates and torques, platform travel,
+  speed and force within their limits;
+- contact: from the close on, the commanded tip is the touching tip pushed into the item by
+  :math:`n / k_{contact}` (position-controlled servos squeeze through the item's compliance);
+  zero force before;
+- clearance: tip spheres above the support, tips apart, shafts outside the item's extent
+  along the grasp axis over its height.
+
+Objective: :math:`\sum_k \Delta t_k\,[ w_n (n_0^2 + n_1^2) + w_t \lVert t\rVert^2 + w_\tau
+\tau_n^2 + w_v \lVert v\rVert^2 ]` with the weights of :class:`GraspOptions`: the least
+squeeze that holds the item, smoothly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from hashi_plan.errors import LimitError, PlanningError
+from hashi_plan.items import Item
+from hashi_plan.ocp.motion import Segment, protocol_segments
+from hashi_plan.ocp.scene import GRAVITY, Scene, make_scene
+from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+from hashi_plan.robot.model import Robot
+
+SOLVERS = ("ipopt", "fatrop")
+SENSOR_FORCE_LIMIT = 25.0  # [N] per axis (paper)
+SENSOR_TORQUE_LIMIT = 0.125  # [N m] per axis (paper)
+
+
+@dataclass(frozen=True)
+class GraspOptions:
+    """Options of the grasp problem (SI units).
+
+    Attributes:
+        item_yaw: item yaw on the support [rad]; ``None`` puts its narrow side across the grasp.
+        support_height: world z of the support [m].
+        lift: lift height without transport [m].
+        lift_time: duration of the lift [s].
+        transport: follow the paper's protocol after the lift (lift 0.25 m, three 0.20 m
+            cycles at 0.2 m/s); ``rotate`` adds the 90 degree turns about Y and Z.
+        rotate: add the rotation trials to the transport.
+        durations: approach, close and squeeze durations [s].
+        dt: knot spacing of the grasp phases [s]; motion_dt: while the base moves [s].
+        friction_margin: safety factor s on every friction coefficient (>= 1).
+        open_distance: start this far back from the touching tip, along the normal [m].
+        pre_gap: gap at the end of the approach [m].
+        support_clearance: least gap between tip spheres and the support [m].
+        servo_speed_margin, servo_torque_margin, platform_margin: usable fraction of the
+            servo no-load speed, stall torque, and leadscrew force and speed.
+        weights: ``squeeze`` and ``tangential`` [1/(N^2 s)], ``torsion`` [1/((N m)^2 s)],
+            ``rate`` [s] on the stick-coordinate rates squared, ``force_rate`` [s/N^2] on
+            the force rates squared (smooth force profiles).
+        solver: ``"ipopt"`` or ``"fatrop"``.
+        max_iterations: solver iteration limit.
+    """
+
+    item_yaw: float | None = None
+    support_height: float = 0.0
+    lift: float = 0.03
+    lift_time: float = 1.0
+    transport: bool = False
+    rotate: bool = False
+    durations: dict[str, float] = field(
+        default_factory=lambda: {"approach": 0.5, "close": 0.3, "squeeze": 0.4}
+    )
+    dt: float = 0.05
+    motion_dt: float = 0.05
+    friction_margin: float = 1.5
+    open_distance: float = 0.012
+    pre_gap: float = 0.002
+    support_clearance: float = 0.001
+    servo_speed_margin: float = 0.8
+    servo_torque_margin: float = 0.5
+    platform_margin: float = 0.8
+    weights: dict[str, float] = field(
+        default_factory=lambda: {
+            "squeeze": 1.0,
+            "tangential": 0.1,
+            "torsion": 1e3,
+            "rate": 1e-2,
+            "force_rate": 1e-3,
+        }
+    )
+    solver: str = "ipopt"
+    max_iterations: int = 500
+
+
+#: Layout of the state at a knot: both sticks' (d, alpha, beta), each contact's force in its
+#: frame (t1, t2, n), each torsional moment, and the support force (world x, y, z). The controls
+#: are the rates of the same quantities. Forces are states so that every equality constraint
+#: of a stage involves states only: FATROP's structure detection reads an equality row that
+#: involves a control as the start of the next stage.
+STICK = (slice(0, 3), slice(3, 6))
+FORCE = (slice(6, 9), slice(9, 12))
+TORSION = (12, 13)
+SUPPORT = slice(14, 17)
+NX = 17
+
+
+@dataclass
+class GraspProblem:
+    """The built (unsolved) grasp NLP: a CasADi ``Opti`` and handles to its variables.
+
+    Attributes:
+        opti: the problem; inspect ``opti.debug`` or call ``opti.solve()``.
+        scene: the fixed geometry and timeline.
+        options: the options it was built with.
+        x: the state at each knot, ``(NX,)`` MX (layout: :data:`STICK`, :data:`FORCE`, ...).
+        u: the state rates on each interval, ``(NX,)`` MX.
+        x_guess: initial guess of the stick states, ``(K, 6)``.
+    """
+
+    opti: ca.Opti
+    scene: Scene
+    options: GraspOptions
+    x: list
+    u: list
+    x_guess: np.ndarray
+
+
+def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
+    """The grasp scene for ``item`` under ``options``."""
+    g = robot.geometry
+    tcp = np.array([0.0, 0.0, g.pivot_height + 0.012 + g.stick_length])
+    if options.transport:
+        segments = protocol_segments(0.25, translate=0.20, speed=0.2, cycles=3,
+                                     rotate=options.rotate, pivot=tuple(tcp), lift_time=2.0)  # fmt: skip
+    else:
+        segments = (Segment("translate", options.lift_time, displacement=(0.0, 0.0, options.lift)),)
+    yaw = options.item_yaw
+    if yaw is None:
+        from hashi_plan.ocp.scene import default_item_yaw
+
+        yaw = default_item_yaw(item)
+    return make_scene(
+        item,
+        sock_radius=g.sock_radius,
+        tcp_in_gripper=tcp,
+        item_yaw=yaw,
+        support_height=options.support_height,
+        support_clearance=options.support_clearance,
+        open_distance=options.open_distance,
+        pre_gap=options.pre_gap,
+        durations=options.durations,
+        dt=options.dt,
+        motion_dt=options.motion_dt if not options.transport else max(options.motion_dt, 0.1),
+        segments=segments,
+    )
+
+
+def _mount_frame(robot: Robot, stick: int, points_g: np.ndarray) -> np.ndarray:
+    """Gripper-frame points -> the stick's pivot frame at zero travel."""
+    mount = robot.geometry.mounts[stick]
+    c, s = np.cos(mount.yaw), np.sin(mount.yaw)
+    local = np.asarray(points_g) - np.asarray(mount.position)
+    return np.stack([c * local[..., 0] + s * local[..., 1], -s * local[..., 0] + c * local[..., 1],
+                     local[..., 2]], axis=-1)  # fmt: skip
+
+
+def initial_guess(robot: Robot, scene: Scene) -> np.ndarray:
+    """Stick states ``(K, 6)`` along straight tip paths: open -> pre -> touch, then held.
+
+    Raises:
+        PlanningError: a waypoint is out of reach (names the stick, the pose and the limit).
+    """
+    times = scene.times
+    t_close, t_touch = times[scene.index("close")], times[scene.index("squeeze")]
+    states = []
+    for stick, contact in enumerate(scene.contacts):
+        tips = []
+        for t in times:
+            if t <= t_close:
+                w = t / t_close
+                tips.append((1 - w) * contact.open + w * contact.pre)
+            elif t <= t_touch:
+                w = (t - t_close) / (t_touch - t_close)
+                tips.append((1 - w) * contact.pre + w * contact.touch)
+            else:
+                tips.append(contact.touch)
+        try:
+            joints = robot.sticks[stick].ik(_mount_frame(robot, stick, np.array(tips)))
+        except LimitError as err:
+            raise PlanningError(
+                f"stick {stick} cannot reach the {scene.item.name} grasp: {err}",
+                limit=err.limit,
+            ) from err
+        states.append(tree_coordinates(robot, stick, joints))
+    return np.concatenate(states, axis=1)
+
+
+def build_grasp(robot: Robot, item: Item, options: GraspOptions | None = None) -> GraspProblem:
+    """Build the grasp NLP (see the module docstring); nothing is solved.
+
+    Raises:
+        PlanningError: the grasp poses are out of reach, or the options are invalid.
+    """
+    options = options or GraspOptions()
+    if options.solver not in SOLVERS:
+        raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
+    if options.friction_margin < 1.0:
+        raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
+    scene = build_scene(robot, item, options)
+    guess = initial_guess(robot, scene)
+    g = robot.geometry
+    fns = [stick_function(robot, 0), stick_function(robot, 1)]
+    limits = [robot.sticks[k] for k in (0, 1)]
+    s = options.friction_margin
+    mu, mu_t, mu_s = item.friction / s, item.torsional_friction / s, item.support_friction / s
+    inertia_g = (
+        scene.item_rotation_in_gripper @ np.diag(item.inertia) @ scene.item_rotation_in_gripper.T
+    )
+    w = options.weights
+    horn_speed = options.servo_speed_margin * g.horn_servo_speed
+    horn_torque = options.servo_torque_margin * g.horn_servo_torque
+    platform_speed = options.platform_margin * g.linear_servo_speed * g.leadscrew_lead / (2 * np.pi)
+    platform_force = options.platform_margin * g.linear_servo_torque * 2 * np.pi / g.leadscrew_lead
+    lowest_tip = scene.support_height + g.sock_radius + options.support_clearance
+    times = scene.times
+    # Quadrature weight of each knot's running cost: half of each adjacent interval.
+    weight_dt = 0.5 * (np.diff(times, prepend=times[0]) + np.diff(times, append=times[-1]))
+    k_touch = scene.index("squeeze")
+    k_lift = scene.index("lift")
+    k_pre = scene.index("close")
+    half_width = _extent_along_x(scene)
+    top = _item_top_above_contacts(scene)
+
+    opti = ca.Opti()
+    xs, us = [], []
+    cost = 0
+    n_knots = len(scene.times)
+    x = opti.variable(NX)
+    # At the start nothing touches the item: the support carries its weight.
+    resting = -item.mass * GRAVITY
+    start = np.concatenate([guess[0], np.zeros(NX - 9), resting])
+    for k in range(n_knots):
+        if k > 0:
+            x = x_next
+        xs.append(x)
+        last = k == n_knots - 1
+        u = None
+        if not last:
+            # FATROP's structure detection wants each stage's gap-closing rows first, then the
+            # stage's path constraints (which may involve x_k and u_k).
+            dt = scene.times[k + 1] - scene.times[k]
+            u = opti.variable(NX)
+            x_next = opti.variable(NX)
+            opti.subject_to(x_next == x + dt * u)
+            us.append(u)
+            cost += dt * (w["rate"] * ca.sumsqr(u[:6]) + w["force_rate"] * ca.sumsqr(u[6:]))
+        if k == 0:
+            opti.subject_to(x == start)
+        base = scene.base(scene.times[k])
+        r_wg = base.rotation
+        g_eff = r_wg.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
+        total_force, total_moment, tips = 0, 0, []
+        for stick in (0, 1):
+            xi = x[STICK[stick]]
+            f_local, tn = x[FORCE[stick]], x[TORSION[stick]]
+            contact = scene.contacts[stick]
+            kin = limits[stick]
+            f_g = contact.force(f_local)
+            rates = ca.DM.zeros(3) if last else u[STICK[stick]]
+            tip, _, _, wrench, theta, margins, rate, torque, pforce, axis = fns[stick](
+                xi, rates, f_g, tn, contact.normal, g_eff
+            )
+            tips.append(tip)
+            opti.subject_to(opti.bounded(kin.travel_limits[0], xi[0], kin.travel_limits[1]))
+            opti.subject_to(opti.bounded(kin.pitch.limits[0], theta[0], kin.pitch.limits[1]))
+            opti.subject_to(opti.bounded(kin.yaw.limits[0], theta[1], kin.yaw.limits[1]))
+            opti.subject_to(margins >= 1e-8)
+            tip_z_world = base.position[2] + ca.DM(r_wg[2]).T @ tip
+            opti.subject_to(tip_z_world >= lowest_tip)
+            # shafts outside the item's extent along the grasp axis, over its height
+            side = -1.0 if stick == 0 else 1.0
+            for dist in np.linspace(0.0, top + g.sock_radius, 4):
+                reach = side * (tip[0] - dist * axis[0] - scene.com_in_gripper[0])
+                opti.subject_to(reach >= half_width[stick] + g.stick_radius)
+            if k == k_pre:
+                opti.subject_to(tip == ca.DM(contact.pre))
+            fn = f_local[2]
+            if k >= k_touch:
+                pushed = ca.DM(contact.touch) + fn / item.contact_stiffness * ca.DM(contact.normal)
+                opti.subject_to(tip == pushed)
+                opti.subject_to(fn >= 0)
+                opti.subject_to(f_local[0] ** 2 + f_local[1] ** 2 <= (mu * fn) ** 2)
+                opti.subject_to(tn**2 <= (mu_t * fn) ** 2)
+                opti.subject_to(fn <= item.damage_force)
+            elif k > 0:  # knot 0 is fixed whole by the start constraint
+                opti.subject_to(ca.vertcat(f_local, tn) == 0)
+            opti.subject_to(opti.bounded(-SENSOR_FORCE_LIMIT, wrench[:3], SENSOR_FORCE_LIMIT))
+            opti.subject_to(opti.bounded(-SENSOR_TORQUE_LIMIT, wrench[3:], SENSOR_TORQUE_LIMIT))
+            opti.subject_to(opti.bounded(-horn_torque, torque, horn_torque))
+            opti.subject_to(opti.bounded(-platform_force, pforce, platform_force))
+            if not last:
+                opti.subject_to(opti.bounded(-horn_speed, rate, horn_speed))
+                opti.subject_to(opti.bounded(-platform_speed, rates[0], platform_speed))
+            total_force = total_force + f_g
+            lever = ca.DM(contact.point - scene.com_in_gripper)
+            total_moment = total_moment + ca.cross(lever, f_g) + tn * ca.DM(contact.normal)
+            cost += weight_dt[k] * (w["squeeze"] * fn**2 + w["torsion"] * tn**2
+                                    + w["tangential"] * (f_local[0] ** 2 + f_local[1] ** 2))  # fmt: skip
+        opti.subject_to(tips[1][0] - tips[0][0] >= 2 * g.sock_radius)
+        # ---- support and item Newton-Euler
+        fs = x[SUPPORT]
+        if k < k_touch:
+            # Untouched, the item rests: the support carries its weight. (Newton-Euler would say
+            # the same with a moment row that reads 0 = 0, which solvers that need full-rank
+            # equality Jacobians, like FATROP, do not accept.)
+            if k > 0:
+                opti.subject_to(fs == resting)
+            continue
+        if k >= k_lift:
+            opti.subject_to(fs == 0)
+        else:
+            opti.subject_to(fs[2] >= 0)
+            opti.subject_to(fs[0] ** 2 + fs[1] ** 2 <= (mu_s * fs[2]) ** 2)
+        fs_g = ca.DM(r_wg.T) @ fs
+        below = r_wg.T @ np.array([0.0, 0.0, -0.5 * item.dimensions[2]])  # support point - COM
+        total_force = total_force + fs_g
+        total_moment = total_moment + ca.cross(ca.DM(below), fs_g)
+        opti.subject_to(total_force == ca.DM(-item.mass * g_eff))
+        omega, alpha = base.omega, base.alpha
+        euler = inertia_g @ alpha + np.cross(omega, inertia_g @ omega)
+        opti.subject_to(total_moment == ca.DM(euler))
+
+    opti.minimize(cost)
+    for k in range(n_knots):
+        opti.set_initial(xs[k][:6], guess[k])
+        opti.set_initial(xs[k][FORCE[0]][2], 0.1 if k >= k_touch else 0.0)
+        opti.set_initial(xs[k][FORCE[1]][2], 0.1 if k >= k_touch else 0.0)
+        opti.set_initial(xs[k][SUPPORT], resting if k < k_lift else np.zeros(3))
+    return GraspProblem(opti, scene, options, xs, us, guess)
+
+
+def _extent_along_x(scene: Scene) -> tuple[float, float]:
+    """How far the item reaches from its centre toward stick 0 (-x) and stick 1 (+x) [m]."""
+    r_ig = scene.item_rotation_in_gripper.T
+    return (scene.item.support(r_ig @ [-1.0, 0.0, 0.0]), scene.item.support(r_ig @ [1.0, 0.0, 0.0]))
+
+
+def _item_top_above_contacts(scene: Scene) -> float:
+    """Height of the item's top above the grasp line [m] (G's z points down)."""
+    contact_above_com = scene.com_in_gripper[2] - scene.contacts[0].point[2]
+    return float(0.5 * scene.item.dimensions[2] - contact_above_com)

@@ -1,0 +1,187 @@
+"""The grasp scene: where the item, the contacts and the gripper are, and the phase timeline.
+
+World frame: z up, the support plane at ``z = support_height``. The item rests on it with its
+centre of mass above the support and its z axis up, turned by ``item_yaw`` about z. The gripper
+starts with its z axis down (``R = diag(1, -1, -1)``): its x axis, the line through the two
+pivots, is the grasp axis and the world x axis. Stick 0 takes the contact on the item's -x side,
+stick 1 on its +x side.
+
+The contacts lie where the horizontal line along x through the grasp centre leaves the item. The
+grasp centre is the centre of mass, raised only if the tip spheres would otherwise touch the
+support (thin items such as sashimi). Gravity then has no moment about the grasp line at rest,
+and the sock's torsional friction (soft finger) carries what moments transport adds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.items import Item
+from hashi_plan.ocp.motion import BaseMotion, BaseState, Segment
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+GRIPPER_DOWN = np.diag([1.0, -1.0, -1.0])
+PHASES = ("approach", "close", "squeeze", "lift", "transport")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One stick's planned contact, fixed in the gripper frame once closed.
+
+    Attributes:
+        point: contact point on the item surface, gripper frame [m].
+        normal: unit normal into the item (the direction the stick pushes), gripper frame.
+        tangents: two unit tangents completing a right-handed frame ``(t1, t2, normal)``.
+        touch: tip sphere centre when touching with no force [m].
+        pre: tip sphere centre at the end of the approach, ``gap`` back along the normal [m].
+        open: tip sphere centre at the start [m].
+    """
+
+    point: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    tangents: tuple[NDArray[np.float64], NDArray[np.float64]]
+    touch: NDArray[np.float64]
+    pre: NDArray[np.float64]
+    open: NDArray[np.float64]
+
+    def force(self, local):
+        """Contact-frame force ``(t1, t2, n)`` components -> gripper frame [N] (NumPy or
+        CasADi)."""
+        basis = np.column_stack([self.tangents[0], self.tangents[1], self.normal])
+        if isinstance(local, np.ndarray):
+            return basis @ local
+        import casadi as ca
+
+        return ca.DM(basis) @ local
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything fixed about one grasp before optimisation.
+
+    Attributes:
+        item: the item.
+        item_rotation: item-to-world rotation at rest.
+        com_world: item centre of mass at rest, world [m].
+        com_in_gripper: item centre of mass in the gripper frame (constant) [m].
+        item_rotation_in_gripper: item-to-gripper rotation (constant).
+        contacts: the two contacts (stick 0, stick 1).
+        motion: the base motion over the whole plan (static until the lift).
+        motion_start: time the base starts moving (the lift) [s].
+        times: knot times [s], shape ``(K,)``.
+        phases: phase name of each knot.
+        support_height: world z of the support [m].
+    """
+
+    item: Item
+    item_rotation: NDArray[np.float64]
+    com_world: NDArray[np.float64]
+    com_in_gripper: NDArray[np.float64]
+    item_rotation_in_gripper: NDArray[np.float64]
+    contacts: tuple[Contact, Contact]
+    motion: BaseMotion
+    motion_start: float
+    times: NDArray[np.float64]
+    phases: tuple[str, ...]
+    support_height: float
+
+    def base(self, t: float) -> BaseState:
+        """Gripper state at time ``t`` [s]."""
+        return self.motion.sample(t - self.motion_start)
+
+    def index(self, phase: str) -> int:
+        """First knot of a phase."""
+        return self.phases.index(phase)
+
+
+def default_item_yaw(item: Item) -> float:
+    """Yaw that puts the item's narrower horizontal side across the grasp axis [rad]."""
+    return 0.5 * np.pi if item.dimensions[0] > item.dimensions[1] else 0.0
+
+
+def make_scene(
+    item: Item,
+    *,
+    sock_radius: float,
+    tcp_in_gripper: NDArray[np.float64],
+    item_yaw: float,
+    support_height: float,
+    support_clearance: float,
+    open_distance: float,
+    pre_gap: float,
+    durations: dict[str, float],
+    dt: float,
+    motion_dt: float,
+    segments: tuple[Segment, ...],
+) -> Scene:
+    """Place the item, the contacts and the gripper; lay out the knots.
+
+    Args:
+        item: the item.
+        sock_radius: tip sphere radius [m].
+        tcp_in_gripper: where the grasp centre sits in the gripper frame [m].
+        item_yaw: item yaw about the world z axis [rad].
+        support_height: world z of the support [m].
+        support_clearance: least gap between a tip sphere and the support [m].
+        open_distance: how far back along the normal the tips start [m].
+        pre_gap: gap left at the end of the approach [m].
+        durations: ``approach``, ``close`` and ``squeeze`` durations [s].
+        dt: knot spacing of the grasp phases [s].
+        motion_dt: knot spacing while the base moves [s].
+        segments: the base motion after the squeeze (lift, then any transport).
+    """
+    rot_item = Rotation.from_euler("z", item_yaw).as_matrix()
+    com_world = np.array([0.0, 0.0, support_height + 0.5 * item.dimensions[2]])
+    # Raise the grasp line only if the tip spheres would touch the support.
+    lowest = support_height + sock_radius + support_clearance
+    centre_world = com_world + [0.0, 0.0, max(0.0, lowest - com_world[2])]
+    base_position = centre_world - GRIPPER_DOWN @ tcp_in_gripper
+    r_gi = GRIPPER_DOWN.T @ rot_item
+    com_g = GRIPPER_DOWN.T @ (com_world - base_position)
+    centre_item = rot_item.T @ (centre_world - com_world)
+    contacts = []
+    for side in (-1.0, 1.0):
+        direction_item = rot_item.T @ np.array([side, 0.0, 0.0])
+        point_item, outward_item = item.surface_point(direction_item, origin=centre_item)
+        point = r_gi @ point_item + com_g
+        normal = -(r_gi @ outward_item)
+        t1 = np.cross(normal, [0.0, 1.0, 0.0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(normal, t1)
+        touch = point - sock_radius * normal
+        contacts.append(Contact(point, normal, (t1, t2), touch, touch - pre_gap * normal,
+                                touch - open_distance * normal))  # fmt: skip
+
+    motion_start = durations["approach"] + durations["close"] + durations["squeeze"]
+    motion = BaseMotion(tuple(base_position), tuple(map(tuple, GRIPPER_DOWN)), segments)
+    times, phases = [], []
+    start = 0.0
+    for phase in ("approach", "close", "squeeze"):
+        n = max(1, round(durations[phase] / dt))
+        times += list(start + np.arange(n) * durations[phase] / n)
+        phases += [phase] * n
+        start += durations[phase]
+    for i, segment in enumerate(segments):
+        n = max(1, round(segment.duration / motion_dt))
+        times += list(start + np.arange(n) * segment.duration / n)
+        phases += ["lift" if i == 0 else "transport"] * n
+        start += segment.duration
+    times.append(start)
+    phases.append(phases[-1])
+    return Scene(
+        item=item,
+        item_rotation=rot_item,
+        com_world=com_world,
+        com_in_gripper=com_g,
+        item_rotation_in_gripper=r_gi,
+        contacts=(contacts[0], contacts[1]),
+        motion=motion,
+        motion_start=motion_start,
+        times=np.array(times),
+        phases=tuple(phases),
+        support_height=support_height,
+    )

@@ -1,0 +1,120 @@
+r"""Everything the optimiser needs of one stick, as one CasADi ``Function``.
+
+Inputs (gripper frame G, SI units):
+
+- ``x = (d, alpha, beta)``: platform travel and the two pivot angles of the URDF tree;
+- ``xdot``: their rates;
+- ``f``: force applied by the stick on the item at the contact [N];
+- ``tau_n``: torsional moment about ``n`` applied by the stick on the item [N m] (soft finger);
+- ``n``: unit contact normal into the item;
+- ``g_eff``: apparent gravity in G, :math:`R^T(g - a)` [m/s^2].
+
+Outputs: the tip (sphere centre) and contact point :math:`p_c = p_{tip} + r_{sock} n`; the
+unit stick direction in the pivot frame; the sensor wrench; servo angles, margins, rates and
+torques; the platform force; and the unit stick direction in G.
+
+**Sensor wrench**: the load on the stick below the sensor, about the sensor origin, in the
+sensor frame S: :math:`F = -f + m_{rod} g_{eff}`,
+:math:`\tau = (p_c - p_s)\times(-f) - \tau_n n + (p_{rod} - p_s)\times m_{rod} g_{eff}`,
+then :math:`(R_S^T F, R_S^T \tau)`. The model takes the sensor as the stick's only support
+(the pivot and linkages act above its measuring flange), which is what gives tip forces their
+lever arm :math:`l_c + h_{ft}` on the sensor torque.
+
+**Servo torques** by virtual work: the contact wrench gives generalised forces
+:math:`Q = J_c^T(-f) + J_\omega^T(-\tau_n n)` on ``(d, alpha, beta)``; with
+:math:`\Theta = \partial\theta/\partial(\alpha, \beta)` from the closed-form loop closure,
+the torque the load puts on the horns is :math:`\tau_\theta = \Theta^{-T} Q_{\alpha\beta}` and
+the servo rates are :math:`\dot\theta = \Theta\, (\dot\alpha, \dot\beta)`.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from hashi_plan.ocp.casadi_model import CasadiKinematics
+from hashi_plan.ocp.stick_casadi import servo_angles
+from hashi_plan.robot.configuration import joint_index
+from hashi_plan.robot.model import Robot
+
+#: Tree coordinates of a stick, in the order of the optimiser's state.
+TREE_JOINTS = ("platform", "pivot_pitch", "pivot_yaw")
+
+
+def rod_mass(robot: Robot) -> tuple[float, float]:
+    """Mass of the rod below the sensor [kg] and its centre's distance from the pivot along the
+    stick axis toward the tip [m]."""
+    g = robot.geometry
+    length = g.stick_length + g.ft_sensor_offset
+    mass = g.masses["stick_density"] * np.pi * g.stick_radius**2 * length
+    return float(mass), 0.5 * (g.stick_length - g.ft_sensor_offset)
+
+
+def stick_function(robot: Robot, stick: int) -> ca.Function:
+    """The symbolic model of ``stick`` (0 or 1); see the module docstring for the signature."""
+    model = robot.pin_model
+    g = robot.geometry
+    kin = robot.sticks[stick]
+    x = ca.SX.sym("x", 3)
+    xdot = ca.SX.sym("xdot", 3)
+    f = ca.SX.sym("f", 3)
+    tau_n = ca.SX.sym("tau_n")
+    n = ca.SX.sym("n", 3)
+    g_eff = ca.SX.sym("g_eff", 3)
+
+    q = ca.SX.zeros(model.nq)
+    for i, name in enumerate(TREE_JOINTS):
+        q[joint_index(robot, f"s{stick}_{name}")] = x[i]
+    fk = CasadiKinematics(model)
+    joints = fk.joints(q)
+    tip = fk.frame(q, f"s{stick}_tip", joints)
+    sensor = fk.frame(q, f"s{stick}_ft_sensor", joints)
+    platform = fk.frame(q, f"s{stick}_platform", joints)
+    gimbal = fk.frame(q, f"s{stick}_gimbal", joints)
+    stick_frame = fk.frame(q, f"s{stick}_stick", joints)
+
+    axis_g = stick_frame.rotation[:, 2]  # unit stick direction in G
+    u_pivot = platform.rotation.T @ axis_g  # ... in the pivot frame
+    theta_p, theta_y, margins = servo_angles(kin, u_pivot)
+    theta = ca.vertcat(theta_p, theta_y)
+
+    contact = tip.translation + g.sock_radius * n
+    m_rod, rod_centre = rod_mass(robot)
+    rod_point = stick_frame.translation + rod_centre * axis_g
+    force_on_stick = -f + m_rod * g_eff
+    torque_on_stick = (
+        ca.cross(contact - sensor.translation, -f)
+        - tau_n * n
+        + ca.cross(rod_point - sensor.translation, m_rod * g_eff)
+    )
+    wrench = ca.vertcat(sensor.rotation.T @ force_on_stick, sensor.rotation.T @ torque_on_stick)
+
+    # Generalised forces of the contact wrench on (d, alpha, beta).
+    j_contact = ca.jacobian(contact, x)
+    omega_axes = ca.horzcat(ca.SX.zeros(3), platform.rotation[:, 0], gimbal.rotation[:, 1])
+    generalised = j_contact.T @ (-f) + omega_axes.T @ (-tau_n * n)
+    big_theta = ca.jacobian(theta, x[1:])
+    servo_torque = ca.solve(big_theta.T, generalised[1:])
+    servo_rate = big_theta @ xdot[1:]
+
+    return ca.Function(
+        f"stick{stick}",
+        [x, xdot, f, tau_n, n, g_eff],
+        [tip.translation, contact, u_pivot, wrench, theta, margins, servo_rate, servo_torque,
+         generalised[0], axis_g],
+        ["x", "xdot", "f", "tau_n", "n", "g_eff"],
+        ["tip", "contact", "u", "wrench", "theta", "margins", "servo_rate", "servo_torque",
+         "platform_force", "axis"],
+    )  # fmt: skip
+
+
+def tree_coordinates(robot: Robot, stick: int, joints: np.ndarray) -> np.ndarray:
+    """Closed-form joints ``(..., 3)`` (travel, pitch, yaw) -> tree coordinates
+    ``(..., 3)`` (travel, pivot_pitch, pivot_yaw) via the stick direction.
+
+    The URDF pivot is ``R_x(alpha) R_y(beta)``, so ``u = (sin b, -sin a cos b, cos a cos b)``.
+    """
+    u = robot.sticks[stick].direction(joints)
+    alpha = np.arctan2(-u[..., 1], u[..., 2])
+    beta = np.arcsin(np.clip(u[..., 0], -1.0, 1.0))  # |u_x| <= 1 but for round-off
+    return np.stack([np.asarray(joints)[..., 0], alpha, beta], axis=-1)
