@@ -248,8 +248,14 @@ def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
     if axis not in AXES:
         raise ConfigError(f"{path}: axis {axis!r}; valid axes: {AXES}")
     values, sources = {}, {}
-    for key in ("mass", "friction", "support_friction", "torsional_friction",
-                "contact_stiffness", "damage_force"):  # fmt: skip
+    for key in (
+        "mass",
+        "friction",
+        "support_friction",
+        "torsional_friction",
+        "contact_stiffness",
+        "damage_force",
+    ):
         values[key], sources[key] = _quantity(path, key, doc.get(key))
         if not values[key] > 0.0:
             raise ConfigError(f"{path}: {key} must be positive, got {values[key]}")

@@ -50,8 +50,16 @@ def test_ik_json_lets_anyone_check_the_loops_from_the_output_alone(capsys):
 def test_fk_json_inverts_ik_json(capsys):
     ik = _json(capsys, "ik", "-0.02", "0.01", "0.18", "--json", "--profile", "as_built")
     j = ik["joints"]
-    fk = _json(capsys, "fk", repr(j["platform"]), repr(j["pitch"]), repr(j["yaw"]), "--json",
-               "--profile", "as_built")  # fmt: skip
+    fk = _json(
+        capsys,
+        "fk",
+        repr(j["platform"]),
+        repr(j["pitch"]),
+        repr(j["yaw"]),
+        "--json",
+        "--profile",
+        "as_built",
+    )
     np.testing.assert_allclose(fk["tip"], ik["tip"], atol=1e-12)
     assert fk["geometry"]["l_c"] == pytest.approx(0.168)
 

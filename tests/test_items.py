@@ -12,10 +12,18 @@ from hashi_plan.errors import ConfigError, InputError
 from hashi_plan.items import AXES, Item, available_items, items_dir, load_item, uniform_inertia
 
 PAPER_TABLE = {  # name: grams, from the paper's grasping table (hardware-facts.md)
-    "sushi_roll": 25, "frozen_scallop": 30, "raw_scallop": 38, "cooked_scallop": 25, "grape": 9,
-    "potsticker": 29, "salmon_sashimi": 13, "tuna_nigiri": 50, "broccoli": 12,
-    "shrimp_small": 7, "shrimp_medium": 14,
-}  # fmt: skip
+    "sushi_roll": 25,
+    "frozen_scallop": 30,
+    "raw_scallop": 38,
+    "cooked_scallop": 25,
+    "grape": 9,
+    "potsticker": 29,
+    "salmon_sashimi": 13,
+    "tuna_nigiri": 50,
+    "broccoli": 12,
+    "shrimp_small": 7,
+    "shrimp_medium": 14,
+}
 
 
 def test_every_table_row_and_hardness_block_ships():
@@ -48,14 +56,22 @@ def _mujoco_inertia(item: Item) -> np.ndarray:
         half = h[k] - (radius if item.shape == "capsule" else 0.0)
         geom.size = [radius, half, 0.0]
         # the MuJoCo geom's axis is its z: turn it onto the item axis
-        geom.quat = {"x": [0.5**0.5, 0, 0.5**0.5, 0], "y": [0.5**0.5, -(0.5**0.5), 0, 0],
-                     "z": [1, 0, 0, 0]}[item.axis]  # fmt: skip
-        geom.type = {"cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
-                     "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE}[item.shape]  # fmt: skip
+        geom.quat = {
+            "x": [0.5**0.5, 0, 0.5**0.5, 0],
+            "y": [0.5**0.5, -(0.5**0.5), 0, 0],
+            "z": [1, 0, 0, 0],
+        }[item.axis]
+        geom.type = {
+            "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+            "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+        }[item.shape]
     else:
         geom.size = h if item.shape != "sphere" else [h[0], 0, 0]
-        geom.type = {"box": mujoco.mjtGeom.mjGEOM_BOX, "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-                     "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}[item.shape]  # fmt: skip
+        geom.type = {
+            "box": mujoco.mjtGeom.mjGEOM_BOX,
+            "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+            "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+        }[item.shape]
     geom.mass = item.mass
     model = spec.compile()
     return np.sort(model.body_inertia[1])
@@ -69,8 +85,12 @@ def test_inertia_matches_mujoco(name):
 
 @pytest.mark.parametrize("shape", ["box", "ellipsoid", "cylinder", "capsule"])
 def test_inertia_matches_monte_carlo(shape):
-    dims = {"box": (0.03, 0.02, 0.01), "ellipsoid": (0.03, 0.02, 0.01),
-            "cylinder": (0.02, 0.02, 0.05), "capsule": (0.02, 0.02, 0.05)}[shape]  # fmt: skip
+    dims = {
+        "box": (0.03, 0.02, 0.01),
+        "ellipsoid": (0.03, 0.02, 0.01),
+        "cylinder": (0.02, 0.02, 0.05),
+        "capsule": (0.02, 0.02, 0.05),
+    }[shape]
     item = dataclasses.replace(load_item("grape"), shape=shape, dimensions=dims, mass=1.0)
     rng = np.random.default_rng(0)
     h = item.half_extents

@@ -17,8 +17,14 @@ def layout():
 
 def test_default_layout_is_the_documented_bus(layout):
     ids = {(s.stick, s.role): s.id for s in layout.servos}
-    assert ids == {(0, "linear"): 1, (0, "pitch"): 2, (0, "yaw"): 3,
-                   (1, "linear"): 4, (1, "pitch"): 5, (1, "yaw"): 6}  # fmt: skip
+    assert ids == {
+        (0, "linear"): 1,
+        (0, "pitch"): 2,
+        (0, "yaw"): 3,
+        (1, "linear"): 4,
+        (1, "pitch"): 5,
+        (1, "yaw"): 6,
+    }
     assert layout.baud == 57600
 
 

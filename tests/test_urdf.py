@@ -18,9 +18,15 @@ from hashi_plan.robot.servos import load_servos
 from hashi_plan.robot.urdf import build_urdf, urdf_path
 
 FRAMES = (
-    "tip", "ft_sensor", "pitch_horn_end", "yaw_horn_end", "pitch_linkage_end",
-    "yaw_linkage_end", "pitch_backend", "yaw_backend",
-)  # fmt: skip
+    "tip",
+    "ft_sensor",
+    "pitch_horn_end",
+    "yaw_horn_end",
+    "pitch_linkage_end",
+    "yaw_linkage_end",
+    "pitch_backend",
+    "yaw_backend",
+)
 
 
 @pytest.mark.parametrize("profile", available_profiles())

@@ -22,9 +22,15 @@ from hashi_plan.errors import ConfigError, InputError
 
 _AXIS = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 SUPPORTED = (
-    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelPX", "JointModelPY",
-    "JointModelPZ", "JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned",
-)  # fmt: skip
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelPX",
+    "JointModelPY",
+    "JointModelPZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelPrismaticUnaligned",
+)
 
 
 @dataclass(frozen=True)

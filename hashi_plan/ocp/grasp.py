@@ -10,18 +10,20 @@ Constraints at every knot (all of them the plan file lets a reader re-check):
 
 - item Newton-Euler in G: the item moves with the gripper (at rest until the lift), so
   :math:`\sum f = m R^T(a - g)` and :math:`\sum (p - c)\times f + \tau_n n = I\alpha +
-  \omega\times I\omega`;
-- friction cones with margin :math:`s`: :math:`t_1^2 + t_2^2 \le (\mu/s)^2 n^2`,
-  :math:`\tau_n^2 \le (\mu_t/s)^2 n^2`, :math:`n \ge 0` (smooth second-order cones), the same
-  for the support with its own friction; the support force is zero from the lift on;
+  \omega\times I\omega`, each force acting where the sock touches, :math:`p = p_{tip} +
+  r_{sock} n`;
+- friction cones with margin :math:`s`: the tangential force within the 8-sided pyramid
+  inscribed in :math:`\lVert t\rVert \le (\mu/s)\, n` (polyhedral, conservative by at most
+  7.6 %), :math:`|\tau_n| \le (\mu_t/s)\, n`, :math:`n \ge 0`; the same for the support with
+  its own friction; the support force is zero from the lift on;
 - squeeze :math:`n \le` the item's damage force; sensor force and torque per axis within
   :math:`\pm 25` N and :math:`\pm 125` mN m; servo angles, rates and torques, platform travel,
   speed and force within their limits;
 - contact: from the close on, the commanded tip is the touching tip pushed into the item by
   :math:`n / k_{contact}` (position-controlled servos squeeze through the item's compliance);
   zero force before;
-- clearance: tip spheres above the support, tips apart, shafts outside the item's extent
-  along the grasp axis over its height.
+- clearance: tip spheres above the support, tips apart, shafts (above the sock) outside the
+  item's extent along the grasp axis over its height, less the dent the sock makes.
 
 Objective: :math:`\sum_k \Delta t_k\,[ w_n (n_0^2 + n_1^2) + w_t \lVert t\rVert^2 + w_\tau
 \tau_n^2 + w_v \lVert v\rVert^2 ]` with the weights of :class:`GraspOptions`: the least
@@ -43,6 +45,16 @@ from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
+PYRAMID_FACES = 8
+#: Limit families that the elastic (diagnostic) problem may relax, and the cost of relaxing
+#: each by one unit of its quantity (N or N m).
+SLACK_FAMILIES = ("sensor force", "sensor torque", "damage force", "servo torque")
+ELASTIC_WEIGHT = {
+    "sensor force": 1e3,
+    "sensor torque": 1e5,
+    "damage force": 1e3,
+    "servo torque": 1e4,
+}
 SENSOR_FORCE_LIMIT = 25.0  # [N] per axis (paper)
 SENSOR_TORQUE_LIMIT = 0.125  # [N m] per axis (paper)
 
@@ -128,6 +140,7 @@ class GraspProblem:
         x: the state at each knot, ``(NX,)`` MX (layout: :data:`STICK`, :data:`FORCE`, ...).
         u: the state rates on each interval, ``(NX,)`` MX.
         x_guess: initial guess of the stick states, ``(K, 6)``.
+        slack: the elastic problem's slack variable per limit family (empty otherwise).
     """
 
     opti: ca.Opti
@@ -136,6 +149,7 @@ class GraspProblem:
     x: list
     u: list
     x_guess: np.ndarray
+    slack: dict = field(default_factory=dict)
 
 
 def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
@@ -143,8 +157,15 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     g = robot.geometry
     tcp = np.array([0.0, 0.0, g.pivot_height + 0.012 + g.stick_length])
     if options.transport:
-        segments = protocol_segments(0.25, translate=0.20, speed=0.2, cycles=3,
-                                     rotate=options.rotate, pivot=tuple(tcp), lift_time=2.0)  # fmt: skip
+        segments = protocol_segments(
+            0.25,
+            translate=0.20,
+            speed=0.2,
+            cycles=3,
+            rotate=options.rotate,
+            pivot=tuple(tcp),
+            lift_time=2.0,
+        )
     else:
         segments = (Segment("translate", options.lift_time, displacement=(0.0, 0.0, options.lift)),)
     yaw = options.item_yaw
@@ -168,15 +189,6 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     )
 
 
-def _mount_frame(robot: Robot, stick: int, points_g: np.ndarray) -> np.ndarray:
-    """Gripper-frame points -> the stick's pivot frame at zero travel."""
-    mount = robot.geometry.mounts[stick]
-    c, s = np.cos(mount.yaw), np.sin(mount.yaw)
-    local = np.asarray(points_g) - np.asarray(mount.position)
-    return np.stack([c * local[..., 0] + s * local[..., 1], -s * local[..., 0] + c * local[..., 1],
-                     local[..., 2]], axis=-1)  # fmt: skip
-
-
 def initial_guess(robot: Robot, scene: Scene) -> np.ndarray:
     """Stick states ``(K, 6)`` along straight tip paths: open -> pre -> touch, then held.
 
@@ -198,7 +210,7 @@ def initial_guess(robot: Robot, scene: Scene) -> np.ndarray:
             else:
                 tips.append(contact.touch)
         try:
-            joints = robot.sticks[stick].ik(_mount_frame(robot, stick, np.array(tips)))
+            joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, np.array(tips)))
         except LimitError as err:
             raise PlanningError(
                 f"stick {stick} cannot reach the {scene.item.name} grasp: {err}",
@@ -208,8 +220,18 @@ def initial_guess(robot: Robot, scene: Scene) -> np.ndarray:
     return np.concatenate(states, axis=1)
 
 
-def build_grasp(robot: Robot, item: Item, options: GraspOptions | None = None) -> GraspProblem:
+def build_grasp(
+    robot: Robot, item: Item, options: GraspOptions | None = None, *, elastic: bool = False
+) -> GraspProblem:
     """Build the grasp NLP (see the module docstring); nothing is solved.
+
+    Args:
+        robot: the robot.
+        item: the item to grasp.
+        options: problem options.
+        elastic: add one slack per limit family (:data:`SLACK_FAMILIES`) so the problem is
+            always feasible; what the slacks take is by how much each limit would have to give.
+            The slacks couple all stages, so elastic problems are for IPOPT.
 
     Raises:
         PlanningError: the grasp poses are out of reach, or the options are invalid.
@@ -247,14 +269,28 @@ def build_grasp(robot: Robot, item: Item, options: GraspOptions | None = None) -
     opti = ca.Opti()
     xs, us = [], []
     cost = 0
+    # Polyhedral friction cones: the regular 8-sided pyramid inscribed in the circular cone,
+    # |t . d_j| <= mu cos(pi/8) n. Linear, so it has no degenerate apex at n = 0 (unlike the
+    # squared second-order cone), and conservative by at most 1 - cos(pi/8) = 7.6 %.
+    angles = np.arange(PYRAMID_FACES) * 2 * np.pi / PYRAMID_FACES
+    pyramid = ca.DM(
+        np.column_stack([np.cos(angles), np.sin(angles)]) / np.cos(np.pi / PYRAMID_FACES)
+    )
+    # Elastic mode (diagnosis): one non-negative slack per limit family, penalised heavily; the
+    # families whose slack stays positive are the limits that make the grasp impossible.
+    slack = {name: 0.0 for name in SLACK_FAMILIES}
+    if elastic:
+        for name in SLACK_FAMILIES:
+            slack[name] = opti.variable()
+            opti.subject_to(slack[name] >= 0)
+            cost += ELASTIC_WEIGHT[name] * slack[name]
     n_knots = len(scene.times)
-    x = opti.variable(NX)
     # At the start nothing touches the item: the support carries its weight.
     resting = -item.mass * GRAVITY
     start = np.concatenate([guess[0], np.zeros(NX - 9), resting])
+    x_next = opti.variable(NX)
     for k in range(n_knots):
-        if k > 0:
-            x = x_next
+        x = x_next
         xs.append(x)
         last = k == n_knots - 1
         u = None
@@ -280,9 +316,9 @@ def build_grasp(robot: Robot, item: Item, options: GraspOptions | None = None) -
             kin = limits[stick]
             f_g = contact.force(f_local)
             rates = ca.DM.zeros(3) if last else u[STICK[stick]]
-            tip, _, _, wrench, theta, margins, rate, torque, pforce, axis = fns[stick](
-                xi, rates, f_g, tn, contact.normal, g_eff
-            )
+            tip, force_point, _, wrench, theta, margins, rate, torque, pforce, axis, _, _ = fns[
+                stick
+            ](xi, rates, f_g, tn, contact.normal, g_eff)
             tips.append(tip)
             opti.subject_to(opti.bounded(kin.travel_limits[0], xi[0], kin.travel_limits[1]))
             opti.subject_to(opti.bounded(kin.pitch.limits[0], theta[0], kin.pitch.limits[1]))
@@ -290,39 +326,52 @@ def build_grasp(robot: Robot, item: Item, options: GraspOptions | None = None) -
             opti.subject_to(margins >= 1e-8)
             tip_z_world = base.position[2] + ca.DM(r_wg[2]).T @ tip
             opti.subject_to(tip_z_world >= lowest_tip)
-            # shafts outside the item's extent along the grasp axis, over its height
+            # The shaft above the sock stays outside the item's extent along the grasp axis,
+            # over the item's height; the item is dented by the sock's penetration n / k there.
             side = -1.0 if stick == 0 else 1.0
-            for dist in np.linspace(0.0, top + g.sock_radius, 4):
+            dent = f_local[2] / item.contact_stiffness
+            for dist in np.linspace(g.sock_radius, top + g.sock_radius, 3):
                 reach = side * (tip[0] - dist * axis[0] - scene.com_in_gripper[0])
-                opti.subject_to(reach >= half_width[stick] + g.stick_radius)
+                opti.subject_to(reach >= half_width[stick] + g.stick_radius - dent)
             if k == k_pre:
                 opti.subject_to(tip == ca.DM(contact.pre))
             fn = f_local[2]
-            if k >= k_touch:
+            if k == k_touch:
+                # Touching with no force yet; the cones below degenerate at f = 0, so the
+                # squeeze only starts at the next knot.
+                opti.subject_to(tip == ca.DM(contact.touch))
+                opti.subject_to(ca.vertcat(f_local, tn) == 0)
+            elif k > k_touch:
                 pushed = ca.DM(contact.touch) + fn / item.contact_stiffness * ca.DM(contact.normal)
                 opti.subject_to(tip == pushed)
                 opti.subject_to(fn >= 0)
-                opti.subject_to(f_local[0] ** 2 + f_local[1] ** 2 <= (mu * fn) ** 2)
-                opti.subject_to(tn**2 <= (mu_t * fn) ** 2)
-                opti.subject_to(fn <= item.damage_force)
+                opti.subject_to(pyramid @ f_local[:2] <= mu * fn)
+                opti.subject_to(opti.bounded(-mu_t * fn, tn, mu_t * fn))
+                opti.subject_to(fn <= item.damage_force + slack["damage force"])
             elif k > 0:  # knot 0 is fixed whole by the start constraint
                 opti.subject_to(ca.vertcat(f_local, tn) == 0)
-            opti.subject_to(opti.bounded(-SENSOR_FORCE_LIMIT, wrench[:3], SENSOR_FORCE_LIMIT))
-            opti.subject_to(opti.bounded(-SENSOR_TORQUE_LIMIT, wrench[3:], SENSOR_TORQUE_LIMIT))
-            opti.subject_to(opti.bounded(-horn_torque, torque, horn_torque))
+            force_limit = SENSOR_FORCE_LIMIT + slack["sensor force"]
+            torque_limit = SENSOR_TORQUE_LIMIT + slack["sensor torque"]
+            servo_limit = horn_torque + slack["servo torque"]
+            opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
+            opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
+            opti.subject_to(opti.bounded(-servo_limit, torque, servo_limit))
             opti.subject_to(opti.bounded(-platform_force, pforce, platform_force))
             if not last:
                 opti.subject_to(opti.bounded(-horn_speed, rate, horn_speed))
                 opti.subject_to(opti.bounded(-platform_speed, rates[0], platform_speed))
             total_force = total_force + f_g
-            lever = ca.DM(contact.point - scene.com_in_gripper)
+            # The force acts where the sock touches: tip + r_sock n (the sensor model's point too).
+            lever = force_point - ca.DM(scene.com_in_gripper)
             total_moment = total_moment + ca.cross(lever, f_g) + tn * ca.DM(contact.normal)
-            cost += weight_dt[k] * (w["squeeze"] * fn**2 + w["torsion"] * tn**2
-                                    + w["tangential"] * (f_local[0] ** 2 + f_local[1] ** 2))  # fmt: skip
+            tangential = f_local[0] ** 2 + f_local[1] ** 2
+            cost += weight_dt[k] * (
+                w["squeeze"] * fn**2 + w["torsion"] * tn**2 + w["tangential"] * tangential
+            )
         opti.subject_to(tips[1][0] - tips[0][0] >= 2 * g.sock_radius)
         # ---- support and item Newton-Euler
         fs = x[SUPPORT]
-        if k < k_touch:
+        if k <= k_touch:
             # Untouched, the item rests: the support carries its weight. (Newton-Euler would say
             # the same with a moment row that reads 0 = 0, which solvers that need full-rank
             # equality Jacobians, like FATROP, do not accept.)
@@ -333,7 +382,7 @@ def build_grasp(robot: Robot, item: Item, options: GraspOptions | None = None) -
             opti.subject_to(fs == 0)
         else:
             opti.subject_to(fs[2] >= 0)
-            opti.subject_to(fs[0] ** 2 + fs[1] ** 2 <= (mu_s * fs[2]) ** 2)
+            opti.subject_to(pyramid @ fs[:2] <= mu_s * fs[2])
         fs_g = ca.DM(r_wg.T) @ fs
         below = r_wg.T @ np.array([0.0, 0.0, -0.5 * item.dimensions[2]])  # support point - COM
         total_force = total_force + fs_g
@@ -346,10 +395,10 @@ def build_grasp(robot: Robot, item: Item, options: GraspOptions | None = None) -
     opti.minimize(cost)
     for k in range(n_knots):
         opti.set_initial(xs[k][:6], guess[k])
-        opti.set_initial(xs[k][FORCE[0]][2], 0.1 if k >= k_touch else 0.0)
-        opti.set_initial(xs[k][FORCE[1]][2], 0.1 if k >= k_touch else 0.0)
+        opti.set_initial(xs[k][FORCE[0]][2], 0.1 if k > k_touch else 0.0)
+        opti.set_initial(xs[k][FORCE[1]][2], 0.1 if k > k_touch else 0.0)
         opti.set_initial(xs[k][SUPPORT], resting if k < k_lift else np.zeros(3))
-    return GraspProblem(opti, scene, options, xs, us, guess)
+    return GraspProblem(opti, scene, options, xs, us, guess, slack if elastic else {})
 
 
 def _extent_along_x(scene: Scene) -> tuple[float, float]:

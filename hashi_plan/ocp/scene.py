@@ -153,8 +153,16 @@ def make_scene(
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(normal, t1)
         touch = point - sock_radius * normal
-        contacts.append(Contact(point, normal, (t1, t2), touch, touch - pre_gap * normal,
-                                touch - open_distance * normal))  # fmt: skip
+        contacts.append(
+            Contact(
+                point,
+                normal,
+                (t1, t2),
+                touch,
+                touch - pre_gap * normal,
+                touch - open_distance * normal,
+            )
+        )
 
     motion_start = durations["approach"] + durations["close"] + durations["squeeze"]
     motion = BaseMotion(tuple(base_position), tuple(map(tuple, GRIPPER_DOWN)), segments)

@@ -11,7 +11,8 @@ Inputs (gripper frame G, SI units):
 
 Outputs: the tip (sphere centre) and contact point :math:`p_c = p_{tip} + r_{sock} n`; the
 unit stick direction in the pivot frame; the sensor wrench; servo angles, margins, rates and
-torques; the platform force; and the unit stick direction in G.
+torques; the platform force; the unit stick direction in G; the sensor frame's rotation and
+origin in G.
 
 **Sensor wrench**: the load on the stick below the sensor, about the sensor origin, in the
 sensor frame S: :math:`F = -f + m_{rod} g_{eff}`,
@@ -100,12 +101,36 @@ def stick_function(robot: Robot, stick: int) -> ca.Function:
     return ca.Function(
         f"stick{stick}",
         [x, xdot, f, tau_n, n, g_eff],
-        [tip.translation, contact, u_pivot, wrench, theta, margins, servo_rate, servo_torque,
-         generalised[0], axis_g],
+        [
+            tip.translation,
+            contact,
+            u_pivot,
+            wrench,
+            theta,
+            margins,
+            servo_rate,
+            servo_torque,
+            generalised[0],
+            axis_g,
+            sensor.rotation,
+            sensor.translation,
+        ],
         ["x", "xdot", "f", "tau_n", "n", "g_eff"],
-        ["tip", "contact", "u", "wrench", "theta", "margins", "servo_rate", "servo_torque",
-         "platform_force", "axis"],
-    )  # fmt: skip
+        [
+            "tip",
+            "contact",
+            "u",
+            "wrench",
+            "theta",
+            "margins",
+            "servo_rate",
+            "servo_torque",
+            "platform_force",
+            "axis",
+            "sensor_rotation",
+            "sensor_origin",
+        ],
+    )
 
 
 def tree_coordinates(robot: Robot, stick: int, joints: np.ndarray) -> np.ndarray:

@@ -77,6 +77,22 @@ class Robot:
         rotated = Rotation.from_euler("z", mount.yaw).apply(points.reshape(-1, 3))
         return rotated.reshape(points.shape) + np.asarray(mount.position)
 
+    def tip_in_mount(self, stick: int, tip_in_gripper: ArrayLike) -> NDArray[np.float64]:
+        """The inverse of :meth:`tip_in_gripper`: gripper-frame points ``(..., 3)`` -> the
+        stick's pivot frame at zero travel [m]."""
+        mount = self.geometry.mounts[_stick_index(stick)]
+        points = np.asarray(tip_in_gripper, dtype=float) - np.asarray(mount.position)
+        rotated = Rotation.from_euler("z", -mount.yaw).apply(points.reshape(-1, 3))
+        return rotated.reshape(points.shape)
+
+    def pivot_in_gripper(self, stick: int) -> NDArray[np.float64]:
+        """4x4 transform of a stick's pivot frame at zero travel in the gripper frame."""
+        mount = self.geometry.mounts[_stick_index(stick)]
+        transform = np.eye(4)
+        transform[:3, :3] = Rotation.from_euler("z", mount.yaw).as_matrix()
+        transform[:3, 3] = mount.position
+        return transform
+
 
 def load_robot(profile: str | None = None, *, robot_dir: str | Path | None = None) -> Robot:
     """Load the HASHI robot of one profile.

@@ -1,0 +1,430 @@
+"""Solve the grasp problem and turn the solution into a :class:`~hashi_plan.plan.Plan`.
+
+``plan_grasp`` is the thin wrapper a user calls. Before solving it checks the necessary
+condition that decides most infeasible grasps in closed form: the squeeze friction needs
+against the squeeze the sensor torque, sensor force and damage limits allow. After solving it
+re-checks the plan with :func:`hashi_plan.plan.check.check_plan`; a plan that violates a limit is
+never returned.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import PlanningError
+from hashi_plan.items import Item
+from hashi_plan.ocp.grasp import (
+    FORCE,
+    NX,
+    SENSOR_FORCE_LIMIT,
+    SENSOR_TORQUE_LIMIT,
+    STICK,
+    SUPPORT,
+    TORSION,
+    GraspOptions,
+    GraspProblem,
+    build_grasp,
+)
+from hashi_plan.ocp.scene import GRAVITY, Scene
+from hashi_plan.ocp.stick_model import rod_mass, stick_function, tree_coordinates
+from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.robot.model import Robot
+
+
+def plan_grasp(
+    robot: Robot, item: Item, options: GraspOptions | None = None, *, warm_start: Plan | None = None
+) -> Plan:
+    """Plan a force-limited grasp, lift and (optionally) transport of ``item``.
+
+    Raises:
+        PlanningError: no grasp satisfies the limits (the message names the binding limit and
+            by how much), or the solver failed (with its status).
+    """
+    options = options or GraspOptions()
+    problem = build_grasp(robot, item, options)
+    check_squeeze_budget(robot, problem.scene, options)
+    return solve_grasp(robot, problem, warm_start=warm_start)
+
+
+def solver_options(options: GraspOptions) -> tuple[dict, dict]:
+    """CasADi plugin options and solver options for ``options.solver``."""
+    if options.solver == "fatrop":
+        return (
+            {
+                "expand": True,
+                "structure_detection": "auto",
+                "print_time": False,
+                "fatrop": {
+                    "print_level": 0,
+                    "max_iter": options.max_iterations,
+                    "constr_viol_tol": 1e-10,
+                    "tol": 1e-8,
+                },
+            },
+            {},
+        )
+    return (
+        {"expand": True, "print_time": False},
+        {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": options.max_iterations,
+            "constr_viol_tol": 1e-10,
+            "tol": 1e-8,
+        },
+    )
+
+
+def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None = None) -> Plan:
+    """Solve a built grasp problem and assemble the plan.
+
+    Args:
+        robot: the robot the problem was built for.
+        problem: from :func:`~hashi_plan.ocp.grasp.build_grasp`.
+        warm_start: a previous plan with the same knots; its states seed the solver.
+
+    Raises:
+        PlanningError: the solver failed or returned a plan that violates a limit.
+    """
+    from hashi_plan.plan.check import check_plan
+
+    opti = problem.opti
+    plugin, solver = solver_options(problem.options)
+    opti.solver(problem.options.solver, plugin, solver)
+    if warm_start is not None:
+        _seed(robot, problem, warm_start)
+    start = time.perf_counter()
+    try:
+        solution = opti.solve()
+        status = str(solution.stats().get("return_status", "success"))
+        iterations = int(solution.stats().get("iter_count", -1))
+    except RuntimeError as err:
+        stats = opti.stats()
+        status = str(stats.get("return_status", "unknown"))
+        raise diagnose(robot, problem, status) from err
+    elapsed = time.perf_counter() - start
+    states = np.array([np.asarray(solution.value(x)).ravel() for x in problem.x])
+    info = {
+        "name": problem.options.solver,
+        "status": status,
+        "iterations": iterations,
+        "solve_time_s": elapsed,
+    }
+    plan = assemble_plan(robot, problem.scene, problem.options, states, info)
+    violations = check_plan(plan)
+    if violations:
+        raise PlanningError(
+            "the solver returned a plan that violates limits: " + "; ".join(violations[:5]),
+            status=status,
+        )
+    return plan
+
+
+UNITS = {"sensor force": "N", "sensor torque": "N m", "damage force": "N", "servo torque": "N m"}
+
+
+def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
+    """Explain a failed grasp: solve the elastic problem and name the limit that must give.
+
+    Returns:
+        The :class:`PlanningError` to raise: the binding limit family, what the best grasp
+        needs of it against what it allows, and the squeeze that grasp uses.
+    """
+    from dataclasses import replace
+
+    item, options = problem.scene.item, problem.options
+    head = f"no grasp of {item.name} within the limits ({options.solver} status {status!r})"
+    elastic = build_grasp(robot, item, replace(options, solver="ipopt"), elastic=True)
+    plugin, solver = solver_options(elastic.options)
+    elastic.opti.solver("ipopt", plugin, solver)
+    try:
+        solution = elastic.opti.solve()
+    except RuntimeError:
+        return PlanningError(
+            head + "; even with every limit relaxed no motion was found", status=status
+        )
+    slack = {name: float(solution.value(var)) for name, var in elastic.slack.items()}
+    limits = {
+        "sensor force": SENSOR_FORCE_LIMIT,
+        "sensor torque": SENSOR_TORQUE_LIMIT,
+        "damage force": item.damage_force,
+        "servo torque": options.servo_torque_margin * robot.geometry.horn_servo_torque,
+    }
+    name = max(slack, key=lambda k: slack[k] / limits[k])
+    squeeze = max(float(solution.value(x[FORCE[i]][2])) for x in elastic.x for i in (0, 1))
+    if slack[name] / limits[name] < 1e-6:
+        return PlanningError(
+            head + "; a relaxed problem needs no relaxation, so the failure is "
+            "numerical: try the other solver",
+            status=status,
+        )
+    unit = UNITS[name]
+    return PlanningError(
+        f"{head}: the {name} limit binds; the best grasp needs {limits[name] + slack[name]:.3g} "
+        f"{unit} where the limit allows {limits[name]:.3g} {unit} (over by {slack[name]:.3g} "
+        f"{unit}) with {squeeze:.3g} N squeeze",
+        limit=name,
+        needed=limits[name] + slack[name],
+        allowed=limits[name],
+        status=status,
+    )
+
+
+def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> None:
+    if plan.knots != len(problem.x):
+        raise PlanningError(f"warm start has {plan.knots} knots, the problem {len(problem.x)}")
+    for k, x in enumerate(problem.x):
+        guess = np.zeros(NX)
+        for stick in (0, 1):
+            guess[STICK[stick]] = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])
+            r_cg = np.column_stack(
+                [*problem.scene.contacts[stick].tangents, problem.scene.contacts[stick].normal]
+            )
+            r_wg = Rotation.from_quat(plan.base_quaternion[k], scalar_first=True).as_matrix()
+            guess[FORCE[stick]] = r_cg.T @ r_wg.T @ plan.sticks[stick].contact_force[k]
+            guess[TORSION[stick]] = plan.sticks[stick].contact_torsion[k]
+        guess[SUPPORT] = plan.support_force[k]
+        problem.opti.set_initial(x, guess)
+
+
+def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> None:
+    """Refuse in closed form a grasp whose friction needs more squeeze than the limits allow.
+
+    Needed: once the support lets go, the sticks carry ``F = -m g_eff``. Its part across the
+    grasp axis is carried by friction, at most ``(mu/s)(n0 + n1)``, and its part along the axis
+    is ``n0 - n1``, so the larger normal force is at least ``(|F_perp| s / mu + |F_par|) / 2``.
+    Allowed: the squeeze at which the sensor torque (or force) of a pure normal force reaches its
+    limit at the touching pose, the item's damage force. The allowance ignores the tangential
+    forces' own sensor load, so it is an upper bound: a grasp refused here is impossible.
+
+    Raises:
+        PlanningError: naming the binding limit, the squeeze needed and the squeeze allowed.
+    """
+    item = scene.item
+    mu = item.friction / options.friction_margin
+    axis = scene.contacts[1].normal
+    needed, when = 0.0, 0.0
+    for k, t in enumerate(scene.times):
+        if k < scene.index("lift"):
+            continue
+        base = scene.base(t)
+        load = (
+            -item.mass * base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
+        )
+        along = float(load @ axis)
+        across = float(np.linalg.norm(load - along * axis))
+        value = 0.5 * (across / mu + abs(along))
+        if value > needed:
+            needed, when = value, float(t)
+    allowed = {"damage force": item.damage_force}
+    for stick in (0, 1):
+        joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, scene.contacts[stick].touch))
+        x = tree_coordinates(robot, stick, joints)
+        f = stick_function(robot, stick)
+        normal = scene.contacts[stick].normal
+        g_eff = scene.base(0.0).rotation.T @ GRAVITY
+        w0 = np.asarray(f(x, np.zeros(3), np.zeros(3), 0.0, normal, g_eff)[3]).ravel()
+        w1 = np.asarray(f(x, np.zeros(3), normal, 0.0, normal, g_eff)[3]).ravel() - w0
+        for name, rows, limit in (
+            ("sensor force", slice(0, 3), SENSOR_FORCE_LIMIT),
+            ("sensor torque", slice(3, 6), SENSOR_TORQUE_LIMIT),
+        ):
+            per_newton = np.abs(w1[rows])
+            room = limit - np.abs(w0[rows])
+            with np.errstate(divide="ignore"):
+                value = float(np.min(np.where(per_newton > 0, room / per_newton, np.inf)))
+            allowed[name] = min(allowed.get(name, np.inf), value)
+    limit, value = min(allowed.items(), key=lambda kv: kv[1])
+    if needed > value:
+        raise PlanningError(
+            f"grasping {item.name} needs {needed:.3g} N squeeze at a contact (friction "
+            f"{item.friction:g} with margin {options.friction_margin:g}, at t = {when:.2f} s); "
+            f"the {limit} limit allows {value:.3g} N",
+            limit=limit,
+            needed=needed,
+            allowed=value,
+        )
+
+
+def assemble_plan(
+    robot: Robot, scene: Scene, options: GraspOptions, states: np.ndarray, solver: dict
+) -> Plan:
+    """Build the plan from the solved states ``(K, NX)``: every quantity in the world frame."""
+    fns = [stick_function(robot, 0), stick_function(robot, 1)]
+    times = scene.times
+    k_touch, item = scene.index("squeeze"), scene.item
+    bases = [scene.base(t) for t in times]
+    r_wi = [b.rotation @ scene.item_rotation_in_gripper for b in bases]
+    sticks = []
+    for stick in (0, 1):
+        contact = scene.contacts[stick]
+        keys = ("joints", "tip", "point", "surface", "normal", "force", "origin", "quat", "wrench")
+        rows: dict[str, list] = {key: [] for key in keys}
+        for k, base in enumerate(bases):
+            x = states[k, STICK[stick]]
+            f_g = contact.force(states[k, FORCE[stick]])
+            g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
+            out = fns[stick](x, np.zeros(3), f_g, states[k, TORSION[stick]], contact.normal, g_eff)
+            tip, point, wrench, theta, origin = (
+                np.asarray(out[i]).ravel() for i in (0, 1, 3, 4, 11)
+            )
+            sensor_rotation = np.asarray(out[10])
+            rows["joints"].append([x[0], *theta])
+            rows["tip"].append(base.position + base.rotation @ tip)
+            rows["point"].append(base.position + base.rotation @ point)
+            rows["surface"].append(base.position + base.rotation @ contact.point)
+            rows["normal"].append(base.rotation @ contact.normal)
+            rows["force"].append(base.rotation @ f_g)
+            rows["origin"].append(base.position + base.rotation @ origin)
+            world_sensor = Rotation.from_matrix(base.rotation @ sensor_rotation)
+            rows["quat"].append(world_sensor.as_quat(scalar_first=True))
+            rows["wrench"].append(wrench)
+        joints = np.array(rows["joints"])
+        sticks.append(
+            StickTrajectory(
+                joints=joints,
+                ticks=robot.joints_to_ticks(stick, joints),
+                tip=np.array(rows["tip"]),
+                contact_active=np.arange(len(times)) >= k_touch,  # touching from k_touch on
+                contact_point=np.array(rows["point"]),
+                contact_surface_point=np.array(rows["surface"]),
+                contact_normal=np.array(rows["normal"]),
+                contact_force=np.array(rows["force"]),
+                contact_torsion=states[:, TORSION[stick]].copy(),
+                sensor_origin=np.array(rows["origin"]),
+                sensor_quaternion=np.array(rows["quat"]),
+                sensor_wrench=np.array(rows["wrench"]),
+            )
+        )
+    com = np.array([b.position + b.rotation @ scene.com_in_gripper for b in bases])
+    return Plan(
+        kind="grasp",
+        t=times.copy(),
+        phases=scene.phases,
+        base_position=np.array([b.position for b in bases]),
+        base_quaternion=np.array(
+            [Rotation.from_matrix(b.rotation).as_quat(scalar_first=True) for b in bases]
+        ),
+        object_position=com,
+        object_quaternion=np.array(
+            [Rotation.from_matrix(r).as_quat(scalar_first=True) for r in r_wi]
+        ),
+        object_velocity=np.array(
+            [b.velocity + b.rotation @ np.cross(b.omega, scene.com_in_gripper) for b in bases]
+        ),
+        object_acceleration=np.array([b.point_acceleration(scene.com_in_gripper) for b in bases]),
+        object_angular_velocity=np.array([b.rotation @ b.omega for b in bases]),
+        object_angular_acceleration=np.array([b.rotation @ b.alpha for b in bases]),
+        support_force=states[:, SUPPORT].copy(),
+        sticks=(sticks[0], sticks[1]),
+        geometry=plan_geometry(robot),
+        item=_item_dict(item),
+        limits=plan_limits(robot, scene, options),
+        solver=solver,
+        options={k: v for k, v in asdict(options).items()},
+    )
+
+
+def plan_geometry(robot: Robot) -> dict:
+    """The ``geometry`` block of a plan file."""
+    g = robot.geometry
+    m_rod, rod_centre = rod_mass(robot)
+    return {
+        "profile": g.profile,
+        "l_c": g.stick_length,
+        "l_j": g.linkage_length,
+        "l_p": g.pitch_horn_length,
+        "l_y": g.yaw_horn_length,
+        "servo_offset": g.servo_offset,
+        "sock_radius": g.sock_radius,
+        "stick_radius": g.stick_radius,
+        "ft_sensor_offset": g.ft_sensor_offset,
+        "rod_mass": m_rod,
+        "rod_centre": rod_centre,
+        "sticks": [_stick_geometry(robot, k) for k in (0, 1)],
+    }
+
+
+def _stick_geometry(robot: Robot, stick: int) -> dict:
+    """Per-stick geometry of a plan file: enough to redo the closed-form kinematics and the
+    tick conversion from the file alone."""
+    kin = robot.sticks[stick]
+    horns = {}
+    for horn in (kin.pitch, kin.yaw):
+        horns[horn.name] = {
+            "axis_point": list(horn.axis_point),
+            "axis": list(horn.axis),
+            "zero_dir": list(horn.zero_dir),
+            "length": horn.length,
+            "lever": horn.lever,
+            "linkage": horn.linkage,
+            "branch": horn.branch,
+            "limits": list(horn.limits),
+        }
+    servos = {}
+    for role in ("linear", "pitch", "yaw"):
+        servo = robot.servos.servo(stick, role)
+        servos[role] = {
+            "id": servo.id,
+            "sign": servo.sign,
+            "zero": servo.zero,
+            "tick_min": servo.tick_min,
+            "tick_max": servo.tick_max,
+            "ticks_per_unit": servo.ticks_per_unit,
+        }
+    return {
+        "pivot_in_gripper": robot.pivot_in_gripper(stick).tolist(),
+        "axes": {"pitch": list(kin.pitch.axis), "yaw": list(kin.yaw.axis)},
+        "horns": horns,
+        "branch": kin.branch,
+        "travel_limits": list(kin.travel_limits),
+        "servos": servos,
+    }
+
+
+def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
+    """The ``limits`` block: every value the planner enforced."""
+    g = robot.geometry
+    return {
+        "sensor_force": SENSOR_FORCE_LIMIT,
+        "sensor_torque": SENSOR_TORQUE_LIMIT,
+        "friction_margin": options.friction_margin,
+        "damage_force": scene.item.damage_force,
+        "travel": [list(robot.sticks[k].travel_limits) for k in (0, 1)],
+        "pitch": [list(robot.sticks[k].pitch.limits) for k in (0, 1)],
+        "yaw": [list(robot.sticks[k].yaw.limits) for k in (0, 1)],
+        "horn_speed": options.servo_speed_margin * g.horn_servo_speed,
+        "horn_torque": options.servo_torque_margin * g.horn_servo_torque,
+        "platform_speed": options.platform_margin
+        * g.linear_servo_speed
+        * g.leadscrew_lead
+        / (2 * np.pi),
+        "platform_force": options.platform_margin
+        * g.linear_servo_torque
+        * 2
+        * np.pi
+        / g.leadscrew_lead,
+        "support_height": scene.support_height,
+        "support_clearance": options.support_clearance,
+        "gravity": GRAVITY.tolist(),
+    }
+
+
+def _item_dict(item: Item) -> dict:
+    return {
+        "name": item.name,
+        "shape": item.shape,
+        "axis": item.axis,
+        "dimensions": list(item.dimensions),
+        "mass": item.mass,
+        "inertia": list(item.inertia),
+        "friction": item.friction,
+        "support_friction": item.support_friction,
+        "torsional_friction": item.torsional_friction,
+        "contact_stiffness": item.contact_stiffness,
+        "damage_force": item.damage_force,
+    }

@@ -1,0 +1,219 @@
+"""Re-check every constraint of a plan from the plan file alone, in NumPy.
+
+This is the independent twin of the CasADi problem: it rebuilds the closed-form kinematics and
+the tick conversion from the file's ``geometry`` block, and recomputes the physics from the
+stored trajectories (world frame):
+
+- kinematics: ``FK(joints)`` mapped through ``pivot_in_gripper`` and the base pose is ``tip``;
+  ticks are the rounded joint values and lie within the tick limits;
+- joint ranges, servo and platform speeds (finite differences), servo torques
+  (``tau = J^T (-f)`` through the closed-form Jacobian);
+- contact: inactive contacts carry no force; active ones have the tip on the normal line through
+  the contact point, pushed in by ``f_n / k``; friction cones with margin; damage force;
+- support: a cone while it carries the item, zero from the lift on;
+- item Newton-Euler: ``m (a - g) = sum f`` and
+  ``sum (p - c) x f + tau n = I_w alpha + omega x I_w omega``;
+- sensor wrench: recomputed from the contact force, the sensor pose and the rod's apparent
+  weight (gravity minus the item's acceleration, as the planner models it), and within limits;
+- clearance: tip spheres above the support.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.kinematics.horn import Horn
+from hashi_plan.kinematics.stick import StickKinematics
+from hashi_plan.plan.schema import Plan
+
+#: Tolerances of the re-check: positions [m], forces [N], torques [N m], and relative slack on
+#: rates and servo torques, which the file only gives through finite differences and the
+#: tip-point Jacobian.
+TOL = {"position": 1e-6, "force": 1e-6, "torque": 1e-7, "rate": 0.03, "servo_torque": 0.05}
+
+
+def stick_kinematics_from_plan(plan: Plan, stick: int) -> StickKinematics:
+    """The closed-form kinematics of a stick, rebuilt from the plan's geometry block."""
+    g = plan.geometry["sticks"][stick]
+    horns = {}
+    for name, h in g["horns"].items():
+        horns[name] = Horn(
+            name=name,
+            axis_point=tuple(h["axis_point"]),
+            axis=tuple(h["axis"]),
+            zero_dir=tuple(h["zero_dir"]),
+            length=h["length"],
+            lever=h["lever"],
+            linkage=h["linkage"],
+            branch=h["branch"],
+            limits=tuple(h["limits"]),
+        )
+    return StickKinematics(
+        stick_length=plan.geometry["l_c"],
+        travel_limits=tuple(g["travel_limits"]),
+        pitch=horns["pitch"],
+        yaw=horns["yaw"],
+        branch=g["branch"],
+    )
+
+
+def check_plan(plan: Plan) -> list[str]:
+    """All violated constraints of ``plan``, as readable lines (empty: the plan is sound)."""
+    out: list[str] = []
+    lim, item, geo = plan.limits, plan.item, plan.geometry
+    r_wg = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
+    gravity = np.asarray(lim["gravity"])
+    g_eff = gravity - plan.object_acceleration  # apparent gravity, world
+    mu = item["friction"] / lim["friction_margin"]
+    mu_t = item["torsional_friction"] / lim["friction_margin"]
+    mu_s = item["support_friction"] / lim["friction_margin"]
+    dt = np.diff(plan.t)
+
+    def report(name: str, excess: np.ndarray, tol: float) -> None:
+        excess = np.asarray(excess, dtype=float)
+        if excess.size and np.max(excess) > tol:
+            k = int(np.unravel_index(np.argmax(excess), excess.shape)[0])
+            out.append(f"{name} exceeded by {np.max(excess):.3g} at t = {plan.t[k]:.3f} s")
+
+    total_force = plan.support_force.copy()
+    c = plan.object_position
+    below = np.array([0.0, 0.0, -0.5 * item["dimensions"][2]])
+    total_moment = np.cross(np.broadcast_to(below, c.shape), plan.support_force)
+    for index, stick in enumerate(plan.sticks):
+        kin = stick_kinematics_from_plan(plan, index)
+        geom = geo["sticks"][index]
+        q = stick.joints
+        pivot = np.asarray(geom["pivot_in_gripper"])
+        tip_mount = kin.fk(q)
+        tip_g = tip_mount @ pivot[:3, :3].T + pivot[:3, 3]
+        tip_w = np.einsum("kij,kj->ki", r_wg, tip_g) + plan.base_position
+        report(
+            f"stick {index} kinematics (tip)",
+            np.linalg.norm(tip_w - stick.tip, axis=1),
+            TOL["position"],
+        )
+        for column, role in enumerate(("linear", "pitch", "yaw")):
+            s = geom["servos"][role]
+            ticks = np.rint(s["zero"] + s["sign"] * s["ticks_per_unit"] * q[:, column])
+            report(f"stick {index} {role} ticks", np.abs(ticks - stick.ticks[:, column]), 0.0)
+            report(
+                f"stick {index} {role} tick limits",
+                np.maximum(s["tick_min"] - ticks, ticks - s["tick_max"]),
+                0.0,
+            )
+        for column, (lo, hi) in enumerate([kin.travel_limits, kin.pitch.limits, kin.yaw.limits]):
+            report(
+                f"stick {index} joint {column} range",
+                np.maximum(lo - q[:, column], q[:, column] - hi),
+                1e-9,
+            )
+        rates = np.diff(q, axis=0) / dt[:, None]
+        report(
+            f"stick {index} horn speed",
+            np.abs(rates[:, 1:]) - lim["horn_speed"] * (1 + TOL["rate"]),
+            0.0,
+        )
+        report(
+            f"stick {index} platform speed",
+            np.abs(rates[:, 0]) - lim["platform_speed"] * (1 + TOL["rate"]),
+            0.0,
+        )
+        # servo torques: tau = J^T (-f) with the force in the pivot frame
+        r_gp = pivot[:3, :3]
+        f_mount = np.einsum("ji,kj->ki", r_gp, np.einsum("kji,kj->ki", r_wg, stick.contact_force))
+        jac = kin.jacobian(q)
+        torque = np.einsum("kij,ki->kj", jac, -f_mount)
+        report(
+            f"stick {index} servo torque",
+            np.abs(torque[:, 1:]) - lim["horn_torque"] * (1 + TOL["servo_torque"]),
+            0.0,
+        )
+        # contact
+        f, n = stick.contact_force, stick.contact_normal
+        fn = np.einsum("ki,ki->k", f, n)
+        ft = np.linalg.norm(f - fn[:, None] * n, axis=1)
+        active = stick.contact_active
+        report(
+            f"stick {index} force while not touching",
+            np.where(active, 0.0, np.linalg.norm(f, axis=1) + np.abs(stick.contact_torsion)),
+            TOL["force"],
+        )
+        on_sock = stick.tip + geo["sock_radius"] * n
+        report(
+            f"stick {index} contact point on the sock",
+            np.linalg.norm(stick.contact_point - on_sock, axis=1),
+            TOL["position"],
+        )
+        pushed = stick.contact_surface_point + (fn / item["contact_stiffness"])[:, None] * n
+        report(
+            f"stick {index} contact penetration",
+            np.where(active, np.linalg.norm(stick.contact_point - pushed, axis=1), 0.0),
+            TOL["position"],
+        )
+        report(f"stick {index} normal force >= 0", np.where(active, -fn, 0.0), TOL["force"])
+        report(f"stick {index} friction cone", np.where(active, ft - mu * fn, 0.0), TOL["force"])
+        report(
+            f"stick {index} torsional friction",
+            np.where(active, np.abs(stick.contact_torsion) - mu_t * fn, 0.0),
+            TOL["torque"],
+        )
+        report(f"stick {index} damage force", fn - item["damage_force"], TOL["force"])
+        # sensor wrench
+        r_ws = Rotation.from_quat(stick.sensor_quaternion, scalar_first=True).as_matrix()
+        axis = r_ws[:, :, 2]
+        origin = stick.sensor_origin
+        rod_point = origin + (geo["ft_sensor_offset"] + geo["rod_centre"]) * axis
+        weight = geo["rod_mass"] * g_eff
+        force = -f + weight
+        torque_s = (
+            np.cross(stick.contact_point - origin, -f)
+            - stick.contact_torsion[:, None] * n
+            + np.cross(rod_point - origin, weight)
+        )
+        wrench = np.concatenate(
+            [np.einsum("kji,kj->ki", r_ws, force), np.einsum("kji,kj->ki", r_ws, torque_s)], axis=1
+        )
+        report(
+            f"stick {index} sensor wrench model",
+            np.abs(wrench - stick.sensor_wrench),
+            TOL["torque"],
+        )
+        report(
+            f"stick {index} sensor force limit", np.abs(wrench[:, :3]) - lim["sensor_force"], 1e-9
+        )
+        report(
+            f"stick {index} sensor torque limit", np.abs(wrench[:, 3:]) - lim["sensor_torque"], 1e-9
+        )
+        lowest = lim["support_height"] + geo["sock_radius"] + lim["support_clearance"]
+        report(f"stick {index} support clearance", lowest - stick.tip[:, 2], 1e-9)
+        total_force = total_force + f
+        total_moment = (
+            total_moment + np.cross(stick.contact_point - c, f) + stick.contact_torsion[:, None] * n
+        )
+    # support
+    fs = plan.support_force
+    lifted = np.array([p in ("lift", "transport") for p in plan.phases])
+    report(
+        "support force after lift-off",
+        np.where(lifted, np.linalg.norm(fs, axis=1), 0.0),
+        TOL["force"],
+    )
+    report("support normal force >= 0", -fs[:, 2], TOL["force"])
+    report(
+        "support friction cone", np.linalg.norm(fs[:, :2], axis=1) - mu_s * fs[:, 2], TOL["force"]
+    )
+    # item Newton-Euler
+    report(
+        "item force balance",
+        np.linalg.norm(total_force + item["mass"] * g_eff, axis=1),
+        TOL["force"],
+    )
+    r_wi = Rotation.from_quat(plan.object_quaternion, scalar_first=True).as_matrix()
+    inertia_w = np.einsum("kij,j,klj->kil", r_wi, np.asarray(item["inertia"]), r_wi)
+    w, a = plan.object_angular_velocity, plan.object_angular_acceleration
+    euler = np.einsum("kij,kj->ki", inertia_w, a) + np.cross(
+        w, np.einsum("kij,kj->ki", inertia_w, w)
+    )
+    report("item moment balance", np.linalg.norm(total_moment - euler, axis=1), TOL["torque"])
+    return out

@@ -1,0 +1,287 @@
+"""The plan file: schema ``hashi-plan/1``, JSON, world frame, SI units, K time points.
+
+Top-level keys (arrays have K rows, one per time point):
+
+- ``schema`` ``"hashi-plan/1"``; ``kind`` (``"grasp"``, ...); ``frame`` (a reminder: world, z up).
+- ``t`` [s]; ``phases`` (phase name per time point).
+- ``base``: ``position`` [m], ``quaternion_wxyz`` — the gripper frame (top of the base plate, z
+  toward the tips) in the world.
+- ``object``: ``position`` [m] and ``quaternion_wxyz`` of the item's centre of mass frame, its
+  ``velocity`` [m/s], ``acceleration`` [m/s^2], ``angular_velocity`` [rad/s] and
+  ``angular_acceleration`` [rad/s^2] (world).
+- ``support_force``: force of the support on the item [N] (world).
+- ``sticks``: two entries, each with ``joints`` {``platform`` [m], ``pitch``, ``yaw`` [rad]} (the
+  commanded joint values), ``ticks`` {``linear``, ``pitch``, ``yaw``}, ``tip`` [m] (sock sphere
+  centre), ``contact`` {``active``, ``point`` (where the force acts: ``tip + r_sock normal``)
+  [m], ``surface_point`` (the undeformed item surface point) [m], ``normal`` (unit, into the
+  item), ``force`` (applied by the stick on the item) [N], ``torsion`` (about the normal)
+  [N m]}, and ``sensor``
+  {``origin`` [m], ``quaternion_wxyz``, ``wrench`` [N, N m] (force then torque, in the sensor
+  frame: the load on the stick below the sensor about the sensor origin)}.
+- ``geometry``: ``profile``, ``l_c``, ``l_j``, ``l_p``, ``l_y``, ``servo_offset``,
+  ``sock_radius``, ``ft_sensor_offset``, ``rod_mass``, ``rod_centre`` [m, kg], and ``sticks``
+  (two entries: ``pivot_in_gripper`` 4x4 transform of the stick's pivot frame at zero travel, and
+  ``axes`` {``pitch``, ``yaw``}).
+- ``item``: all its parameters (``name``, ``shape``, ``dimensions`` [m], ``mass`` [kg],
+  ``inertia`` [kg m^2], ``friction``, ``support_friction``, ``torsional_friction`` [m],
+  ``contact_stiffness`` [N/m], ``damage_force`` [N], ``axis``).
+- ``limits``: every value the planner enforced; ``solver``: ``name``, ``status``,
+  ``iterations``, ``solve_time_s``; ``options``: the planner options.
+
+:func:`hashi_plan.plan.check.check_plan` re-checks every constraint from these keys alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hashi_plan.errors import ConfigError
+
+SCHEMA = "hashi-plan/1"
+
+
+class PlanFileError(ConfigError):
+    """A plan file is missing, malformed, or of another schema."""
+
+
+@dataclass(frozen=True)
+class StickTrajectory:
+    """One stick over the plan (world frame unless stated). Arrays have K rows.
+
+    Attributes:
+        joints: commanded (travel [m], pitch [rad], yaw [rad]), ``(K, 3)``.
+        ticks: goal positions (linear, pitch, yaw), ``(K, 3)`` int.
+        tip: sock sphere centre [m].
+        contact_active: whether the stick touches the item, ``(K,)``.
+        contact_point: where the force acts: the sock's touching point, ``tip + r_sock n`` [m].
+        contact_surface_point: the undeformed item surface point of the contact [m]; an active
+            contact is pushed in from it by ``f_n / contact_stiffness`` along the normal.
+        contact_normal: unit normal into the item.
+        contact_force: force applied by the stick on the item [N].
+        contact_torsion: moment about the normal applied by the stick [N m], ``(K,)``.
+        sensor_origin: F/T sensor origin [m].
+        sensor_quaternion: sensor frame orientation (w, x, y, z).
+        sensor_wrench: (force [N], torque [N m]) in the sensor frame, ``(K, 6)``.
+    """
+
+    joints: NDArray[np.float64]
+    ticks: NDArray[np.int64]
+    tip: NDArray[np.float64]
+    contact_active: NDArray[np.bool_]
+    contact_point: NDArray[np.float64]
+    contact_surface_point: NDArray[np.float64]
+    contact_normal: NDArray[np.float64]
+    contact_force: NDArray[np.float64]
+    contact_torsion: NDArray[np.float64]
+    sensor_origin: NDArray[np.float64]
+    sensor_quaternion: NDArray[np.float64]
+    sensor_wrench: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned trajectory; see the module docstring for the meaning of each field."""
+
+    kind: str
+    t: NDArray[np.float64]
+    phases: tuple[str, ...]
+    base_position: NDArray[np.float64]
+    base_quaternion: NDArray[np.float64]
+    object_position: NDArray[np.float64]
+    object_quaternion: NDArray[np.float64]
+    object_velocity: NDArray[np.float64]
+    object_acceleration: NDArray[np.float64]
+    object_angular_velocity: NDArray[np.float64]
+    object_angular_acceleration: NDArray[np.float64]
+    support_force: NDArray[np.float64]
+    sticks: tuple[StickTrajectory, StickTrajectory]
+    geometry: dict[str, Any]
+    item: dict[str, Any]
+    limits: dict[str, Any]
+    solver: dict[str, Any]
+    options: dict[str, Any]
+
+    @property
+    def knots(self) -> int:
+        """Number of time points K."""
+        return len(self.t)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of the plan."""
+        sticks = []
+        for stick in self.sticks:
+            sticks.append(
+                {
+                    "joints": {k: stick.joints[:, i].tolist() for i, k in enumerate(JOINTS)},
+                    "ticks": {k: stick.ticks[:, i].tolist() for i, k in enumerate(TICKS)},
+                    "tip": stick.tip.tolist(),
+                    "contact": {
+                        "active": stick.contact_active.tolist(),
+                        "point": stick.contact_point.tolist(),
+                        "surface_point": stick.contact_surface_point.tolist(),
+                        "normal": stick.contact_normal.tolist(),
+                        "force": stick.contact_force.tolist(),
+                        "torsion": stick.contact_torsion.tolist(),
+                    },
+                    "sensor": {
+                        "origin": stick.sensor_origin.tolist(),
+                        "quaternion_wxyz": stick.sensor_quaternion.tolist(),
+                        "wrench": stick.sensor_wrench.tolist(),
+                    },
+                }
+            )
+        return {
+            "schema": SCHEMA,
+            "kind": self.kind,
+            "frame": "world, z up; SI units (m, rad, N, N m, s)",
+            "t": self.t.tolist(),
+            "phases": list(self.phases),
+            "base": {
+                "position": self.base_position.tolist(),
+                "quaternion_wxyz": self.base_quaternion.tolist(),
+            },
+            "object": {
+                "position": self.object_position.tolist(),
+                "quaternion_wxyz": self.object_quaternion.tolist(),
+                "velocity": self.object_velocity.tolist(),
+                "acceleration": self.object_acceleration.tolist(),
+                "angular_velocity": self.object_angular_velocity.tolist(),
+                "angular_acceleration": self.object_angular_acceleration.tolist(),
+            },
+            "support_force": self.support_force.tolist(),
+            "sticks": sticks,
+            "geometry": self.geometry,
+            "item": self.item,
+            "limits": self.limits,
+            "solver": self.solver,
+            "options": self.options,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the plan as JSON, atomically (temporary file in the same folder, then rename)."""
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as stream:
+                json.dump(self.to_dict(), stream, allow_nan=False)
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return target
+
+
+JOINTS = ("platform", "pitch", "yaw")
+TICKS = ("linear", "pitch", "yaw")
+
+
+def load_plan(path: str | Path) -> Plan:
+    """Read and validate a plan file.
+
+    Raises:
+        PlanFileError: the file is missing, not JSON, of another schema, or a field is missing,
+            has the wrong shape, or holds a non-finite number or a non-unit quaternion/normal.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        raise PlanFileError(f"plan file not found: {path}") from err
+    except json.JSONDecodeError as err:
+        raise PlanFileError(f"{path}: not valid JSON: {err}") from err
+    return plan_from_dict(doc, str(path))
+
+
+def plan_from_dict(doc: dict[str, Any], where: str = "plan") -> Plan:
+    """Validate a plan document and build the :class:`Plan`."""
+    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
+        found = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+        raise PlanFileError(f"{where}: schema is {found!r}, expected {SCHEMA!r}")
+    t = _array(doc, ("t",), where)
+    k = len(t)
+    if t.ndim != 1 or k < 2 or np.any(np.diff(t) <= 0):
+        raise PlanFileError(f"{where}: t must be an increasing list of at least 2 times")
+    get = lambda keys, cols=None, unit=False: _array(doc, keys, where, k, cols, unit)  # noqa: E731
+    sticks = []
+    for i in range(2):
+        s = ("sticks", i)
+        sticks.append(
+            StickTrajectory(
+                joints=np.column_stack([get((*s, "joints", j)) for j in JOINTS]),
+                ticks=np.column_stack([get((*s, "ticks", j)) for j in TICKS]).astype(np.int64),
+                tip=get((*s, "tip"), 3),
+                contact_active=get((*s, "contact", "active")).astype(bool),
+                contact_point=get((*s, "contact", "point"), 3),
+                contact_surface_point=get((*s, "contact", "surface_point"), 3),
+                contact_normal=get((*s, "contact", "normal"), 3, unit=True),
+                contact_force=get((*s, "contact", "force"), 3),
+                contact_torsion=get((*s, "contact", "torsion")),
+                sensor_origin=get((*s, "sensor", "origin"), 3),
+                sensor_quaternion=get((*s, "sensor", "quaternion_wxyz"), 4, unit=True),
+                sensor_wrench=get((*s, "sensor", "wrench"), 6),
+            )
+        )
+    phases = doc.get("phases")
+    if not isinstance(phases, list) or len(phases) != k:
+        raise PlanFileError(f"{where}: phases must be a list of {k} names")
+    for key in ("geometry", "item", "limits", "solver", "options"):
+        if not isinstance(doc.get(key), dict):
+            raise PlanFileError(f"{where}: {key!r} must be an object")
+    return Plan(
+        kind=str(doc.get("kind", "")),
+        t=t,
+        phases=tuple(str(p) for p in phases),
+        base_position=get(("base", "position"), 3),
+        base_quaternion=get(("base", "quaternion_wxyz"), 4, unit=True),
+        object_position=get(("object", "position"), 3),
+        object_quaternion=get(("object", "quaternion_wxyz"), 4, unit=True),
+        object_velocity=get(("object", "velocity"), 3),
+        object_acceleration=get(("object", "acceleration"), 3),
+        object_angular_velocity=get(("object", "angular_velocity"), 3),
+        object_angular_acceleration=get(("object", "angular_acceleration"), 3),
+        support_force=get(("support_force",), 3),
+        sticks=(sticks[0], sticks[1]),
+        geometry=doc["geometry"],
+        item=doc["item"],
+        limits=doc["limits"],
+        solver=doc["solver"],
+        options=doc["options"],
+    )
+
+
+def _array(
+    doc: dict[str, Any],
+    keys: tuple,
+    where: str,
+    rows: int | None = None,
+    cols: int | None = None,
+    unit: bool = False,
+) -> NDArray[np.float64]:
+    node: Any = doc
+    for key in keys:
+        try:
+            node = node[key]
+        except (KeyError, IndexError, TypeError):
+            raise PlanFileError(f"{where}: missing {'.'.join(map(str, keys))}") from None
+    try:
+        array = np.asarray(node, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise PlanFileError(f"{where}: {'.'.join(map(str, keys))} is not numeric") from err
+    name = ".".join(map(str, keys))
+    shape = (rows,) if cols is None else (rows, cols)
+    if rows is not None and array.shape != shape:
+        raise PlanFileError(f"{where}: {name} has shape {array.shape}, expected {shape}")
+    if not np.all(np.isfinite(array)):
+        raise PlanFileError(f"{where}: {name} holds a non-finite number")
+    if unit and not np.allclose(np.linalg.norm(array, axis=-1), 1.0, atol=1e-9):
+        raise PlanFileError(f"{where}: {name} must hold unit vectors")
+    return array
