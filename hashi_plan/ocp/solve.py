@@ -94,9 +94,19 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
 
     opti = problem.opti
     plugin, solver = solver_options(problem.options)
-    opti.solver(problem.options.solver, plugin, solver)
     if warm_start is not None:
-        _seed(robot, problem, warm_start)
+        exact = _seed(robot, problem, warm_start)
+        if exact and problem.options.solver == "ipopt":
+            # IPOPT uses supplied duals only with warm_start_init_point, and a small barrier
+            # parameter keeps it from pushing the seed back into the interior.
+            solver = {
+                **solver,
+                "warm_start_init_point": "yes",
+                "mu_init": 1e-6,
+                "warm_start_bound_push": 1e-9,
+                "warm_start_mult_bound_push": 1e-9,
+            }
+    opti.solver(problem.options.solver, plugin, solver)
     start = time.perf_counter()
     try:
         solution = opti.solve()
@@ -113,6 +123,9 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
         "status": status,
         "iterations": iterations,
         "solve_time_s": elapsed,
+        # The raw NLP vectors, so that a later solve of the same problem can warm start.
+        "nlp_x": np.asarray(solution.value(opti.x)).ravel().tolist(),
+        "nlp_lam_g": np.asarray(solution.value(opti.lam_g)).ravel().tolist(),
     }
     plan = assemble_plan(robot, problem.scene, problem.options, states, info)
     violations = check_plan(plan)
@@ -174,9 +187,22 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
     )
 
 
-def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> None:
+def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> bool:
+    """Seed the solver from a previous plan; returns whether primal and dual values were exact
+    NLP vectors of the same problem (otherwise the states are rebuilt from the trajectories)."""
     if plan.knots != len(problem.x):
         raise PlanningError(f"warm start has {plan.knots} knots, the problem {len(problem.x)}")
+    opti = problem.opti
+    nlp_x, nlp_lam = plan.solver.get("nlp_x"), plan.solver.get("nlp_lam_g")
+    if (
+        nlp_x is not None
+        and len(nlp_x) == opti.nx
+        and nlp_lam is not None
+        and len(nlp_lam) == opti.ng
+    ):
+        opti.set_initial(opti.x, np.asarray(nlp_x))
+        opti.set_initial(opti.lam_g, np.asarray(nlp_lam))
+        return True
     for k, x in enumerate(problem.x):
         guess = np.zeros(NX)
         for stick in (0, 1):
@@ -189,6 +215,7 @@ def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> None:
             guess[TORSION[stick]] = plan.sticks[stick].contact_torsion[k]
         guess[SUPPORT] = plan.support_force[k]
         problem.opti.set_initial(x, guess)
+    return False
 
 
 def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> None:

@@ -1,0 +1,147 @@
+"""Grasp planning: plans obey physics and limits; impossible grasps are refused with reasons."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from hashi_plan.errors import PlanningError
+from hashi_plan.items import load_item
+from hashi_plan.ocp.grasp import GraspOptions, build_grasp
+from hashi_plan.ocp.solve import plan_grasp, solve_grasp
+from hashi_plan.plan import PlanFileError, load_plan
+from hashi_plan.plan.check import check_plan
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def grape_plans(paper_robot):
+    item = load_item("grape")
+    return {s: plan_grasp(paper_robot, item, GraspOptions(solver=s)) for s in ("ipopt", "fatrop")}
+
+
+def _lifted(plan):
+    return np.array([p in ("lift", "transport") for p in plan.phases])
+
+
+def test_plan_passes_the_independent_recheck(grape_plans):
+    for plan in grape_plans.values():
+        assert check_plan(plan) == []
+        assert plan.solver["status"] and plan.solver["iterations"] > 0
+
+
+def test_sticks_carry_the_weight_once_lifted(grape_plans):
+    plan = grape_plans["ipopt"]
+    lifted = _lifted(plan)
+    item = plan.item
+    vertical = sum(s.contact_force[:, 2] for s in plan.sticks)
+    expected = item["mass"] * (G + plan.object_acceleration[:, 2])
+    np.testing.assert_allclose(vertical[lifted], expected[lifted], atol=1e-7)
+    np.testing.assert_allclose(plan.support_force[lifted], 0.0, atol=1e-9)
+    # Before contact the support carries the item alone.
+    np.testing.assert_allclose(plan.support_force[0], [0.0, 0.0, item["mass"] * G], atol=1e-12)
+
+
+def test_least_squeeze_is_what_friction_needs(grape_plans):
+    """At lift-off the squeeze is the friction bound m g / (2 mu cos(pi/8) / s), no more."""
+    plan = grape_plans["ipopt"]
+    item, k = plan.item, plan.phases.index("lift") + 1
+    mu = item["friction"] / plan.limits["friction_margin"] * np.cos(np.pi / 8)
+    bound = item["mass"] * (G + plan.object_acceleration[k, 2]) / (2 * mu)
+    for stick in plan.sticks:
+        normal = np.einsum("i,i", stick.contact_force[k], stick.contact_normal[k])
+        assert normal == pytest.approx(bound, rel=0.02)
+
+
+def test_fatrop_and_ipopt_find_the_same_grasp(grape_plans):
+    a, b = grape_plans["ipopt"], grape_plans["fatrop"]
+    for sa, sb in zip(a.sticks, b.sticks, strict=True):
+        np.testing.assert_allclose(sa.contact_force, sb.contact_force, atol=2e-4)
+        # The free approach path is set by a weak rate penalty: it agrees to solver tolerance.
+        np.testing.assert_allclose(sa.tip, sb.tip, atol=2e-5)
+
+
+def test_ticks_and_limits_are_consistent(grape_plans, paper_robot):
+    plan = grape_plans["ipopt"]
+    for index, stick in enumerate(plan.sticks):
+        back = paper_robot.ticks_to_joints(index, stick.ticks)
+        resolution = [0.5 / s.ticks_per_unit for s in (paper_robot.servos.servo(index, r)
+                      for r in ("linear", "pitch", "yaw"))]  # fmt: skip
+        assert np.all(np.abs(back - stick.joints) <= np.array(resolution) + 1e-15)
+        assert np.max(np.abs(stick.sensor_wrench[:, 3:])) <= plan.limits["sensor_torque"]
+
+
+def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
+    plan = grape_plans["ipopt"]
+    path = plan.save(tmp_path / "plan.json")
+    assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]  # no temporary left behind
+    loaded = load_plan(path)
+    np.testing.assert_array_equal(loaded.sticks[1].contact_force, plan.sticks[1].contact_force)
+    assert check_plan(loaded) == []
+    doc = json.loads(path.read_text())
+    assert doc["schema"] == "hashi-plan/1" and len(doc["t"]) == plan.knots
+    k = plan.phases.index("lift") + 3
+    doc["sticks"][0]["contact"]["force"][k][2] += 0.05  # a stick pulls 50 mN more upward
+    tampered = tmp_path / "tampered.json"
+    tampered.write_text(json.dumps(doc))
+    problems = check_plan(load_plan(tampered))
+    assert any("force balance" in p for p in problems)
+    doc["base"]["quaternion_wxyz"][0] = [1.0, 1.0, 0.0, 0.0]
+    tampered.write_text(json.dumps(doc))
+    with pytest.raises(PlanFileError, match="unit"):
+        load_plan(tampered)
+    with pytest.raises(PlanFileError, match="schema"):
+        tampered.write_text(json.dumps({"schema": "other/1"}))
+        load_plan(tampered)
+
+
+def test_warm_start_from_a_previous_plan_converges_faster(grape_plans, paper_robot):
+    plan = grape_plans["ipopt"]
+    problem = build_grasp(paper_robot, load_item("grape"), GraspOptions())
+    warm = solve_grasp(paper_robot, problem, warm_start=plan)
+    assert warm.solver["iterations"] < plan.solver["iterations"]
+    # The same optimum to solver tolerance: 0.1 mN (the early squeeze is weakly determined).
+    np.testing.assert_allclose(
+        warm.sticks[0].contact_force, plan.sticks[0].contact_force, atol=1e-4
+    )
+
+
+@pytest.mark.parametrize("name", ["tuna_nigiri", "frozen_scallop"])
+def test_heavy_or_slippery_items_are_refused_by_the_sensor_torque(paper_robot, name):
+    """The paper's two N/N items: friction needs more squeeze than the sensor torque allows."""
+    with pytest.raises(PlanningError) as info:
+        plan_grasp(paper_robot, load_item(name))
+    err = info.value
+    assert err.limit == "sensor torque" and err.needed > err.allowed
+    assert "needs" in str(err) and "allows" in str(err)
+    item = load_item(name)
+    # The bound itself: carrying m g by friction needs m g s / (2 mu) at each contact.
+    assert err.needed >= item.mass * G * 1.5 / (2 * item.friction) * 0.999
+
+
+def test_a_marginal_grasp_is_explained_by_the_elastic_problem(paper_robot):
+    with pytest.raises(PlanningError) as info:
+        plan_grasp(paper_robot, load_item("raw_scallop"))
+    err = info.value
+    assert err.limit == "sensor torque" and err.needed > err.allowed == pytest.approx(0.125)
+    assert "over by" in str(err)
+
+
+def test_looser_margin_makes_the_marginal_grasp_feasible(paper_robot):
+    plan = plan_grasp(paper_robot, load_item("raw_scallop"), GraspOptions(friction_margin=1.3))
+    assert check_plan(plan) == []
+
+
+def test_bad_options_are_refused(paper_robot):
+    with pytest.raises(PlanningError, match="valid solvers"):
+        plan_grasp(paper_robot, load_item("grape"), GraspOptions(solver="snopt"))
+    with pytest.raises(PlanningError, match="friction_margin"):
+        plan_grasp(
+            paper_robot,
+            load_item("grape"),
+            dataclasses.replace(GraspOptions(), friction_margin=0.5),
+        )

@@ -1,0 +1,116 @@
+"""The optimiser's per-stick model against the closed form and the laws of statics."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import reachable_samples
+
+from hashi_plan.ocp.casadi_model import CasadiKinematics
+from hashi_plan.ocp.stick_model import rod_mass, stick_function, tree_coordinates
+from hashi_plan.robot.configuration import joint_index
+
+G = np.array([0.0, 0.0, 9.81])  # apparent gravity in the gripper frame (z down the sticks)
+
+
+@pytest.fixture(scope="module", params=[0, 1])
+def case(request, paper_robot):
+    stick = request.param
+    joints = paper_robot.sticks[stick].ik(reachable_samples(paper_robot, stick, 20, seed=21))
+    return paper_robot, stick, stick_function(paper_robot, stick), joints
+
+
+def _eval(fn, x, f=(0.0, 0.0, 0.0), tau=0.0, n=(1.0, 0.0, 0.0), xdot=(0.0, 0.0, 0.0)):
+    return [np.asarray(v) for v in fn(x, np.asarray(xdot), np.asarray(f), tau, np.asarray(n), G)]
+
+
+def test_tip_and_servo_angles_match_the_closed_form(case):
+    robot, stick, fn, joints = case
+    for q in joints:
+        out = _eval(fn, tree_coordinates(robot, stick, q))
+        tip = robot.tip_in_gripper(stick, robot.sticks[stick].fk(q))
+        np.testing.assert_allclose(out[0].ravel(), tip, atol=1e-12)
+        np.testing.assert_allclose(out[4].ravel(), q[1:], atol=1e-12)
+        assert np.all(out[5] > 0)
+
+
+def test_servo_torques_and_platform_force_are_the_jacobian_transpose(case):
+    """Virtual work: tau = J^T (-f), J the closed-form tip Jacobian in the gripper frame."""
+    robot, stick, fn, joints = case
+    rng = np.random.default_rng(4)
+    rot = robot.pivot_in_gripper(stick)[:3, :3]
+    for q in joints[:8]:
+        f = rng.normal(size=3)
+        out = _eval(fn, tree_coordinates(robot, stick, q), f=f)
+        jac = rot @ robot.sticks[stick].jacobian(q)
+        expected = jac.T @ (-f)
+        np.testing.assert_allclose(out[7].ravel(), expected[1:], rtol=1e-9, atol=1e-12)
+        assert out[8].item() == pytest.approx(expected[0], abs=1e-12)
+
+
+def test_torsion_torque_by_virtual_work_on_the_stick_rotation(case):
+    """A pure moment M on the stick does work M . dphi, dphi from the stick's rotation."""
+    robot, stick, fn, joints = case
+    model = robot.pin_model
+    q_sym = ca.SX.sym("q", 3)
+    full = ca.SX.zeros(model.nq)
+    for i, name in enumerate(("platform", "pivot_pitch", "pivot_yaw")):
+        full[joint_index(robot, f"s{stick}_{name}")] = q_sym[i]
+    rotation = ca.Function(
+        "R", [q_sym], [CasadiKinematics(model).frame(full, f"s{stick}_stick").rotation]
+    )
+    n = np.array([0.6, 0.0, 0.8])
+    q = joints[3]
+    x = tree_coordinates(robot, stick, q)
+    tau_n = 0.01
+    torque = _eval(fn, x, tau=tau_n, n=n)[7].ravel()
+    h = 1e-6
+    for j in (1, 2):  # pitch, yaw servo: perturb the joint, follow the stick rotation
+        dq = np.zeros(3)
+        dq[j] = h
+        xp, xm = tree_coordinates(robot, stick, q + dq), tree_coordinates(robot, stick, q - dq)
+        r_rel = np.asarray(rotation(xp)) @ np.asarray(rotation(xm)).T
+        dphi = (
+            np.array(
+                [r_rel[2, 1] - r_rel[1, 2], r_rel[0, 2] - r_rel[2, 0], r_rel[1, 0] - r_rel[0, 1]]
+            )
+            / 2
+        )
+        work_rate = (-tau_n * n) @ dphi / (2 * h)
+        assert torque[j - 1] == pytest.approx(work_rate, rel=1e-5, abs=1e-12)
+
+
+def test_sensor_wrench_balances_the_loads_below_it(case):
+    """The wrench about the sensor equals the contact force and the rod's weight (statics)."""
+    robot, stick, fn, joints = case
+    x = tree_coordinates(robot, stick, joints[5])
+    f, n, tau = np.array([0.3, -0.1, 0.2]), np.array([1.0, 0.0, 0.0]), 2e-4
+    out = _eval(fn, x, f=f, tau=tau, n=n)
+    tip, contact, wrench = out[0].ravel(), out[1].ravel(), out[3].ravel()
+    r_s, p_s, axis = out[10], out[11].ravel(), out[9].ravel()
+    np.testing.assert_allclose(contact, tip + robot.geometry.sock_radius * n, atol=1e-15)
+    m_rod, centre = rod_mass(robot)
+    pivot = p_s + robot.geometry.ft_sensor_offset * axis
+    weight = m_rod * G
+    force = r_s @ wrench[:3]
+    torque = r_s @ wrench[3:]
+    np.testing.assert_allclose(force, -f + weight, atol=1e-14)
+    expected = np.cross(contact - p_s, -f) - tau * n + np.cross(pivot + centre * axis - p_s, weight)
+    np.testing.assert_allclose(torque, expected, atol=1e-14)
+    # a lateral 0.5 N at the tip loads the sensor by about 0.5 N * (l_c + h_ft)
+    lateral = _eval(fn, x, f=np.array([0.0, 0.5, 0.0]))[3].ravel()[3:]
+    lever = robot.geometry.stick_length + robot.geometry.ft_sensor_offset
+    assert np.linalg.norm(lateral) == pytest.approx(0.5 * lever, rel=0.05)
+
+
+def test_servo_rates_match_finite_differences(case):
+    robot, stick, fn, joints = case
+    q = joints[7]
+    x = tree_coordinates(robot, stick, q)
+    xdot = np.array([0.0, 0.3, -0.2])
+    rate = _eval(fn, x, xdot=xdot)[6].ravel()
+    h = 1e-6
+    ahead = _eval(fn, x + h * xdot)[4].ravel()
+    back = _eval(fn, x - h * xdot)[4].ravel()
+    np.testing.assert_allclose(rate, (ahead - back) / (2 * h), atol=1e-8)
