@@ -82,7 +82,19 @@ def test_tables_are_human_units(capsys):
 
 @pytest.mark.parametrize(
     "command",
-    [[], ["ik"], ["fk"], ["demo"], ["workspace"], ["robot"], ["robot", "build"], ["robot", "info"]],
+    [
+        [],
+        ["ik"],
+        ["fk"],
+        ["demo"],
+        ["workspace"],
+        ["robot"],
+        ["robot", "build"],
+        ["robot", "info"],
+        ["plan"],
+        ["plan", "grasp"],
+        ["check"],
+    ],
 )
 def test_help_on_every_sub_command(command):
     result = _run(*command, "--help")

@@ -1,0 +1,117 @@
+"""``hashi-plan plan grasp`` and ``hashi-plan check``: plan to a file, re-check a file."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+
+from hashi_plan.errors import InputError
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    from hashi_plan.cli import add_profile_option
+
+    plan = subparsers.add_parser(
+        "plan",
+        help="plan a manipulation primitive to a plan file",
+        description="Plan a manipulation primitive and write the plan file (JSON, schema "
+        "hashi-plan/1). An impossible request exits with status 2 and names the binding limit.",
+    )
+    kinds = plan.add_subparsers(dest="kind", metavar="KIND", required=True)
+    grasp = kinds.add_parser(
+        "grasp",
+        help="grasp an item, lift it, optionally transport it",
+        description="Approach, close, squeeze and lift an item off the support with the least "
+        "squeeze that friction needs, within the sensor, damage and servo limits.",
+    )
+    source = grasp.add_mutually_exclusive_group(required=True)
+    source.add_argument("--item", help="item name (scenarios/items/) or item file")
+    source.add_argument("--task", help="task file (or a name in scenarios/tasks/)")
+    grasp.add_argument("-o", "--output", required=True, help="plan file to write")
+    grasp.add_argument("--solver", choices=("ipopt", "fatrop"), help="NLP solver (default ipopt)")
+    grasp.add_argument(
+        "--transport",
+        action="store_true",
+        default=None,
+        help="the paper's protocol: lift 25 cm, three 20 cm cycles at 0.2 m/s",
+    )
+    grasp.add_argument(
+        "--rotate",
+        action="store_true",
+        default=None,
+        help="with --transport: turn 90 degrees about Y and Z at the top",
+    )
+    grasp.add_argument(
+        "--lift", type=float, metavar="MM", help="lift height without transport [mm]"
+    )
+    grasp.add_argument("--friction-margin", type=float, help="safety factor on friction (>= 1)")
+    grasp.add_argument("--warm-start", metavar="PLAN", help="a previous plan of the same problem")
+    add_profile_option(grasp)
+    grasp.set_defaults(func=_run_grasp)
+
+    check = subparsers.add_parser(
+        "check",
+        help="re-check every constraint of a plan file",
+        description="Re-check every constraint of a plan file from the file alone; exits 1 and "
+        "lists the violations if there are any.",
+    )
+    check.add_argument("plan", help="plan file")
+    check.set_defaults(func=_run_check)
+
+
+def _run_grasp(args: argparse.Namespace) -> int:
+    from hashi_plan.items import load_item
+    from hashi_plan.ocp.grasp import GraspOptions
+    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.plan import load_plan
+    from hashi_plan.robot.model import load_robot
+    from hashi_plan.tasks import load_task
+
+    if args.task:
+        task = load_task(args.task)
+        item, options = task.item, task.options
+    else:
+        item, options = load_item(args.item), GraspOptions()
+    changes = {
+        "solver": args.solver,
+        "transport": args.transport,
+        "rotate": args.rotate,
+        "friction_margin": args.friction_margin,
+        "lift": None if args.lift is None else args.lift * 1e-3,
+    }
+    options = dataclasses.replace(options, **{k: v for k, v in changes.items() if v is not None})
+    if options.rotate and not options.transport:
+        raise InputError("--rotate needs --transport (the rotations happen at the top of the lift)")
+    robot = load_robot(args.profile)
+    warm = load_plan(args.warm_start) if args.warm_start else None
+    plan = plan_grasp(robot, item, options, warm_start=warm)
+    path = plan.save(args.output)
+    squeeze = max(
+        float(np.max(np.einsum("ki,ki->k", s.contact_force, s.contact_normal))) for s in plan.sticks
+    )
+    torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+    print(
+        f"planned {plan.kind} of {item.name}: {plan.knots} knots over {plan.t[-1]:.2f} s, "
+        f"{plan.solver['name']} {plan.solver['status']} in {plan.solver['iterations']} "
+        f"iterations, {plan.solver['solve_time_s'] * 1e3:.0f} ms"
+    )
+    print(
+        f"  peak squeeze {squeeze:.3f} N (damage {item.damage_force:g} N); peak sensor torque "
+        f"{torque * 1e3:.1f} mN m (limit {plan.limits['sensor_torque'] * 1e3:g})"
+    )
+    print(f"  wrote {path}")
+    return 0
+
+
+def _run_check(args: argparse.Namespace) -> int:
+    from hashi_plan.plan import load_plan
+    from hashi_plan.plan.check import check_plan
+
+    problems = check_plan(load_plan(args.plan))
+    for line in problems:
+        print(f"violation: {line}")
+    if not problems:
+        print(f"{args.plan}: every constraint holds")
+    return 1 if problems else 0

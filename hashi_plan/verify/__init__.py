@@ -1,0 +1,1 @@
+"""Verification of plans in an independent physics engine."""

@@ -1,0 +1,57 @@
+"""Task files and the planning command line, run as a user would."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from hashi_plan.errors import ConfigError
+from hashi_plan.tasks import load_task, tasks_dir
+
+
+def _cli(*args):
+    return subprocess.run(["hashi-plan", *args], capture_output=True, text=True, check=False)
+
+
+def test_shipped_tasks_load_with_units_converted():
+    names = sorted(p.stem for p in tasks_dir().glob("*.toml"))
+    assert {"grape_lift", "sushi_roll_transport", "tuna_nigiri_lift"} <= set(names)
+    for name in names:
+        task = load_task(name)
+        assert task.kind == "grasp" and task.item.mass > 0
+    assert load_task("grape_lift").options.lift == pytest.approx(0.030)
+    assert load_task("salmon_sashimi_rotate").options.rotate
+
+
+def test_bad_task_files(tmp_path):
+    with pytest.raises(ConfigError, match="shipped tasks"):
+        load_task("no_such_task")
+    text = (tasks_dir() / "grape_lift.toml").read_text()
+    (tmp_path / "bad.toml").write_text(text.replace("[options]", "[options]\nsqueeze_harder = 1"))
+    with pytest.raises(ConfigError, match="unknown option"):
+        load_task(tmp_path / "bad.toml")
+
+
+def test_plan_check_and_refusal_from_the_command_line(tmp_path):
+    out = tmp_path / "grape.json"
+    result = _cli("plan", "grasp", "--task", "grape_lift", "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "peak squeeze" in result.stdout
+    doc = json.loads(out.read_text())
+    assert doc["item"]["name"] == "grape" and doc["schema"] == "hashi-plan/1"
+    lift = np.array(doc["base"]["position"])
+    assert lift[-1, 2] - lift[0, 2] == pytest.approx(0.030, abs=1e-9)
+    assert _cli("check", str(out)).returncode == 0
+    # a refused task exits 2, says why in one line, and writes nothing
+    refused = tmp_path / "tuna.json"
+    result = _cli("plan", "grasp", "--task", "tuna_nigiri_lift", "-o", str(refused))
+    assert result.returncode == 2 and not refused.exists()
+    assert "sensor torque limit allows" in result.stderr and len(result.stderr.splitlines()) == 1
+    # a tampered file fails the check with exit status 1
+    doc["sticks"][1]["sensor"]["wrench"][-1][4] = 0.2
+    out.write_text(json.dumps(doc))
+    result = _cli("check", str(out))
+    assert result.returncode == 1 and "sensor" in result.stdout
