@@ -48,16 +48,10 @@
   </joint>
   <link name="s0_stick">
     <inertial>
-      <origin xyz="0 0 -0.008587902909584208" rpy="0 0 0" />
-      <mass value="0.022023344536365345" />
-      <inertia ixx="7.224700429885225e-05" ixy="0" ixz="0" iyy="7.224700429885225e-05" iyz="0" izz="1.4046689072730684e-08" />
+      <origin xyz="0 0 -0.04" rpy="0 0 0" />
+      <mass value="0.015" />
+      <inertia ixx="7.499999999999999e-07" ixy="0" ixz="0" iyy="7.499999999999999e-07" iyz="0" izz="1e-12" />
     </inertial>
-    <visual>
-      <origin xyz="0 0 0.0585" rpy="0 0 0" />
-      <geometry>
-        <cylinder radius="0.002" length="0.20700000000000002" />
-      </geometry>
-    </visual>
   </link>
   <joint name="s0_pivot_yaw" type="revolute">
     <origin xyz="0 0 0" rpy="0 0 0" />
@@ -65,6 +59,24 @@
     <child link="s0_stick" />
     <axis xyz="0 1 0" />
     <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="0" velocity="0" />
+  </joint>
+  <link name="s0_ft_sensor">
+    <inertial>
+      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
+      <mass value="0.007023344536365343" />
+      <inertia ixx="2.5085630847762915e-05" ixy="0" ixz="0" iyy="2.5085630847762915e-05" iyz="0" izz="1.4046689072730684e-08" />
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
+      <geometry>
+        <cylinder radius="0.002" length="0.20700000000000002" />
+      </geometry>
+    </visual>
+  </link>
+  <joint name="s0_ft_sensor" type="fixed">
+    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <parent link="s0_stick" />
+    <child link="s0_ft_sensor" />
   </joint>
   <link name="s0_tip">
     <visual>
@@ -75,22 +87,9 @@
     </visual>
   </link>
   <joint name="s0_tip" type="fixed">
-    <origin xyz="0 0 0.162" rpy="0 0 0" />
-    <parent link="s0_stick" />
+    <origin xyz="0 0 0.20700000000000002" rpy="0 0 0" />
+    <parent link="s0_ft_sensor" />
     <child link="s0_tip" />
-  </joint>
-  <link name="s0_ft_sensor">
-    <visual>
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <box size="0.012 0.012 0.008" />
-      </geometry>
-    </visual>
-  </link>
-  <joint name="s0_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
-    <parent link="s0_stick" />
-    <child link="s0_ft_sensor" />
   </joint>
   <link name="s0_pitch_backend" />
   <joint name="s0_pitch_backend" type="fixed">
@@ -314,16 +313,10 @@
   </joint>
   <link name="s1_stick">
     <inertial>
-      <origin xyz="0 0 -0.008587902909584208" rpy="0 0 0" />
-      <mass value="0.022023344536365345" />
-      <inertia ixx="7.224700429885225e-05" ixy="0" ixz="0" iyy="7.224700429885225e-05" iyz="0" izz="1.4046689072730684e-08" />
+      <origin xyz="0 0 -0.04" rpy="0 0 0" />
+      <mass value="0.015" />
+      <inertia ixx="7.499999999999999e-07" ixy="0" ixz="0" iyy="7.499999999999999e-07" iyz="0" izz="1e-12" />
     </inertial>
-    <visual>
-      <origin xyz="0 0 0.0585" rpy="0 0 0" />
-      <geometry>
-        <cylinder radius="0.002" length="0.20700000000000002" />
-      </geometry>
-    </visual>
   </link>
   <joint name="s1_pivot_yaw" type="revolute">
     <origin xyz="0 0 0" rpy="0 0 0" />
@@ -331,6 +324,24 @@
     <child link="s1_stick" />
     <axis xyz="0 1 0" />
     <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="0" velocity="0" />
+  </joint>
+  <link name="s1_ft_sensor">
+    <inertial>
+      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
+      <mass value="0.007023344536365343" />
+      <inertia ixx="2.5085630847762915e-05" ixy="0" ixz="0" iyy="2.5085630847762915e-05" iyz="0" izz="1.4046689072730684e-08" />
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
+      <geometry>
+        <cylinder radius="0.002" length="0.20700000000000002" />
+      </geometry>
+    </visual>
+  </link>
+  <joint name="s1_ft_sensor" type="fixed">
+    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <parent link="s1_stick" />
+    <child link="s1_ft_sensor" />
   </joint>
   <link name="s1_tip">
     <visual>
@@ -341,22 +352,9 @@
     </visual>
   </link>
   <joint name="s1_tip" type="fixed">
-    <origin xyz="0 0 0.162" rpy="0 0 0" />
-    <parent link="s1_stick" />
+    <origin xyz="0 0 0.20700000000000002" rpy="0 0 0" />
+    <parent link="s1_ft_sensor" />
     <child link="s1_tip" />
-  </joint>
-  <link name="s1_ft_sensor">
-    <visual>
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <box size="0.012 0.012 0.008" />
-      </geometry>
-    </visual>
-  </link>
-  <joint name="s1_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
-    <parent link="s1_stick" />
-    <child link="s1_ft_sensor" />
   </joint>
   <link name="s1_pitch_backend" />
   <joint name="s1_pitch_backend" type="fixed">

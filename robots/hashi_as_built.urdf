@@ -48,16 +48,10 @@
   </joint>
   <link name="s0_stick">
     <inertial>
-      <origin xyz="0 0 -0.0074479252143138915" rpy="0 0 0" />
-      <mass value="0.02222691974031796" />
-      <inertia ixx="7.880145833701142e-05" ixy="0" ixz="0" iyy="7.880145833701142e-05" iyz="0" izz="1.4453839480635922e-08" />
+      <origin xyz="0 0 -0.04066666666666666" rpy="0 0 0" />
+      <mass value="0.015" />
+      <inertia ixx="5.633333333333332e-07" ixy="0" ixz="0" iyy="5.633333333333332e-07" iyz="0" izz="1e-12" />
     </inertial>
-    <visual>
-      <origin xyz="0 0 0.061500000000000006" rpy="0 0 0" />
-      <geometry>
-        <cylinder radius="0.002" length="0.21300000000000002" />
-      </geometry>
-    </visual>
   </link>
   <joint name="s0_pivot_yaw" type="revolute">
     <origin xyz="0 0 0" rpy="0 0 0" />
@@ -65,6 +59,24 @@
     <child link="s0_stick" />
     <axis xyz="0 1 0" />
     <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="0" velocity="0" />
+  </joint>
+  <link name="s0_ft_sensor">
+    <inertial>
+      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
+      <mass value="0.0072269197403179615" />
+      <inertia ixx="2.7330403727947457e-05" ixy="0" ixz="0" iyy="2.7330403727947457e-05" iyz="0" izz="1.4453839480635922e-08" />
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
+      <geometry>
+        <cylinder radius="0.002" length="0.21300000000000002" />
+      </geometry>
+    </visual>
+  </link>
+  <joint name="s0_ft_sensor" type="fixed">
+    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <parent link="s0_stick" />
+    <child link="s0_ft_sensor" />
   </joint>
   <link name="s0_tip">
     <visual>
@@ -75,22 +87,9 @@
     </visual>
   </link>
   <joint name="s0_tip" type="fixed">
-    <origin xyz="0 0 0.168" rpy="0 0 0" />
-    <parent link="s0_stick" />
+    <origin xyz="0 0 0.21300000000000002" rpy="0 0 0" />
+    <parent link="s0_ft_sensor" />
     <child link="s0_tip" />
-  </joint>
-  <link name="s0_ft_sensor">
-    <visual>
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <box size="0.012 0.012 0.008" />
-      </geometry>
-    </visual>
-  </link>
-  <joint name="s0_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
-    <parent link="s0_stick" />
-    <child link="s0_ft_sensor" />
   </joint>
   <link name="s0_pitch_backend" />
   <joint name="s0_pitch_backend" type="fixed">
@@ -314,16 +313,10 @@
   </joint>
   <link name="s1_stick">
     <inertial>
-      <origin xyz="0 0 -0.0074479252143138915" rpy="0 0 0" />
-      <mass value="0.02222691974031796" />
-      <inertia ixx="7.880145833701142e-05" ixy="0" ixz="0" iyy="7.880145833701142e-05" iyz="0" izz="1.4453839480635922e-08" />
+      <origin xyz="0 0 -0.04066666666666666" rpy="0 0 0" />
+      <mass value="0.015" />
+      <inertia ixx="5.633333333333332e-07" ixy="0" ixz="0" iyy="5.633333333333332e-07" iyz="0" izz="1e-12" />
     </inertial>
-    <visual>
-      <origin xyz="0 0 0.061500000000000006" rpy="0 0 0" />
-      <geometry>
-        <cylinder radius="0.002" length="0.21300000000000002" />
-      </geometry>
-    </visual>
   </link>
   <joint name="s1_pivot_yaw" type="revolute">
     <origin xyz="0 0 0" rpy="0 0 0" />
@@ -331,6 +324,24 @@
     <child link="s1_stick" />
     <axis xyz="0 1 0" />
     <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="0" velocity="0" />
+  </joint>
+  <link name="s1_ft_sensor">
+    <inertial>
+      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
+      <mass value="0.0072269197403179615" />
+      <inertia ixx="2.7330403727947457e-05" ixy="0" ixz="0" iyy="2.7330403727947457e-05" iyz="0" izz="1.4453839480635922e-08" />
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
+      <geometry>
+        <cylinder radius="0.002" length="0.21300000000000002" />
+      </geometry>
+    </visual>
+  </link>
+  <joint name="s1_ft_sensor" type="fixed">
+    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <parent link="s1_stick" />
+    <child link="s1_ft_sensor" />
   </joint>
   <link name="s1_tip">
     <visual>
@@ -341,22 +352,9 @@
     </visual>
   </link>
   <joint name="s1_tip" type="fixed">
-    <origin xyz="0 0 0.168" rpy="0 0 0" />
-    <parent link="s1_stick" />
+    <origin xyz="0 0 0.21300000000000002" rpy="0 0 0" />
+    <parent link="s1_ft_sensor" />
     <child link="s1_tip" />
-  </joint>
-  <link name="s1_ft_sensor">
-    <visual>
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <box size="0.012 0.012 0.008" />
-      </geometry>
-    </visual>
-  </link>
-  <joint name="s1_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
-    <parent link="s1_stick" />
-    <child link="s1_ft_sensor" />
   </joint>
   <link name="s1_pitch_backend" />
   <joint name="s1_pitch_backend" type="fixed">

@@ -58,9 +58,13 @@ def test_least_squeeze_is_what_friction_needs(grape_plans):
 
 
 def test_fatrop_and_ipopt_find_the_same_grasp(grape_plans):
+    """From lift-off on physics fixes the forces; before it the squeeze ramp is shaped only by
+    the weak force-rate penalty, so the two solvers agree there to their tolerance only."""
     a, b = grape_plans["ipopt"], grape_plans["fatrop"]
+    lifted = _lifted(a)
     for sa, sb in zip(a.sticks, b.sticks, strict=True):
-        np.testing.assert_allclose(sa.contact_force, sb.contact_force, atol=2e-4)
+        np.testing.assert_allclose(sa.contact_force[lifted], sb.contact_force[lifted], atol=1e-5)
+        np.testing.assert_allclose(sa.contact_force, sb.contact_force, atol=1e-3)
         # The free approach path is set by a weak rate penalty: it agrees to solver tolerance.
         np.testing.assert_allclose(sa.tip, sb.tip, atol=2e-5)
 
@@ -104,10 +108,12 @@ def test_warm_start_from_a_previous_plan_converges_faster(grape_plans, paper_rob
     problem = build_grasp(paper_robot, load_item("grape"), GraspOptions())
     warm = solve_grasp(paper_robot, problem, warm_start=plan)
     assert warm.solver["iterations"] < plan.solver["iterations"]
-    # The same optimum to solver tolerance: 0.1 mN (the early squeeze is weakly determined).
-    np.testing.assert_allclose(
-        warm.sticks[0].contact_force, plan.sticks[0].contact_force, atol=1e-4
-    )
+    # The same optimum: to 1e-5 N where physics fixes the forces (lifted), to 1 mN on the
+    # early squeeze ramp, which only the weak force-rate penalty shapes.
+    lifted = _lifted(plan)
+    warm_f, cold_f = warm.sticks[0].contact_force, plan.sticks[0].contact_force
+    np.testing.assert_allclose(warm_f[lifted], cold_f[lifted], atol=1e-5)
+    np.testing.assert_allclose(warm_f, cold_f, atol=1e-3)
 
 
 @pytest.mark.parametrize("name", ["tuna_nigiri", "frozen_scallop"])

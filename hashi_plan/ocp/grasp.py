@@ -10,8 +10,7 @@ Constraints at every knot (all of them the plan file lets a reader re-check):
 
 - item Newton-Euler in G: the item moves with the gripper (at rest until the lift), so
   :math:`\sum f = m R^T(a - g)` and :math:`\sum (p - c)\times f + \tau_n n = I\alpha +
-  \omega\times I\omega`, each force acting where the sock touches, :math:`p = p_{tip} +
-  r_{sock} n`;
+  \omega\times I\omega`;
 - friction cones with margin :math:`s`: the tangential force within the 8-sided pyramid
   inscribed in :math:`\lVert t\rVert \le (\mu/s)\, n` (polyhedral, conservative by at most
   7.6 %), :math:`|\tau_n| \le (\mu_t/s)\, n`, :math:`n \ge 0`; the same for the support with
@@ -19,9 +18,12 @@ Constraints at every knot (all of them the plan file lets a reader re-check):
 - squeeze :math:`n \le` the item's damage force; sensor force and torque per axis within
   :math:`\pm 25` N and :math:`\pm 125` mN m; servo angles, rates and torques, platform travel,
   speed and force within their limits;
-- contact: from the close on, the commanded tip is the touching tip pushed into the item by
-  :math:`n / k_{contact}` (position-controlled servos squeeze through the item's compliance);
-  zero force before;
+- contact: from the close on, the commanded (rigid-kinematics) tip is the touching tip pushed
+  in by :math:`n\,(1/k_{item} + 1/k_{rod})`: position-controlled servos squeeze through the
+  item's dent and the rod's bending (a cantilever from the sensor, ``tip_bending_stiffness``);
+  the force acts on the item at its surface point dented by :math:`n / k_{item}`; the sensor
+  model takes the rod's lever arms undeflected (the bending is below a millimetre); zero force
+  before the touch;
 - clearance: tip spheres above the support, tips apart, shafts (above the sock) outside the
   item's extent along the grasp axis over its height, less the dent the sock makes.
 
@@ -42,18 +44,26 @@ from hashi_plan.items import Item
 from hashi_plan.ocp.motion import Segment, protocol_segments
 from hashi_plan.ocp.scene import GRAVITY, Scene, make_scene
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
 PYRAMID_FACES = 8
 #: Limit families that the elastic (diagnostic) problem may relax, and the cost of relaxing
 #: each by one unit of its quantity (N or N m).
-SLACK_FAMILIES = ("sensor force", "sensor torque", "damage force", "servo torque")
+SLACK_FAMILIES = (
+    "sensor force",
+    "sensor torque",
+    "damage force",
+    "servo torque",
+    "shaft clearance",
+)
 ELASTIC_WEIGHT = {
     "sensor force": 1e3,
     "sensor torque": 1e5,
     "damage force": 1e3,
     "servo torque": 1e4,
+    "shaft clearance": 1e6,
 }
 SENSOR_FORCE_LIMIT = 25.0  # [N] per axis (paper)
 SENSOR_TORQUE_LIMIT = 0.125  # [N m] per axis (paper)
@@ -256,6 +266,10 @@ def build_grasp(
     horn_torque = options.servo_torque_margin * g.horn_servo_torque
     platform_speed = options.platform_margin * g.linear_servo_speed * g.leadscrew_lead / (2 * np.pi)
     platform_force = options.platform_margin * g.linear_servo_torque * 2 * np.pi / g.leadscrew_lead
+    # Series compliance of a contact [m/N]: the item's dent and the rod bending at the tip.
+    k_rod = tip_bending_stiffness(g)
+    rod = g.stick_length + g.ft_sensor_offset  # cantilever length, sensor to tip
+    compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
     lowest_tip = scene.support_height + g.sock_radius + options.support_clearance
     times = scene.times
     # Quadrature weight of each knot's running cost: half of each adjacent interval.
@@ -316,9 +330,9 @@ def build_grasp(
             kin = limits[stick]
             f_g = contact.force(f_local)
             rates = ca.DM.zeros(3) if last else u[STICK[stick]]
-            tip, force_point, _, wrench, theta, margins, rate, torque, pforce, axis, _, _ = fns[
-                stick
-            ](xi, rates, f_g, tn, contact.normal, g_eff)
+            tip, _, _, wrench, theta, margins, rate, torque, pforce, axis, _, _ = fns[stick](
+                xi, rates, f_g, tn, contact.normal, g_eff
+            )
             tips.append(tip)
             opti.subject_to(opti.bounded(kin.travel_limits[0], xi[0], kin.travel_limits[1]))
             opti.subject_to(opti.bounded(kin.pitch.limits[0], theta[0], kin.pitch.limits[1]))
@@ -327,12 +341,16 @@ def build_grasp(
             tip_z_world = base.position[2] + ca.DM(r_wg[2]).T @ tip
             opti.subject_to(tip_z_world >= lowest_tip)
             # The shaft above the sock stays outside the item's extent along the grasp axis,
-            # over the item's height; the item is dented by the sock's penetration n / k there.
+            # over the item's height; the item is dented by the sock's penetration n / k_item
+            # there, and the real rod is bent back from the commanded one by the cantilever
+            # profile of its tip deflection n / k_rod.
             side = -1.0 if stick == 0 else 1.0
             dent = f_local[2] / item.contact_stiffness
+            bend = f_local[2] / k_rod
             for dist in np.linspace(g.sock_radius, top + g.sock_radius, 3):
                 reach = side * (tip[0] - dist * axis[0] - scene.com_in_gripper[0])
-                opti.subject_to(reach >= half_width[stick] + g.stick_radius - dent)
+                needed = half_width[stick] + g.stick_radius - dent - bend * _bend_profile(dist, rod)
+                opti.subject_to(reach >= needed - slack["shaft clearance"])
             if k == k_pre:
                 opti.subject_to(tip == ca.DM(contact.pre))
             fn = f_local[2]
@@ -342,7 +360,8 @@ def build_grasp(
                 opti.subject_to(tip == ca.DM(contact.touch))
                 opti.subject_to(ca.vertcat(f_local, tn) == 0)
             elif k > k_touch:
-                pushed = ca.DM(contact.touch) + fn / item.contact_stiffness * ca.DM(contact.normal)
+                # The rigid-kinematics tip goes in by the item's dent plus the rod's bending.
+                pushed = ca.DM(contact.touch) + fn * compliance * ca.DM(contact.normal)
                 opti.subject_to(tip == pushed)
                 opti.subject_to(fn >= 0)
                 opti.subject_to(pyramid @ f_local[:2] <= mu * fn)
@@ -361,8 +380,8 @@ def build_grasp(
                 opti.subject_to(opti.bounded(-horn_speed, rate, horn_speed))
                 opti.subject_to(opti.bounded(-platform_speed, rates[0], platform_speed))
             total_force = total_force + f_g
-            # The force acts where the sock touches: tip + r_sock n (the sensor model's point too).
-            lever = force_point - ca.DM(scene.com_in_gripper)
+            # The force acts on the item where its surface is dented to: point + (n / k) normal.
+            lever = ca.DM(contact.point - scene.com_in_gripper) + dent * ca.DM(contact.normal)
             total_moment = total_moment + ca.cross(lever, f_g) + tn * ca.DM(contact.normal)
             tangential = f_local[0] ** 2 + f_local[1] ** 2
             cost += weight_dt[k] * (
@@ -399,6 +418,13 @@ def build_grasp(
         opti.set_initial(xs[k][FORCE[1]][2], 0.1 if k > k_touch else 0.0)
         opti.set_initial(xs[k][SUPPORT], resting if k < k_lift else np.zeros(3))
     return GraspProblem(opti, scene, options, xs, us, guess, slack if elastic else {})
+
+
+def _bend_profile(distance_from_tip: float, length: float) -> float:
+    """Cantilever deflection at ``distance_from_tip`` as a fraction of the tip's:
+    ``y(x) / y(L) = x^2 (3L - x) / (2 L^3)`` with ``x = L - distance`` from the clamp."""
+    x = length - distance_from_tip
+    return x * x * (3.0 * length - x) / (2.0 * length**3)
 
 
 def _extent_along_x(scene: Scene) -> tuple[float, float]:

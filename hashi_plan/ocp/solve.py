@@ -32,6 +32,7 @@ from hashi_plan.ocp.grasp import (
 from hashi_plan.ocp.scene import GRAVITY, Scene
 from hashi_plan.ocp.stick_model import rod_mass, stick_function, tree_coordinates
 from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 
@@ -137,7 +138,13 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
     return plan
 
 
-UNITS = {"sensor force": "N", "sensor torque": "N m", "damage force": "N", "servo torque": "N m"}
+UNITS = {
+    "sensor force": "N",
+    "sensor torque": "N m",
+    "damage force": "N",
+    "servo torque": "N m",
+    "shaft clearance": "m",
+}
 
 
 def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
@@ -166,6 +173,7 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
         "sensor torque": SENSOR_TORQUE_LIMIT,
         "damage force": item.damage_force,
         "servo torque": options.servo_torque_margin * robot.geometry.horn_servo_torque,
+        "shaft clearance": robot.geometry.stick_radius,
     }
     name = max(slack, key=lambda k: slack[k] / limits[k])
     squeeze = max(float(solution.value(x[FORCE[i]][2])) for x in elastic.x for i in (0, 1))
@@ -296,13 +304,14 @@ def assemble_plan(
             f_g = contact.force(states[k, FORCE[stick]])
             g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
             out = fns[stick](x, np.zeros(3), f_g, states[k, TORSION[stick]], contact.normal, g_eff)
-            tip, point, wrench, theta, origin = (
-                np.asarray(out[i]).ravel() for i in (0, 1, 3, 4, 11)
-            )
+            tip, wrench, theta, origin = (np.asarray(out[i]).ravel() for i in (0, 3, 4, 11))
             sensor_rotation = np.asarray(out[10])
             rows["joints"].append([x[0], *theta])
             rows["tip"].append(base.position + base.rotation @ tip)
-            rows["point"].append(base.position + base.rotation @ point)
+            dent = states[k, FORCE[stick]][2] / item.contact_stiffness
+            rows["point"].append(
+                base.position + base.rotation @ (contact.point + dent * contact.normal)
+            )
             rows["surface"].append(base.position + base.rotation @ contact.point)
             rows["normal"].append(base.rotation @ contact.normal)
             rows["force"].append(base.rotation @ f_g)
@@ -369,6 +378,7 @@ def plan_geometry(robot: Robot) -> dict:
         "servo_offset": g.servo_offset,
         "sock_radius": g.sock_radius,
         "stick_radius": g.stick_radius,
+        "tip_stiffness": tip_bending_stiffness(g),
         "ft_sensor_offset": g.ft_sensor_offset,
         "rod_mass": m_rod,
         "rod_centre": rod_centre,

@@ -8,8 +8,9 @@ stored trajectories (world frame):
   ticks are the rounded joint values and lie within the tick limits;
 - joint ranges, servo and platform speeds (finite differences), servo torques
   (``tau = J^T (-f)`` through the closed-form Jacobian);
-- contact: inactive contacts carry no force; active ones have the tip on the normal line through
-  the contact point, pushed in by ``f_n / k``; friction cones with margin; damage force;
+- contact: inactive contacts carry no force; on active ones the commanded tip, bent back by the
+  rod (``f_n / tip_stiffness``), touches the contact point, which is the surface point dented
+  by ``f_n / contact_stiffness``; friction cones with margin; damage force;
 - support: a cone while it carries the item, zero from the lift on;
 - item Newton-Euler: ``m (a - g) = sum f`` and
   ``sum (p - c) x f + tau n = I_w alpha + omega x I_w omega``;
@@ -139,10 +140,12 @@ def check_plan(plan: Plan) -> list[str]:
             np.where(active, 0.0, np.linalg.norm(f, axis=1) + np.abs(stick.contact_torsion)),
             TOL["force"],
         )
-        on_sock = stick.tip + geo["sock_radius"] * n
+        # the commanded tip, bent back by the rod, touches the dented item at the contact point
+        bend = (fn / geo["tip_stiffness"])[:, None] * n
+        on_sock = stick.tip + geo["sock_radius"] * n - bend
         report(
             f"stick {index} contact point on the sock",
-            np.linalg.norm(stick.contact_point - on_sock, axis=1),
+            np.where(active, np.linalg.norm(stick.contact_point - on_sock, axis=1), 0.0),
             TOL["position"],
         )
         pushed = stick.contact_surface_point + (fn / item["contact_stiffness"])[:, None] * n
@@ -166,8 +169,9 @@ def check_plan(plan: Plan) -> list[str]:
         rod_point = origin + (geo["ft_sensor_offset"] + geo["rod_centre"]) * axis
         weight = geo["rod_mass"] * g_eff
         force = -f + weight
+        lever = stick.tip + geo["sock_radius"] * n - origin  # rod lever arms taken undeflected
         torque_s = (
-            np.cross(stick.contact_point - origin, -f)
+            np.cross(lever, -f)
             - stick.contact_torsion[:, None] * n
             + np.cross(rod_point - origin, weight)
         )

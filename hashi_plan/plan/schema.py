@@ -12,14 +12,16 @@ Top-level keys (arrays have K rows, one per time point):
 - ``support_force``: force of the support on the item [N] (world).
 - ``sticks``: two entries, each with ``joints`` {``platform`` [m], ``pitch``, ``yaw`` [rad]} (the
   commanded joint values), ``ticks`` {``linear``, ``pitch``, ``yaw``}, ``tip`` [m] (sock sphere
-  centre), ``contact`` {``active``, ``point`` (where the force acts: ``tip + r_sock normal``)
-  [m], ``surface_point`` (the undeformed item surface point) [m], ``normal`` (unit, into the
+  centre, commanded: rigid kinematics), ``contact`` {``active``, ``point`` (where the force acts
+  on the item: its surface point dented by ``f_n / contact_stiffness``) [m], ``surface_point``
+  (the undeformed item surface point) [m], ``normal`` (unit, into the
   item), ``force`` (applied by the stick on the item) [N], ``torsion`` (about the normal)
   [N m]}, and ``sensor``
   {``origin`` [m], ``quaternion_wxyz``, ``wrench`` [N, N m] (force then torque, in the sensor
   frame: the load on the stick below the sensor about the sensor origin)}.
 - ``geometry``: ``profile``, ``l_c``, ``l_j``, ``l_p``, ``l_y``, ``servo_offset``,
-  ``sock_radius``, ``ft_sensor_offset``, ``rod_mass``, ``rod_centre`` [m, kg], and ``sticks``
+  ``sock_radius``, ``ft_sensor_offset``, ``rod_mass``, ``rod_centre`` [m, kg], ``tip_stiffness``
+  (the rod's bending stiffness at the tip) [N/m], and ``sticks``
   (two entries: ``pivot_in_gripper`` 4x4 transform of the stick's pivot frame at zero travel, and
   ``axes`` {``pitch``, ``yaw``}).
 - ``item``: all its parameters (``name``, ``shape``, ``dimensions`` [m], ``mass`` [kg],

@@ -28,6 +28,7 @@ _UNIT_TO_SI: dict[str, float] = {
     "kg": 1.0,
     "g": 1e-3,
     "kg/m^3": 1.0,
+    "GPa": 1e9,
     "rev/min": 2.0 * math.pi / 60.0,
     "N*m": 1.0,
     "1": 1.0,
@@ -70,6 +71,7 @@ class Geometry:
         ft_sensor_offset: F/T sensor origin above the pivot, on the stick axis [m] (assumption).
         sock_radius: outer radius of the silicone sock at the tip [m] (assumption).
         stick_radius: radius of the stick rod [m].
+        stick_youngs_modulus: Young's modulus of the rod [Pa].
         horn_servo_speed: no-load speed of the pitch and yaw servos [rad/s].
         horn_servo_torque: stall torque of the pitch and yaw servos [N m].
         linear_servo_speed: no-load speed of the leadscrew servos [rad/s].
@@ -95,6 +97,7 @@ class Geometry:
     ft_sensor_offset: float
     sock_radius: float
     stick_radius: float
+    stick_youngs_modulus: float
     horn_servo_speed: float
     horn_servo_torque: float
     linear_servo_speed: float
@@ -119,6 +122,7 @@ _POSITIVE = (
     "ft_sensor_offset",
     "sock_radius",
     "stick_radius",
+    "stick_youngs_modulus",
     "horn_servo_speed",
     "horn_servo_torque",
     "linear_servo_speed",
@@ -238,3 +242,11 @@ def _side(path: Path, key: str, value: float) -> int:
     if value not in (-1.0, 1.0):
         raise ConfigError(f"{path}: {key} must be +1 or -1, got {value!r}")
     return int(value)
+
+
+def tip_bending_stiffness(geometry: Geometry) -> float:
+    """Lateral stiffness of the stick tip [N/m]: the rod as a cantilever clamped in the F/T
+    sensor, ``3 E I / L^3`` with ``I = pi r^4 / 4`` and ``L = l_c + h_ft``."""
+    inertia = math.pi * geometry.stick_radius**4 / 4.0
+    length = geometry.stick_length + geometry.ft_sensor_offset
+    return 3.0 * geometry.stick_youngs_modulus * inertia / length**3

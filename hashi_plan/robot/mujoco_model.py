@@ -32,6 +32,16 @@ def build_mujoco_model(urdf: Path, loops: tuple[LoopClosure, ...]):
         ConfigError: a loop names a frame that MuJoCo did not keep as a body, or compilation
             fails.
     """
+    spec = robot_spec(urdf, loops)
+    try:
+        return spec.compile()
+    except ValueError as err:
+        raise ConfigError(f"MuJoCo cannot compile {urdf}: {err}") from err
+
+
+def robot_spec(urdf: Path, loops: tuple[LoopClosure, ...]):
+    """The robot as an (uncompiled) ``mujoco.MjSpec``, loops added, for callers that add more
+    (a simulation scene, actuators, sensors)."""
     import mujoco
 
     spec = mujoco.MjSpec.from_file(str(urdf))
@@ -54,7 +64,4 @@ def build_mujoco_model(urdf: Path, loops: tuple[LoopClosure, ...]):
         equality.objtype = mujoco.mjtObj.mjOBJ_SITE
         equality.name1, equality.name2 = sites
         equality.data = np.zeros(equality.data.shape)  # the default anchor is not zero
-    try:
-        return spec.compile()
-    except ValueError as err:
-        raise ConfigError(f"MuJoCo cannot compile {urdf}: {err}") from err
+    return spec

@@ -5,7 +5,8 @@ Per stick ``s{i}_`` the tree is::
     base_link ─fixed─ s{i}_mount                      pivot frame at zero travel
       └─prismatic s{i}_platform ─ s{i}_platform       pivot at (0, 0, d)
           ├─revolute s{i}_pivot_pitch (x) ─ s{i}_gimbal
-          │   └─revolute s{i}_pivot_yaw (y) ─ s{i}_stick        frames: tip, ft_sensor, backends
+          │   └─revolute s{i}_pivot_yaw (y) ─ s{i}_stick        frames: backends
+          │       └─fixed ─ s{i}_ft_sensor (the rod)             frame: tip
           ├─revolute s{i}_pitch_servo (x) ─ s{i}_pitch_horn     frame: pitch_horn_end
           │   └─ball (3 revolutes) ─ s{i}_pitch_linkage          frame: pitch_linkage_end
           └─revolute s{i}_yaw_servo (y) ─ s{i}_yaw_horn         frame: yaw_horn_end
@@ -147,26 +148,18 @@ def _stick(robot: ET.Element, g: Geometry, servos: ServoLayout, stick: int) -> N
         axis=(1, 0, 0),
         limit=(-PASSIVE_RANGE, PASSIVE_RANGE, 0.0, 0.0),
     )
+    # The stick link holds the backend and the sensor's upper half; the rod (with the tip)
+    # hangs from the sensor's measuring frame as its own link, so that a force/torque sensor
+    # there (MuJoCo's) measures the load below the sensor, as the planner models it.
     top = g.ft_sensor_offset
-    rod_mass = g.masses["stick_density"] * math.pi * g.stick_radius**2 * (g.stick_length + top)
+    rod_length = g.stick_length + top
+    rod_mass = g.masses["stick_density"] * math.pi * g.stick_radius**2 * rod_length
     parts = [
-        (
-            rod_mass,
-            (g.stick_length - top) / 2.0,
-            _rod_inertia(rod_mass, g.stick_radius, g.stick_length + top),
-        ),
         (g.masses["ft_sensor_mass"], -top, (0.0, 0.0, 0.0)),
         (g.masses["backend_mass"], -0.5 * (g.pitch_horn_length + g.yaw_horn_length), (0, 0, 0)),
     ]
     mass, com, inertia = _compose_on_axis(parts)
-    _link(
-        robot,
-        f"{p}stick",
-        mass=mass,
-        com=(0.0, 0.0, com),
-        inertia=inertia,
-        cylinder=(g.stick_radius, g.stick_length + top, (g.stick_length - top) / 2.0),
-    )
+    _link(robot, f"{p}stick", mass=mass, com=(0.0, 0.0, com), inertia=inertia)
     _joint(
         robot,
         f"{p}pivot_yaw",
@@ -176,8 +169,16 @@ def _stick(robot: ET.Element, g: Geometry, servos: ServoLayout, stick: int) -> N
         axis=(0, 1, 0),
         limit=(-PASSIVE_RANGE, PASSIVE_RANGE, 0.0, 0.0),
     )
-    _frame(robot, f"{p}tip", f"{p}stick", (0.0, 0.0, g.stick_length), sphere=g.sock_radius)
-    _frame(robot, f"{p}ft_sensor", f"{p}stick", (0.0, 0.0, -top), box=(0.012, 0.012, 0.008))
+    _link(
+        robot,
+        f"{p}ft_sensor",
+        mass=rod_mass,
+        com=(0.0, 0.0, 0.5 * rod_length),
+        inertia=_rod_inertia(rod_mass, g.stick_radius, rod_length),
+        cylinder=(g.stick_radius, rod_length, 0.5 * rod_length),
+    )
+    _joint(robot, f"{p}ft_sensor", "fixed", f"{p}stick", f"{p}ft_sensor", xyz=(0.0, 0.0, -top))
+    _frame(robot, f"{p}tip", f"{p}ft_sensor", (0.0, 0.0, rod_length), sphere=g.sock_radius)
     for horn in (kin.pitch, kin.yaw):
         _frame(robot, f"{p}{horn.name}_backend", f"{p}stick", (0.0, 0.0, -horn.lever))
 

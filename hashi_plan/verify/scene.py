@@ -1,0 +1,279 @@
+"""The MuJoCo scene in which plans are verified.
+
+Built from the robot's loop-closed MuJoCo spec (the same URDF and site ``connect`` equalities as
+:func:`hashi_plan.load_robot`), plus:
+
+- the gripper base welded to a mocap "arm" body moved along the plan's base trajectory;
+- each tip's sock as a collision sphere, and the item as a free body with its shape, mass,
+  friction and torsional friction (``condim = 4``, elliptic cones); the support as a plane;
+  contact pairs take the sock's or the support's friction (geom priority);
+- the six servos as position actuators with the XC330 stall torques (the leadscrew force for
+  the platforms); their goal positions are rate-limited to the servo speeds by the simulator;
+- a force and a torque sensor at each stick's F/T sensor frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import ConfigError
+from hashi_plan.plan.schema import Plan
+from hashi_plan.robot.model import ACTUATED, Robot
+from hashi_plan.robot.mujoco_model import robot_spec
+
+#: Contact impedance of the sock and support contacts: near rigid, so the contact's compliance
+#: is the sock's spring alone (MuJoCo's soft contact would add its own, mass-dependent one).
+STIFF_CONTACT = (0.99, 0.9999, 0.0005, 0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class ServoModel:
+    """Position-servo and mechanism parameters of the simulation.
+
+    Attributes:
+        horn_kp: horn position gain [N m/rad]; horn_kv: damping [N m s/rad].
+        platform_kp: platform position gain [N/m]; platform_kv: [N s/m].
+        horn_armature: reflected rotor inertia of a horn servo [kg m^2] (assumption: a rotor of
+            about 6e-9 kg m^2 through the 288:1 gearbox; it also keeps ``kp`` stable at the step).
+        platform_armature: reflected inertia of a platform drive [kg].
+        passive_damping: damping of the passive pivot and ball joints [N m s/rad].
+        passive_armature: armature of the passive joints [kg m^2] (numerical regularisation).
+        sock_mass: mass of each compliant sock [kg].
+        contact_timeconst: MuJoCo ``solref`` time constant of the sock and support contacts [s]
+            (stiff: the item's compliance is the sock's spring).
+        base_mass: mass of the base plate welded to the arm [kg].
+        impratio: MuJoCo's frictional-to-normal impedance ratio (elliptic cones).
+        noslip_iterations: iterations of MuJoCo's no-slip post-solver, which removes the creep
+            of its soft friction inside the friction cone (what a grasp needs).
+        timestep: simulation step [s].
+    """
+
+    horn_kp: float = 200.0
+    horn_kv: float = 0.6
+    platform_kp: float = 2.0e4
+    platform_kv: float = 50.0
+    horn_armature: float = 5e-4
+    platform_armature: float = 0.05
+    passive_damping: float = 1e-5
+    passive_armature: float = 1e-8
+    sock_mass: float = 2e-4
+    contact_timeconst: float = 0.002
+    base_mass: float = 0.05
+    impratio: float = 100.0
+    noslip_iterations: int = 20
+    timestep: float = 5e-4
+
+
+@dataclass(frozen=True)
+class VerificationScene:
+    """A compiled scene and the names to address it by."""
+
+    model: object
+    actuators: tuple[tuple[str, str, str], tuple[str, str, str]]
+    sensors: tuple[tuple[str, str], tuple[str, str]]
+    item_body: str
+
+
+def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScene:
+    """Compile the verification scene for ``plan``.
+
+    Raises:
+        ConfigError: the plan's item has an unknown shape, or MuJoCo cannot compile the scene.
+    """
+    import mujoco
+
+    g, item = robot.geometry, plan.item
+    spec = robot_spec(robot.urdf_path, robot.loops)
+    spec.option.timestep = servo.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    # MuJoCo's friction is soft: at the default impratio of 1 a held item creeps out of a grip
+    # that is inside its friction cone. A high impratio makes friction as stiff as the normal.
+    spec.option.impratio = servo.impratio
+    spec.option.noslip_iterations = servo.noslip_iterations
+    spec.option.gravity = np.asarray(plan.limits["gravity"])
+    # The arm: a mocap body on the plan's base trajectory, with the gripper welded to it. (A
+    # mocap gripper would be teleported with zero velocity, and friction, which acts on
+    # velocities, would never see the sticks lift.)
+    base = spec.body("base_link")
+    base.pos = plan.base_position[0]
+    base.quat = plan.base_quaternion[0]
+    free = base.add_freejoint()
+    free.name = "base_free"
+    base.mass = servo.base_mass  # the base plate: moving now, so it needs mass
+    base.inertia = [servo.base_mass * 0.05**2 / 6] * 3
+    base.explicitinertial = True
+    arm = spec.worldbody.add_body()
+    arm.name = "arm"
+    arm.mocap = True
+    arm.pos = plan.base_position[0]
+    arm.quat = plan.base_quaternion[0]
+    for body, name in ((arm, "arm_site"), (base, "base_site")):
+        site = body.add_site()
+        site.name = name
+    weld = spec.add_equality()
+    weld.name = "arm_weld"
+    weld.type = mujoco.mjtEq.mjEQ_WELD
+    weld.objtype = mujoco.mjtObj.mjOBJ_SITE
+    weld.name1, weld.name2 = "arm_site", "base_site"
+    weld.data = np.zeros(weld.data.shape)
+    weld.data[10] = 1.0  # torque scale of the weld (MuJoCo's default is 1)
+
+    for equality in spec.equalities:
+        # The loops and the arm weld: rigid, as the real linkages are. A soft constraint's
+        # force per unit violation scales with the light linkage's effective mass, so its
+        # impedance is set near 1 (force ~ d / (1 - d)) to keep the stretch at micrometres.
+        equality.solref = [servo.contact_timeconst, 1.0]
+        equality.solimp = [0.9999, 0.9999, 0.001, 0.5, 2.0]
+    for joint in spec.joints:
+        if any(joint.name.endswith(name) for name in ACTUATED):
+            joint.armature = (
+                servo.platform_armature if "platform" in joint.name else servo.horn_armature
+            )
+        else:
+            joint.damping = [servo.passive_damping, 0.0, 0.0]
+            joint.armature = servo.passive_armature
+
+    sock_friction = [item["friction"], item["torsional_friction"], 1e-5]
+    # the item's dent and the rod's bending in series, as the planner models the contact
+    k = 1.0 / (1.0 / item["contact_stiffness"] + 1.0 / plan.geometry["tip_stiffness"])
+    sock_mass = servo.sock_mass
+    for stick in (0, 1):
+        # The contact compliance, as the planner models it: the sock hangs from the tip on
+        # three slide joints with the contact's series stiffness (critically damped), and
+        # touches the item through a stiff contact.
+        sock_body = spec.body(f"s{stick}_tip").add_body()
+        sock_body.name = f"s{stick}_sock_body"
+        sock_body.mass = sock_mass
+        sock_body.inertia = [0.4 * sock_mass * g.sock_radius**2] * 3
+        sock_body.explicitinertial = True
+        # One slide joint along the planned contact normal (in the tip's frame at the touch):
+        # the planner's compliance is normal only; tangential springs would let the sock ride
+        # up the item instead of lifting it.
+        slide = sock_body.add_joint()
+        slide.name = f"s{stick}_sock"
+        slide.type = mujoco.mjtJoint.mjJNT_SLIDE
+        slide.axis = _normal_in_tip_frame(robot, plan, stick)
+        slide.stiffness = [k, 0.0, 0.0]
+        slide.damping = [2.0 * np.sqrt(k * sock_mass), 0.0, 0.0]
+        sock = sock_body.add_geom()
+        sock.name = f"s{stick}_sock"
+        sock.solref = [servo.contact_timeconst, 1.0]
+        sock.solimp = list(STIFF_CONTACT)
+        sock.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        sock.size = [g.sock_radius, 0.0, 0.0]
+        sock.contype, sock.conaffinity, sock.condim = 1, 1, 4
+        sock.friction = sock_friction
+        sock.priority = 2
+        sock.mass = 0.0
+        sock.density = 0.0
+        site = spec.body(f"s{stick}_ft_sensor").add_site()
+        site.name = f"s{stick}_ft_site"
+        for kind, suffix in (
+            (mujoco.mjtSensor.mjSENS_FORCE, "force"),
+            (mujoco.mjtSensor.mjSENS_TORQUE, "torque"),
+        ):
+            sensor = spec.add_sensor()
+            sensor.name = f"s{stick}_ft_{suffix}"
+            sensor.type = kind
+            sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
+            sensor.objname = site.name
+
+    floor = spec.worldbody.add_geom()
+    floor.name = "support"
+    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+    floor.size = [1.0, 1.0, 0.01]
+    floor.pos = [0.0, 0.0, plan.limits["support_height"]]
+    floor.friction = [item["support_friction"], item["torsional_friction"], 1e-5]
+    floor.priority = 2
+    floor.condim = 4
+    floor.solref = [servo.contact_timeconst, 1.0]
+    floor.solimp = list(STIFF_CONTACT)
+
+    body = spec.worldbody.add_body()
+    body.name = "item"
+    body.pos = plan.object_position[0]
+    body.quat = plan.object_quaternion[0]
+    body.add_freejoint().name = "item_free"
+    geom = body.add_geom()
+    geom.name = "item_geom"
+    _shape(geom, item)
+    geom.mass = item["mass"]
+    geom.condim = 4
+    geom.friction = [item["friction"], item["torsional_friction"], 1e-5]
+
+    actuators = []
+    for stick in (0, 1):
+        names = []
+        for joint_name in ACTUATED:
+            joint = f"s{stick}_{joint_name}"
+            actuator = spec.add_actuator()
+            actuator.name = f"{joint}_servo"
+            actuator.target = joint
+            actuator.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            platform = joint_name == "platform"
+            kp = servo.platform_kp if platform else servo.horn_kp
+            kv = servo.platform_kv if platform else servo.horn_kv
+            actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            actuator.gainprm = [kp] + [0.0] * 9
+            actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            actuator.biasprm = [0.0, -kp, -kv] + [0.0] * 7
+            limit = (
+                g.linear_servo_torque * 2 * np.pi / g.leadscrew_lead
+                if platform
+                else g.horn_servo_torque
+            )
+            actuator.forcelimited = True
+            actuator.forcerange = [-limit, limit]
+            names.append(actuator.name)
+        actuators.append(tuple(names))
+    try:
+        model = spec.compile()
+    except ValueError as err:
+        raise ConfigError(f"MuJoCo cannot compile the verification scene: {err}") from err
+    sensors = tuple((f"s{k}_ft_force", f"s{k}_ft_torque") for k in (0, 1))
+    return VerificationScene(model, (actuators[0], actuators[1]), (sensors[0], sensors[1]), "item")
+
+
+def _normal_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
+    """The plan's contact normal at the first touching knot, in the tip frame there."""
+    from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+
+    k = int(np.argmax(plan.sticks[stick].contact_active))
+    x = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])
+    out = stick_function(robot, stick)(x, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), np.zeros(3))
+    r_gs = np.asarray(out[10])  # the tip frame has the sensor frame's orientation
+    r_wg = Rotation.from_quat(plan.base_quaternion[k], scalar_first=True).as_matrix()
+    normal = r_gs.T @ r_wg.T @ plan.sticks[stick].contact_normal[k]
+    return normal / np.linalg.norm(normal)
+
+
+def _shape(geom, item: dict) -> None:
+    import mujoco
+
+    half = 0.5 * np.asarray(item["dimensions"])
+    shape = item["shape"]
+    if shape == "box":
+        geom.type, geom.size = mujoco.mjtGeom.mjGEOM_BOX, half
+    elif shape == "ellipsoid":
+        geom.type, geom.size = mujoco.mjtGeom.mjGEOM_ELLIPSOID, half
+    elif shape == "sphere":
+        geom.type, geom.size = mujoco.mjtGeom.mjGEOM_SPHERE, [half[0], 0.0, 0.0]
+    elif shape in ("cylinder", "capsule"):
+        k = "xyz".index(item["axis"])
+        radius = half[(k + 1) % 3]
+        length = half[k] - (radius if shape == "capsule" else 0.0)
+        geom.type = (
+            mujoco.mjtGeom.mjGEOM_CYLINDER if shape == "cylinder" else mujoco.mjtGeom.mjGEOM_CAPSULE
+        )
+        geom.size = [radius, length, 0.0]
+        geom.quat = {
+            "x": [0.5**0.5, 0.0, 0.5**0.5, 0.0],
+            "y": [0.5**0.5, -(0.5**0.5), 0.0, 0.0],
+            "z": [1.0, 0.0, 0.0, 0.0],
+        }[item["axis"]]
+    else:
+        raise ConfigError(f"item shape {shape!r} has no MuJoCo geom")
