@@ -1,0 +1,75 @@
+"""``hashi-plan verify``: run a plan open-loop in MuJoCo and judge it."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    from hashi_plan.cli import add_profile_option
+
+    verify = subparsers.add_parser(
+        "verify",
+        help="execute a plan open-loop in MuJoCo and judge it",
+        description="Execute a plan's servo commands open-loop in MuJoCo (loop-closed gripper on "
+        "the planned arm motion, the item as a free body, the support plane, rate- and "
+        "torque-limited position servos, simulated F/T sensors). Exits 0 if the item was not "
+        "dropped, its final pose is within tolerance and the sensor wrench within limits.",
+    )
+    verify.add_argument("plan", help="plan file")
+    verify.add_argument(
+        "--position-tolerance",
+        type=float,
+        default=5.0,
+        metavar="MM",
+        help="final position error allowed [mm] (default 5)",
+    )
+    verify.add_argument(
+        "--orientation-tolerance",
+        type=float,
+        default=10.0,
+        metavar="DEG",
+        help="final orientation error allowed [deg] (default 10)",
+    )
+    add_profile_option(verify)
+    verify.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hashi_plan.errors import InputError
+    from hashi_plan.plan import load_plan
+    from hashi_plan.robot.model import load_robot
+    from hashi_plan.verify.simulate import VerifyOptions, verify_plan
+
+    plan = load_plan(args.plan)
+    if plan.geometry.get("profile") != args.profile:
+        raise InputError(
+            f"the plan was made for profile {plan.geometry.get('profile')!r}; "
+            f"pass --profile {plan.geometry.get('profile')}"
+        )
+    options = VerifyOptions(
+        position_tolerance=args.position_tolerance * 1e-3,
+        orientation_tolerance=np.radians(args.orientation_tolerance),
+    )
+    result = verify_plan(load_robot(args.profile), plan, options)
+    force, torque = result.wrench_limits
+    print(
+        f"{args.plan}: {'PASS' if result.passed else 'FAIL'} ({plan.item.get('name')}, "
+        f"{plan.t[-1]:.2f} s simulated open-loop in MuJoCo)"
+    )
+    print(
+        f"  dropped: {'yes' if result.dropped else 'no'}; final position error "
+        f"{result.position_error * 1e3:.2f} mm, orientation error "
+        f"{np.degrees(result.orientation_error):.2f} deg"
+    )
+    for k in (0, 1):
+        peak = result.peak_wrench[k]
+        print(
+            f"  stick {k} peak sensor force {peak[:3].max():.3f} N (limit {force:g}), torque "
+            f"{peak[3:].max() * 1e3:.1f} mN m (limit {torque * 1e3:g})"
+        )
+    for reason in result.reasons:
+        print(f"  failed: {reason}")
+    return 0 if result.passed else 1
