@@ -94,6 +94,7 @@ def test_tables_are_human_units(capsys):
         ["plan"],
         ["plan", "grasp"],
         ["check"],
+        ["verify"],
     ],
 )
 def test_help_on_every_sub_command(command):
