@@ -126,12 +126,15 @@ def test_heavy_or_slippery_items_are_refused_by_the_sensor_torque(paper_robot, n
     assert "needs" in str(err) and "allows" in str(err)
     item = load_item(name)
     # The bound itself: carrying m g by friction needs m g s / (2 mu) at each contact.
-    assert err.needed >= item.mass * G * 1.5 / (2 * item.friction) * 0.999
+    margin = GraspOptions().friction_margin
+    assert err.needed >= item.mass * G * margin / (2 * item.friction) * 0.999
 
 
 def test_a_marginal_grasp_is_explained_by_the_elastic_problem(paper_robot):
+    """At margin 1.5 the raw scallop passes the closed-form squeeze check but no solution
+    exists: the elastic re-solve names the limit and by how much."""
     with pytest.raises(PlanningError) as info:
-        plan_grasp(paper_robot, load_item("raw_scallop"))
+        plan_grasp(paper_robot, load_item("raw_scallop"), GraspOptions(friction_margin=1.5))
     err = info.value
     assert err.limit == "sensor torque" and err.needed > err.allowed == pytest.approx(0.125)
     assert "over by" in str(err)

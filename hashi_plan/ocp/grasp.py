@@ -42,7 +42,7 @@ import numpy as np
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.motion import Segment, protocol_segments
-from hashi_plan.ocp.scene import GRAVITY, Scene, make_scene
+from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
@@ -83,7 +83,10 @@ class GraspOptions:
         rotate: add the rotation trials to the transport.
         durations: approach, close and squeeze durations [s].
         dt: knot spacing of the grasp phases [s]; motion_dt: while the base moves [s].
-        friction_margin: safety factor s on every friction coefficient (>= 1).
+        friction_margin: safety factor s on every friction coefficient (>= 1). The default 2
+            is what the MuJoCo verification needs for round items under the transport protocol:
+            with compliant contacts the axial inertial load shifts the item toward one stick,
+            and the other contact's friction drops below what a margin of 1.5 allows for.
         open_distance: start this far back from the touching tip, along the normal [m].
         pre_gap: gap at the end of the approach [m].
         support_clearance: least gap between tip spheres and the support [m].
@@ -107,7 +110,7 @@ class GraspOptions:
     )
     dt: float = 0.05
     motion_dt: float = 0.05
-    friction_margin: float = 1.5
+    friction_margin: float = 2.0
     open_distance: float = 0.012
     pre_gap: float = 0.002
     support_clearance: float = 0.001
@@ -162,6 +165,17 @@ class GraspProblem:
     slack: dict = field(default_factory=dict)
 
 
+def usable_limits(robot: Robot, options: GraspOptions) -> dict[str, float]:
+    """The servo and leadscrew limits the planner enforces: the ratings times the margins."""
+    g = robot.geometry
+    return {
+        "horn_speed": options.servo_speed_margin * g.horn_servo_speed,
+        "horn_torque": options.servo_torque_margin * g.horn_servo_torque,
+        "platform_speed": options.platform_margin * g.platform_speed,
+        "platform_force": options.platform_margin * g.platform_force,
+    }
+
+
 def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     """The grasp scene for ``item`` under ``options``."""
     g = robot.geometry
@@ -180,8 +194,6 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
         segments = (Segment("translate", options.lift_time, displacement=(0.0, 0.0, options.lift)),)
     yaw = options.item_yaw
     if yaw is None:
-        from hashi_plan.ocp.scene import default_item_yaw
-
         yaw = default_item_yaw(item)
     return make_scene(
         item,
@@ -262,10 +274,9 @@ def build_grasp(
         scene.item_rotation_in_gripper @ np.diag(item.inertia) @ scene.item_rotation_in_gripper.T
     )
     w = options.weights
-    horn_speed = options.servo_speed_margin * g.horn_servo_speed
-    horn_torque = options.servo_torque_margin * g.horn_servo_torque
-    platform_speed = options.platform_margin * g.linear_servo_speed * g.leadscrew_lead / (2 * np.pi)
-    platform_force = options.platform_margin * g.linear_servo_torque * 2 * np.pi / g.leadscrew_lead
+    usable = usable_limits(robot, options)
+    horn_speed, horn_torque = usable["horn_speed"], usable["horn_torque"]
+    platform_speed, platform_force = usable["platform_speed"], usable["platform_force"]
     # Series compliance of a contact [m/N]: the item's dent and the rod bending at the tip.
     k_rod = tip_bending_stiffness(g)
     rod = g.stick_length + g.ft_sensor_offset  # cantilever length, sensor to tip

@@ -28,6 +28,7 @@ from hashi_plan.ocp.grasp import (
     GraspOptions,
     GraspProblem,
     build_grasp,
+    usable_limits,
 )
 from hashi_plan.ocp.scene import GRAVITY, Scene
 from hashi_plan.ocp.stick_model import rod_mass, stick_function, tree_coordinates
@@ -172,7 +173,7 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
         "sensor force": SENSOR_FORCE_LIMIT,
         "sensor torque": SENSOR_TORQUE_LIMIT,
         "damage force": item.damage_force,
-        "servo torque": options.servo_torque_margin * robot.geometry.horn_servo_torque,
+        "servo torque": usable_limits(robot, options)["horn_torque"],
         "shaft clearance": robot.geometry.stick_radius,
     }
     name = max(slack, key=lambda k: slack[k] / limits[k])
@@ -425,7 +426,6 @@ def _stick_geometry(robot: Robot, stick: int) -> dict:
 
 def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
     """The ``limits`` block: every value the planner enforced."""
-    g = robot.geometry
     return {
         "sensor_force": SENSOR_FORCE_LIMIT,
         "sensor_torque": SENSOR_TORQUE_LIMIT,
@@ -434,17 +434,7 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         "travel": [list(robot.sticks[k].travel_limits) for k in (0, 1)],
         "pitch": [list(robot.sticks[k].pitch.limits) for k in (0, 1)],
         "yaw": [list(robot.sticks[k].yaw.limits) for k in (0, 1)],
-        "horn_speed": options.servo_speed_margin * g.horn_servo_speed,
-        "horn_torque": options.servo_torque_margin * g.horn_servo_torque,
-        "platform_speed": options.platform_margin
-        * g.linear_servo_speed
-        * g.leadscrew_lead
-        / (2 * np.pi),
-        "platform_force": options.platform_margin
-        * g.linear_servo_torque
-        * 2
-        * np.pi
-        / g.leadscrew_lead,
+        **usable_limits(robot, options),
         "support_height": scene.support_height,
         "support_clearance": options.support_clearance,
         "gravity": GRAVITY.tolist(),

@@ -109,6 +109,16 @@ class Geometry:
     masses: MappingProxyType[str, float] = field(repr=False)
     sources: MappingProxyType[str, str] = field(repr=False)
 
+    @property
+    def platform_speed(self) -> float:
+        """No-load platform speed: the linear servo's speed through the leadscrew [m/s]."""
+        return self.linear_servo_speed * self.leadscrew_lead / (2.0 * math.pi)
+
+    @property
+    def platform_force(self) -> float:
+        """Platform force at the linear servo's stall torque, ideal leadscrew [N]."""
+        return self.linear_servo_torque * 2.0 * math.pi / self.leadscrew_lead
+
 
 _POSITIVE = (
     "stick_length",

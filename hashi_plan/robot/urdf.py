@@ -124,8 +124,6 @@ def _stick(robot: ET.Element, g: Geometry, servos: ServoLayout, stick: int) -> N
         rpy=(0.0, 0.0, mount.yaw),
     )
 
-    platform_speed = g.linear_servo_speed * g.leadscrew_lead / (2.0 * math.pi)
-    platform_force = g.linear_servo_torque * 2.0 * math.pi / g.leadscrew_lead
     _link(robot, f"{p}platform", mass=g.masses["platform_mass"], box=(0.05, 0.05, 0.006))
     _joint(
         robot,
@@ -134,7 +132,7 @@ def _stick(robot: ET.Element, g: Geometry, servos: ServoLayout, stick: int) -> N
         f"{p}mount",
         f"{p}platform",
         axis=(0, 0, 1),
-        limit=(*limits["platform"], platform_force, platform_speed),
+        limit=(*limits["platform"], g.platform_force, g.platform_speed),
     )
 
     # Pivot: Cardan pair, then the stick with its named frames.

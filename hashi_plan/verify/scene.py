@@ -221,11 +221,7 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
             actuator.gainprm = [kp] + [0.0] * 9
             actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
             actuator.biasprm = [0.0, -kp, -kv] + [0.0] * 7
-            limit = (
-                g.linear_servo_torque * 2 * np.pi / g.leadscrew_lead
-                if platform
-                else g.horn_servo_torque
-            )
+            limit = g.platform_force if platform else g.horn_servo_torque
             actuator.forcelimited = True
             actuator.forcerange = [-limit, limit]
             names.append(actuator.name)

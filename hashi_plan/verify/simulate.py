@@ -148,8 +148,7 @@ def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) 
 
 def _servo_speeds(robot: Robot) -> NDArray[np.float64]:
     g = robot.geometry
-    platform = g.linear_servo_speed * g.leadscrew_lead / (2 * np.pi)
-    return np.array([platform, g.horn_servo_speed, g.horn_servo_speed])
+    return np.array([g.platform_speed, g.horn_servo_speed, g.horn_servo_speed])
 
 
 def _judge(plan, options, times, positions, readings, data, item_id) -> Verification:
