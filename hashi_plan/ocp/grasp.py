@@ -380,13 +380,17 @@ def build_grasp(
                 opti.subject_to(fn <= item.damage_force + slack["damage force"])
             elif k > 0:  # knot 0 is fixed whole by the start constraint
                 opti.subject_to(ca.vertcat(f_local, tn) == 0)
-            force_limit = SENSOR_FORCE_LIMIT + slack["sensor force"]
-            torque_limit = SENSOR_TORQUE_LIMIT + slack["sensor torque"]
-            servo_limit = horn_torque + slack["servo torque"]
-            opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
-            opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
-            opti.subject_to(opti.bounded(-servo_limit, torque, servo_limit))
-            opti.subject_to(opti.bounded(-platform_force, pforce, platform_force))
+            if k > k_touch:
+                # Load limits. Untouched, the stick carries only its rod's weight (70 mN,
+                # 0.2 mN m at the sensor) and nothing loads the servos: these rows could not
+                # bind there, so they are left out.
+                force_limit = SENSOR_FORCE_LIMIT + slack["sensor force"]
+                torque_limit = SENSOR_TORQUE_LIMIT + slack["sensor torque"]
+                servo_limit = horn_torque + slack["servo torque"]
+                opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
+                opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
+                opti.subject_to(opti.bounded(-servo_limit, torque, servo_limit))
+                opti.subject_to(opti.bounded(-platform_force, pforce, platform_force))
             if not last:
                 opti.subject_to(opti.bounded(-horn_speed, rate, horn_speed))
                 opti.subject_to(opti.bounded(-platform_speed, rates[0], platform_speed))

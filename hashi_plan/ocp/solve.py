@@ -70,7 +70,8 @@ def solver_options(options: GraspOptions) -> tuple[dict, dict]:
             {},
         )
     return (
-        {"expand": True, "print_time": False},
+        # simple bounds on variables go to IPOPT as bounds, not constraint rows
+        {"expand": True, "print_time": False, "detect_simple_bounds": True},
         {
             "print_level": 0,
             "sb": "yes",
