@@ -15,7 +15,6 @@ properties are assumptions with a one-line rationale each.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -25,12 +24,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hashi_plan._data import data_dir
+from hashi_plan._toml import UNITS, quantity, read_toml
 from hashi_plan.errors import ConfigError, InputError
 
 SCHEMA = "hashi-item/1"
 SHAPES = ("box", "cylinder", "capsule", "ellipsoid", "sphere")
 AXES = ("x", "y", "z")
-_UNITS = {"m": 1.0, "mm": 1e-3, "kg": 1.0, "g": 1e-3, "N": 1.0, "N/m": 1.0, "N/mm": 1e3, "1": 1.0}
 
 
 @dataclass(frozen=True)
@@ -231,10 +230,7 @@ def load_item(name_or_path: str | Path, directory: str | Path | None = None) -> 
             raise ConfigError(
                 f"unknown item {str(name_or_path)!r}; valid items: {list(available_items(folder))}"
             )
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    doc = read_toml(path, "item")
     return _item_from_doc(path, doc)
 
 
@@ -256,16 +252,16 @@ def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
         "contact_stiffness",
         "damage_force",
     ):
-        values[key], sources[key] = _quantity(path, key, doc.get(key))
+        values[key], sources[key] = quantity(path, key, doc.get(key))
         if not values[key] > 0.0:
             raise ConfigError(f"{path}: {key} must be positive, got {values[key]}")
     dims_entry = doc.get("dimensions")
     if not isinstance(dims_entry, dict) or len(dims_entry.get("value", [])) != 3:
         raise ConfigError(f"{path}: dimensions must be {{ value = [x, y, z], unit, source }}")
-    factor = _UNITS.get(dims_entry.get("unit", ""))
+    factor = UNITS.get(dims_entry.get("unit", ""))
     if factor is None:
         raise ConfigError(
-            f"{path}: dimensions unit {dims_entry.get('unit')!r}; valid: {sorted(_UNITS)}"
+            f"{path}: dimensions unit {dims_entry.get('unit')!r}; valid: {sorted(UNITS)}"
         )
     dims = tuple(float(v) * factor for v in dims_entry["value"])
     sources["dimensions"] = str(dims_entry.get("source", ""))
@@ -306,14 +302,3 @@ def _check_shape(path: Path, shape: str, dims: tuple[float, ...], axis: str) -> 
             raise ConfigError(
                 f"{path}: a capsule's length must be at least its diameter, got {dims}"
             )
-
-
-def _quantity(path: Path, key: str, entry: Any) -> tuple[float, str]:
-    if not isinstance(entry, dict) or not {"value", "unit", "source"} <= entry.keys():
-        raise ConfigError(f"{path}: {key} must be a table {{ value, unit, source }}, got {entry!r}")
-    if entry["unit"] not in _UNITS:
-        raise ConfigError(f"{path}: {key} unit {entry['unit']!r}; valid units: {sorted(_UNITS)}")
-    value = entry["value"]
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{path}: {key} must be a finite number, got {value!r}")
-    return float(value) * _UNITS[entry["unit"]], str(entry["source"])

@@ -20,20 +20,18 @@ Schema ``hashi-task/1``::
 from __future__ import annotations
 
 import dataclasses
-import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hashi_plan._data import data_dir
+from hashi_plan._toml import quantity, read_toml
 from hashi_plan.errors import ConfigError
 from hashi_plan.items import Item, load_item
 from hashi_plan.ocp.grasp import GraspOptions
 
 SCHEMA = "hashi-task/1"
 KINDS = ("grasp",)
-_UNITS = {"m": 1.0, "mm": 1e-3, "rad": 1.0, "deg": math.pi / 180.0, "s": 1.0, "1": 1.0}
 
 
 @dataclass(frozen=True)
@@ -72,10 +70,7 @@ def load_task(path: str | Path) -> Task:
     if not candidate.is_file():
         names = sorted(p.stem for p in tasks_dir().glob("*.toml"))
         raise ConfigError(f"no task file {str(path)!r}; shipped tasks: {names}")
-    try:
-        doc = tomllib.loads(candidate.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{candidate}: not valid TOML: {err}") from err
+    doc = read_toml(candidate, "task")
     if doc.get("schema") != SCHEMA:
         raise ConfigError(f"{candidate}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
     kind = doc.get("kind")
@@ -97,7 +92,5 @@ def load_task(path: str | Path) -> Task:
 
 def _value(path: Path, key: str, value: Any) -> Any:
     if isinstance(value, dict) and {"value", "unit"} <= value.keys():
-        if value["unit"] not in _UNITS:
-            raise ConfigError(f"{path}: {key} unit {value['unit']!r}; valid: {sorted(_UNITS)}")
-        return float(value["value"]) * _UNITS[value["unit"]]
+        return quantity(path, key, value, source=False)[0]
     return value

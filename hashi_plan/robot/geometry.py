@@ -8,31 +8,16 @@ it to SI and keeps the provenance, so a user can ask where any number came from
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
 from hashi_plan._data import data_dir
+from hashi_plan._toml import quantity, read_toml
 from hashi_plan.errors import ConfigError
 
 SCHEMA = "hashi-robot/1"
-
-# Unit name -> factor to SI. Only the units the robot files use; anything else is refused.
-_UNIT_TO_SI: dict[str, float] = {
-    "m": 1.0,
-    "mm": 1e-3,
-    "rad": 1.0,
-    "deg": math.pi / 180.0,
-    "kg": 1.0,
-    "g": 1e-3,
-    "kg/m^3": 1.0,
-    "GPa": 1e9,
-    "rev/min": 2.0 * math.pi / 60.0,
-    "N*m": 1.0,
-    "1": 1.0,
-}
 
 
 def robots_dir() -> Path:
@@ -165,7 +150,7 @@ def load_geometry(profile: str | None = None, path: str | Path | None = None) ->
             of its physical range (non-positive length, side not +-1, ...).
     """
     path = Path(path) if path is not None else robots_dir() / "hashi.toml"
-    doc = _read_toml(path)
+    doc = read_toml(path, "robot")
     if doc.get("schema") != SCHEMA:
         raise ConfigError(f"{path}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
     profiles = doc.get("profiles", {})
@@ -178,7 +163,7 @@ def load_geometry(profile: str | None = None, path: str | Path | None = None) ->
     values: dict[str, float] = {}
     sources: dict[str, str] = {}
     for key, entry in entries.items():
-        values[key], sources[key] = _quantity(path, key, entry)
+        values[key], sources[key] = quantity(path, key, entry)
 
     for key in (*_POSITIVE, "servo_angle_limit", "stick_density", *_MASSES):
         if key not in values:
@@ -192,8 +177,8 @@ def load_geometry(profile: str | None = None, path: str | Path | None = None) ->
     for index in ("0", "1"):
         if index not in sticks:
             raise ConfigError(f"{path}: missing [sticks.{index}]")
-        side, sources[f"stick{index}_side"] = _quantity(path, "side", sticks[index].get("side"))
-        yaw, sources[f"stick{index}_yaw"] = _quantity(
+        side, sources[f"stick{index}_side"] = quantity(path, "side", sticks[index].get("side"))
+        yaw, sources[f"stick{index}_yaw"] = quantity(
             path, "mount_yaw", sticks[index].get("mount_yaw")
         )
         x = 0.5 * _side(path, "side", side) * values["pivot_spacing"]
@@ -214,7 +199,7 @@ def load_geometry(profile: str | None = None, path: str | Path | None = None) ->
 def default_profile(path: str | Path | None = None) -> str:
     """The profile a robot description file names as its default."""
     path = Path(path) if path is not None else robots_dir() / "hashi.toml"
-    name = _read_toml(path).get("default_profile")
+    name = read_toml(path, "robot").get("default_profile")
     if not isinstance(name, str):
         raise ConfigError(f"{path}: default_profile must be a profile name, got {name!r}")
     return name
@@ -223,29 +208,7 @@ def default_profile(path: str | Path | None = None) -> str:
 def available_profiles(path: str | Path | None = None) -> tuple[str, ...]:
     """Names of the profiles in a robot description file (the shipped one by default)."""
     path = Path(path) if path is not None else robots_dir() / "hashi.toml"
-    return tuple(sorted(_read_toml(path).get("profiles", {})))
-
-
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        with path.open("rb") as stream:
-            return tomllib.load(stream)
-    except FileNotFoundError as err:
-        raise ConfigError(f"robot file not found: {path}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from err
-
-
-def _quantity(path: Path, key: str, entry: Any) -> tuple[float, str]:
-    if not isinstance(entry, dict) or not {"value", "unit", "source"} <= entry.keys():
-        raise ConfigError(f"{path}: {key} must be a table {{ value, unit, source }}, got {entry!r}")
-    unit = entry["unit"]
-    if unit not in _UNIT_TO_SI:
-        raise ConfigError(f"{path}: {key} has unit {unit!r}; valid units: {sorted(_UNIT_TO_SI)}")
-    value = entry["value"]
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{path}: {key} value must be a finite number, got {value!r}")
-    return float(value) * _UNIT_TO_SI[unit], str(entry["source"])
+    return tuple(sorted(read_toml(path, "robot").get("profiles", {})))
 
 
 def _side(path: Path, key: str, value: float) -> int:

@@ -9,7 +9,6 @@ value is rounded to the nearest tick, and the rounded tick must lie in ``[tick_m
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hashi_plan._toml import read_toml
 from hashi_plan.errors import ConfigError, InputError, TickLimitError
 from hashi_plan.robot.geometry import Geometry, robots_dir
 
@@ -164,13 +164,7 @@ def load_servos(geometry: Geometry, path: str | Path | None = None) -> ServoLayo
             ID, unknown role, mode not matching the role, sign not +-1, empty tick range).
     """
     path = Path(path) if path is not None else robots_dir() / "servos.toml"
-    try:
-        with path.open("rb") as stream:
-            doc = tomllib.load(stream)
-    except FileNotFoundError as err:
-        raise ConfigError(f"servo file not found: {path}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+    doc = read_toml(path, "servo")
     if doc.get("schema") != SCHEMA:
         raise ConfigError(f"{path}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
     lead = geometry.leadscrew_lead
