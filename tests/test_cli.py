@@ -95,6 +95,7 @@ def test_tables_are_human_units(capsys):
         ["plan", "grasp"],
         ["check"],
         ["verify"],
+        ["export"],
     ],
 )
 def test_help_on_every_sub_command(command):
