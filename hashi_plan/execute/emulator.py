@@ -1,0 +1,301 @@
+"""An emulator of XC330 servos speaking Dynamixel Protocol 2.0 on a pseudo-terminal.
+
+Hardware cannot be plugged in everywhere, so this stands in for the bus: open it, hand
+:attr:`XC330Emulator.port` to the real ``dynamixel_sdk`` as if it were a U2D2, and the SDK's
+packets are parsed and answered here. Implemented (ROBOTIS e-Manual, Protocol 2.0): packet
+framing with header ``FF FF FD 00``, byte stuffing, CRC-16 (polynomial 0x8005), the
+instructions PING, READ, WRITE, SYNC READ and SYNC WRITE, status packets with error numbers, and
+a control table with the XC330 addresses the project uses. The goal position is approached at
+the profile velocity (or the rated no-load speed when it is 0), first order in time.
+
+Faults to inject (:meth:`inject`): ``"silent"`` (a servo stops answering), ``"crc"`` (its
+answers carry a wrong CRC), ``"hardware"`` (hardware error status and the alert bit are set),
+``"stall"`` (the horn stops moving, so tracking error grows).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import threading
+import time
+import tty
+from dataclasses import dataclass, field
+
+HEADER = bytes([0xFF, 0xFF, 0xFD, 0x00])
+BROADCAST = 0xFE
+PING, READ, WRITE, SYNC_READ, SYNC_WRITE, STATUS = 0x01, 0x02, 0x03, 0x82, 0x83, 0x55
+ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_ACCESS = 2, 3, 4, 5, 7
+ALERT = 0x80
+FAULTS = ("silent", "crc", "hardware", "stall")
+#: XC330 control table (e-Manual): name -> (address, size in bytes).
+TABLE = {
+    "model_number": (0, 2),
+    "firmware_version": (6, 1),
+    "id": (7, 1),
+    "operating_mode": (11, 1),
+    "homing_offset": (20, 4),
+    "torque_enable": (64, 1),
+    "hardware_error_status": (70, 1),
+    "goal_pwm": (100, 2),
+    "goal_velocity": (104, 4),
+    "profile_acceleration": (108, 4),
+    "profile_velocity": (112, 4),
+    "goal_position": (116, 4),
+    "moving": (122, 1),
+    "present_velocity": (128, 4),
+    "present_position": (132, 4),
+}
+READ_ONLY = {
+    "model_number",
+    "firmware_version",
+    "hardware_error_status",
+    "moving",
+    "present_velocity",
+    "present_position",
+}
+MODELS = {"XC330-T288": (1220, 65.0), "XC330-T181": (1210, 104.0)}  # number, rev/min at 11.1 V
+
+
+def crc16(data: bytes) -> int:
+    """Dynamixel Protocol 2.0 CRC-16 (polynomial 0x8005, initial value 0, no reflection)."""
+    crc = 0
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def stuff(payload: bytes) -> bytes:
+    """Byte stuffing: an ``FD`` is added after every ``FF FF FD`` in instruction and data."""
+    out = bytearray()
+    for byte in payload:
+        out.append(byte)
+        if out[-3:] == b"\xff\xff\xfd":
+            out.append(0xFD)
+    return bytes(out)
+
+
+def unstuff(payload: bytes) -> bytes:
+    """Undo :func:`stuff`."""
+    out = bytearray()
+    i = 0
+    while i < len(payload):
+        out.append(payload[i])
+        if out[-3:] == b"\xff\xff\xfd" and i + 1 < len(payload) and payload[i + 1] == 0xFD:
+            i += 1
+        i += 1
+    return bytes(out)
+
+
+def packet(servo_id: int, instruction: int, params: bytes) -> bytes:
+    """A complete Protocol 2.0 packet with stuffing and CRC."""
+    body = stuff(bytes([instruction]) + params)
+    length = len(body) + 2
+    head = HEADER + bytes([servo_id, length & 0xFF, length >> 8])
+    crc = crc16(head + body)
+    return head + body + bytes([crc & 0xFF, crc >> 8])
+
+
+@dataclass
+class EmulatedServo:
+    """One servo: its control table, and its motion toward the goal."""
+
+    id: int
+    model: str
+    memory: bytearray = field(default_factory=lambda: bytearray(228))
+    position: float = 2048.0
+    faults: set[str] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"unknown servo model {self.model!r}; valid: {sorted(MODELS)}")
+        self.set("model_number", MODELS[self.model][0])
+        self.set("firmware_version", 52)
+        self.set("id", self.id)
+        self.set("operating_mode", 3)
+        self.set("goal_position", 2048)
+        self.set("present_position", 2048)
+
+    def get(self, name: str) -> int:
+        address, size = TABLE[name]
+        return int.from_bytes(self.memory[address : address + size], "little", signed=size == 4)
+
+    def set(self, name: str, value: int) -> None:
+        address, size = TABLE[name]
+        self.memory[address : address + size] = int(value).to_bytes(
+            size, "little", signed=size == 4
+        )
+
+    def advance(self, dt: float) -> None:
+        """Move toward the goal for ``dt`` seconds (when torque is on and not stalled)."""
+        if self.get("torque_enable") and "stall" not in self.faults:
+            profile = self.get("profile_velocity") * 0.229
+            rated = MODELS[self.model][1]
+            rpm = rated if profile == 0 else min(profile, rated)
+            step = rpm / 60.0 * 4096.0 * dt
+            error = self.get("goal_position") - self.position
+            self.position += max(-step, min(step, error))
+        present = round(self.position)
+        self.set("present_position", present)
+        self.set("moving", int(abs(self.get("goal_position") - present) > 1))
+
+    def error_byte(self) -> int:
+        return ALERT if "hardware" in self.faults else 0
+
+
+class XC330Emulator:
+    """Emulated servos on a pseudo-terminal; use as a context manager.
+
+    Args:
+        servos: ``{id: model}``, e.g. ``{1: "XC330-T181", 2: "XC330-T288"}``.
+
+    Attributes:
+        port: the pseudo-terminal's device path, for the SDK's ``PortHandler``.
+    """
+
+    def __init__(self, servos: dict[int, str]) -> None:
+        self.servos = {i: EmulatedServo(i, model) for i, model in servos.items()}
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.port = os.ttyname(self._slave)
+        self._buffer = bytearray()
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="xc330-emulator", daemon=True)
+        self.packets = 0
+
+    def __enter__(self) -> XC330Emulator:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the emulator and close the pseudo-terminal."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        for fd in (self._master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def inject(self, servo_id: int, fault: str) -> None:
+        """Inject a fault into one servo (see the module docstring)."""
+        if fault not in FAULTS:
+            raise ValueError(f"unknown fault {fault!r}; valid: {FAULTS}")
+        with self._lock:
+            self.servos[servo_id].faults.add(fault)
+            if fault == "hardware":
+                self.servos[servo_id].set("hardware_error_status", 0x20)  # overload
+
+    def _run(self) -> None:
+        last = time.monotonic()
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self._master], [], [], 0.001)
+            now = time.monotonic()
+            with self._lock:
+                for servo in self.servos.values():
+                    servo.advance(now - last)
+            last = now
+            if ready:
+                try:
+                    self._buffer += os.read(self._master, 4096)
+                except OSError:
+                    return
+                self._handle_buffer()
+
+    def _handle_buffer(self) -> None:
+        while True:
+            start = self._buffer.find(HEADER)
+            if start < 0:
+                del self._buffer[:-3]
+                return
+            del self._buffer[:start]
+            if len(self._buffer) < 7:
+                return
+            length = self._buffer[5] | (self._buffer[6] << 8)
+            total = 7 + length
+            if len(self._buffer) < total:
+                return
+            raw = bytes(self._buffer[:total])
+            del self._buffer[:total]
+            self.packets += 1
+            servo_id = raw[4]
+            crc_ok = crc16(raw[:-2]) == (raw[-2] | (raw[-1] << 8))
+            body = unstuff(raw[7:-2])
+            with self._lock:
+                replies = self._answer(servo_id, body, crc_ok)
+            for reply in replies:
+                os.write(self._master, reply)
+
+    def _status(self, servo: EmulatedServo, error: int, data: bytes = b"") -> list[bytes]:
+        if "silent" in servo.faults:
+            return []
+        reply = bytearray(packet(servo.id, STATUS, bytes([error | servo.error_byte()]) + data))
+        if "crc" in servo.faults:
+            reply[-1] ^= 0xFF
+        return [bytes(reply)]
+
+    def _answer(self, servo_id: int, body: bytes, crc_ok: bool) -> list[bytes]:
+        instruction, params = body[0], body[1:]
+        targets = list(self.servos) if servo_id == BROADCAST else [servo_id]
+        targets = [i for i in targets if i in self.servos]
+        if instruction == SYNC_WRITE and servo_id == BROADCAST and crc_ok:
+            address, size = _word(params, 0), _word(params, 2)
+            chunk = 1 + size
+            for offset in range(4, len(params) - chunk + 1, chunk):
+                servo = self.servos.get(params[offset])
+                if servo is not None:
+                    self._write(servo, address, params[offset + 1 : offset + chunk])
+            return []
+        if instruction == SYNC_READ and servo_id == BROADCAST and crc_ok:
+            address, size = _word(params, 0), _word(params, 2)
+            out = []
+            for target in params[4:]:
+                servo = self.servos.get(target)
+                if servo is not None:
+                    out += self._status(servo, 0, bytes(servo.memory[address : address + size]))
+            return out
+        replies = []
+        for target in targets:
+            servo = self.servos[target]
+            if not crc_ok:
+                replies += self._status(servo, ERR_CRC)
+            elif instruction == PING:
+                replies += self._status(servo, 0, servo.memory[0:2] + servo.memory[6:7])
+            elif instruction == READ and len(params) == 4:
+                address, size = _word(params, 0), _word(params, 2)
+                if address + size > len(servo.memory):
+                    replies += self._status(servo, ERR_DATA_RANGE)
+                else:
+                    replies += self._status(servo, 0, bytes(servo.memory[address : address + size]))
+            elif instruction == WRITE and len(params) >= 3:
+                error = self._write(servo, _word(params, 0), params[2:])
+                replies += self._status(servo, error)
+            else:
+                replies += self._status(servo, ERR_INSTRUCTION)
+        return replies if servo_id != BROADCAST or instruction == PING else []
+
+    def _write(self, servo: EmulatedServo, address: int, data: bytes) -> int:
+        names = [
+            n
+            for n, (a, s) in TABLE.items()
+            if a <= address < a + s or address <= a < address + len(data)
+        ]
+        if any(n in READ_ONLY for n in names):
+            return ERR_ACCESS
+        if address + len(data) > len(servo.memory):
+            return ERR_DATA_RANGE
+        if address < 64 and servo.get("torque_enable"):
+            return ERR_ACCESS  # EEPROM area is writable only with torque off
+        servo.memory[address : address + len(data)] = data
+        return 0
+
+
+def _word(params: bytes, offset: int) -> int:
+    return params[offset] | (params[offset + 1] << 8)

@@ -1,0 +1,100 @@
+"""The XC330 emulator, driven by the real dynamixel_sdk over a pseudo-terminal."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+
+from hashi_plan.execute.emulator import XC330Emulator, crc16, packet, stuff, unstuff
+
+LAYOUT = {1: "XC330-T181", 2: "XC330-T288", 3: "XC330-T288"}
+
+
+def test_packet_matches_the_e_manual_example():
+    """Protocol 2.0 e-Manual: Read ID 1, address 132, 4 bytes is FF FF FD 00 01 07 00 02 84 00
+    04 00 1D 15 (CRC 0x151D)."""
+    expected = bytes.fromhex("FFFFFD0001070002840004001D15")
+    assert packet(1, 0x02, bytes([0x84, 0x00, 0x04, 0x00])) == expected
+    assert crc16(expected[:-2]) == 0x151D
+
+
+def test_byte_stuffing_round_trips():
+    data = bytes([0x03, 0xFF, 0xFF, 0xFD, 0x01, 0xFF, 0xFF, 0xFD])
+    stuffed = stuff(data)
+    assert stuffed == bytes([0x03, 0xFF, 0xFF, 0xFD, 0xFD, 0x01, 0xFF, 0xFF, 0xFD, 0xFD])
+    assert unstuff(stuffed) == data
+
+
+@pytest.fixture
+def bus():
+    with XC330Emulator(LAYOUT) as emulator:
+        port = PortHandler(emulator.port)
+        assert port.openPort() and port.setBaudRate(57600)
+        yield emulator, port, PacketHandler(2.0)
+        port.closePort()
+
+
+def _wait_for(condition, timeout: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_ping_read_write_and_motion(bus):
+    _, port, sdk = bus
+    for servo_id, model in LAYOUT.items():
+        number, result, error = sdk.ping(port, servo_id)
+        assert result == COMM_SUCCESS and error == 0
+        assert number == {"XC330-T181": 1210, "XC330-T288": 1220}[model]
+    assert sdk.ping(port, 9)[1] != COMM_SUCCESS  # nobody at ID 9
+    assert sdk.write1ByteTxRx(port, 2, 11, 3) == (COMM_SUCCESS, 0)  # position mode
+    assert sdk.write1ByteTxRx(port, 2, 64, 1) == (COMM_SUCCESS, 0)  # torque on
+    assert sdk.write1ByteTxRx(port, 2, 11, 4)[1] != 0  # EEPROM is locked with torque on
+    assert sdk.write4ByteTxRx(port, 2, 112, 10) == (COMM_SUCCESS, 0)  # 2.29 rev/min
+    assert sdk.write4ByteTxRx(port, 2, 116, 2148) == (COMM_SUCCESS, 0)
+    # 2.29 rev/min is 156 ticks/s: the 100 ticks take 0.64 s, so the horn is on its way
+    time.sleep(0.05)
+    midway, result, _ = sdk.read4ByteTxRx(port, 2, 132)
+    assert result == COMM_SUCCESS and 2048 < midway < 2148
+    assert _wait_for(lambda: sdk.read4ByteTxRx(port, 2, 132)[0] == 2148)
+    assert sdk.write4ByteTxRx(port, 2, 132, 0)[1] != 0  # present position is read-only
+
+
+def test_sync_write_and_sync_read(bus):
+    _, port, sdk = bus
+    for servo_id in (2, 3):
+        sdk.write1ByteTxRx(port, servo_id, 64, 1)
+    writer = GroupSyncWrite(port, sdk, 116, 4)
+    for servo_id, goal in ((2, 2000), (3, 2100)):
+        assert writer.addParam(servo_id, list(goal.to_bytes(4, "little")))
+    assert writer.txPacket() == COMM_SUCCESS
+    assert _wait_for(lambda: sdk.read4ByteTxRx(port, 3, 132)[0] == 2100)
+    reader = GroupSyncRead(port, sdk, 132, 4)
+    for servo_id in (2, 3):
+        reader.addParam(servo_id)
+    assert reader.txRxPacket() == COMM_SUCCESS
+    assert [reader.getData(i, 132, 4) for i in (2, 3)] == [2000, 2100]
+
+
+def test_injected_faults_reach_the_sdk(bus):
+    emulator, port, sdk = bus
+    emulator.inject(1, "hardware")
+    _, result, error = sdk.read1ByteTxRx(port, 1, 70)
+    assert result == COMM_SUCCESS and error & 0x80  # alert bit in the status packet
+    assert sdk.read1ByteTxRx(port, 1, 70)[0] != 0  # hardware error status set
+    emulator.inject(3, "crc")
+    assert sdk.read4ByteTxRx(port, 3, 132)[1] != COMM_SUCCESS
+    emulator.inject(2, "silent")
+    assert sdk.read4ByteTxRx(port, 2, 132)[1] != COMM_SUCCESS
+    emulator.inject(1, "stall")
+    sdk.write1ByteTxRx(port, 1, 64, 1)
+    sdk.write4ByteTxRx(port, 1, 116, 500)
+    time.sleep(0.1)
+    assert sdk.read4ByteTxRx(port, 1, 132)[0] == 2048  # stalled: no motion
+    with pytest.raises(ValueError, match="valid"):
+        emulator.inject(1, "smoke")
