@@ -92,9 +92,10 @@ def test_injected_faults_reach_the_sdk(bus):
     emulator.inject(2, "silent")
     assert sdk.read4ByteTxRx(port, 2, 132)[1] != COMM_SUCCESS
     emulator.inject(1, "stall")
+    start = sdk.read4ByteTxRx(port, 1, 132)[0]  # 0: a leadscrew axis starts homed
     sdk.write1ByteTxRx(port, 1, 64, 1)
     sdk.write4ByteTxRx(port, 1, 116, 500)
     time.sleep(0.1)
-    assert sdk.read4ByteTxRx(port, 1, 132)[0] == 2048  # stalled: no motion
+    assert sdk.read4ByteTxRx(port, 1, 132)[0] == start == 0  # stalled: no motion
     with pytest.raises(ValueError, match="valid"):
         emulator.inject(1, "smoke")

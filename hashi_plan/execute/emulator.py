@@ -159,6 +159,13 @@ class XC330Emulator:
 
     def __init__(self, servos: dict[int, str]) -> None:
         self.servos = {i: EmulatedServo(i, model) for i, model in servos.items()}
+        for servo in self.servos.values():
+            if servo.model == "XC330-T181":  # leadscrew axes start homed, on their endstops
+                servo.position = 0.0
+                servo.set("goal_position", 0)
+                servo.set("present_position", 0)
+        self._pending: list[tuple[int, int, str]] = []
+        self.sync_writes = 0
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
         self.port = os.ttyname(self._slave)
@@ -184,11 +191,19 @@ class XC330Emulator:
             with contextlib.suppress(OSError):
                 os.close(fd)
 
-    def inject(self, servo_id: int, fault: str) -> None:
-        """Inject a fault into one servo (see the module docstring)."""
+    def inject(self, servo_id: int, fault: str, *, after_sync_writes: int = 0) -> None:
+        """Inject a fault into one servo (see the module docstring), now or once this many
+        more SYNC WRITE packets (streamed samples) have arrived."""
         if fault not in FAULTS:
             raise ValueError(f"unknown fault {fault!r}; valid: {FAULTS}")
         with self._lock:
+            self._pending.append((self.sync_writes + after_sync_writes, servo_id, fault))
+            self._arm()
+
+    def _arm(self) -> None:
+        for item in [p for p in self._pending if p[0] <= self.sync_writes]:
+            self._pending.remove(item)
+            _, servo_id, fault = item
             self.servos[servo_id].faults.add(fault)
             if fault == "hardware":
                 self.servos[servo_id].set("hardware_error_status", 0x20)  # overload
@@ -229,6 +244,7 @@ class XC330Emulator:
             crc_ok = crc16(raw[:-2]) == (raw[-2] | (raw[-1] << 8))
             body = unstuff(raw[7:-2])
             with self._lock:
+                self._arm()
                 replies = self._answer(servo_id, body, crc_ok)
             for reply in replies:
                 os.write(self._master, reply)
@@ -246,6 +262,8 @@ class XC330Emulator:
         targets = list(self.servos) if servo_id == BROADCAST else [servo_id]
         targets = [i for i in targets if i in self.servos]
         if instruction == SYNC_WRITE and servo_id == BROADCAST and crc_ok:
+            self.sync_writes += 1
+            self._arm()
             address, size = _word(params, 0), _word(params, 2)
             chunk = 1 + size
             for offset in range(4, len(params) - chunk + 1, chunk):

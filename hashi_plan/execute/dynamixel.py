@@ -1,0 +1,264 @@
+"""Execute a servo stream on Dynamixel XC330 servos through ``dynamixel_sdk`` (Protocol 2.0).
+
+:func:`execute_stream` opens the port (a U2D2, or :class:`~hashi_plan.execute.emulator.
+XC330Emulator`'s pseudo-terminal), pings the six IDs and checks their model numbers, sets the
+operating modes (position for pitch and yaw, extended position for the leadscrews) with torque
+off, zeroes the linear axes' homing offset so that their present position reads 0 at the start
+(the gripper is assumed to start on its endstops: the endstop microcontroller is not modelled
+here), turns torque on, drives every servo to the stream's first goal and waits for it, and
+streams: each sample is one group sync write of profile
+acceleration, profile velocity and goal position (addresses 108, 112 and 116 are contiguous),
+followed by a group sync read of hardware error status and present position.
+
+It stops at the first fault: no answer, a corrupt status packet, an error bit, a hardware error,
+tracking error above the threshold, or an interrupt (Ctrl-C). Nothing after the fault is sent;
+torque is then held or released as configured, and the report says what happened and at which
+sample.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hashi_plan.errors import HashiPlanError, InputError
+from hashi_plan.execute.emulator import MODELS
+from hashi_plan.execute.stream import ServoStream
+from hashi_plan.robot.model import Robot
+from hashi_plan.robot.servos import ROLES
+
+ADDR_OPERATING_MODE, ADDR_HOMING_OFFSET, ADDR_TORQUE, ADDR_HW_ERROR = 11, 20, 64, 70
+ADDR_PROFILE_ACCELERATION, ADDR_PRESENT_POSITION = 108, 132
+MODE = {"position": 3, "extended_position": 4}
+#: Bytes of one cycle on the wire: sync write of 12 bytes x 6 servos, sync read request, and
+#: six status packets of (error + 66 bytes from address 70 to 135) + framing.
+_WRITE_BYTES = 14 + 6 * 13
+_READ_BYTES = 14 + 6 + 6 * (11 + 66)
+
+
+class BusError(HashiPlanError):
+    """The bus could not be set up (no servo, wrong model, refused write)."""
+
+
+@dataclass(frozen=True)
+class DynamixelOptions:
+    """Bus and fault settings.
+
+    Attributes:
+        baud: bus rate [bit/s] (the authors' script: 57 600).
+        tracking_error: largest allowed |goal - present| [tick] before it counts as a fault.
+        on_fault: ``"hold"`` keeps torque on at the last goal, ``"release"`` turns it off.
+        real_time: pace the samples at the stream's rate (off only for tests on an emulator).
+        check_bandwidth: refuse a stream whose cycle does not fit the bus at ``baud``.
+    """
+
+    baud: int = 57600
+    tracking_error: int = 200
+    on_fault: str = "hold"
+    real_time: bool = True
+    check_bandwidth: bool = True
+
+
+@dataclass(frozen=True)
+class ExecutionReport:
+    """What happened on the bus.
+
+    Attributes:
+        completed: every sample was sent and read back without a fault.
+        fault: ``None``, or what stopped the run.
+        fault_sample: index of the sample at which it stopped (``None`` if completed).
+        sent: samples whose goals were written.
+        present: present positions read back per sample, ``(sent, 6)`` [tick].
+        tracking_error: largest |goal - present| seen per servo [tick].
+        ids: servo IDs, column order.
+    """
+
+    completed: bool
+    fault: str | None
+    fault_sample: int | None
+    sent: int
+    present: NDArray[np.int64] = field(repr=False)
+    tracking_error: NDArray[np.int64]
+    ids: tuple[int, ...]
+
+
+def bus_rate_limit(baud: int) -> float:
+    """Highest sample rate [Hz] whose write and read-back fit the bus at ``baud`` (10 bits a
+    byte: start, 8 data, stop)."""
+    return baud / (10.0 * (_WRITE_BYTES + _READ_BYTES))
+
+
+def execute_stream(
+    robot: Robot, stream: ServoStream, port_name: str, options: DynamixelOptions | None = None
+) -> ExecutionReport:
+    """Run ``stream`` on the servos at ``port_name``.
+
+    Raises:
+        InputError: invalid options, or a stream faster than the bus allows.
+        BusError: set-up failed (a servo missing or of the wrong model, a refused write).
+    """
+    from dynamixel_sdk import (
+        COMM_SUCCESS,
+        GroupSyncRead,
+        GroupSyncWrite,
+        PacketHandler,
+        PortHandler,
+    )
+
+    options = options or DynamixelOptions()
+    if options.on_fault not in ("hold", "release"):
+        raise InputError(f"on_fault must be 'hold' or 'release', got {options.on_fault!r}")
+    if options.check_bandwidth and stream.rate > bus_rate_limit(options.baud):
+        raise InputError(
+            f"a {stream.rate:g} Hz stream does not fit a {options.baud} baud bus: one cycle "
+            f"needs {_WRITE_BYTES + _READ_BYTES} bytes, so at most "
+            f"{bus_rate_limit(options.baud):.1f} Hz; raise the baud rate or lower the rate"
+        )
+    port, sdk = PortHandler(port_name), PacketHandler(2.0)
+    if not port.openPort() or not port.setBaudRate(options.baud):
+        raise BusError(f"cannot open {port_name} at {options.baud} baud")
+    try:
+        _setup(robot, port, sdk, COMM_SUCCESS)
+        writer = GroupSyncWrite(port, sdk, ADDR_PROFILE_ACCELERATION, 12)
+        reader = GroupSyncRead(port, sdk, ADDR_HW_ERROR, ADDR_PRESENT_POSITION + 4 - ADDR_HW_ERROR)
+        for servo_id in stream.ids:
+            reader.addParam(servo_id)
+        _move_to_start(stream, port, sdk, COMM_SUCCESS, options)
+        return _stream(stream, port, sdk, writer, reader, options, COMM_SUCCESS)
+    finally:
+        port.closePort()
+
+
+def _setup(robot: Robot, port, sdk, ok: int) -> None:
+    for stick in (0, 1):
+        for role in ROLES:
+            servo = robot.servos.servo(stick, role)
+            number, result, error = sdk.ping(port, servo.id)
+            if result != ok or error:
+                raise BusError(
+                    f"servo {servo.id} ({servo.model}) does not answer: {sdk.getTxRxResult(result)}"
+                )
+            expected = MODELS.get(servo.model, (None,))[0]
+            if number != expected:
+                raise BusError(
+                    f"servo {servo.id} is model {number}, expected {servo.model} ({expected})"
+                )
+            steps = [(1, ADDR_TORQUE, 0), (1, ADDR_OPERATING_MODE, MODE[servo.mode])]
+            if role == "linear":
+                steps.append((4, ADDR_HOMING_OFFSET, 0))
+            steps.append((1, ADDR_TORQUE, 1))
+            for size, address, value in steps:
+                write = sdk.write1ByteTxRx if size == 1 else sdk.write4ByteTxRx
+                result, error = write(port, servo.id, address, value)
+                if result != ok or error:
+                    raise BusError(
+                        f"servo {servo.id}: write of {value} at address {address} "
+                        f"refused ({sdk.getTxRxResult(result)}, error {error})"
+                    )
+
+
+def _move_to_start(stream, port, sdk, ok, options, timeout: float = 5.0) -> None:
+    """Drive every servo to the stream's first goal at its rated speed and wait for it."""
+    for j, servo_id in enumerate(stream.ids):
+        for address, value in ((112, 0), (116, int(stream.goal[0, j]))):  # 0: no speed profile
+            result, error = sdk.write4ByteTxRx(port, servo_id, address, value)
+            if result != ok or error:
+                raise BusError(
+                    f"servo {servo_id}: cannot command the start pose "
+                    f"({sdk.getTxRxResult(result)}, error {error})"
+                )
+    deadline = time.monotonic() + timeout
+    while True:
+        present = [
+            _signed(sdk.read4ByteTxRx(port, i, ADDR_PRESENT_POSITION)[0]) for i in stream.ids
+        ]
+        if np.all(np.abs(np.array(present) - stream.goal[0]) <= options.tracking_error // 4):
+            return
+        if time.monotonic() > deadline:
+            raise BusError(
+                f"the servos did not reach the start pose within {timeout:g} s: "
+                f"present {present}, goal {stream.goal[0].tolist()}"
+            )
+        time.sleep(0.01)
+
+
+def _stream(stream, port, sdk, writer, reader, options, ok) -> ExecutionReport:
+    ids = stream.ids
+    present_log, worst = [], np.zeros(len(ids), dtype=np.int64)
+    fault, fault_sample, sent = None, None, 0
+    start = time.monotonic()
+    try:
+        for k in range(len(stream.t)):
+            if options.real_time:
+                delay = start + k / stream.rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            writer.clearParam()
+            for j, servo_id in enumerate(ids):
+                data = b"".join(
+                    int(v).to_bytes(4, "little", signed=True)
+                    for v in (
+                        stream.profile_acceleration[k, j],
+                        stream.profile_velocity[k, j],
+                        stream.goal[k, j],
+                    )
+                )
+                writer.addParam(servo_id, list(data))
+            result = writer.txPacket()
+            if result != ok:
+                fault, fault_sample = f"sync write failed: {sdk.getTxRxResult(result)}", k
+                break
+            sent += 1
+            result = reader.txRxPacket()
+            if result != ok:
+                fault, fault_sample = (
+                    f"no valid answer to the read-back: {sdk.getTxRxResult(result)}",
+                    k,
+                )
+                break
+            row = []
+            for servo_id in ids:
+                hardware = reader.getData(servo_id, ADDR_HW_ERROR, 1)
+                status_error = reader.getError(servo_id)[1] if hasattr(reader, "getError") else 0
+                if hardware or status_error:
+                    fault = f"servo {servo_id} reports hardware error 0x{hardware:02x}"
+                    break
+                row.append(_signed(reader.getData(servo_id, ADDR_PRESENT_POSITION, 4)))
+            if fault:
+                fault_sample = k
+                break
+            present = np.array(row, dtype=np.int64)
+            present_log.append(present)
+            # the goal written one sample earlier is what the servo can have reached by now
+            reference = stream.goal[max(k - 1, 0)]
+            error = np.abs(reference - present)
+            worst = np.maximum(worst, error)
+            if np.any(error > options.tracking_error):
+                j = int(np.argmax(error))
+                fault = (
+                    f"servo {ids[j]} tracking error {int(error[j])} ticks exceeds "
+                    f"{options.tracking_error}"
+                )
+                fault_sample = k
+                break
+    except KeyboardInterrupt:
+        fault, fault_sample = "interrupted", len(present_log)
+    if fault and options.on_fault == "release":
+        for servo_id in ids:
+            sdk.write1ByteTxRx(port, servo_id, ADDR_TORQUE, 0)
+    return ExecutionReport(
+        completed=fault is None,
+        fault=fault,
+        fault_sample=fault_sample,
+        sent=sent,
+        present=np.array(present_log, dtype=np.int64).reshape(-1, len(ids)),
+        tracking_error=worst,
+        ids=ids,
+    )
+
+
+def _signed(value: int) -> int:
+    return value - (1 << 32) if value & 0x80000000 else value
