@@ -96,6 +96,7 @@ def test_tables_are_human_units(capsys):
         ["check"],
         ["verify"],
         ["export"],
+        ["run"],
     ],
 )
 def test_help_on_every_sub_command(command):

@@ -1,4 +1,5 @@
-"""From plans to servos: command streams, the XC330 bus emulator, the Dynamixel backend."""
+"""From plans to servos: command streams, the sim and Dynamixel backends, the XC330 emulator,
+execution logs."""
 
 from hashi_plan.execute.dynamixel import (
     BusError,

@@ -1,7 +1,7 @@
 """Execute a plan's servo commands open-loop in MuJoCo and judge the outcome.
 
-The servo stream is the plan's commanded joints sampled at the bus rate (zero-order hold), each
-goal moving toward its command no faster than the servo's rated speed; the base follows the
+The servo stream is the one the real servos would get: the plan's commanded joints sampled at
+the bus rate as goal ticks with profile velocities (zero-order hold); the base follows the
 plan's base trajectory. Nothing reads the simulated state back into the commands: a plan that
 only works with feedback fails here.
 """
@@ -12,12 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.configuration import actuated_configuration, close_loops, joint_index
 from hashi_plan.robot.model import Robot
-from hashi_plan.verify.scene import ServoModel, VerificationScene, build_scene
+from hashi_plan.verify.scene import ServoModel, VerificationScene
 
 
 @dataclass(frozen=True)
@@ -97,61 +97,27 @@ def initial_qpos(robot: Robot, scene: VerificationScene, plan: Plan) -> NDArray[
 
 
 def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) -> Verification:
-    """Run ``plan`` open-loop in MuJoCo and judge it (see :class:`Verification`)."""
-    import mujoco
+    """Run ``plan``'s servo stream open-loop in MuJoCo and judge it (see :class:`Verification`).
+
+    The stream is the one that would go to the servos (:func:`hashi_plan.execute.build_stream`),
+    executed by the simulation backend (:func:`hashi_plan.execute.sim.execute_stream_sim`).
+    """
+    from hashi_plan.execute.sim import execute_stream_sim
+    from hashi_plan.execute.stream import build_stream
 
     options = options or VerifyOptions()
-    scene = build_scene(robot, plan, options.servo)
-    model = scene.model
-    data = mujoco.MjData(model)
-    data.qpos[:] = initial_qpos(robot, scene, plan)
-    mujoco.mj_forward(model, data)
-
-    base_slerp = Slerp(plan.t, Rotation.from_quat(plan.base_quaternion, scalar_first=True))
-    actuator_ids = [[model.actuator(n).id for n in names] for names in scene.actuators]
-    sensor_ids = [[model.sensor(n).id for n in names] for names in scene.sensors]
-    speeds = _servo_speeds(robot)
-    goal = np.array([plan.sticks[k].joints[0] for k in (0, 1)])
-    item_id = model.body(scene.item_body).id
-    dt = model.opt.timestep
-    t_end = plan.t[-1] + options.settle_after
-    n_steps = round((t_end + options.settle_before) / dt)
-    times, positions, readings = [], [], []
-    for step in range(n_steps):
-        t = step * dt - options.settle_before
-        t_plan = float(np.clip(t, plan.t[0], plan.t[-1]))
-        data.mocap_pos[0] = [np.interp(t_plan, plan.t, plan.base_position[:, i]) for i in range(3)]
-        data.mocap_quat[0] = base_slerp(t_plan).as_quat(scalar_first=True)
-        t_bus = np.floor(t_plan * options.bus_rate) / options.bus_rate
-        for k in (0, 1):
-            command = np.array(
-                [np.interp(t_bus, plan.t, plan.sticks[k].joints[:, i]) for i in range(3)]
-            )
-            step_limit = speeds * dt
-            goal[k] = goal[k] + np.clip(command - goal[k], -step_limit, step_limit)
-            data.ctrl[actuator_ids[k]] = goal[k]
-        mujoco.mj_step(model, data)
-        times.append(t)
-        positions.append(data.xpos[item_id].copy())
-        reading = []
-        for k in (0, 1):
-            force = data.sensordata[model.sensor_adr[sensor_ids[k][0]] :][:3]
-            torque = data.sensordata[model.sensor_adr[sensor_ids[k][1]] :][:3]
-            # MuJoCo reports what the parent exerts on the sensor body; the plan's convention
-            # is the load the stick below exerts: the opposite sign.
-            reading.append(-np.concatenate([force, torque]))
-        readings.append(reading)
-    return _judge(
-        plan, options, np.array(times), np.array(positions), np.array(readings), data, item_id
+    run = execute_stream_sim(
+        robot,
+        plan,
+        build_stream(robot, plan, options.bus_rate),
+        servo=options.servo,
+        settle_before=options.settle_before,
+        settle_after=options.settle_after,
     )
+    return _judge(plan, options, run.times, run.item_positions, run.wrenches, run.item_quaternion)
 
 
-def _servo_speeds(robot: Robot) -> NDArray[np.float64]:
-    g = robot.geometry
-    return np.array([g.platform_speed, g.horn_servo_speed, g.horn_servo_speed])
-
-
-def _judge(plan, options, times, positions, readings, data, item_id) -> Verification:
+def _judge(plan, options, times, positions, readings, final_quaternion) -> Verification:
     planned = np.column_stack(
         [
             np.interp(np.clip(times, plan.t[0], plan.t[-1]), plan.t, plan.object_position[:, i])
@@ -162,7 +128,7 @@ def _judge(plan, options, times, positions, readings, data, item_id) -> Verifica
     dropped = bool(np.any(distance[times >= 0] > options.drop_distance))
     position_error = float(distance[-1])
     final_planned = Rotation.from_quat(plan.object_quaternion[-1], scalar_first=True)
-    final_sim = Rotation.from_quat(data.xquat[item_id], scalar_first=True)
+    final_sim = Rotation.from_quat(final_quaternion, scalar_first=True)
     orientation_error = float((final_sim * final_planned.inv()).magnitude())
     window = max(1, round(options.sensor_filter / (times[1] - times[0])))
     kernel = np.ones(window) / window

@@ -1,0 +1,128 @@
+"""``hashi-plan run``: plan a task, verify it in MuJoCo, execute it, report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    from hashi_plan.cli import add_profile_option
+
+    run = subparsers.add_parser(
+        "run",
+        help="plan a task, verify it in MuJoCo, execute it (sim by default)",
+        description="Plan a task file, verify the plan open-loop in MuJoCo, then execute its "
+        "servo stream on the simulation (default) or on Dynamixel servos. A plan that fails "
+        "verification is not executed (exit 1).",
+    )
+    run.add_argument("task", help="task file, or a name in scenarios/tasks/")
+    run.add_argument("--backend", choices=("sim", "dynamixel"), default="sim")
+    run.add_argument("--port", help="serial port of the Dynamixel bus (e.g. /dev/ttyUSB0)")
+    run.add_argument("--baud", type=int, default=1_000_000, help="bus baud rate (default 1e6)")
+    run.add_argument("--rate", type=float, default=100.0, help="bus sample rate [Hz] (default 100)")
+    run.add_argument("--log", metavar="FILE", help="write the execution log (JSON)")
+    add_profile_option(run)
+    run.set_defaults(func=_run)
+
+
+def _step(text: str):
+    print(f"{text} ...", end=" ", flush=True)
+    return time.perf_counter()
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hashi_plan.errors import InputError
+    from hashi_plan.execute import build_stream
+    from hashi_plan.execute.log import save_log
+    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.robot.model import load_robot
+    from hashi_plan.tasks import load_task
+    from hashi_plan.verify import verify_plan
+
+    if args.backend == "dynamixel" and not args.port:
+        raise InputError("--backend dynamixel needs --port (the U2D2's serial device)")
+    robot = load_robot(args.profile)
+    task = load_task(args.task)
+    start = _step(f"planning {task.kind} of {task.item.name}")
+    plan = plan_grasp(robot, task.item, task.options)
+    print(f"done ({time.perf_counter() - start:.1f} s, {plan.knots} knots)")
+    start = _step("verifying in MuJoCo")
+    verdict = verify_plan(robot, plan)
+    print(f"{'PASS' if verdict.passed else 'FAIL'} ({time.perf_counter() - start:.1f} s)")
+    if not verdict.passed:
+        for reason in verdict.reasons:
+            print(f"  {reason}")
+        print("not executed: the plan failed verification")
+        return 1
+    stream = build_stream(robot, plan, args.rate)
+    start = _step(f"executing on {args.backend}")
+    if args.backend == "sim":
+        outcome, doc = _run_sim(robot, plan, stream)
+    else:
+        outcome, doc = _run_dynamixel(robot, stream, args)
+    print(f"{'done' if outcome['completed'] else 'FAULT'} ({time.perf_counter() - start:.1f} s)")
+    print(f"  tracking error per servo {outcome['tracking_error']} ticks (ids {list(stream.ids)})")
+    if outcome.get("peak_wrench") is not None:
+        peak = np.asarray(outcome["peak_wrench"])
+        print(
+            f"  peak sensor force {peak[:, :3].max():.3f} N, torque {peak[:, 3:].max() * 1e3:.1f} "
+            f"mN m (limits {plan.limits['sensor_force']:g} N, "
+            f"{plan.limits['sensor_torque'] * 1e3:g} mN m)"
+        )
+    if not outcome["completed"]:
+        print(f"  {outcome['fault']} at sample {outcome['fault_sample']}", file=sys.stderr)
+    if args.log:
+        path = save_log(
+            args.log,
+            {
+                "backend": args.backend,
+                "task": task.name,
+                "rate": stream.rate,
+                "ids": list(stream.ids),
+                "t": stream.t.tolist(),
+                "goal": stream.goal.tolist(),
+                **doc,
+                "outcome": outcome,
+            },
+        )
+        print(f"  wrote {path}")
+    return 0 if outcome["completed"] else 1
+
+
+def _run_sim(robot, plan, stream):
+    from hashi_plan.execute.sim import execute_stream_sim
+
+    run = execute_stream_sim(robot, plan, stream)
+    # one record per bus sample: the last simulation step of each period
+    index = np.searchsorted(run.times, stream.t, side="right") - 1
+    present = np.concatenate(
+        [robot.joints_to_ticks(k, run.joints[index, k]) for k in (0, 1)], axis=1
+    )
+    tracking = np.max(np.abs(present - stream.goal), axis=0)
+    peak = np.max(np.abs(run.wrenches[run.times >= 0]), axis=0)
+    outcome = {
+        "completed": True,
+        "fault": None,
+        "fault_sample": None,
+        "tracking_error": tracking.tolist(),
+        "peak_wrench": peak.tolist(),
+    }
+    return outcome, {"present": present.tolist(), "wrench": run.wrenches[index].tolist()}
+
+
+def _run_dynamixel(robot, stream, args):
+    from hashi_plan.execute import DynamixelOptions, execute_stream
+
+    report = execute_stream(robot, stream, args.port, DynamixelOptions(baud=args.baud))
+    outcome = {
+        "completed": report.completed,
+        "fault": report.fault,
+        "fault_sample": report.fault_sample,
+        "tracking_error": report.tracking_error.tolist(),
+        "peak_wrench": None,
+    }
+    return outcome, {"present": report.present.tolist()}
