@@ -59,7 +59,11 @@ def test_each_fault_stops_the_stream_at_its_sample(
     paper_robot, stream, layout, fault, servo, message
 ):
     at = 20  # during the approach, when the yaw horns move
-    options = DynamixelOptions(baud=1_000_000, tracking_error=8, on_fault="release")
+    # Only the stall needs a tight tracking threshold (the stalled yaw horn falls ~40 ticks
+    # behind over the approach); the others keep the default, so load on the machine running
+    # the test cannot trip a tracking fault before the injected one.
+    tracking = 12 if fault == "stall" else DynamixelOptions().tracking_error
+    options = DynamixelOptions(baud=1_000_000, tracking_error=tracking, on_fault="release")
     with XC330Emulator(layout) as emulator:
         emulator.inject(servo, fault, after_sync_writes=at)
         report = execute_stream(paper_robot, stream, emulator.port, options)

@@ -1,7 +1,9 @@
 """The simulation backend: a servo stream executed in MuJoCo, headless.
 
 The same scene as :mod:`hashi_plan.verify` (the loop-closed gripper welded to the arm, the item,
-the support, position servos, F/T sensors). Each bus sample's goal ticks are decoded to joint
+the support, position servos, F/T sensors), stepped at 2 kHz: the near-rigid contacts and
+loops a squeeze needs have a 2 ms time constant, which MuJoCo needs at least two steps to
+resolve (at 1 kHz the grip is lost). Each bus sample's goal ticks are decoded to joint
 values and held for one bus period; every servo moves toward its goal no faster than the
 sample's profile velocity, as a Dynamixel in velocity-based profile mode does. Nothing reads the
 simulated state back into the commands.
@@ -83,38 +85,48 @@ def execute_stream_sim(
     ]
     item = model.body(scene.item_body).id
     dt = model.opt.timestep
-    goal = goals_joint[0].copy()
     steps = round((plan.t[-1] + settle_after + settle_before) / dt)
-    times, positions, readings, joints, tracked = [], [], [], [], []
+    # Everything that does not depend on the simulated state, for all steps at once.
+    times = np.arange(steps) * dt - settle_before
+    t_plan = np.clip(times, plan.t[0], plan.t[-1])
+    arm_position = np.column_stack(
+        [np.interp(t_plan, plan.t, plan.base_position[:, i]) for i in range(3)]
+    )
+    arm_quaternion = slerp(t_plan).as_quat(scalar_first=True)
+    sample = np.minimum(
+        np.floor(np.maximum(times, 0.0) * stream.rate + 1e-9).astype(int), len(stream.t) - 1
+    )
+    positions = np.empty((steps, 3))
+    readings = np.empty((steps, 2, 6))
+    joints = np.empty((steps, 2, 3))
+    tracked = np.empty((steps, 2, 3))
+    ctrl = [np.asarray(a) for a in actuators]
+    # per stick: force then torque rows of sensordata
+    sensor_index = np.array([[*range(a, a + 3), *range(b, b + 3)] for a, b in sensors])
+    adr = np.asarray(joint_adr)
+    goal = goals_joint[0].copy()
     for step in range(steps):
-        t = step * dt - settle_before
-        t_plan = float(np.clip(t, plan.t[0], plan.t[-1]))
-        data.mocap_pos[0] = [np.interp(t_plan, plan.t, plan.base_position[:, i]) for i in range(3)]
-        data.mocap_quat[0] = slerp(t_plan).as_quat(scalar_first=True)
-        sample = min(int(np.floor(max(t, 0.0) * stream.rate + 1e-9)), len(stream.t) - 1)
-        limit = speed[sample] * dt
-        goal = goal + np.clip(goals_joint[sample] - goal, -limit, limit)
-        for k in (0, 1):
-            data.ctrl[actuators[k]] = goal[k]
+        data.mocap_pos[0] = arm_position[step]
+        data.mocap_quat[0] = arm_quaternion[step]
+        k = sample[step]
+        limit = speed[k] * dt
+        goal += np.clip(goals_joint[k] - goal, -limit, limit)
+        data.ctrl[ctrl[0]] = goal[0]
+        data.ctrl[ctrl[1]] = goal[1]
         mujoco.mj_step(model, data)
-        times.append(t)
-        positions.append(data.xpos[item].copy())
-        # MuJoCo reports what the parent exerts on the sensor body; the plan's convention is the
-        # load the stick below exerts: the opposite sign.
-        readings.append(
-            [
-                -np.concatenate([data.sensordata[a : a + 3], data.sensordata[b : b + 3]])
-                for a, b in sensors
-            ]
-        )
-        joints.append([[data.qpos[a] for a in adr] for adr in joint_adr])
-        tracked.append(goal.copy())
+        positions[step] = data.xpos[item]
+        readings[step] = data.sensordata[sensor_index]
+        joints[step] = data.qpos[adr]
+        tracked[step] = goal
+    # MuJoCo reports what the parent exerts on the sensor body; the plan's convention is the
+    # load the stick below exerts: the opposite sign.
+    readings *= -1.0
     return SimRun(
-        times=np.array(times),
-        item_positions=np.array(positions),
+        times=times,
+        item_positions=positions,
         item_quaternion=data.xquat[item].copy(),
-        wrenches=np.array(readings),
-        joints=np.array(joints),
-        goals=np.array(tracked),
+        wrenches=readings,
+        joints=joints,
+        goals=tracked,
         timestep=dt,
     )
