@@ -1,0 +1,197 @@
+"""Turn solved grasp states into a :class:`~hashi_plan.plan.Plan`: every quantity in the world
+frame, with the geometry, item, limits and solver blocks a reader needs to re-check it."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.items import Item
+from hashi_plan.ocp.grasp import (
+    FORCE,
+    SENSOR_FORCE_LIMIT,
+    SENSOR_TORQUE_LIMIT,
+    STICK,
+    SUPPORT,
+    TORSION,
+    GraspOptions,
+    usable_limits,
+)
+from hashi_plan.ocp.scene import GRAVITY, Scene
+from hashi_plan.ocp.stick_model import rod_mass, stick_function
+from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.model import Robot
+
+
+def assemble_plan(
+    robot: Robot, scene: Scene, options: GraspOptions, states: np.ndarray, solver: dict
+) -> Plan:
+    """Build the plan from the solved states ``(K, NX)``: every quantity in the world frame."""
+    fns = [stick_function(robot, 0), stick_function(robot, 1)]
+    times = scene.times
+    k_touch, item = scene.index("squeeze"), scene.item
+    bases = [scene.base(t) for t in times]
+    r_wi = [b.rotation @ scene.item_rotation_in_gripper for b in bases]
+    sticks = []
+    for stick in (0, 1):
+        contact = scene.contacts[stick]
+        keys = ("joints", "tip", "point", "surface", "normal", "force", "origin", "quat", "wrench")
+        rows: dict[str, list] = {key: [] for key in keys}
+        for k, base in enumerate(bases):
+            x = states[k, STICK[stick]]
+            f_g = contact.force(states[k, FORCE[stick]])
+            g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
+            out = fns[stick](x, np.zeros(3), f_g, states[k, TORSION[stick]], contact.normal, g_eff)
+            tip, wrench, theta, origin = (np.asarray(out[i]).ravel() for i in (0, 3, 4, 11))
+            sensor_rotation = np.asarray(out[10])
+            rows["joints"].append([x[0], *theta])
+            rows["tip"].append(base.position + base.rotation @ tip)
+            dent = states[k, FORCE[stick]][2] / item.contact_stiffness
+            rows["point"].append(
+                base.position + base.rotation @ (contact.point + dent * contact.normal)
+            )
+            rows["surface"].append(base.position + base.rotation @ contact.point)
+            rows["normal"].append(base.rotation @ contact.normal)
+            rows["force"].append(base.rotation @ f_g)
+            rows["origin"].append(base.position + base.rotation @ origin)
+            world_sensor = Rotation.from_matrix(base.rotation @ sensor_rotation)
+            rows["quat"].append(world_sensor.as_quat(scalar_first=True))
+            rows["wrench"].append(wrench)
+        joints = np.array(rows["joints"])
+        sticks.append(
+            StickTrajectory(
+                joints=joints,
+                ticks=robot.joints_to_ticks(stick, joints),
+                tip=np.array(rows["tip"]),
+                contact_active=np.arange(len(times)) >= k_touch,  # touching from k_touch on
+                contact_point=np.array(rows["point"]),
+                contact_surface_point=np.array(rows["surface"]),
+                contact_normal=np.array(rows["normal"]),
+                contact_force=np.array(rows["force"]),
+                contact_torsion=states[:, TORSION[stick]].copy(),
+                sensor_origin=np.array(rows["origin"]),
+                sensor_quaternion=np.array(rows["quat"]),
+                sensor_wrench=np.array(rows["wrench"]),
+            )
+        )
+    com = np.array([b.position + b.rotation @ scene.com_in_gripper for b in bases])
+    return Plan(
+        kind="grasp",
+        t=times.copy(),
+        phases=scene.phases,
+        base_position=np.array([b.position for b in bases]),
+        base_quaternion=np.array(
+            [Rotation.from_matrix(b.rotation).as_quat(scalar_first=True) for b in bases]
+        ),
+        object_position=com,
+        object_quaternion=np.array(
+            [Rotation.from_matrix(r).as_quat(scalar_first=True) for r in r_wi]
+        ),
+        object_velocity=np.array(
+            [b.velocity + b.rotation @ np.cross(b.omega, scene.com_in_gripper) for b in bases]
+        ),
+        object_acceleration=np.array([b.point_acceleration(scene.com_in_gripper) for b in bases]),
+        object_angular_velocity=np.array([b.rotation @ b.omega for b in bases]),
+        object_angular_acceleration=np.array([b.rotation @ b.alpha for b in bases]),
+        support_force=states[:, SUPPORT].copy(),
+        sticks=(sticks[0], sticks[1]),
+        geometry=plan_geometry(robot),
+        item=_item_dict(item),
+        limits=plan_limits(robot, scene, options),
+        solver=solver,
+        options={k: v for k, v in asdict(options).items()},
+    )
+
+
+def plan_geometry(robot: Robot) -> dict:
+    """The ``geometry`` block of a plan file."""
+    g = robot.geometry
+    m_rod, rod_centre = rod_mass(robot)
+    return {
+        "profile": g.profile,
+        "l_c": g.stick_length,
+        "l_j": g.linkage_length,
+        "l_p": g.pitch_horn_length,
+        "l_y": g.yaw_horn_length,
+        "servo_offset": g.servo_offset,
+        "sock_radius": g.sock_radius,
+        "stick_radius": g.stick_radius,
+        "tip_stiffness": tip_bending_stiffness(g),
+        "ft_sensor_offset": g.ft_sensor_offset,
+        "rod_mass": m_rod,
+        "rod_centre": rod_centre,
+        "sticks": [_stick_geometry(robot, k) for k in (0, 1)],
+    }
+
+
+def _stick_geometry(robot: Robot, stick: int) -> dict:
+    """Per-stick geometry of a plan file: enough to redo the closed-form kinematics and the
+    tick conversion from the file alone."""
+    kin = robot.sticks[stick]
+    horns = {}
+    for horn in (kin.pitch, kin.yaw):
+        horns[horn.name] = {
+            "axis_point": list(horn.axis_point),
+            "axis": list(horn.axis),
+            "zero_dir": list(horn.zero_dir),
+            "length": horn.length,
+            "lever": horn.lever,
+            "linkage": horn.linkage,
+            "branch": horn.branch,
+            "limits": list(horn.limits),
+        }
+    servos = {}
+    for role in ("linear", "pitch", "yaw"):
+        servo = robot.servos.servo(stick, role)
+        servos[role] = {
+            "id": servo.id,
+            "sign": servo.sign,
+            "zero": servo.zero,
+            "tick_min": servo.tick_min,
+            "tick_max": servo.tick_max,
+            "ticks_per_unit": servo.ticks_per_unit,
+        }
+    return {
+        "pivot_in_gripper": robot.pivot_in_gripper(stick).tolist(),
+        "axes": {"pitch": list(kin.pitch.axis), "yaw": list(kin.yaw.axis)},
+        "horns": horns,
+        "branch": kin.branch,
+        "travel_limits": list(kin.travel_limits),
+        "servos": servos,
+    }
+
+
+def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
+    """The ``limits`` block: every value the planner enforced."""
+    return {
+        "sensor_force": SENSOR_FORCE_LIMIT,
+        "sensor_torque": SENSOR_TORQUE_LIMIT,
+        "friction_margin": options.friction_margin,
+        "damage_force": scene.item.damage_force,
+        "travel": [list(robot.sticks[k].travel_limits) for k in (0, 1)],
+        "pitch": [list(robot.sticks[k].pitch.limits) for k in (0, 1)],
+        "yaw": [list(robot.sticks[k].yaw.limits) for k in (0, 1)],
+        **usable_limits(robot, options),
+        "support_height": scene.support_height,
+        "support_clearance": options.support_clearance,
+        "gravity": GRAVITY.tolist(),
+    }
+
+
+def _item_dict(item: Item) -> dict:
+    return {
+        "name": item.name,
+        "shape": item.shape,
+        "axis": item.axis,
+        "dimensions": list(item.dimensions),
+        "mass": item.mass,
+        "inertia": list(item.inertia),
+        "friction": item.friction,
+        "support_friction": item.support_friction,
+        "torsional_friction": item.torsional_friction,
+        "contact_stiffness": item.contact_stiffness,
+        "damage_force": item.damage_force,
+    }
