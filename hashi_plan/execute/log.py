@@ -13,14 +13,14 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hashi_plan.execute.stream import _atomic_write
+from hashi_plan._io import atomic_write_text
 
 SCHEMA = "hashi-log/1"
 
 
 def save_log(path: str | Path, document: dict[str, Any]) -> Path:
     """Write an execution log atomically."""
-    return _atomic_write(Path(path), json.dumps({"schema": SCHEMA, **document}))
+    return atomic_write_text(path, json.dumps({"schema": SCHEMA, **document}))
 
 
 def load_log(path: str | Path) -> dict[str, Any]:

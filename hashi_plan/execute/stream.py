@@ -16,16 +16,16 @@ the servo, the sample and the value.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hashi_plan._io import atomic_write_text
 from hashi_plan.errors import InputError, LimitError
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
@@ -82,7 +82,7 @@ class ServoStream:
 
     def save_json(self, path: str | Path) -> Path:
         """Write the stream as JSON, atomically."""
-        return _atomic_write(Path(path), json.dumps(self.to_dict()))
+        return atomic_write_text(path, json.dumps(self.to_dict()))
 
     def save_csv(self, path: str | Path) -> Path:
         """Write the stream as CSV, atomically: ``t`` then per servo ``id<N>_goal``,
@@ -99,7 +99,9 @@ class ServoStream:
                     str(self.profile_acceleration[k, j]),
                 ]
             rows.append(row)
-        return _atomic_write(Path(path), rows)
+        text = io.StringIO()
+        csv.writer(text).writerows(rows)
+        return atomic_write_text(path, text.getvalue())
 
 
 def build_stream(robot: Robot, plan: Plan, rate: float = 100.0) -> ServoStream:
@@ -150,19 +152,3 @@ def build_stream(robot: Robot, plan: Plan, rate: float = 100.0) -> ServoStream:
     accel_rpm2 = np.abs(np.diff(step_rpm, axis=0, prepend=step_rpm[:1])) / dt * 60.0
     acceleration = np.maximum(1, np.ceil(accel_rpm2 / ACCELERATION_UNIT)).astype(np.int64)
     return ServoStream(rate, t, tuple(ids), goal, velocity, acceleration, np.stack(columns, axis=1))
-
-
-def _atomic_write(path: Path, content: str | list[list[str]]) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as stream:
-            if isinstance(content, str):
-                stream.write(content)
-            else:
-                csv.writer(stream).writerows(content)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path

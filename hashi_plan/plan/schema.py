@@ -36,8 +36,6 @@ Top-level keys (arrays have K rows, one per time point):
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,6 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hashi_plan._io import atomic_write_text
 from hashi_plan.errors import ConfigError
 
 SCHEMA = "hashi-plan/1"
@@ -169,17 +168,7 @@ class Plan:
 
     def save(self, path: str | Path) -> Path:
         """Write the plan as JSON, atomically (temporary file in the same folder, then rename)."""
-        target = Path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as stream:
-                json.dump(self.to_dict(), stream, allow_nan=False)
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return target
+        return atomic_write_text(path, json.dumps(self.to_dict(), allow_nan=False))
 
 
 JOINTS = ("platform", "pitch", "yaw")

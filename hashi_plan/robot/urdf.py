@@ -27,13 +27,12 @@ Passive joints get a wide range and zero effort.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
+from hashi_plan._io import atomic_write_text
 from hashi_plan.kinematics.build import joint_limits, stick_kinematics
 from hashi_plan.robot.geometry import (
     Geometry,
@@ -85,15 +84,7 @@ def build_urdf(geometry: Geometry, servos: ServoLayout) -> str:
 
 def write_urdf(text: str, path: Path) -> None:
     """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, text)
 
 
 def build_all(directory: Path | None = None, profiles: tuple[str, ...] | None = None) -> list[Path]:
