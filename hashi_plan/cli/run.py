@@ -41,7 +41,7 @@ def _run(args: argparse.Namespace) -> int:
     from hashi_plan.ocp.solve import plan_grasp
     from hashi_plan.robot.model import load_robot
     from hashi_plan.tasks import load_task
-    from hashi_plan.verify import verify_plan
+    from hashi_plan.verify import VerifyOptions, verify_plan
 
     if args.backend == "dynamixel" and not args.port:
         raise InputError("--backend dynamixel needs --port (the U2D2's serial device)")
@@ -51,7 +51,7 @@ def _run(args: argparse.Namespace) -> int:
     plan = plan_grasp(robot, task.item, task.options)
     print(f"done ({time.perf_counter() - start:.1f} s, {plan.knots} knots)")
     start = _step("verifying in MuJoCo")
-    verdict = verify_plan(robot, plan)
+    verdict = verify_plan(robot, plan, VerifyOptions(bus_rate=args.rate))
     print(f"{'PASS' if verdict.passed else 'FAIL'} ({time.perf_counter() - start:.1f} s)")
     if not verdict.passed:
         for reason in verdict.reasons:
@@ -61,10 +61,15 @@ def _run(args: argparse.Namespace) -> int:
     stream = build_stream(robot, plan, args.rate)
     start = _step(f"executing on {args.backend}")
     if args.backend == "sim":
-        outcome, doc = _run_sim(robot, plan, stream)
+        # The verification ran this very stream in the same simulation: that run is the
+        # execution (the simulation is deterministic), so it is not repeated.
+        outcome, doc = _sim_outcome(robot, stream, verdict.run)
+        print("done (the verification's run of this stream)")
     else:
         outcome, doc = _run_dynamixel(robot, stream, args)
-    print(f"{'done' if outcome['completed'] else 'FAULT'} ({time.perf_counter() - start:.1f} s)")
+        print(
+            f"{'done' if outcome['completed'] else 'FAULT'} ({time.perf_counter() - start:.1f} s)"
+        )
     print(f"  tracking error per servo {outcome['tracking_error']} ticks (ids {list(stream.ids)})")
     if outcome.get("peak_wrench") is not None:
         peak = np.asarray(outcome["peak_wrench"])
@@ -93,10 +98,7 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if outcome["completed"] else 1
 
 
-def _run_sim(robot, plan, stream):
-    from hashi_plan.execute.sim import execute_stream_sim
-
-    run = execute_stream_sim(robot, plan, stream)
+def _sim_outcome(robot, stream, run):
     # one record per bus sample: the last simulation step of each period
     index = np.searchsorted(run.times, stream.t, side="right") - 1
     present = np.concatenate(

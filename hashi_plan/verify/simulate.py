@@ -8,6 +8,7 @@ only works with feedback fails here.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,6 +61,7 @@ class Verification:
         reasons: why it failed (empty when it passed).
         times: simulated times of the records [s]; item_positions: item positions then [m];
         wrenches: filtered sensor readings, ``(2, T, 6)``.
+        run: the simulation itself (:class:`hashi_plan.execute.sim.SimRun`).
     """
 
     passed: bool
@@ -72,6 +74,7 @@ class Verification:
     times: NDArray[np.float64]
     item_positions: NDArray[np.float64]
     wrenches: NDArray[np.float64]
+    run: object = None
 
 
 def initial_qpos(robot: Robot, scene: VerificationScene, plan: Plan) -> NDArray[np.float64]:
@@ -114,7 +117,10 @@ def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) 
         settle_before=options.settle_before,
         settle_after=options.settle_after,
     )
-    return _judge(plan, options, run.times, run.item_positions, run.wrenches, run.item_quaternion)
+    verdict = _judge(
+        plan, options, run.times, run.item_positions, run.wrenches, run.item_quaternion
+    )
+    return dataclasses.replace(verdict, run=run)
 
 
 def _judge(plan, options, times, positions, readings, final_quaternion) -> Verification:
