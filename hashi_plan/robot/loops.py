@@ -69,10 +69,3 @@ def read_loop_closures(urdf: str | Path) -> tuple[LoopClosure, ...]:
                 raise ConfigError(f"{path}: loop {name!r} names {frame!r}, which is not a link")
         closures.append(LoopClosure(name=name, kind=kind, frame1=frames[0], frame2=frames[1]))
     return tuple(closures)
-
-
-def read_profile_name(urdf: str | Path) -> str | None:
-    """The geometry profile a generated URDF was built from (``None`` if not recorded)."""
-    root = ET.parse(Path(urdf)).getroot()
-    element = root.find(f"{{{LOOP_NS}}}profile")
-    return None if element is None else element.get("name")

@@ -9,7 +9,6 @@ value is rounded to the nearest tick, and the rounded tick must lie in ``[tick_m
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -230,8 +229,3 @@ def _last_axis_3(values: ArrayLike, name: str) -> NDArray[np.float64]:
     if array.shape[-1:] != (3,):
         raise InputError(f"{name} must have shape (..., 3), got {array.shape}")
     return array
-
-
-def servo_ids(layout: ServoLayout, sticks: Sequence[int] = (0, 1)) -> list[int]:
-    """Bus IDs of the given sticks' servos, ordered (linear, pitch, yaw) per stick."""
-    return [layout.servo(k, r).id for k in sticks for r in ROLES]
