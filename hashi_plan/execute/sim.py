@@ -6,7 +6,8 @@ loops a squeeze needs have a 2 ms time constant, which MuJoCo needs at least two
 resolve (at 1 kHz the grip is lost). Each bus sample's goal ticks are decoded to joint
 values and held for one bus period; every servo moves toward its goal no faster than the
 sample's profile velocity, as a Dynamixel in velocity-based profile mode does. Nothing reads the
-simulated state back into the commands.
+simulated state back into the commands, so every control and arm pose is known before the first
+step and the whole run is one call of MuJoCo's ``rollout`` (no Python between steps).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class SimRun:
         times: [s] (negative while settling before the plan starts).
         item_positions: item centre [m], ``(T, 3)``.
         item_quaternion: the item's final orientation (w, x, y, z).
+        item_quaternions: the item's orientation (w, x, y, z), ``(T, 4)``.
         wrenches: F/T readings, plan convention (load below the sensor, sensor frame),
             ``(T, 2, 6)`` [N, N m].
         joints: actuated joint positions (travel, pitch, yaw) per stick, ``(T, 2, 3)``.
@@ -42,6 +44,7 @@ class SimRun:
     times: NDArray[np.float64]
     item_positions: NDArray[np.float64]
     item_quaternion: NDArray[np.float64]
+    item_quaternions: NDArray[np.float64]
     wrenches: NDArray[np.float64]
     joints: NDArray[np.float64]
     goals: NDArray[np.float64]
@@ -59,6 +62,7 @@ def execute_stream_sim(
 ) -> SimRun:
     """Run ``stream`` (built from ``plan``) in MuJoCo along the plan's arm motion."""
     import mujoco
+    from mujoco import rollout
 
     from hashi_plan.verify.simulate import initial_qpos
 
@@ -96,37 +100,65 @@ def execute_stream_sim(
     sample = np.minimum(
         np.floor(np.maximum(times, 0.0) * stream.rate + 1e-9).astype(int), len(stream.t) - 1
     )
-    positions = np.empty((steps, 3))
-    readings = np.empty((steps, 2, 6))
-    joints = np.empty((steps, 2, 3))
-    tracked = np.empty((steps, 2, 3))
-    ctrl = [np.asarray(a) for a in actuators]
+    # The servos' profile-velocity limit on the goal does not depend on the simulated state
+    # (nothing is fed back), so the tracked goal is computed for all steps before stepping.
+    tracked = _rate_limited(goals_joint, speed * dt, sample, goals_joint[0])
+    ctrl = np.zeros((steps, model.nu))
+    for stick in (0, 1):
+        ctrl[:, actuators[stick]] = tracked[:, stick]
+    # Stepped inside MuJoCo's rollout (C++, no Python per step): controls, then the arm's
+    # mocap pose, in the order of the mjtState bits.
+    spec = (
+        mujoco.mjtState.mjSTATE_CTRL
+        | mujoco.mjtState.mjSTATE_MOCAP_POS
+        | mujoco.mjtState.mjSTATE_MOCAP_QUAT
+    )
+    control = np.concatenate([ctrl, arm_position, arm_quaternion], axis=1)
+    physics = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    initial = np.empty(mujoco.mj_stateSize(model, physics))
+    mujoco.mj_getState(model, data, initial, physics)
+    state, sensordata = rollout.rollout(
+        model, data, initial, control[None], control_spec=int(spec), nstep=steps
+    )
+    qpos = state[0, :, 1 : 1 + model.nq]  # FULLPHYSICS: time, qpos, qvel, act, ...
+    item_adr = model.jnt_qposadr[model.body_jntadr[item]]
+    positions = qpos[:, item_adr : item_adr + 3]
+    quaternions = qpos[:, item_adr + 3 : item_adr + 7]
     # per stick: force then torque rows of sensordata
     sensor_index = np.array([[*range(a, a + 3), *range(b, b + 3)] for a, b in sensors])
-    adr = np.asarray(joint_adr)
-    goal = goals_joint[0].copy()
-    for step in range(steps):
-        data.mocap_pos[0] = arm_position[step]
-        data.mocap_quat[0] = arm_quaternion[step]
-        k = sample[step]
-        limit = speed[k] * dt
-        goal += np.clip(goals_joint[k] - goal, -limit, limit)
-        data.ctrl[ctrl[0]] = goal[0]
-        data.ctrl[ctrl[1]] = goal[1]
-        mujoco.mj_step(model, data)
-        positions[step] = data.xpos[item]
-        readings[step] = data.sensordata[sensor_index]
-        joints[step] = data.qpos[adr]
-        tracked[step] = goal
+    readings = sensordata[0][:, sensor_index]
+    joints = qpos[:, np.asarray(joint_adr)]
     # MuJoCo reports what the parent exerts on the sensor body; the plan's convention is the
     # load the stick below exerts: the opposite sign.
     readings *= -1.0
     return SimRun(
         times=times,
         item_positions=positions,
-        item_quaternion=data.xquat[item].copy(),
+        item_quaternion=quaternions[-1] / np.linalg.norm(quaternions[-1]),
+        item_quaternions=quaternions,
         wrenches=readings,
         joints=joints,
         goals=tracked,
         timestep=dt,
     )
+
+
+def _rate_limited(
+    targets: NDArray, limits: NDArray, sample: NDArray[np.int_], start: NDArray
+) -> NDArray:
+    """The servos' goal per step: toward ``targets[sample[i]]`` by at most ``limits[sample[i]]``
+    a step from the previous step's value.
+
+    Within one bus sample the target and the step limit are constant, so after ``n`` steps of
+    it the value is ``v0 + clip(target - v0, -n limit, n limit)`` exactly: one vector
+    operation per sample, not per step.
+    """
+    out = np.empty((len(sample), *targets.shape[1:]))
+    value = np.array(start, dtype=float)
+    bounds = np.flatnonzero(np.diff(sample)) + 1
+    for first, last in zip(np.r_[0, bounds], np.r_[bounds, len(sample)], strict=True):
+        k = sample[first]
+        reach = np.arange(1, last - first + 1)[:, None, None] * limits[k]
+        out[first:last] = value + np.clip(targets[k] - value, -reach, reach)
+        value = out[last - 1]
+    return out
