@@ -119,5 +119,32 @@ class PlanningError(HashiPlanError):
         self.status = status
 
 
+class LoopClosureError(HashiPlanError):
+    """Gauss-Newton did not close the loops (no assembly near the starting configuration)."""
+
+
+class PlanFileError(ConfigError):
+    """A plan file is missing, malformed, or of another schema."""
+
+
+class StreamLimitError(LimitError):
+    """A command stream would exceed a servo's tick or speed limit."""
+
+
+class IKConvergenceError(HashiPlanError, ValueError):
+    """mink did not reach a target within the tolerance (the residual is in the message)."""
+
+    def __init__(self, message: str, *, index: int, residual: float, tolerance: float) -> None:
+        super().__init__(message)
+        self.index = index
+        self.residual = residual
+        self.tolerance = tolerance
+
+
+class BusError(HashiPlanError):
+    """The servo bus could not be set up or homed (no servo, wrong model, refused write, no
+    endstop answer)."""
+
+
 def _fmt(bound: float | None) -> str:
     return "-inf" if bound is None else f"{bound:.6g}"

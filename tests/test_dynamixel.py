@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import _thread
+import dataclasses
+import threading
 import time
 
 import numpy as np
@@ -15,10 +18,13 @@ from hashi_plan.execute.dynamixel import (
     bus_rate_limit,
     execute_stream,
 )
+from hashi_plan.execute.homing import HomingOptions
 from hashi_plan.items import load_item
 from hashi_plan.ocp.solve import plan_grasp
 
-FAST = DynamixelOptions(baud=1_000_000)  # the XC330 runs up to 4 Mbps; 57 600 is too slow
+# The XC330 runs up to 4 Mbps; 57 600 is too slow for 100 Hz. The emulator starts homed here,
+# so that these tests are about streaming; homing has its own tests below.
+FAST = DynamixelOptions(baud=1_000_000, homing=HomingOptions(method="none"))
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +38,7 @@ def layout(paper_robot):
 
 
 def test_a_full_plan_runs_and_the_servos_follow(paper_robot, stream, layout):
-    with XC330Emulator(layout) as emulator:
+    with XC330Emulator(layout, homed=True) as emulator:
         report = execute_stream(paper_robot, stream, emulator.port, FAST)
         deadline = time.monotonic() + 2.0  # the last step takes up to one period to finish
         while time.monotonic() < deadline:
@@ -63,8 +69,8 @@ def test_each_fault_stops_the_stream_at_its_sample(
     # behind over the approach); the others keep the default, so load on the machine running
     # the test cannot trip a tracking fault before the injected one.
     tracking = 12 if fault == "stall" else DynamixelOptions().tracking_error
-    options = DynamixelOptions(baud=1_000_000, tracking_error=tracking, on_fault="release")
-    with XC330Emulator(layout) as emulator:
+    options = dataclasses.replace(FAST, tracking_error=tracking, on_fault="release")
+    with XC330Emulator(layout, homed=True) as emulator:
         emulator.inject(servo, fault, after_sync_writes=at)
         report = execute_stream(paper_robot, stream, emulator.port, options)
         goals = {i: emulator.servos[i].get("goal_position") for i in stream.ids}
@@ -83,14 +89,106 @@ def test_each_fault_stops_the_stream_at_its_sample(
 def test_setup_checks_the_bus(paper_robot, stream, layout):
     wrong = dict(layout)
     wrong[5] = "XC330-T181"
-    with XC330Emulator(wrong) as emulator, pytest.raises(BusError, match="servo 5 is model 1210"):
+    with (
+        XC330Emulator(wrong, homed=True) as emulator,
+        pytest.raises(BusError, match="servo 5 is model 1210"),
+    ):
         execute_stream(paper_robot, stream, emulator.port, FAST)
     missing = {k: v for k, v in layout.items() if k != 6}
-    with XC330Emulator(missing) as emulator, pytest.raises(BusError, match="servo 6"):
+    with XC330Emulator(missing, homed=True) as emulator, pytest.raises(BusError, match="servo 6"):
         execute_stream(paper_robot, stream, emulator.port, FAST)
 
 
 def test_a_stream_faster_than_the_bus_is_refused(paper_robot, stream):
     assert bus_rate_limit(57_600) < 100.0 < bus_rate_limit(1_000_000)
     with pytest.raises(InputError, match="does not fit a 57600 baud bus"):
-        execute_stream(paper_robot, stream, "/dev/null", DynamixelOptions(baud=57_600))
+        execute_stream(paper_robot, stream, "/dev/null", dataclasses.replace(FAST, baud=57_600))
+    with pytest.raises(InputError, match="homing is required"):
+        execute_stream(paper_robot, stream, "/dev/null", DynamixelOptions(baud=1_000_000))
+
+
+def _after(condition, action, timeout: float = 20.0) -> threading.Thread:
+    """Run ``action`` in a thread as soon as ``condition()`` holds."""
+
+    def watch():
+        deadline = time.monotonic() + timeout
+        while not condition() and time.monotonic() < deadline:
+            time.sleep(0.001)
+        action()
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    return thread
+
+
+@pytest.mark.parametrize("on_fault", ["hold", "release"])
+def test_ctrl_c_stops_the_stream_between_samples(paper_robot, stream, layout, on_fault):
+    """A real SIGINT to this (main) thread, as Ctrl-C sends, while streaming."""
+    with XC330Emulator(layout, homed=True) as emulator:
+        _after(lambda: emulator.sync_writes >= 15, _thread.interrupt_main)
+        options = dataclasses.replace(FAST, on_fault=on_fault)
+        report = execute_stream(paper_robot, stream, emulator.port, options)
+        time.sleep(0.05)  # anything still in flight would arrive now
+        writes = emulator.sync_writes
+        goals = [emulator.servos[i].get("goal_position") for i in stream.ids]
+        torque = [emulator.servos[i].get("torque_enable") for i in stream.ids]
+    assert not report.completed and "interrupted" in report.fault
+    assert 15 <= report.sent == writes == report.fault_sample < len(stream.t)
+    np.testing.assert_array_equal(goals, stream.goal[report.sent - 1])
+    assert torque == [1 if on_fault == "hold" else 0] * 6
+
+
+@pytest.mark.parametrize("method", ["endstop", "current"])
+def test_homing_finds_travel_zero_from_an_unhomed_start(paper_robot, stream, layout, method):
+    with XC330Emulator(layout) as emulator:
+        homing = HomingOptions(method=method, endstop_port=emulator.endstop_port)
+        axes = [emulator.servos[i] for i in emulator.linear]
+        assert all(a.get("present_position") < 4096 and not a.switch_closed for a in axes)
+        options = dataclasses.replace(FAST, homing=homing)
+        report = execute_stream(paper_robot, stream, emulator.port, options)
+        offsets = {a.id: a.get("homing_offset") for a in axes}
+        switches = {a.id: a.switch for a in axes}
+    assert report.completed, report.fault
+    assert report.homing_offsets == offsets
+    # Travel 0 (tick 0) is where the emulated switch closes: to within the slow approach's
+    # speed times a poll by the switch (about 0.01 mm), and the stop's distance rounded to a
+    # tick by the current.
+    per_mm = paper_robot.servos.servo(0, "linear").ticks_per_unit * 1e-3
+    for servo_id, offset in offsets.items():
+        assert abs(offset + switches[servo_id]) <= 0.02 * per_mm
+
+
+def test_homing_that_finds_nothing_times_out_and_stops_the_axes(paper_robot, stream, layout):
+    with XC330Emulator(layout) as emulator:
+        emulator.inject(4, "stall")  # stick 1's leadscrew does not move
+        homing = HomingOptions(endstop_port=emulator.endstop_port, timeout=1.5)
+        with pytest.raises(
+            BusError, match=r"linear servo\(s\) \[4\] did not reach the endstop switch"
+        ):
+            execute_stream(
+                paper_robot, stream, emulator.port, dataclasses.replace(FAST, homing=homing)
+            )
+        assert [emulator.servos[i].get("goal_pwm") for i in emulator.linear] == [0, 0]
+
+
+def test_ctrl_c_while_homing_stops_the_axes(paper_robot, stream, layout):
+    with XC330Emulator(layout) as emulator:
+        emulator.inject(1, "stall")  # keeps homing going until the interrupt
+        _after(lambda: emulator.servos[4].get("operating_mode") == 16, _thread.interrupt_main)
+        homing = HomingOptions(endstop_port=emulator.endstop_port)
+        report = execute_stream(
+            paper_robot, stream, emulator.port, dataclasses.replace(FAST, homing=homing)
+        )
+        pwm = [emulator.servos[i].get("goal_pwm") for i in emulator.linear]
+        writes = emulator.sync_writes
+    assert report.fault == "interrupted while homing" and report.sent == writes == 0
+    assert pwm == [0, 0]
+
+
+def test_homing_options_name_the_valid_choices():
+    with pytest.raises(InputError, match="'endstop', 'current', 'none'"):
+        HomingOptions(method="switch")
+    with pytest.raises(InputError, match="needs endstop_port"):
+        HomingOptions()
+    with pytest.raises(InputError, match=r"1\.\.885"):
+        HomingOptions(method="current", pwm=1000)

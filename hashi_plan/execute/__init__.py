@@ -9,12 +9,14 @@ from hashi_plan.execute.dynamixel import (
     execute_stream,
 )
 from hashi_plan.execute.emulator import XC330Emulator
+from hashi_plan.execute.homing import HomingOptions
 from hashi_plan.execute.stream import ServoStream, StreamLimitError, build_stream
 
 __all__ = [
     "BusError",
     "DynamixelOptions",
     "ExecutionReport",
+    "HomingOptions",
     "ServoStream",
     "StreamLimitError",
     "XC330Emulator",

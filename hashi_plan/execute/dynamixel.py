@@ -2,45 +2,44 @@
 
 :func:`execute_stream` opens the port (a U2D2, or :class:`~hashi_plan.execute.emulator.
 XC330Emulator`'s pseudo-terminal), pings the six IDs and checks their model numbers, sets the
-operating modes (position for pitch and yaw, extended position for the leadscrews) with torque
-off, zeroes the linear axes' homing offset so that their present position reads 0 at the start
-(the gripper is assumed to start on its endstops: the endstop microcontroller is not modelled
-here), turns torque on, drives every servo to the stream's first goal and waits for it, and
-streams: each sample is one group sync write of profile
+operating modes (position for pitch and yaw) with torque off, turns torque on, homes the
+linear axes (:mod:`hashi_plan.execute.homing`: by the endstop switches, by the motor current at
+the mechanical stop, or not at all), drives every servo to the stream's first goal and waits
+for it, and streams: each sample is one group sync write of profile
 acceleration, profile velocity and goal position (addresses 108, 112 and 116 are contiguous),
 followed by a group sync read of hardware error status and present position.
 
 It stops at the first fault: no answer, a corrupt status packet, an error bit, a hardware error,
 tracking error above the threshold, or an interrupt (Ctrl-C). Nothing after the fault is sent;
 torque is then held or released as configured, and the report says what happened and at which
-sample.
+sample. Ctrl-C is taken between bus transactions, never inside one, so no packet is cut short.
 """
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hashi_plan.errors import HashiPlanError, InputError
+from hashi_plan.errors import BusError, InputError
 from hashi_plan.execute.emulator import MODELS
+from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
 
-ADDR_OPERATING_MODE, ADDR_HOMING_OFFSET, ADDR_TORQUE, ADDR_HW_ERROR = 11, 20, 64, 70
+ADDR_OPERATING_MODE, ADDR_TORQUE, ADDR_HW_ERROR = 11, 64, 70
 ADDR_PROFILE_ACCELERATION, ADDR_PRESENT_POSITION = 108, 132
 MODE = {"position": 3, "extended_position": 4}
 #: Bytes of one cycle on the wire: sync write of 12 bytes x 6 servos, sync read request, and
 #: six status packets of (error + 66 bytes from address 70 to 135) + framing.
 _WRITE_BYTES = 14 + 6 * 13
 _READ_BYTES = 14 + 6 + 6 * (11 + 66)
-
-
-class BusError(HashiPlanError):
-    """The bus could not be set up (no servo, wrong model, refused write)."""
 
 
 @dataclass(frozen=True)
@@ -53,8 +52,11 @@ class DynamixelOptions:
         on_fault: ``"hold"`` keeps torque on at the last goal, ``"release"`` turns it off.
         real_time: pace the samples at the stream's rate (off only for tests on an emulator).
         check_bandwidth: refuse a stream whose cycle does not fit the bus at ``baud``.
+        homing: how the linear axes are homed; required (there is no safe default: the
+            endstop controller's port, the mechanical stop, or trusting the servos).
     """
 
+    homing: HomingOptions | None = None
     baud: int = 57600
     tracking_error: int = 200
     on_fault: str = "hold"
@@ -74,6 +76,7 @@ class ExecutionReport:
         present: present positions read back per sample, ``(sent, 6)`` [tick].
         tracking_error: largest |goal - present| seen per servo [tick].
         ids: servo IDs, column order.
+        homing_offsets: homing offset written per linear servo ID [tick] (empty if not homed).
     """
 
     completed: bool
@@ -83,6 +86,7 @@ class ExecutionReport:
     present: NDArray[np.int64] = field(repr=False)
     tracking_error: NDArray[np.int64]
     ids: tuple[int, ...]
+    homing_offsets: dict[int, int] = field(default_factory=dict)
 
 
 def bus_rate_limit(baud: int) -> float:
@@ -92,9 +96,20 @@ def bus_rate_limit(baud: int) -> float:
 
 
 def execute_stream(
-    robot: Robot, stream: ServoStream, port_name: str, options: DynamixelOptions | None = None
+    robot: Robot,
+    stream: ServoStream,
+    port_name: str,
+    options: DynamixelOptions,
+    progress: Callable[[int, int], None] | None = None,
 ) -> ExecutionReport:
     """Run ``stream`` on the servos at ``port_name``.
+
+    Args:
+        robot: the robot (its servo layout).
+        stream: the command stream, checked against the limits when it was built.
+        port_name: serial device of the bus (a U2D2, or the emulator's pseudo-terminal).
+        options: bus, homing and fault settings.
+        progress: called as ``progress(done, total)`` after each streamed sample.
 
     Raises:
         InputError: invalid options, or a stream faster than the bus allows.
@@ -108,7 +123,11 @@ def execute_stream(
         PortHandler,
     )
 
-    options = options or DynamixelOptions()
+    if options.homing is None:
+        raise InputError(
+            "DynamixelOptions.homing is required: HomingOptions(method='endstop', "
+            "endstop_port=...), method='current', or method='none' (already homed)"
+        )
     if options.on_fault not in ("hold", "release"):
         raise InputError(f"on_fault must be 'hold' or 'release', got {options.on_fault!r}")
     if options.check_bandwidth and stream.rate > bus_rate_limit(options.baud):
@@ -120,19 +139,74 @@ def execute_stream(
     port, sdk = PortHandler(port_name), PacketHandler(2.0)
     if not port.openPort() or not port.setBaudRate(options.baud):
         raise BusError(f"cannot open {port_name} at {options.baud} baud")
+    interrupt = _InterruptFlag()
     try:
-        _setup(robot, port, sdk, COMM_SUCCESS)
-        writer = GroupSyncWrite(port, sdk, ADDR_PROFILE_ACCELERATION, 12)
-        reader = GroupSyncRead(port, sdk, ADDR_HW_ERROR, ADDR_PRESENT_POSITION + 4 - ADDR_HW_ERROR)
-        for servo_id in stream.ids:
-            reader.addParam(servo_id)
-        _move_to_start(stream, port, sdk, COMM_SUCCESS, options)
-        return _stream(stream, port, sdk, writer, reader, options, COMM_SUCCESS)
+        with interrupt:
+            _setup(robot, port, sdk, COMM_SUCCESS, options.homing.method)
+            offsets = {}
+            if options.homing.method != "none":
+                axes = [robot.servos.servo(stick, "linear") for stick in (0, 1)]
+                try:
+                    offsets = home_linear_axes(
+                        port, sdk, COMM_SUCCESS, axes, options.homing, interrupt.is_set
+                    )
+                except HomingInterrupted:
+                    return _stopped(robot, stream, port, sdk, options, "interrupted while homing")
+            writer = GroupSyncWrite(port, sdk, ADDR_PROFILE_ACCELERATION, 12)
+            reader = GroupSyncRead(
+                port, sdk, ADDR_HW_ERROR, ADDR_PRESENT_POSITION + 4 - ADDR_HW_ERROR
+            )
+            for servo_id in stream.ids:
+                reader.addParam(servo_id)
+            if not _move_to_start(stream, port, sdk, COMM_SUCCESS, options, interrupt.is_set):
+                return _stopped(
+                    robot, stream, port, sdk, options, "interrupted moving to the start"
+                )
+            report = _stream(
+                stream, port, sdk, writer, reader, options, COMM_SUCCESS, interrupt.is_set, progress
+            )
+            return ExecutionReport(**{**report.__dict__, "homing_offsets": offsets})
     finally:
         port.closePort()
 
 
-def _setup(robot: Robot, port, sdk, ok: int) -> None:
+class _InterruptFlag:
+    """While active (main thread only), SIGINT sets a flag instead of raising, so the loops
+    stop between bus transactions."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self._previous = None
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+    def __enter__(self) -> _InterruptFlag:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, lambda *_: self._event.set())
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+def _stopped(robot, stream, port, sdk, options, fault: str) -> ExecutionReport:
+    if options.on_fault == "release":
+        for servo_id in stream.ids:
+            sdk.write1ByteTxRx(port, servo_id, ADDR_TORQUE, 0)
+    return ExecutionReport(
+        completed=False,
+        fault=fault,
+        fault_sample=None,
+        sent=0,
+        present=np.zeros((0, len(stream.ids)), dtype=np.int64),
+        tracking_error=np.zeros(len(stream.ids), dtype=np.int64),
+        ids=stream.ids,
+    )
+
+
+def _setup(robot: Robot, port, sdk, ok: int, homing: str) -> None:
     for stick in (0, 1):
         for role in ROLES:
             servo = robot.servos.servo(stick, role)
@@ -146,9 +220,9 @@ def _setup(robot: Robot, port, sdk, ok: int) -> None:
                 raise BusError(
                     f"servo {servo.id} is model {number}, expected {servo.model} ({expected})"
                 )
+            if role == "linear" and homing != "none":
+                continue  # homing sets its modes and offset
             steps = [(1, ADDR_TORQUE, 0), (1, ADDR_OPERATING_MODE, MODE[servo.mode])]
-            if role == "linear":
-                steps.append((4, ADDR_HOMING_OFFSET, 0))
             steps.append((1, ADDR_TORQUE, 1))
             for size, address, value in steps:
                 write = sdk.write1ByteTxRx if size == 1 else sdk.write4ByteTxRx
@@ -160,8 +234,9 @@ def _setup(robot: Robot, port, sdk, ok: int) -> None:
                     )
 
 
-def _move_to_start(stream, port, sdk, ok, options, timeout: float = 5.0) -> None:
-    """Drive every servo to the stream's first goal at its rated speed and wait for it."""
+def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float = 5.0) -> bool:
+    """Drive every servo to the stream's first goal at its rated speed and wait for it;
+    ``False`` if interrupted (the servos then hold where they are)."""
     for j, servo_id in enumerate(stream.ids):
         for address, value in ((112, 0), (116, int(stream.goal[0, j]))):  # 0: no speed profile
             result, error = sdk.write4ByteTxRx(port, servo_id, address, value)
@@ -176,7 +251,11 @@ def _move_to_start(stream, port, sdk, ok, options, timeout: float = 5.0) -> None
             _signed(sdk.read4ByteTxRx(port, i, ADDR_PRESENT_POSITION)[0]) for i in stream.ids
         ]
         if np.all(np.abs(np.array(present) - stream.goal[0]) <= options.tracking_error // 4):
-            return
+            return True
+        if interrupted():
+            for servo_id, now in zip(stream.ids, present, strict=True):
+                sdk.write4ByteTxRx(port, servo_id, 116, now & 0xFFFFFFFF)
+            return False
         if time.monotonic() > deadline:
             raise BusError(
                 f"the servos did not reach the start pose within {timeout:g} s: "
@@ -185,67 +264,71 @@ def _move_to_start(stream, port, sdk, ok, options, timeout: float = 5.0) -> None
         time.sleep(0.01)
 
 
-def _stream(stream, port, sdk, writer, reader, options, ok) -> ExecutionReport:
+def _stream(
+    stream, port, sdk, writer, reader, options, ok, interrupted, progress
+) -> ExecutionReport:
     ids = stream.ids
     present_log, worst = [], np.zeros(len(ids), dtype=np.int64)
     fault, fault_sample, sent = None, None, 0
     start = time.monotonic()
-    try:
-        for k in range(len(stream.t)):
-            if options.real_time:
-                delay = start + k / stream.rate - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-            writer.clearParam()
-            for j, servo_id in enumerate(ids):
-                data = b"".join(
-                    int(v).to_bytes(4, "little", signed=True)
-                    for v in (
-                        stream.profile_acceleration[k, j],
-                        stream.profile_velocity[k, j],
-                        stream.goal[k, j],
-                    )
+    for k in range(len(stream.t)):
+        if interrupted():
+            fault, fault_sample = "interrupted (Ctrl-C)", k
+            break
+        if options.real_time:
+            delay = start + k / stream.rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        writer.clearParam()
+        for j, servo_id in enumerate(ids):
+            data = b"".join(
+                int(v).to_bytes(4, "little", signed=True)
+                for v in (
+                    stream.profile_acceleration[k, j],
+                    stream.profile_velocity[k, j],
+                    stream.goal[k, j],
                 )
-                writer.addParam(servo_id, list(data))
-            result = writer.txPacket()
-            if result != ok:
-                fault, fault_sample = f"sync write failed: {sdk.getTxRxResult(result)}", k
+            )
+            writer.addParam(servo_id, list(data))
+        result = writer.txPacket()
+        if result != ok:
+            fault, fault_sample = f"sync write failed: {sdk.getTxRxResult(result)}", k
+            break
+        sent += 1
+        result = reader.txRxPacket()
+        if result != ok:
+            fault, fault_sample = (
+                f"no valid answer to the read-back: {sdk.getTxRxResult(result)}",
+                k,
+            )
+            break
+        row = []
+        for servo_id in ids:
+            hardware = reader.getData(servo_id, ADDR_HW_ERROR, 1)
+            status_error = reader.getError(servo_id)[1] if hasattr(reader, "getError") else 0
+            if hardware or status_error:
+                fault = f"servo {servo_id} reports hardware error 0x{hardware:02x}"
                 break
-            sent += 1
-            result = reader.txRxPacket()
-            if result != ok:
-                fault, fault_sample = (
-                    f"no valid answer to the read-back: {sdk.getTxRxResult(result)}",
-                    k,
-                )
-                break
-            row = []
-            for servo_id in ids:
-                hardware = reader.getData(servo_id, ADDR_HW_ERROR, 1)
-                status_error = reader.getError(servo_id)[1] if hasattr(reader, "getError") else 0
-                if hardware or status_error:
-                    fault = f"servo {servo_id} reports hardware error 0x{hardware:02x}"
-                    break
-                row.append(_signed(reader.getData(servo_id, ADDR_PRESENT_POSITION, 4)))
-            if fault:
-                fault_sample = k
-                break
-            present = np.array(row, dtype=np.int64)
-            present_log.append(present)
-            # the goal written one sample earlier is what the servo can have reached by now
-            reference = stream.goal[max(k - 1, 0)]
-            error = np.abs(reference - present)
-            worst = np.maximum(worst, error)
-            if np.any(error > options.tracking_error):
-                j = int(np.argmax(error))
-                fault = (
-                    f"servo {ids[j]} tracking error {int(error[j])} ticks exceeds "
-                    f"{options.tracking_error}"
-                )
-                fault_sample = k
-                break
-    except KeyboardInterrupt:
-        fault, fault_sample = "interrupted", len(present_log)
+            row.append(_signed(reader.getData(servo_id, ADDR_PRESENT_POSITION, 4)))
+        if fault:
+            fault_sample = k
+            break
+        present = np.array(row, dtype=np.int64)
+        present_log.append(present)
+        # the goal written one sample earlier is what the servo can have reached by now
+        reference = stream.goal[max(k - 1, 0)]
+        error = np.abs(reference - present)
+        worst = np.maximum(worst, error)
+        if np.any(error > options.tracking_error):
+            j = int(np.argmax(error))
+            fault = (
+                f"servo {ids[j]} tracking error {int(error[j])} ticks exceeds "
+                f"{options.tracking_error}"
+            )
+            fault_sample = k
+            break
+        if progress is not None:
+            progress(k + 1, len(stream.t))
     if fault and options.on_fault == "release":
         for servo_id in ids:
             sdk.write1ByteTxRx(port, servo_id, ADDR_TORQUE, 0)

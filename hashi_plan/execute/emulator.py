@@ -11,6 +11,16 @@ the profile velocity (or the rated no-load speed when it is 0), first order in t
 Faults to inject (:meth:`inject`): ``"silent"`` (a servo stops answering), ``"crc"`` (its
 answers carry a wrong CRC), ``"hardware"`` (hardware error status and the alert bit are set),
 ``"stall"`` (the horn stops moving, so tracking error grows).
+
+The leadscrew axes (T181) power up unhomed, as the real ones do: their encoders read within one
+turn, the platform sits ``linear_start`` ticks short of its endstop, and the homing offset is
+0. Toward larger raw ticks (smaller platform travel) a microswitch closes, and
+``hard_stop_beyond_switch`` ticks further the platform meets its mechanical stop: it moves no
+further, and the motor draws the stall current in proportion to the drive (PWM mode, 16) or
+fully (position modes). The switches are read from a second pseudo-terminal,
+:attr:`XC330Emulator.endstop_port`, standing in for the gripper's endstop microcontroller with
+the line protocol of :mod:`hashi_plan.execute.homing`. Switch ``i`` belongs to the ``i``-th
+T181 in ID order (stick 0, then stick 1).
 """
 
 from __future__ import annotations
@@ -44,6 +54,7 @@ TABLE = {
     "profile_velocity": (112, 4),
     "goal_position": (116, 4),
     "moving": (122, 1),
+    "present_current": (126, 2),
     "present_velocity": (128, 4),
     "present_position": (132, 4),
 }
@@ -52,10 +63,15 @@ READ_ONLY = {
     "firmware_version",
     "hardware_error_status",
     "moving",
+    "present_current",
     "present_velocity",
     "present_position",
 }
 MODELS = {"XC330-T288": (1220, 65.0), "XC330-T181": (1210, 104.0)}  # number, rev/min at 11.1 V
+STALL_CURRENT = 0.80  # [A] at 11.1 V, both models (e-Manual)
+FREE_CURRENT = 0.05  # [A] moving unloaded: an assumption (standby is 17 mA)
+PWM_LIMIT = 885  # full drive, in units of 0.113 %
+UNSIGNED = {"model_number", "profile_acceleration", "profile_velocity"}
 
 
 def crc16(data: bytes) -> int:
@@ -102,13 +118,21 @@ def packet(servo_id: int, instruction: int, params: bytes) -> bytes:
 
 @dataclass
 class EmulatedServo:
-    """One servo: its control table, and its motion toward the goal."""
+    """One servo: its control table, and its motion toward the goal.
+
+    Attributes:
+        position: the raw encoder count [tick]; ``present_position`` adds the homing offset.
+        hard_stop: raw count of a mechanical stop toward larger counts, or ``None``.
+        switch: raw count at and beyond which the endstop switch is closed, or ``None``.
+    """
 
     id: int
     model: str
     memory: bytearray = field(default_factory=lambda: bytearray(228))
     position: float = 2048.0
     faults: set[str] = field(default_factory=set)
+    hard_stop: float | None = None
+    switch: float | None = None
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
@@ -117,30 +141,47 @@ class EmulatedServo:
         self.set("firmware_version", 52)
         self.set("id", self.id)
         self.set("operating_mode", 3)
-        self.set("goal_position", 2048)
-        self.set("present_position", 2048)
+        self.set("goal_position", round(self.position))
+        self.set("present_position", round(self.position))
 
     def get(self, name: str) -> int:
         address, size = TABLE[name]
-        return int.from_bytes(self.memory[address : address + size], "little", signed=size == 4)
+        signed = size > 1 and name not in UNSIGNED
+        return int.from_bytes(self.memory[address : address + size], "little", signed=signed)
 
     def set(self, name: str, value: int) -> None:
         address, size = TABLE[name]
-        self.memory[address : address + size] = int(value).to_bytes(
-            size, "little", signed=size == 4
-        )
+        signed = size > 1 and name not in UNSIGNED
+        self.memory[address : address + size] = int(value).to_bytes(size, "little", signed=signed)
+
+    @property
+    def switch_closed(self) -> bool:
+        return self.switch is not None and self.position >= self.switch
 
     def advance(self, dt: float) -> None:
-        """Move toward the goal for ``dt`` seconds (when torque is on and not stalled)."""
+        """Move for ``dt`` seconds (when torque is on and not stalled): toward the goal at the
+        profile velocity in the position modes, at the PWM's share of the rated speed in PWM
+        mode."""
+        rated = MODELS[self.model][1] / 60.0 * 4096.0  # [tick/s]
+        offset = self.get("homing_offset")
+        drive = 0.0  # signed share of full drive
         if self.get("torque_enable") and "stall" not in self.faults:
-            profile = self.get("profile_velocity") * 0.229
-            rated = MODELS[self.model][1]
-            rpm = rated if profile == 0 else min(profile, rated)
-            step = rpm / 60.0 * 4096.0 * dt
-            error = self.get("goal_position") - self.position
-            self.position += max(-step, min(step, error))
-        present = round(self.position)
+            if self.get("operating_mode") == 16:
+                drive = max(-1.0, min(1.0, self.get("goal_pwm") / PWM_LIMIT))
+                self.position += drive * rated * dt
+            else:
+                profile = self.get("profile_velocity") * 0.229 / 60.0 * 4096.0
+                step = (rated if profile == 0 else min(profile, rated)) * dt
+                error = self.get("goal_position") - offset - self.position
+                self.position += max(-step, min(step, error))
+                drive = 1.0 if error > 0.5 else -1.0 if error < -0.5 else 0.0
+        blocked = self.hard_stop is not None and self.position >= self.hard_stop
+        if blocked:
+            self.position = self.hard_stop
+        current = STALL_CURRENT * abs(drive) if blocked and drive > 0 else FREE_CURRENT * abs(drive)
+        present = round(self.position) + offset
         self.set("present_position", present)
+        self.set("present_current", round(1000.0 * current * (1 if drive >= 0 else -1)))
         self.set("moving", int(abs(self.get("goal_position") - present) > 1))
 
     def error_byte(self) -> int:
@@ -152,24 +193,48 @@ class XC330Emulator:
 
     Args:
         servos: ``{id: model}``, e.g. ``{1: "XC330-T181", 2: "XC330-T288"}``.
+        linear_start: how far short of its endstop switch each leadscrew axis starts [tick]
+            (default 1638: 4 mm at 409.6 ticks/mm).
+        hard_stop_beyond_switch: from the switch to the mechanical stop [tick] (205: 0.5 mm).
+        homed: start as after homing instead: homing offset set so that the switch reads 0,
+            the platform at the switch.
 
     Attributes:
-        port: the pseudo-terminal's device path, for the SDK's ``PortHandler``.
+        port: the servo bus's pseudo-terminal, for the SDK's ``PortHandler``.
+        endstop_port: the endstop controller's pseudo-terminal.
     """
 
-    def __init__(self, servos: dict[int, str]) -> None:
+    def __init__(
+        self,
+        servos: dict[int, str],
+        *,
+        linear_start: int = 1638,
+        hard_stop_beyond_switch: int = 205,
+        homed: bool = False,
+    ) -> None:
         self.servos = {i: EmulatedServo(i, model) for i, model in servos.items()}
-        for servo in self.servos.values():
-            if servo.model == "XC330-T181":  # leadscrew axes start homed, on their endstops
-                servo.position = 0.0
-                servo.set("goal_position", 0)
-                servo.set("present_position", 0)
+        self.linear = [i for i in sorted(self.servos) if self.servos[i].model == "XC330-T181"]
+        for index, servo_id in enumerate(self.linear):
+            servo = self.servos[servo_id]
+            raw = 700.0 + 900.0 * index  # power-up: some count within the first turn
+            servo.switch = raw + linear_start
+            servo.hard_stop = servo.switch + hard_stop_beyond_switch
+            if homed:
+                raw = servo.switch
+                servo.set("homing_offset", -round(servo.switch))
+            servo.position = raw
+            servo.set("goal_position", round(raw) + servo.get("homing_offset"))
+            servo.advance(0.0)
         self._pending: list[tuple[int, int, str]] = []
         self.sync_writes = 0
         self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
+        self._endstop_master, self._endstop_slave = os.openpty()
+        for fd in (self._slave, self._endstop_slave):
+            tty.setraw(fd)
         self.port = os.ttyname(self._slave)
+        self.endstop_port = os.ttyname(self._endstop_slave)
         self._buffer = bytearray()
+        self._endstop_buffer = bytearray()
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._run, name="xc330-emulator", daemon=True)
@@ -187,7 +252,7 @@ class XC330Emulator:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
-        for fd in (self._master, self._slave):
+        for fd in (self._master, self._slave, self._endstop_master, self._endstop_slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
 
@@ -211,18 +276,33 @@ class XC330Emulator:
     def _run(self) -> None:
         last = time.monotonic()
         while not self._stop.is_set():
-            ready, _, _ = select.select([self._master], [], [], 0.001)
+            ready, _, _ = select.select([self._master, self._endstop_master], [], [], 0.001)
             now = time.monotonic()
             with self._lock:
                 for servo in self.servos.values():
                     servo.advance(now - last)
             last = now
-            if ready:
-                try:
+            try:
+                if self._master in ready:
                     self._buffer += os.read(self._master, 4096)
-                except OSError:
-                    return
-                self._handle_buffer()
+                    self._handle_buffer()
+                if self._endstop_master in ready:
+                    self._endstop_buffer += os.read(self._endstop_master, 256)
+                    self._handle_endstop_queries()
+            except OSError:
+                return
+
+    def _handle_endstop_queries(self) -> None:
+        """Answer each ``?`` line with one ``0``/``1`` per switch (``1``: closed)."""
+        while b"\n" in self._endstop_buffer:
+            line, _, rest = self._endstop_buffer.partition(b"\n")
+            self._endstop_buffer = bytearray(rest)
+            if line.strip() == b"?":
+                with self._lock:
+                    states = "".join(
+                        "1" if self.servos[i].switch_closed else "0" for i in self.linear
+                    )
+                os.write(self._endstop_master, states.encode() + b"\n")
 
     def _handle_buffer(self) -> None:
         while True:

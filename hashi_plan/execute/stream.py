@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan._io import atomic_write_text
-from hashi_plan.errors import InputError, LimitError
+from hashi_plan.errors import InputError, StreamLimitError
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
@@ -35,10 +35,6 @@ SCHEMA = "hashi-stream/1"
 #: XC330 manual: profile velocity unit [rev/min] and profile acceleration unit [rev/min^2].
 VELOCITY_UNIT = 0.229
 ACCELERATION_UNIT = 214.577
-
-
-class StreamLimitError(LimitError):
-    """A command stream would exceed a servo's tick or speed limit."""
 
 
 @dataclass(frozen=True)

@@ -20,21 +20,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from qpsolvers.warnings import SparseConversionWarning
 
-from hashi_plan.errors import HashiPlanError, InputError
+from hashi_plan.errors import IKConvergenceError, InputError
 from hashi_plan.robot.configuration import actuated_configuration, close_loops, mujoco_qpos
 from hashi_plan.robot.model import ACTUATED, Robot
 
 SOLVERS = ("daqp", "osqp")
-
-
-class IKConvergenceError(HashiPlanError, ValueError):
-    """mink did not reach a target within the tolerance (the residual is in the message)."""
-
-    def __init__(self, message: str, *, index: int, residual: float, tolerance: float) -> None:
-        super().__init__(message)
-        self.index = index
-        self.residual = residual
-        self.tolerance = tolerance
 
 
 @dataclass(frozen=True)

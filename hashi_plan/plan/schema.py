@@ -44,13 +44,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan._io import atomic_write_text
-from hashi_plan.errors import ConfigError
+from hashi_plan.errors import PlanFileError
 
 SCHEMA = "hashi-plan/1"
-
-
-class PlanFileError(ConfigError):
-    """A plan file is missing, malformed, or of another schema."""
 
 
 @dataclass(frozen=True)

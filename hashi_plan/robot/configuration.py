@@ -15,13 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hashi_plan.errors import HashiPlanError, InputError
+from hashi_plan.errors import InputError, LoopClosureError
 from hashi_plan.robot.model import ACTUATED, Robot
 from hashi_plan.robot.mujoco_model import site_names
-
-
-class LoopClosureError(HashiPlanError):
-    """Gauss-Newton did not close the loops (no assembly near the starting configuration)."""
 
 
 @dataclass(frozen=True)
