@@ -7,7 +7,8 @@ import time
 import pytest
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
-from hashi_plan.execute.emulator import XC330Emulator, crc16, packet, stuff, unstuff
+from hashi_plan.execute.emulator import XC330Emulator
+from hashi_plan.execute.protocol import crc16, packet, stuff, unstuff
 
 LAYOUT = {1: "XC330-T181", 2: "XC330-T288", 3: "XC330-T288"}
 
@@ -92,10 +93,39 @@ def test_injected_faults_reach_the_sdk(bus):
     emulator.inject(2, "silent")
     assert sdk.read4ByteTxRx(port, 2, 132)[1] != COMM_SUCCESS
     emulator.inject(1, "stall")
-    start = sdk.read4ByteTxRx(port, 1, 132)[0]  # 0: a leadscrew axis starts homed
+    start = sdk.read4ByteTxRx(port, 1, 132)[0]
     sdk.write1ByteTxRx(port, 1, 64, 1)
-    sdk.write4ByteTxRx(port, 1, 116, 500)
+    sdk.write4ByteTxRx(port, 1, 116, start + 500)
     time.sleep(0.1)
-    assert sdk.read4ByteTxRx(port, 1, 132)[0] == start == 0  # stalled: no motion
+    assert sdk.read4ByteTxRx(port, 1, 132)[0] == start  # stalled: no motion
     with pytest.raises(ValueError, match="valid"):
         emulator.inject(1, "smoke")
+
+
+def test_pwm_drive_reaches_the_endstop_switch_then_the_stop(bus):
+    """A leadscrew axis in PWM mode runs to its switch, which the endstop controller reports
+    over its own serial line, then to the mechanical stop, where it draws the stall current."""
+    import serial
+
+    emulator, port, sdk = bus
+    switch = serial.Serial(emulator.endstop_port, 115200, timeout=1.0)
+
+    def closed() -> bool:
+        switch.write(b"?\n")
+        return switch.readline() == b"1\n"  # one leadscrew on this bus
+
+    assert not closed()
+    start = sdk.read4ByteTxRx(port, 1, 132)[0]
+    assert sdk.write1ByteTxRx(port, 1, 11, 16) == (COMM_SUCCESS, 0)  # PWM mode
+    assert sdk.write1ByteTxRx(port, 1, 64, 1) == (COMM_SUCCESS, 0)
+    assert sdk.write2ByteTxRx(port, 1, 100, 885) == (COMM_SUCCESS, 0)  # full drive
+    assert _wait_for(closed)
+    # rated 104 rev/min is 7100 ticks/s: the 1638 + 205 ticks to the stop take 0.26 s
+    assert _wait_for(lambda: sdk.read2ByteTxRx(port, 1, 126)[0] >= 790)  # 0.80 A, in mA
+    stop = sdk.read4ByteTxRx(port, 1, 132)[0]
+    assert stop - start == 1638 + 205
+    time.sleep(0.05)
+    assert sdk.read4ByteTxRx(port, 1, 132)[0] == stop  # it goes no further
+    sdk.write2ByteTxRx(port, 1, 100, (-885) & 0xFFFF)  # and back, off the switch
+    assert _wait_for(lambda: not closed())
+    switch.close()

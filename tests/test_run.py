@@ -2,31 +2,49 @@
 
 from __future__ import annotations
 
+import json
+import signal
+import subprocess
+import time
+
 import numpy as np
+import pytest
 
 from hashi_plan.cli import main
+from hashi_plan.errors import ConfigError
 from hashi_plan.execute import XC330Emulator
 from hashi_plan.execute.log import load_log
 
 
-def test_run_on_the_sim_backend_writes_a_log(tmp_path, capsys):
+def test_run_on_the_sim_backend_writes_a_log(paper_robot, tmp_path, capsys):
     log = tmp_path / "run.json"
     assert main(["run", "grape_lift", "--log", str(log)]) == 0
     out = capsys.readouterr().out
     assert "verifying in MuJoCo ... PASS" in out and "peak sensor force" in out
-    doc = load_log(log)
-    assert doc["backend"] == "sim" and doc["outcome"]["completed"]
-    goal, present = np.array(doc["goal"]), np.array(doc["present"])
-    assert goal.shape == present.shape == (len(doc["t"]), 6)
-    assert np.max(np.abs(goal - present)) == max(doc["outcome"]["tracking_error"])
-    peak = np.array(doc["outcome"]["peak_wrench"])
+    run = load_log(log)
+    assert run.backend == "sim" and run.outcome["completed"]
+    assert run.goal.shape == run.present.shape == (len(run.t), 6)
+    assert np.max(np.abs(run.goal - run.present)) == max(run.outcome["tracking_error"])
+    peak = np.array(run.outcome["peak_wrench"])
     assert peak[:, 3:].max() < 0.125
+    # played back: the item the simulation moved ends where the plan put it, and the
+    # executed joints decode to the commanded ones within a few ticks
+    np.testing.assert_allclose(run.item_position[-1], run.plan.object_position[-1], atol=1e-3)
+    joints = run.executed_joints(paper_robot)
+    commanded = np.stack([s.joints for s in run.plan.sticks], axis=1)
+    np.testing.assert_allclose(joints[-1], commanded[-1], atol=2e-3)
+    # a damaged log is refused, naming the field
+    doc = json.loads(log.read_text())
+    doc["goal"] = doc["goal"][:-1]
+    log.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match="goal has shape"):
+        load_log(log)
 
 
 def test_run_on_the_dynamixel_backend_against_the_emulator(paper_robot, tmp_path, capsys):
     layout = {s.id: s.model for s in paper_robot.servos.servos}
     log = tmp_path / "bus.json"
-    with XC330Emulator(layout) as emulator:
+    with XC330Emulator(layout) as emulator:  # unhomed, as after power-up
         code = main(
             [
                 "run",
@@ -35,15 +53,18 @@ def test_run_on_the_dynamixel_backend_against_the_emulator(paper_robot, tmp_path
                 "dynamixel",
                 "--port",
                 emulator.port,
+                "--endstop-port",
+                emulator.endstop_port,
                 "--log",
                 str(log),
             ]
         )
         final = [emulator.servos[i].get("goal_position") for i in sorted(layout)]
     assert code == 0, capsys.readouterr()
-    doc = load_log(log)
-    assert doc["backend"] == "dynamixel" and doc["outcome"]["completed"]
-    assert final == doc["goal"][-1]
+    run = load_log(log)
+    assert run.backend == "dynamixel" and run.outcome["completed"]
+    assert final == run.goal[-1].tolist()
+    assert run.wrench is None and run.item_position is None  # nothing senses them on a bus
 
 
 def test_run_refuses_impossible_tasks_and_missing_ports(capsys):
@@ -51,3 +72,24 @@ def test_run_refuses_impossible_tasks_and_missing_ports(capsys):
     assert "sensor torque limit allows" in capsys.readouterr().err
     assert main(["run", "grape_lift", "--backend", "dynamixel"]) == 2
     assert "--port" in capsys.readouterr().err
+    assert main(["run", "grape_lift", "--backend", "dynamixel", "--port", "/dev/null"]) == 2
+    assert "--endstop-port" in capsys.readouterr().err
+
+
+def test_ctrl_c_on_the_command_line_stops_the_gripper(paper_robot):
+    """The user's Ctrl-C: SIGINT to a `hashi-plan run` process while it homes the axes."""
+    layout = {s.id: s.model for s in paper_robot.servos.servos}
+    command = ["hashi-plan", "run", "grape_lift", "--backend", "dynamixel"]
+    with XC330Emulator(layout) as emulator:
+        command += ["--port", emulator.port, "--endstop-port", emulator.endstop_port]
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 60.0
+        while emulator.servos[1].get("operating_mode") != 16 and time.monotonic() < deadline:
+            time.sleep(0.01)  # until homing drives the leadscrews
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30)
+        pwm = [emulator.servos[i].get("goal_pwm") for i in emulator.linear]
+        writes = emulator.sync_writes
+    assert process.returncode == 1, (out, err)
+    assert b"interrupted while homing" in err and b"Traceback" not in err
+    assert pwm == [0, 0] and writes == 0

@@ -23,6 +23,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--backend", choices=("sim", "dynamixel"), default="sim")
     run.add_argument("--port", help="serial port of the Dynamixel bus (e.g. /dev/ttyUSB0)")
     run.add_argument("--baud", type=int, default=1_000_000, help="bus baud rate (default 1e6)")
+    run.add_argument(
+        "--homing",
+        choices=("endstop", "current", "none"),
+        default="endstop",
+        help="how the leadscrews are homed on the dynamixel backend: the endstop switches "
+        "(needs --endstop-port), the stall current at the mechanical stop, or not at all "
+        "(default: endstop)",
+    )
+    run.add_argument("--endstop-port", help="serial port of the endstop controller")
     run.add_argument("--rate", type=float, default=100.0, help="bus sample rate [Hz] (default 100)")
     run.add_argument("--log", metavar="FILE", help="write the execution log (JSON)")
     add_profile_option(run)
@@ -37,7 +46,7 @@ def _step(text: str):
 def _run(args: argparse.Namespace) -> int:
     from hashi_plan.errors import InputError
     from hashi_plan.execute import build_stream
-    from hashi_plan.execute.log import save_log
+    from hashi_plan.execute.log import ExecutionLog
     from hashi_plan.ocp.solve import plan_grasp
     from hashi_plan.robot.model import load_robot
     from hashi_plan.tasks import load_task
@@ -45,6 +54,11 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.backend == "dynamixel" and not args.port:
         raise InputError("--backend dynamixel needs --port (the U2D2's serial device)")
+    if args.backend == "dynamixel" and args.homing == "endstop" and not args.endstop_port:
+        raise InputError(
+            "--homing endstop needs --endstop-port (the endstop controller's serial device); "
+            "or use --homing current, or --homing none if the axes are already homed"
+        )
     robot = load_robot(args.profile)
     task = load_task(args.task)
     start = _step(f"planning {task.kind} of {task.item.name}")
@@ -59,17 +73,22 @@ def _run(args: argparse.Namespace) -> int:
         print("not executed: the plan failed verification")
         return 1
     stream = build_stream(robot, plan, args.rate)
-    start = _step(f"executing on {args.backend}")
     if args.backend == "sim":
+        start = _step("executing on sim")
         # The verification ran this very stream in the same simulation: that run is the
         # execution (the simulation is deterministic), so it is not repeated.
-        outcome, doc = _sim_outcome(robot, stream, verdict.run)
+        outcome, records = _sim_outcome(robot, stream, verdict.run)
         print("done (the verification's run of this stream)")
     else:
-        outcome, doc = _run_dynamixel(robot, stream, args)
         print(
-            f"{'done' if outcome['completed'] else 'FAULT'} ({time.perf_counter() - start:.1f} s)"
+            f"executing on dynamixel at {args.port}: homing ({args.homing}), then "
+            f"{len(stream.t)} samples at {stream.rate:g} Hz",
+            flush=True,
         )
+        start = time.perf_counter()
+        outcome, records = _run_dynamixel(robot, stream, args)
+        verdict_text = "done" if outcome["completed"] else "FAULT"
+        print(f"  {verdict_text} ({time.perf_counter() - start:.1f} s)")
     print(f"  tracking error per servo {outcome['tracking_error']} ticks (ids {list(stream.ids)})")
     if outcome.get("peak_wrench") is not None:
         peak = np.asarray(outcome["peak_wrench"])
@@ -79,22 +98,21 @@ def _run(args: argparse.Namespace) -> int:
             f"{plan.limits['sensor_torque'] * 1e3:g} mN m)"
         )
     if not outcome["completed"]:
-        print(f"  {outcome['fault']} at sample {outcome['fault_sample']}", file=sys.stderr)
+        where = "" if outcome["fault_sample"] is None else f" at sample {outcome['fault_sample']}"
+        print(f"  {outcome['fault']}{where}", file=sys.stderr)
     if args.log:
-        path = save_log(
-            args.log,
-            {
-                "backend": args.backend,
-                "task": task.name,
-                "rate": stream.rate,
-                "ids": list(stream.ids),
-                "t": stream.t.tolist(),
-                "goal": stream.goal.tolist(),
-                **doc,
-                "outcome": outcome,
-            },
+        log = ExecutionLog(
+            backend=args.backend,
+            task=task.name,
+            rate=stream.rate,
+            ids=stream.ids,
+            t=stream.t,
+            goal=stream.goal,
+            outcome=outcome,
+            plan=plan,
+            **records,
         )
-        print(f"  wrote {path}")
+        print(f"  wrote {log.save(args.log)}")
     return 0 if outcome["completed"] else 1
 
 
@@ -113,13 +131,27 @@ def _sim_outcome(robot, stream, run):
         "tracking_error": tracking.tolist(),
         "peak_wrench": peak.tolist(),
     }
-    return outcome, {"present": present.tolist(), "wrench": run.wrenches[index].tolist()}
+    records = {
+        "present": present,
+        "wrench": run.wrenches[index],
+        "item_position": run.item_positions[index],
+        "item_quaternion": run.item_quaternions[index],
+    }
+    return outcome, records
 
 
 def _run_dynamixel(robot, stream, args):
-    from hashi_plan.execute import DynamixelOptions, execute_stream
+    from tqdm import tqdm
 
-    report = execute_stream(robot, stream, args.port, DynamixelOptions(baud=args.baud))
+    from hashi_plan.execute import DynamixelOptions, HomingOptions, execute_stream
+
+    homing = HomingOptions(method=args.homing, endstop_port=args.endstop_port)
+    options = DynamixelOptions(homing=homing, baud=args.baud)
+    # on stderr, and only on a terminal (disable=None): logs and pipes get the report alone
+    with tqdm(total=len(stream.t), unit="sample", disable=None, leave=False) as bar:
+        report = execute_stream(
+            robot, stream, args.port, options, progress=lambda done, _: bar.update(done - bar.n)
+        )
     outcome = {
         "completed": report.completed,
         "fault": report.fault,
@@ -127,4 +159,4 @@ def _run_dynamixel(robot, stream, args):
         "tracking_error": report.tracking_error.tolist(),
         "peak_wrench": None,
     }
-    return outcome, {"present": report.present.tolist()}
+    return outcome, {"present": report.present}

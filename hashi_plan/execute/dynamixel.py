@@ -27,14 +27,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan.errors import BusError, InputError
-from hashi_plan.execute.emulator import MODELS
 from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
+from hashi_plan.execute.protocol import MODELS, TABLE
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
 
-ADDR_OPERATING_MODE, ADDR_TORQUE, ADDR_HW_ERROR = 11, 64, 70
-ADDR_PROFILE_ACCELERATION, ADDR_PRESENT_POSITION = 108, 132
+ADDR_OPERATING_MODE = TABLE["operating_mode"][0]
+ADDR_TORQUE = TABLE["torque_enable"][0]
+ADDR_HW_ERROR = TABLE["hardware_error_status"][0]
+ADDR_PROFILE_ACCELERATION = TABLE["profile_acceleration"][0]
+ADDR_PROFILE_VELOCITY = TABLE["profile_velocity"][0]
+ADDR_GOAL_POSITION = TABLE["goal_position"][0]
+ADDR_PRESENT_POSITION = TABLE["present_position"][0]
 MODE = {"position": 3, "extended_position": 4}
 #: Bytes of one cycle on the wire: sync write of 12 bytes x 6 servos, sync read request, and
 #: six status packets of (error + 66 bytes from address 70 to 135) + framing.
@@ -238,7 +243,10 @@ def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float =
     """Drive every servo to the stream's first goal at its rated speed and wait for it;
     ``False`` if interrupted (the servos then hold where they are)."""
     for j, servo_id in enumerate(stream.ids):
-        for address, value in ((112, 0), (116, int(stream.goal[0, j]))):  # 0: no speed profile
+        for address, value in (
+            (ADDR_PROFILE_VELOCITY, 0),
+            (ADDR_GOAL_POSITION, int(stream.goal[0, j])),
+        ):  # 0: no speed profile
             result, error = sdk.write4ByteTxRx(port, servo_id, address, value)
             if result != ok or error:
                 raise BusError(
@@ -254,7 +262,7 @@ def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float =
             return True
         if interrupted():
             for servo_id, now in zip(stream.ids, present, strict=True):
-                sdk.write4ByteTxRx(port, servo_id, 116, now & 0xFFFFFFFF)
+                sdk.write4ByteTxRx(port, servo_id, ADDR_GOAL_POSITION, now & 0xFFFFFFFF)
             return False
         if time.monotonic() > deadline:
             raise BusError(

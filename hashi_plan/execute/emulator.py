@@ -33,87 +33,34 @@ import time
 import tty
 from dataclasses import dataclass, field
 
-HEADER = bytes([0xFF, 0xFF, 0xFD, 0x00])
-BROADCAST = 0xFE
-PING, READ, WRITE, SYNC_READ, SYNC_WRITE, STATUS = 0x01, 0x02, 0x03, 0x82, 0x83, 0x55
-ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_ACCESS = 2, 3, 4, 5, 7
-ALERT = 0x80
+from hashi_plan.execute.protocol import (
+    ALERT,
+    BROADCAST,
+    ERR_ACCESS,
+    ERR_CRC,
+    ERR_DATA_RANGE,
+    ERR_INSTRUCTION,
+    HEADER,
+    MODELS,
+    PING,
+    PWM_LIMIT,
+    READ,
+    READ_ONLY,
+    STALL_CURRENT,
+    STATUS,
+    SYNC_READ,
+    SYNC_WRITE,
+    TABLE,
+    UNSIGNED,
+    WRITE,
+    crc16,
+    packet,
+    unstuff,
+    word,
+)
+
 FAULTS = ("silent", "crc", "hardware", "stall")
-#: XC330 control table (e-Manual): name -> (address, size in bytes).
-TABLE = {
-    "model_number": (0, 2),
-    "firmware_version": (6, 1),
-    "id": (7, 1),
-    "operating_mode": (11, 1),
-    "homing_offset": (20, 4),
-    "torque_enable": (64, 1),
-    "hardware_error_status": (70, 1),
-    "goal_pwm": (100, 2),
-    "goal_velocity": (104, 4),
-    "profile_acceleration": (108, 4),
-    "profile_velocity": (112, 4),
-    "goal_position": (116, 4),
-    "moving": (122, 1),
-    "present_current": (126, 2),
-    "present_velocity": (128, 4),
-    "present_position": (132, 4),
-}
-READ_ONLY = {
-    "model_number",
-    "firmware_version",
-    "hardware_error_status",
-    "moving",
-    "present_current",
-    "present_velocity",
-    "present_position",
-}
-MODELS = {"XC330-T288": (1220, 65.0), "XC330-T181": (1210, 104.0)}  # number, rev/min at 11.1 V
-STALL_CURRENT = 0.80  # [A] at 11.1 V, both models (e-Manual)
 FREE_CURRENT = 0.05  # [A] moving unloaded: an assumption (standby is 17 mA)
-PWM_LIMIT = 885  # full drive, in units of 0.113 %
-UNSIGNED = {"model_number", "profile_acceleration", "profile_velocity"}
-
-
-def crc16(data: bytes) -> int:
-    """Dynamixel Protocol 2.0 CRC-16 (polynomial 0x8005, initial value 0, no reflection)."""
-    crc = 0
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
-
-
-def stuff(payload: bytes) -> bytes:
-    """Byte stuffing: an ``FD`` is added after every ``FF FF FD`` in instruction and data."""
-    out = bytearray()
-    for byte in payload:
-        out.append(byte)
-        if out[-3:] == b"\xff\xff\xfd":
-            out.append(0xFD)
-    return bytes(out)
-
-
-def unstuff(payload: bytes) -> bytes:
-    """Undo :func:`stuff`."""
-    out = bytearray()
-    i = 0
-    while i < len(payload):
-        out.append(payload[i])
-        if out[-3:] == b"\xff\xff\xfd" and i + 1 < len(payload) and payload[i + 1] == 0xFD:
-            i += 1
-        i += 1
-    return bytes(out)
-
-
-def packet(servo_id: int, instruction: int, params: bytes) -> bytes:
-    """A complete Protocol 2.0 packet with stuffing and CRC."""
-    body = stuff(bytes([instruction]) + params)
-    length = len(body) + 2
-    head = HEADER + bytes([servo_id, length & 0xFF, length >> 8])
-    crc = crc16(head + body)
-    return head + body + bytes([crc & 0xFF, crc >> 8])
 
 
 @dataclass
@@ -344,7 +291,7 @@ class XC330Emulator:
         if instruction == SYNC_WRITE and servo_id == BROADCAST and crc_ok:
             self.sync_writes += 1
             self._arm()
-            address, size = _word(params, 0), _word(params, 2)
+            address, size = word(params, 0), word(params, 2)
             chunk = 1 + size
             for offset in range(4, len(params) - chunk + 1, chunk):
                 servo = self.servos.get(params[offset])
@@ -352,7 +299,7 @@ class XC330Emulator:
                     self._write(servo, address, params[offset + 1 : offset + chunk])
             return []
         if instruction == SYNC_READ and servo_id == BROADCAST and crc_ok:
-            address, size = _word(params, 0), _word(params, 2)
+            address, size = word(params, 0), word(params, 2)
             out = []
             for target in params[4:]:
                 servo = self.servos.get(target)
@@ -367,13 +314,13 @@ class XC330Emulator:
             elif instruction == PING:
                 replies += self._status(servo, 0, servo.memory[0:2] + servo.memory[6:7])
             elif instruction == READ and len(params) == 4:
-                address, size = _word(params, 0), _word(params, 2)
+                address, size = word(params, 0), word(params, 2)
                 if address + size > len(servo.memory):
                     replies += self._status(servo, ERR_DATA_RANGE)
                 else:
                     replies += self._status(servo, 0, bytes(servo.memory[address : address + size]))
             elif instruction == WRITE and len(params) >= 3:
-                error = self._write(servo, _word(params, 0), params[2:])
+                error = self._write(servo, word(params, 0), params[2:])
                 replies += self._status(servo, error)
             else:
                 replies += self._status(servo, ERR_INSTRUCTION)
@@ -393,7 +340,3 @@ class XC330Emulator:
             return ERR_ACCESS  # EEPROM area is writable only with torque off
         servo.memory[address : address + len(data)] = data
         return 0
-
-
-def _word(params: bytes, offset: int) -> int:
-    return params[offset] | (params[offset + 1] << 8)

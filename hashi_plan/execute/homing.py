@@ -27,10 +27,16 @@ import time
 from dataclasses import dataclass
 
 from hashi_plan.errors import BusError, InputError
+from hashi_plan.execute.protocol import PWM_LIMIT, TABLE
 from hashi_plan.robot.servos import Servo
 
-ADDR_OPERATING_MODE, ADDR_HOMING_OFFSET, ADDR_TORQUE = 11, 20, 64
-ADDR_GOAL_PWM, ADDR_GOAL_POSITION, ADDR_PRESENT_CURRENT, ADDR_PRESENT_POSITION = 100, 116, 126, 132
+ADDR_OPERATING_MODE = TABLE["operating_mode"][0]
+ADDR_HOMING_OFFSET = TABLE["homing_offset"][0]
+ADDR_TORQUE = TABLE["torque_enable"][0]
+ADDR_GOAL_PWM = TABLE["goal_pwm"][0]
+ADDR_GOAL_POSITION = TABLE["goal_position"][0]
+ADDR_PRESENT_CURRENT = TABLE["present_current"][0]
+ADDR_PRESENT_POSITION = TABLE["present_position"][0]
 MODE_PWM, MODE_EXTENDED_POSITION = 16, 4
 METHODS = ("endstop", "current", "none")
 _TARGET = {"endstop": "endstop switch", "current": "mechanical stop"}
@@ -77,8 +83,8 @@ class HomingOptions:
                 "homing by endstop needs endstop_port (the endstop controller's serial "
                 "device); or choose method 'current' or 'none'"
             )
-        if not 0 < self.pwm <= 885:
-            raise InputError(f"homing pwm must be in 1..885, got {self.pwm}")
+        if not 0 < self.pwm <= PWM_LIMIT:
+            raise InputError(f"homing pwm must be in 1..{PWM_LIMIT}, got {self.pwm}")
         if not (self.current_threshold > 0 and self.timeout > 0 and self.poll > 0):
             raise InputError("homing current_threshold, timeout and poll must be positive")
 
