@@ -50,9 +50,17 @@ def main() -> None:
     n = len(t)
     closed = median(lambda: trajectory_ik(robot, tips), args.repeats)
     mink = median(lambda: solve_mink_ik(robot, tips), max(1, args.repeats // 2))
+    start = trajectory_ik(robot, tips[:1])[0]
+    tracking = median(
+        lambda: solve_mink_ik(robot, tips, rate=100.0, initial_joints=start),
+        max(1, args.repeats // 2),
+    )
     print(f"trajectory IK, {n} samples x 2 sticks (2 s at 100 Hz), median [samples/s]")
     print(f"  closed form {n / closed:12.0f}   ({closed * 1e3:.2f} ms)")
-    print(f"  mink (daqp) {n / mink:12.0f}   ({mink * 1e3:.1f} ms)")
+    print(f"  mink (daqp) {n / mink:12.0f}   ({mink * 1e3:.1f} ms, converged per sample)")
+    print(
+        f"  mink tracking {n / tracking:10.0f}   ({tracking * 1e3:.1f} ms, 100 Hz, a step a sample)"
+    )
 
     stream = build_stream(robot, plan)
     run = [None]

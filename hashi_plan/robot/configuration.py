@@ -147,6 +147,19 @@ def frame_position(robot: Robot, q: ArrayLike, frame: str) -> NDArray[np.float64
     ).translation.copy()
 
 
+def pinocchio_q(robot: Robot, qpos: ArrayLike) -> NDArray[np.float64]:
+    """The Pinocchio ``q`` of a MuJoCo ``qpos`` (the inverse of :func:`mujoco_qpos`)."""
+    import mujoco
+
+    mj = robot.mj_model
+    qpos = np.asarray(qpos, dtype=float)
+    q = np.zeros(robot.pin_model.nq)
+    for j in range(mj.njnt):
+        name = mujoco.mj_id2name(mj, mujoco.mjtObj.mjOBJ_JOINT, j)
+        q[joint_index(robot, name)] = qpos[mj.jnt_qposadr[j]]
+    return q
+
+
 def mujoco_qpos(robot: Robot, q: ArrayLike) -> NDArray[np.float64]:
     """The MuJoCo ``qpos`` of the same configuration, matching joints by name."""
     import mujoco
