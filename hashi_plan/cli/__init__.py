@@ -18,7 +18,17 @@ from hashi_plan.errors import HashiPlanError
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
-    from hashi_plan.cli import emulator, export, kinematics, plan, robot, run, verify, workspace
+    from hashi_plan.cli import (
+        emulator,
+        export,
+        kinematics,
+        plan,
+        robot,
+        run,
+        verify,
+        view,
+        workspace,
+    )
 
     parser = argparse.ArgumentParser(
         prog="hashi-plan",
@@ -26,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"hashi-plan {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (kinematics, workspace, plan, verify, export, run, emulator, robot):
+    for module in (kinematics, workspace, plan, verify, export, run, view, emulator, robot):
         module.add_parser(subparsers)
     return parser
 

@@ -1,0 +1,83 @@
+"""``hashi-plan play`` and ``hashi-plan plot``: look at a plan or an execution log."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    from hashi_plan.cli import add_profile_option
+
+    play = subparsers.add_parser(
+        "play",
+        help="play a plan or an execution log in meshcat (or write a static HTML file)",
+        description="Draw the robot, the item, contact forces, sensor gauges and tip trails, "
+        "animated with meshcat's time slider. Without --html a meshcat server starts on "
+        "localhost, its URL is printed, and it serves until Ctrl-C.",
+    )
+    play.add_argument("file", help="plan file (hashi-plan/1) or execution log (hashi-log/1)")
+    play.add_argument("--html", metavar="FILE", help="write a self-contained HTML file instead")
+    play.add_argument("--fps", type=float, default=30.0, help="animation frame rate (default 30)")
+    play.add_argument(
+        "--force-scale", type=float, default=20.0, help="force arrow length [mm/N] (default 20)"
+    )
+    add_profile_option(play)
+    play.set_defaults(func=_play)
+
+    plot = subparsers.add_parser(
+        "plot",
+        help="plot a plan (or a log over its plan) against every limit",
+        description="Contact forces against the friction cone and the damage force, sensor "
+        "wrench, servo angles and speeds against their limits, item height and rotation; a "
+        "log's executed values are overlaid.",
+    )
+    plot.add_argument("file", help="plan file (hashi-plan/1) or execution log (hashi-log/1)")
+    plot.add_argument("-o", "--output", required=True, help="figure file (.png, .svg, .pdf)")
+    add_profile_option(plot)
+    plot.set_defaults(func=_plot)
+
+
+def _play(args: argparse.Namespace) -> int:
+    from hashi_plan.robot.model import load_robot
+    from hashi_plan.viz.playback import load_frames, play, write_html
+
+    frames = load_frames(load_robot(args.profile), args.file, args.fps)
+    scale = args.force_scale * 1e-3
+    if args.html:
+        path = write_html(frames, args.html, force_scale=scale)
+        print(f"wrote {path} ({len(frames.t)} frames at {frames.fps:g} fps)")
+        return 0
+    vis = play(frames, force_scale=scale)  # meshcat prints the URL
+    print(f"playing {len(frames.t)} frames at {frames.fps:g} fps; Ctrl-C stops", flush=True)
+    try:
+        signal.pause()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        vis.window.server_proc.kill()
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from hashi_plan.errors import ConfigError
+    from hashi_plan.execute.log import SCHEMA as LOG_SCHEMA
+    from hashi_plan.execute.log import load_log
+    from hashi_plan.plan.schema import load_plan
+    from hashi_plan.robot.model import load_robot
+    from hashi_plan.viz.plots import plot_plan, save_figure
+
+    try:
+        schema = json.loads(Path(args.file).read_text(encoding="utf-8")).get("schema")
+    except (OSError, json.JSONDecodeError, AttributeError) as err:
+        raise ConfigError(f"cannot read {args.file}: {err}") from err
+    if schema == LOG_SCHEMA:
+        log = load_log(args.file)
+        figure = plot_plan(log.plan, log, load_robot(args.profile))
+    else:
+        figure = plot_plan(load_plan(args.file))
+    print(f"wrote {save_figure(figure, args.output)}")
+    return 0

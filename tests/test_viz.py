@@ -1,0 +1,221 @@
+"""Playback frames, meshcat's static HTML in a real browser, plots, and their commands."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import urllib.request
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.cli import main
+from hashi_plan.errors import ConfigError
+from hashi_plan.execute.log import load_log
+from hashi_plan.items import load_item
+from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.viz.frames import frames_from_log, frames_from_plan
+from hashi_plan.viz.playback import load_frames
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+# CI installs Debian's chromium and sets this, so there a missing browser fails, not skips.
+REQUIRE_BROWSER = os.environ.get("HASHI_PLAN_REQUIRE_CHROMIUM") == "1"
+
+
+@pytest.fixture(scope="module")
+def grape_plan(paper_robot):
+    return plan_grasp(paper_robot, load_item("grape"))
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("log") / "run.json"
+    assert main(["run", "grape_lift", "--log", str(path)]) == 0
+    return path
+
+
+def test_frames_put_the_drawn_sticks_and_item_where_the_plan_does(paper_robot, grape_plan):
+    plan = grape_plan
+    step = plan.t[1] - plan.t[0]
+    frames = frames_from_plan(paper_robot, plan, fps=1.0 / step)  # one frame per knot
+    assert np.allclose(frames.t, plan.t)
+    for k in (0, 1):
+        sock = frames.geometry_names.index(f"s{k}_tip_0")
+        drawn = frames.geometry_in_world[:, sock, :3, 3]
+        np.testing.assert_allclose(drawn, plan.sticks[k].tip, atol=1e-9)
+        # the sensor's drawn rod starts at the sensor origin the plan reports
+        rod = frames.geometry_in_world[:, frames.geometry_names.index(f"s{k}_ft_sensor_0")]
+        length = dict(zip(frames.geometry_names, frames.geometry_shapes, strict=True))[
+            f"s{k}_ft_sensor_0"
+        ][1][1]
+        top = rod[:, :3, 3] - rod[:, :3, 2] * length / 2  # the cylinder is centred on its z
+        np.testing.assert_allclose(top, plan.sticks[k].sensor_origin, atol=1e-9)
+    np.testing.assert_allclose(frames.item_in_world[:, :3, 3], plan.object_position, atol=1e-12)
+    rotation = Rotation.from_matrix(frames.item_in_world[:, :3, :3])
+    expected = Rotation.from_quat(plan.object_quaternion, scalar_first=True)
+    assert np.max((rotation * expected.inv()).magnitude()) < 1e-9
+
+
+def test_frames_of_a_log_follow_the_run(paper_robot, sim_log):
+    log = load_log(sim_log)
+    frames = frames_from_log(paper_robot, log, fps=log.rate)  # one frame per bus sample
+    np.testing.assert_allclose(frames.item_in_world[:, :3, 3], log.item_position, atol=1e-12)
+    joints = log.executed_joints(paper_robot)
+    for k in (0, 1):
+        tip = paper_robot.tip_in_gripper(k, paper_robot.sticks[k].fk(joints[:, k]))
+        base = log.plan  # the arm follows the plan's base motion
+        r_wg = Rotation.from_quat(
+            np.array([np.interp(log.t, base.t, c) for c in base.base_quaternion.T]).T,
+            scalar_first=True,
+        )
+        position = np.array([np.interp(log.t, base.t, c) for c in base.base_position.T]).T
+        np.testing.assert_allclose(
+            frames.executed_trail[:, k], r_wg.apply(tip) + position, atol=1e-6
+        )
+    np.testing.assert_allclose(frames.sensor_wrench, log.wrench, atol=1e-12)
+
+
+def test_load_frames_names_what_it_accepts(paper_robot, tmp_path):
+    other = tmp_path / "other.json"
+    other.write_text('{"schema": "something/1"}')
+    with pytest.raises(ConfigError, match="neither 'hashi-plan/1'"):
+        load_frames(paper_robot, other)
+
+
+def _screenshot(html, png) -> np.ndarray:
+    import matplotlib.image
+
+    subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={png.parent / 'chromium-profile'}",
+            "--window-size=800,600",
+            "--virtual-time-budget=1500",
+            f"--screenshot={png}",
+            html.resolve().as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+    return matplotlib.image.imread(png)[..., :3]
+
+
+def test_static_html_draws_the_robot_and_the_item_in_chromium(paper_robot, grape_plan, tmp_path):
+    """Three pages from one scene: whole, without the robot, without the item. Each part is
+    drawn if taking it away changes the rendered picture where it was."""
+    if CHROMIUM is None:
+        message = "needs Debian's chromium: apt-get install chromium (.ci/run does)"
+        if REQUIRE_BROWSER:
+            pytest.fail(message)
+        pytest.skip(message)
+
+    from hashi_plan.viz.meshcat_view import draw_frames
+    from hashi_plan.viz.playback import open_viewer
+
+    frames = frames_from_plan(paper_robot, grape_plan)
+    vis = open_viewer()
+    try:  # paused on the first frame, so the three pictures show the same instant
+        draw_frames(vis, frames, play=False)
+        pages = {"whole": vis.static_html()}
+        vis["hashi/robot"].delete()
+        pages["no robot"] = vis.static_html()
+        draw_frames(vis, frames, play=False)
+        vis["hashi/item"].delete()
+        pages["no item"] = vis.static_html()
+    finally:
+        vis.window.server_proc.kill()
+    shots = {}
+    for name, html in pages.items():
+        path = tmp_path / f"{name.replace(' ', '_')}.html"
+        path.write_text(html)
+        shots[name] = _screenshot(path, path.with_suffix(".png"))
+    whole = shots["whole"]
+    assert whole.std() > 0.05  # not a blank or single-colour error page
+    robot = np.abs(whole - shots["no robot"]).max(axis=2) > 0.1
+    item = np.abs(whole - shots["no item"]).max(axis=2) > 0.1
+    assert robot.sum() > 2000 and item.sum() > 50, (robot.sum(), item.sum())
+    # the item's pixels are its colour (orange: red well above blue)
+    red, _, blue = whole[item].T
+    assert np.median(red - blue) > 0.3, (np.median(red), np.median(blue), item.sum())
+
+
+def test_plot_shows_each_quantity_against_its_limit(grape_plan):
+    from hashi_plan.viz.plots import plot_plan
+
+    plan = grape_plan
+    figure = plot_plan(plan)
+    axes = {a.get_title(): a for a in figure.axes if a.get_title()}
+
+    def line(title, label):
+        found = [ln for ln in axes[title].get_lines() if ln.get_label() == label]
+        assert found, f"no line {label!r} in {title!r}"
+        return found[0]
+
+    damage = line("contact normal force", "damage force")
+    assert np.allclose(damage.get_ydata(), plan.item["damage_force"])
+    stick = plan.sticks[1]
+    normal = np.einsum("ki,ki->k", stick.contact_force, stick.contact_normal)
+    np.testing.assert_allclose(
+        line("contact normal force", "stick 1 normal force").get_ydata(), normal
+    )
+    assert np.allclose(
+        line("sensor force", "sensor limit").get_ydata(), plan.limits["sensor_force"]
+    )
+    torque = line("sensor torque", "sensor limit").get_ydata()
+    assert np.allclose(torque, plan.limits["sensor_torque"] * 1e3)  # shown in mN m
+    speed = line("servo speeds", "horn speed limit").get_ydata()
+    assert np.allclose(speed, np.degrees(plan.limits["horn_speed"]))
+    height = line("item height above its start", "height").get_ydata()
+    np.testing.assert_allclose(
+        height, 1e3 * (plan.object_position[:, 2] - plan.object_position[0, 2])
+    )
+
+
+def test_plot_and_play_commands(grape_plan, sim_log, tmp_path):
+    plan_path = grape_plan.save(tmp_path / "plan.json")
+    for source in (plan_path, sim_log):
+        figure, page = tmp_path / f"{source.stem}.png", tmp_path / f"{source.stem}.html"
+        assert main(["plot", str(source), "-o", str(figure)]) == 0
+        assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert main(["play", str(source), "--html", str(page)]) == 0
+        text = page.read_text()
+        # the viewer inlined, and one drawing command per object at least (14 robot parts,
+        # item, support, 2 arrows, 24 gauge boxes, trails), the animation among them
+        assert "MeshCat.Viewer" in text and text.count("handle_command") > 40
+    assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+
+
+def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
+    plan_path = grape_plan.save(tmp_path / "plan.json")
+    process = subprocess.Popen(
+        ["hashi-plan", "play", str(plan_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    try:
+        url = None
+        for raw in process.stdout:
+            found = re.search(r"http://\S+", raw.decode())
+            url = url or (found and found.group(0))
+            if b"Ctrl-C stops" in raw:
+                break
+        assert url, "no URL printed"
+        with urllib.request.urlopen(url, timeout=10) as page:
+            assert b"MeshCat" in page.read()
+    finally:
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=30)
+    assert process.returncode == 0
