@@ -146,5 +146,9 @@ class BusError(HashiPlanError):
     endstop answer)."""
 
 
+class BrowserError(HashiPlanError):
+    """No Chromium to render a playback with, or it failed."""
+
+
 def _fmt(bound: float | None) -> str:
     return "-inf" if bound is None else f"{bound:.6g}"

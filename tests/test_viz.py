@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import signal
 import subprocess
 import urllib.request
@@ -20,8 +19,9 @@ from hashi_plan.items import load_item
 from hashi_plan.ocp.solve import plan_grasp
 from hashi_plan.viz.frames import frames_from_log, frames_from_plan
 from hashi_plan.viz.playback import load_frames
+from hashi_plan.viz.screenshot import find_chromium
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMIUM = find_chromium()
 # CI installs Debian's chromium and sets this, so there a missing browser fails, not skips.
 REQUIRE_BROWSER = os.environ.get("HASHI_PLAN_REQUIRE_CHROMIUM") == "1"
 
@@ -89,30 +89,9 @@ def test_load_frames_names_what_it_accepts(paper_robot, tmp_path):
 def _screenshot(html, png) -> np.ndarray:
     import matplotlib.image
 
-    subprocess.run(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            f"--user-data-dir={png.parent / 'chromium-profile'}",
-            "--window-size=800,600",
-            "--virtual-time-budget=1500",
-            f"--screenshot={png}",
-            html.resolve().as_uri(),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
-    return matplotlib.image.imread(png)[..., :3]
+    from hashi_plan.viz.screenshot import screenshot_html
+
+    return matplotlib.image.imread(screenshot_html(html, png, size=(800, 600)))[..., :3]
 
 
 def test_static_html_draws_the_robot_and_the_item_in_chromium(paper_robot, grape_plan, tmp_path):
@@ -219,3 +198,22 @@ def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
         process.send_signal(signal.SIGINT)
         process.wait(timeout=30)
     assert process.returncode == 0
+
+
+def test_readme_figures_script_makes_both_pictures(tmp_path):
+    """The README's pictures come from notebooks/readme_figures.py, not from hand."""
+    if CHROMIUM is None:
+        if REQUIRE_BROWSER:
+            pytest.fail("needs Debian's chromium")
+        pytest.skip("needs Debian's chromium")
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "notebooks" / "readme_figures.py"
+    spec = importlib.util.spec_from_file_location("readme_figures", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for path in module.make_figures(tmp_path):
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    readme = (script.parents[1] / "README.md").read_text()
+    assert "notebooks/figures/playback.png" in readme and "notebooks/figures/plot.png" in readme

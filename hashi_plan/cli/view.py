@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import signal
 
+import numpy as np
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     from hashi_plan.cli import add_profile_option
@@ -18,6 +20,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     play.add_argument("file", help="plan file (hashi-plan/1) or execution log (hashi-log/1)")
     play.add_argument("--html", metavar="FILE", help="write a self-contained HTML file instead")
+    play.add_argument(
+        "--png",
+        metavar="FILE",
+        help="write a picture of one frame instead (needs Debian's chromium)",
+    )
+    play.add_argument(
+        "--at", type=float, default=0.0, help="time of the --png picture [s] (default 0)"
+    )
     play.add_argument("--fps", type=float, default=30.0, help="animation frame rate (default 30)")
     play.add_argument(
         "--force-scale", type=float, default=20.0, help="force arrow length [mm/N] (default 20)"
@@ -44,9 +54,25 @@ def _play(args: argparse.Namespace) -> int:
 
     frames = load_frames(load_robot(args.profile), args.file, args.fps)
     scale = args.force_scale * 1e-3
+    if args.png:
+        import tempfile
+        from pathlib import Path
+
+        from hashi_plan.viz.screenshot import screenshot_html
+
+        with tempfile.TemporaryDirectory() as scratch:
+            page = write_html(
+                frames,
+                Path(scratch) / "playback.html",
+                force_scale=scale,
+                autoplay=False,
+                still=int(np.argmin(np.abs(frames.t - args.at))),
+            )
+            print(f"wrote {screenshot_html(page, args.png)}")
     if args.html:
         path = write_html(frames, args.html, force_scale=scale)
         print(f"wrote {path} ({len(frames.t)} frames at {frames.fps:g} fps)")
+    if args.html or args.png:
         return 0
     vis = play(frames, force_scale=scale)  # meshcat prints the URL
     print(f"playing {len(frames.t)} frames at {frames.fps:g} fps; Ctrl-C stops", flush=True)

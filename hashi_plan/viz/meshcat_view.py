@@ -36,14 +36,17 @@ _Y_TO = (
 GAUGE_LENGTH, GAUGE_WIDTH = 0.03, 0.003  # a full-limit bar [m]
 
 
-def draw_frames(vis, frames: Frames, *, force_scale: float = 0.02, play: bool = True) -> None:
+def draw_frames(
+    vis, frames: Frames, *, force_scale: float = 0.02, play: bool = True, still: int = 0
+) -> None:
     """Draw ``frames`` into the meshcat ``vis`` (a ``meshcat.Visualizer``) and animate it.
 
     Args:
         vis: the viewer; everything goes under ``vis["hashi"]``.
         frames: the playback.
         force_scale: arrow length per newton of contact force [m/N].
-        play: start the animation at once (else the first frame shows until played).
+        play: start the animation at once (else frame ``still`` shows until played).
+        still: the frame the static scene shows.
     """
     import meshcat.geometry as mg
     from meshcat.animation import Animation
@@ -87,37 +90,36 @@ def draw_frames(vis, frames: Frames, *, force_scale: float = 0.02, play: bool = 
 
     limits = frames.plan.limits
     scale = np.r_[np.full(3, limits["sensor_force"]), np.full(3, limits["sensor_torque"])]
-    # The static scene is the first frame (what a paused or non-animating viewer shows) ...
-    _pose(
-        root, frames, 0, force_scale, scale, lambda node, value: node.set_property("scale", value)
-    )
+    # The static scene is frame ``still`` (what a paused or non-animating viewer shows) ...
+    _pose(root, frames, still, force_scale, scale, animated=False)
     # ... and the animation every frame.
     animation = Animation(default_framerate=frames.fps)
     for i in range(len(frames.t)):
         with animation.at_frame(vis, i) as frame:
-            _pose(
-                frame["hashi"],
-                frames,
-                i,
-                force_scale,
-                scale,
-                lambda node, value: node.set_property("scale", "vector3", value),
-            )
+            _pose(frame["hashi"], frames, i, force_scale, scale, animated=True)
     vis.set_animation(animation, play=play, repetitions=1)
 
 
-def _pose(node, frames: Frames, i: int, force_scale: float, scale, set_scale) -> None:
-    """Pose every moving object of frame ``i`` under ``node`` (a viewer node or an animation
+def _pose(node, frames: Frames, i: int, force_scale: float, scale, animated: bool) -> None:
+    """Pose every moving object of frame ``i`` under ``node`` (a viewer node, or an animation
     frame's). meshcat animates positions, orientations and (as a property) scales, not
-    matrices, so each stretched object gets a rigid transform and a scale."""
+    matrices, so there each stretched object gets a rigid transform and a scale; a static
+    node takes the scaled matrix."""
+
+    def place(target, rigid, stretch) -> None:
+        if animated:
+            target.set_transform(rigid)
+            target.set_property("scale", "vector3", list(stretch))
+        else:
+            target.set_transform(rigid @ np.diag([*stretch, 1.0]))
+
     for g, name in enumerate(frames.geometry_names):
         node["robot"][name].set_transform(frames.geometry_in_world[i, g])
     node["item"].set_transform(frames.item_in_world[i])
     for k in (0, 1):
         shaft = node[f"force/{k}/shaft"]
         pose, length = _arrow(frames.contact_point[i, k], frames.contact_force[i, k], force_scale)
-        shaft.set_transform(pose)
-        set_scale(shaft, [1.0, max(length, 1e-6), 1.0])
+        place(shaft, pose, (1.0, max(length, 1e-6), 1.0))
         share = np.abs(frames.sensor_wrench[i, k]) / scale
         for axis in range(6):
             origin = _gauge_origin(frames, i, k, axis)
@@ -125,8 +127,7 @@ def _pose(node, frames: Frames, i: int, force_scale: float, scale, set_scale) ->
             bar = node[f"gauge/{k}/{axis}/bar"]
             bottom = origin - [0.0, 0.0, GAUGE_LENGTH / 2]
             height = max(float(share[axis]), 1e-6) * GAUGE_LENGTH
-            bar.set_transform(_translation(bottom + [0.0, 0.0, height / 2]))
-            set_scale(bar, [1.0, 1.0, height])
+            place(bar, _translation(bottom + [0.0, 0.0, height / 2]), (1.0, 1.0, height))
 
 
 def _shape(mg, kind: str, size: tuple[float, ...]):

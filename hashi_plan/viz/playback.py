@@ -69,19 +69,27 @@ def set_camera(vis, position=CAMERA_POSITION, target=CAMERA_TARGET) -> None:
     )
 
 
-def play(frames: Frames, *, force_scale: float = 0.02):
+def play(frames: Frames, *, force_scale: float = 0.02, autoplay: bool = True, still: int = 0):
     """Draw and animate ``frames`` in a new viewer; returns it (``vis.url()`` is its page)."""
     from hashi_plan.viz.meshcat_view import draw_frames
 
     vis = open_viewer()
-    draw_frames(vis, frames, force_scale=force_scale)
+    draw_frames(vis, frames, force_scale=force_scale, play=autoplay, still=still)
     return vis
 
 
-def write_html(frames: Frames, path: str | Path, *, force_scale: float = 0.02) -> Path:
-    """Write the animated playback as one self-contained HTML file, atomically."""
+def write_html(
+    frames: Frames,
+    path: str | Path,
+    *,
+    force_scale: float = 0.02,
+    autoplay: bool = True,
+    still: int = 0,
+) -> Path:
+    """Write the animated playback as one self-contained HTML file, atomically (``autoplay``:
+    start the animation on opening; else frame ``still`` shows until played)."""
     with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its (unused) server URL
-        vis = play(frames, force_scale=force_scale)
+        vis = play(frames, force_scale=force_scale, autoplay=autoplay, still=still)
     try:
         html = vis.static_html()
     finally:
