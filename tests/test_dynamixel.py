@@ -192,3 +192,19 @@ def test_homing_options_name_the_valid_choices():
         HomingOptions()
     with pytest.raises(InputError, match=r"1\.\.885"):
         HomingOptions(method="current", pwm=1000)
+
+
+def test_a_silent_endstop_controller_stops_homing(paper_robot, stream, layout):
+    import os
+
+    mute, idle = os.openpty()  # a serial line with nobody on the other end
+    try:
+        with XC330Emulator(layout) as emulator:
+            homing = HomingOptions(endstop_port=os.ttyname(idle))
+            options = dataclasses.replace(FAST, homing=homing)
+            with pytest.raises(BusError, match=r"endstop controller .* answered b''"):
+                execute_stream(paper_robot, stream, emulator.port, options)
+            assert [emulator.servos[i].get("goal_pwm") for i in emulator.linear] == [0, 0]
+    finally:
+        os.close(mute)
+        os.close(idle)

@@ -17,6 +17,7 @@ sample. Ctrl-C is taken between bus transactions, never inside one, so no packet
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import threading
 import time
@@ -170,7 +171,7 @@ def execute_stream(
             report = _stream(
                 stream, port, sdk, writer, reader, options, COMM_SUCCESS, interrupt.is_set, progress
             )
-            return ExecutionReport(**{**report.__dict__, "homing_offsets": offsets})
+            return dataclasses.replace(report, homing_offsets=offsets)
     finally:
         port.closePort()
 

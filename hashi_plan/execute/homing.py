@@ -188,6 +188,9 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
                 lambda i, servo, states: abs(position(servo) - first[servo.id]) >= back,
             )
             found = seek(max(1, options.pwm // 8), lambda i, servo, states: states[i])
+    except BusError:
+        _stop(sdk, port, axes)  # a failed read or write must not leave an axis driving
+        raise
     finally:
         if reader is not None:
             reader.close()
