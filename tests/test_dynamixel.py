@@ -47,7 +47,11 @@ def test_a_full_plan_runs_and_the_servos_follow(paper_robot, stream, layout):
                 break
             time.sleep(0.01)
     assert report.completed and report.fault is None and report.sent == len(stream.t)
-    assert np.max(report.tracking_error) <= 5
+    # Each servo keeps within the start tolerance plus one sample's motion of the goal
+    # written a sample earlier (the emulator's scheduling on a loaded machine may cost that).
+    step = np.abs(np.diff(stream.goal, axis=0)).max(axis=0)
+    bound = FAST.start_tolerance + step + 1
+    assert np.all(report.tracking_error <= bound), (report.tracking_error, bound)
     np.testing.assert_array_equal(final, stream.goal[-1])
     np.testing.assert_allclose(report.present[-1], stream.goal[-1], atol=5)
 

@@ -58,6 +58,8 @@ class DynamixelOptions:
         on_fault: ``"hold"`` keeps torque on at the last goal, ``"release"`` turns it off.
         real_time: pace the samples at the stream's rate (off only for tests on an emulator).
         check_bandwidth: refuse a stream whose cycle does not fit the bus at ``baud``.
+        start_tolerance: how close every servo must be to the stream's first goal before
+            streaming starts [tick].
         homing: how the linear axes are homed; required (there is no safe default: the
             endstop controller's port, the mechanical stop, or trusting the servos).
     """
@@ -68,6 +70,7 @@ class DynamixelOptions:
     on_fault: str = "hold"
     real_time: bool = True
     check_bandwidth: bool = True
+    start_tolerance: int = 4
 
 
 @dataclass(frozen=True)
@@ -259,7 +262,7 @@ def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float =
         present = [
             _signed(sdk.read4ByteTxRx(port, i, ADDR_PRESENT_POSITION)[0]) for i in stream.ids
         ]
-        if np.all(np.abs(np.array(present) - stream.goal[0]) <= options.tracking_error // 4):
+        if np.all(np.abs(np.array(present) - stream.goal[0]) <= options.start_tolerance):
             return True
         if interrupted():
             for servo_id, now in zip(stream.ids, present, strict=True):
