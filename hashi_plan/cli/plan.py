@@ -1,4 +1,4 @@
-"""``hashi-plan plan grasp`` and ``hashi-plan check``: plan to a file, re-check a file."""
+"""``hashi-plan plan grasp|roll`` and ``hashi-plan check``: plan to a file, re-check a file."""
 
 from __future__ import annotations
 
@@ -51,6 +51,23 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_profile_option(grasp)
     grasp.set_defaults(func=_run_grasp)
 
+    roll = kinds.add_parser(
+        "roll",
+        help="grasp an item and roll it between the socks about an axis across the grasp",
+        description="Grasp and lift the item (or start from --grasp), then turn it by rolling "
+        "it between the socks with no slip: about the gripper's y axis (the tips move in "
+        "opposite directions along the sticks) or z axis (in opposite horizontal directions). "
+        "A turn beyond one stroke exits with status 2 and states the reachable angle.",
+    )
+    roll.add_argument("--item", required=True, help="item name (scenarios/items/) or item file")
+    roll.add_argument("--angle", type=float, required=True, metavar="DEG", help="turn [deg]")
+    roll.add_argument("--axis", choices=("y", "z"), required=True, help="gripper-frame axis")
+    roll.add_argument("--grasp", metavar="PLAN", help="start from this grasp plan's last knot")
+    roll.add_argument("--duration", type=float, default=2.0, help="stroke time [s] (default 2)")
+    roll.add_argument("-o", "--output", required=True, help="plan file to write")
+    add_profile_option(roll)
+    roll.set_defaults(func=_run_roll)
+
     check = subparsers.add_parser(
         "check",
         help="re-check every constraint of a plan file",
@@ -102,6 +119,28 @@ def _run_grasp(args: argparse.Namespace) -> int:
         f"{torque * 1e3:.1f} mN m (limit {plan.limits['sensor_torque'] * 1e3:g})"
     )
     print(f"  wrote {path}")
+    return 0
+
+
+def _run_roll(args: argparse.Namespace) -> int:
+    from hashi_plan.items import load_item
+    from hashi_plan.ocp.roll import RollOptions
+    from hashi_plan.ocp.roll_solve import plan_roll
+    from hashi_plan.plan import load_plan
+    from hashi_plan.robot.model import load_robot
+
+    robot, item = load_robot(args.profile), load_item(args.item)
+    grasp = load_plan(args.grasp) if args.grasp else None
+    options = RollOptions(duration=args.duration)
+    plan = plan_roll(robot, item, np.radians(args.angle), args.axis, grasp=grasp, options=options)
+    roll = plan.solver["roll"]
+    print(
+        f"planned roll of {item.name} by {args.angle:g} deg about the gripper's {args.axis} "
+        f"axis: {plan.knots} knots over {plan.t[-1]:.2f} s (the grasp, then the stroke); "
+        f"ipopt {roll['status']} in {roll['iterations']} iterations, "
+        f"{roll['solve_time_s'] * 1e3:.0f} ms"
+    )
+    print(f"  wrote {plan.save(args.output)}")
     return 0
 
 

@@ -66,6 +66,10 @@ def check_plan(plan: Plan) -> list[str]:
     r_wg = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
     gravity = np.asarray(lim["gravity"])
     g_eff = gravity - plan.object_acceleration  # apparent gravity, world
+    # The rods' apparent gravity is the gripper's: the item's while it moves with the gripper,
+    # plain gravity while it rolls in a gripper at rest (checked below).
+    rolling = np.array([p == "roll" for p in plan.phases])
+    rod_g = np.where(rolling[:, None], gravity, g_eff)
     mu = item["friction"] / lim["friction_margin"]
     mu_t = item["torsional_friction"] / lim["friction_margin"]
     mu_s = item["support_friction"] / lim["friction_margin"]
@@ -76,6 +80,10 @@ def check_plan(plan: Plan) -> list[str]:
         if excess.size and np.max(excess) > tol:
             k = int(np.unravel_index(np.argmax(excess), excess.shape)[0])
             out.append(f"{name} exceeded by {np.max(excess):.3g} at t = {plan.t[k]:.3f} s")
+
+    if np.any(rolling):
+        still = np.linalg.norm(plan.base_position[rolling] - plan.base_position[rolling][0], axis=1)
+        report("base at rest while rolling", still, TOL["position"])
 
     total_force = plan.support_force.copy()
     c = plan.object_position
@@ -167,7 +175,7 @@ def check_plan(plan: Plan) -> list[str]:
         axis = r_ws[:, :, 2]
         origin = stick.sensor_origin
         rod_point = origin + (geo["ft_sensor_offset"] + geo["rod_centre"]) * axis
-        weight = geo["rod_mass"] * g_eff
+        weight = geo["rod_mass"] * rod_g
         force = -f + weight
         lever = stick.tip + geo["sock_radius"] * n - origin  # rod lever arms taken undeflected
         torque_s = (
@@ -197,7 +205,7 @@ def check_plan(plan: Plan) -> list[str]:
         )
     # support
     fs = plan.support_force
-    lifted = np.array([p in ("lift", "transport") for p in plan.phases])
+    lifted = np.array([p in ("lift", "transport", "roll") for p in plan.phases])
     report(
         "support force after lift-off",
         np.where(lifted, np.linalg.norm(fs, axis=1), 0.0),

@@ -1,0 +1,331 @@
+r"""The roll problem: turn a held item about an axis across the grasp by rolling it between the
+socks, with no slip at either contact.
+
+It starts from a grasp plan's last knot (the item held in the air, the arm at rest) and works in
+the gripper frame G: ``x`` is the grasp axis (stick 0 toward stick 1), ``z`` runs along the
+sticks toward the tips. The roll axis ``a`` is ``G y`` (the tips move in opposite directions
+along the sticks) or ``G z`` (they move in opposite horizontal directions).
+
+Decision variables at knot k: the stick states :math:`x_k` and their rates, the item's
+centre :math:`p_k`, each contact's surface coordinates :math:`s_{i,k}` on the item
+(:mod:`hashi_plan.ocp.rolling`: exact for spheres, ellipsoids, cylinders and capsules), and
+each contact force :math:`f_{i,k}` (on the item, G).
+
+The item turns about ``a`` by :math:`\theta(t) = \Theta\,(10\tau^3 - 15\tau^4 + 6\tau^5)`,
+:math:`\tau = t/T` (minimum jerk: at rest at both ends), so its orientation is
+:math:`R_k = \mathrm{Rot}(a, \theta_k) R_0`; :math:`\Theta` is the commanded angle, or a
+variable to maximise when asking for the reachable stroke.
+
+Constraints:
+
+- contact: the item's surface point :math:`c = p + R u(s)`, inward normal :math:`\nu = -R\,n(s)`;
+  the force acts at the dented point :math:`c + (f_n / k_{item})\nu`, and the commanded tip is
+  :math:`c - r\nu + f_n (1/k_{item} + 1/k_{rod})\nu` (as in the grasp: position servos squeeze
+  through the item's dent and the rod's bending), :math:`f_n = f\cdot\nu`;
+- rolling, no slip, per interval: the material points at the contact move alike on the item,
+  :math:`\Delta p + \Delta R\,\bar u`, and on the sock, :math:`\Delta o + \Delta S\,\bar v`
+  (``o`` the sock centre, ``S`` the rod's rotation, ``v`` the contact in the rod's frame; bars
+  are interval means), in both tangent directions :math:`a\times\bar\nu` and
+  :math:`\bar\nu\times(a\times\bar\nu)`: the midpoint rule, second order in the step;
+- item Newton-Euler at every knot (G is at rest): :math:`\sum f = m(\ddot p - g_G)`,
+  :math:`\sum (c_i - p)\times f_i = I\ddot\theta a + \dot\theta^2 a\times I a` with
+  :math:`I = R I_0 R^T` and central differences (at rest at both ends);
+- friction: the smooth cone :math:`\lVert f_t\rVert \le (\mu/s) f_n`, and
+  :math:`f_{min} \le f_n \le` the damage force; no torsion (held as zero);
+- every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
+  platform travel, speed and force; the socks apart; the shafts outside the item.
+
+Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t \lVert f_t\rVert^2 + w_v \lVert\dot x\rVert^2
++ w_c \lVert p - p_0\rVert^2]`: gentle, smooth, and the item kept where it was held.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import InputError, LimitError, PlanningError
+from hashi_plan.items import Item
+from hashi_plan.ocp.grasp import (
+    SENSOR_FORCE_LIMIT,
+    SENSOR_TORQUE_LIMIT,
+    GraspOptions,
+    usable_limits,
+)
+from hashi_plan.ocp.rolling import RollingSurface, rolling_surface
+from hashi_plan.ocp.scene import GRAVITY
+from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+from hashi_plan.plan.schema import Plan
+from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.model import Robot
+
+AXES = {"y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+
+
+@dataclass(frozen=True)
+class RollOptions:
+    """Options of the roll problem (SI units).
+
+    Attributes:
+        duration: time for the stroke [s]; dt: knot spacing [s].
+        friction_margin: safety factor on the sock friction (>= 1).
+        min_normal_force: least normal force at each contact while rolling [N].
+        weights: ``squeeze`` and ``tangential`` [1/(N^2 s)], ``rate`` [s] on the stick rates
+            squared, ``centre`` [1/(m^2 s)] on the item's drift from where it was held.
+        grasp: options of the grasp computed when none is given.
+        solver: ``"ipopt"`` (the problem couples knots through the rolling rows).
+        max_iterations: solver iteration limit.
+    """
+
+    duration: float = 2.0
+    dt: float = 0.1
+    friction_margin: float = 2.0
+    min_normal_force: float = 0.05
+    weights: dict[str, float] = field(
+        default_factory=lambda: {
+            "squeeze": 1.0,
+            "tangential": 0.1,
+            "rate": 1e-2,
+            "centre": 1e3,
+        }
+    )
+    grasp: GraspOptions = field(default_factory=GraspOptions)
+    solver: str = "ipopt"
+    max_iterations: int = 1000
+
+
+@dataclass
+class RollProblem:
+    """The built roll NLP and handles to its variables (one entry per knot)."""
+
+    opti: ca.Opti
+    times: np.ndarray
+    axis: np.ndarray
+    surface: RollingSurface
+    start: dict
+    x: list
+    theta: list
+    centre: list
+    coords: list
+    force: list
+    angle: object
+
+
+def held_state(robot: Robot, grasp: Plan) -> dict:
+    """The grasp plan's last knot in the gripper frame: what the roll starts from."""
+    r_wg = Rotation.from_quat(grasp.base_quaternion[-1], scalar_first=True).as_matrix()
+    b = grasp.base_position[-1]
+    to_g = lambda w: r_wg.T @ (np.asarray(w) - b)  # noqa: E731
+    r_gi = r_wg.T @ Rotation.from_quat(grasp.object_quaternion[-1], scalar_first=True).as_matrix()
+    centre = to_g(grasp.object_position[-1])
+    return {
+        "r_wg": r_wg,
+        "base": b,
+        "r_gi": r_gi,
+        "centre": centre,
+        "surface": [r_gi.T @ (to_g(s.contact_surface_point[-1]) - centre) for s in grasp.sticks],
+        "force": [r_wg.T @ s.contact_force[-1] for s in grasp.sticks],
+        "x": [tree_coordinates(robot, k, grasp.sticks[k].joints[-1]) for k in (0, 1)],
+        "gravity": r_wg.T @ GRAVITY,
+    }
+
+
+def _rot(axis: np.ndarray, angle):
+    """Rodrigues' rotation about a fixed unit ``axis`` by a symbolic ``angle``."""
+    k = ca.DM(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]))
+    return ca.DM.eye(3) + ca.sin(angle) * k + (1 - ca.cos(angle)) * (k @ k)
+
+
+def build_roll(
+    robot: Robot,
+    item: Item,
+    grasp: Plan,
+    angle: float | None,
+    axis: str,
+    options: RollOptions | None = None,
+) -> RollProblem:
+    """Build the roll NLP (see the module docstring); nothing is solved.
+
+    Args:
+        angle: the turn [rad], or ``None`` to maximise it (the reachable stroke).
+        axis: ``"y"`` or ``"z"`` of the gripper frame.
+
+    Raises:
+        InputError: an unknown axis or bad options.
+        PlanningError: the item cannot roll about that axis.
+    """
+    options = options or RollOptions()
+    if axis not in AXES:
+        raise InputError(f"roll axis must be one of {tuple(AXES)} (gripper frame), got {axis!r}")
+    if options.friction_margin < 1.0 or options.duration <= 0 or options.dt <= 0:
+        raise InputError("friction_margin must be >= 1, duration and dt positive")
+    a = AXES[axis]
+    start = held_state(robot, grasp)
+    surface = rolling_surface(item, start["r_gi"].T @ a)
+    g = robot.geometry
+    fns = [stick_function(robot, 0), stick_function(robot, 1)]
+    usable = usable_limits(robot, options.grasp)
+    mu = item.friction / options.friction_margin
+    compliance = 1.0 / item.contact_stiffness + 1.0 / tip_bending_stiffness(g)
+    n_knots = round(options.duration / options.dt) + 1
+    dt = options.duration / (n_knots - 1)
+    times = np.arange(n_knots) * dt
+    w = options.weights
+    gravity = ca.DM(start["gravity"])
+
+    opti = ca.Opti()
+    xs = [opti.variable(6) for _ in range(n_knots)]
+    final = opti.variable() if angle is None else angle
+    # the turn follows a minimum-jerk time law: smooth, at rest at both ends
+    tau = times / times[-1]
+    ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    th = [final * float(r) for r in ramp]
+    ps = [opti.variable(3) for _ in range(n_knots)]
+    ss = [[opti.variable(surface.size) for _ in (0, 1)] for _ in range(n_knots)]
+    fs = [[opti.variable(3) for _ in (0, 1)] for _ in range(n_knots)]
+    s0 = [surface.coordinates(u) for u in start["surface"]]
+    # start held as the grasp left it; at rest at both ends
+    opti.subject_to(xs[0] == np.concatenate(start["x"]))
+    opti.subject_to(ps[0] == start["centre"])
+    for i in (0, 1):
+        opti.subject_to(ss[0][i] == s0[i])
+        opti.subject_to(fs[0][i] == start["force"][i])
+    opti.subject_to(ps[1] == ps[0])
+    opti.subject_to(ps[-2] == ps[-1])
+    cost = 0
+    geometry = []  # per knot, per stick: (surface point, inward normal, sock centre, rotation)
+    for k in range(n_knots):
+        rotation = _rot(a, th[k]) @ ca.DM(start["r_gi"])
+        prev, nxt = max(k - 1, 0), min(k + 1, n_knots - 1)
+        accel = (ps[nxt] - 2 * ps[k] + ps[prev]) / dt**2
+        rate, spin = (th[nxt] - th[prev]) / (2 * dt), (th[nxt] - 2 * th[k] + th[prev]) / dt**2
+        stick_rates = (xs[nxt] - xs[k]) / dt if k < n_knots - 1 else ca.DM.zeros(6)
+        total_force, total_moment, row, tips = 0, 0, [], []
+        for i in (0, 1):
+            s = ss[k][i]
+            u, n_out = surface.point(s)
+            if surface.size == 3:
+                opti.subject_to(surface.equalities(s) == 0)
+            else:
+                rows, lo, hi = surface.bounds(s)
+                opti.subject_to(opti.bounded(lo[0], rows, hi[0]))
+            point = ps[k] + rotation @ u
+            normal = -(rotation @ n_out)
+            f = fs[k][i]
+            fn = ca.dot(f, normal)
+            dented = point + fn / item.contact_stiffness * normal
+            tip_cmd = point - g.sock_radius * normal + fn * compliance * normal
+            x = xs[k][3 * i : 3 * i + 3]
+            out = fns[i](x, stick_rates[3 * i : 3 * i + 3], f, 0, normal, gravity)
+            tip, wrench, theta, margins, servo_rate, torque, pforce, axis_g, rod = (
+                out[j] for j in (0, 3, 4, 5, 6, 7, 8, 9, 10)
+            )
+            tips.append(tip)
+            sock_centre = dented - g.sock_radius * normal  # of the bent rod
+            row.append((u, normal, sock_centre, rod))
+            if k < n_knots - 1:
+                speed = usable["platform_speed"]
+                opti.subject_to(opti.bounded(-speed, stick_rates[3 * i], speed))
+                horn = usable["horn_speed"]
+                opti.subject_to(opti.bounded(-horn, servo_rate, horn))
+            if k == 0:
+                continue  # knot 0 is the grasp's last, fixed whole: its rows hold already
+            opti.subject_to(tip == tip_cmd)
+            kin = robot.sticks[i]
+            opti.subject_to(opti.bounded(kin.travel_limits[0], x[0], kin.travel_limits[1]))
+            opti.subject_to(opti.bounded(kin.pitch.limits[0], theta[0], kin.pitch.limits[1]))
+            opti.subject_to(opti.bounded(kin.yaw.limits[0], theta[1], kin.yaw.limits[1]))
+            opti.subject_to(margins >= 1e-8)
+            opti.subject_to(opti.bounded(-SENSOR_FORCE_LIMIT, wrench[:3], SENSOR_FORCE_LIMIT))
+            opti.subject_to(opti.bounded(-SENSOR_TORQUE_LIMIT, wrench[3:], SENSOR_TORQUE_LIMIT))
+            opti.subject_to(opti.bounded(-usable["horn_torque"], torque, usable["horn_torque"]))
+            opti.subject_to(
+                opti.bounded(-usable["platform_force"], pforce, usable["platform_force"])
+            )
+            tangential = f - fn * normal
+            opti.subject_to(fn >= options.min_normal_force)
+            opti.subject_to(fn <= item.damage_force)
+            opti.subject_to(ca.sumsqr(tangential) <= (mu * fn) ** 2)
+            # the shaft above the sock stays outside the item
+            for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
+                shaft = rotation.T @ (tip - dist * axis_g - ps[k])
+                opti.subject_to(surface.inside(shaft) >= 1.0)
+            total_force = total_force + f
+            total_moment = total_moment + ca.cross(dented - ps[k], f)
+            cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * ca.sumsqr(tangential))
+        geometry.append(row)
+        cost += dt * w["rate"] * ca.sumsqr(stick_rates)
+        if k == 0:
+            continue
+        opti.subject_to(ca.sumsqr(tips[1] - tips[0]) >= (2 * g.sock_radius) ** 2)
+        inertia = rotation @ ca.DM(np.diag(item.inertia)) @ rotation.T
+        euler = inertia @ (spin * a) + rate**2 * ca.cross(ca.DM(a), inertia @ a)
+        opti.subject_to(total_force == item.mass * (accel - gravity))
+        opti.subject_to(total_moment == euler)
+        cost += dt * w["centre"] * ca.sumsqr(ps[k] - start["centre"])
+    # rolling without slip, per interval and contact (midpoint rule)
+    for k in range(n_knots - 1):
+        r0, r1 = (_rot(a, th[j]) @ ca.DM(start["r_gi"]) for j in (k, k + 1))
+        for i in (0, 1):
+            u0, nu0, o0, s0_rod = geometry[k][i]
+            u1, nu1, o1, s1_rod = geometry[k + 1][i]
+            nu = 0.5 * (nu0 + nu1)
+            v0 = s0_rod.T @ (g.sock_radius * nu0)  # contact from the sock centre, rod frame
+            v1 = s1_rod.T @ (g.sock_radius * nu1)
+            on_item = (ps[k + 1] - ps[k]) + (r1 - r0) @ (0.5 * (u0 + u1))
+            on_sock = (o1 - o0) + (s1_rod - s0_rod) @ (0.5 * (v0 + v1))
+            t1 = ca.cross(ca.DM(a), nu)
+            t1 = t1 / ca.norm_2(t1)
+            t2 = ca.cross(nu, t1)
+            opti.subject_to(ca.dot(on_item - on_sock, t1) == 0)
+            opti.subject_to(ca.dot(on_item - on_sock, t2) == 0)
+    if angle is None:
+        cost += -1e3 * final  # the largest stroke (its sign picks the direction: positive)
+    opti.minimize(cost)
+    _initial_guess(robot, opti, start, surface, a, times, angle, xs, th, ps, ss, fs, final)
+    return RollProblem(opti, times, a, surface, start, xs, th, ps, ss, fs, final)
+
+
+def _initial_guess(robot, opti, start, surface, a, times, angle, xs, th, ps, ss, fs, final):
+    """The item turning in place, each contact swept about ``a`` by the rolling ratio of a
+    sphere (the sock centre circles the item's centre while the item turns further)."""
+    target = 0.5 if angle is None else angle
+    if angle is None:
+        opti.set_initial(final, target)
+    r_sock = robot.geometry.sock_radius
+    ramp = 3 * (times / times[-1]) ** 2 - 2 * (times / times[-1]) ** 3
+    for i in (0, 1):
+        u0 = start["surface"][i]
+        g_point = start["r_gi"] @ u0
+        radius = np.linalg.norm(g_point)
+        ratio = radius / (radius + r_sock)
+        tips = []
+        for k, w in enumerate(ramp):
+            sweep = Rotation.from_rotvec(a * target * w * ratio)
+            turn = Rotation.from_rotvec(a * target * w).as_matrix() @ start["r_gi"]
+            point_g = start["centre"] + sweep.apply(g_point)
+            opti.set_initial(ss[k][i], surface.coordinates(turn.T @ (point_g - start["centre"])))
+            opti.set_initial(fs[k][i], sweep.apply(start["force"][i]))
+            tips.append(point_g + sweep.apply(g_point / radius) * r_sock)
+        try:
+            joints = robot.sticks[i].ik(robot.tip_in_mount(i, np.array(tips)))
+            guess = tree_coordinates(robot, i, joints)
+        except LimitError:
+            guess = np.tile(start["x"][i], (len(times), 1))
+        for k in range(len(times)):
+            opti.set_initial(xs[k][3 * i : 3 * i + 3], guess[k])
+    for k in range(len(times)):
+        opti.set_initial(ps[k], start["centre"])
+
+
+def check_roll_request(angle: float) -> None:
+    """Refuse a non-finite or zero angle."""
+    if not np.isfinite(angle) or abs(angle) < 1e-9:
+        raise InputError(f"roll angle must be a finite non-zero angle, got {angle!r} rad")
+    if abs(angle) > 2 * np.pi:
+        raise PlanningError(
+            f"a roll of {np.degrees(angle):.0f} deg is more than a full turn", limit="angle"
+        )

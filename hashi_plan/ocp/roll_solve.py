@@ -1,0 +1,255 @@
+"""``plan_roll``: solve the roll problem after a grasp, and return grasp and roll as one plan.
+
+The plan's first phases are the grasp's (approach, close, squeeze, lift); the ``roll`` phase
+follows, so the plan verifies in MuJoCo from the item resting on the support like any grasp.
+A request beyond one stroke is refused with the stroke the workspace allows, found by solving
+the same problem for the largest turn.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import PlanningError
+from hashi_plan.items import Item
+from hashi_plan.ocp.roll import RollOptions, RollProblem, build_roll, check_roll_request
+from hashi_plan.ocp.stick_model import stick_function
+from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.robot.model import Robot
+
+
+def plan_roll(
+    robot: Robot,
+    item: Item,
+    angle: float,
+    axis: str,
+    *,
+    grasp: Plan | None = None,
+    options: RollOptions | None = None,
+) -> Plan:
+    """Grasp ``item`` (or take ``grasp``) and roll it by ``angle`` [rad] about ``axis``
+    (``"y"`` or ``"z"`` of the gripper frame); see :mod:`hashi_plan.ocp.roll`.
+
+    Raises:
+        InputError: a bad angle, axis or option.
+        PlanningError: the item cannot roll so (its shape), the grasp fails, or the turn is
+            beyond one stroke (the message states the reachable angle).
+    """
+    from hashi_plan.ocp.solve import plan_grasp
+
+    options = options or RollOptions()
+    check_roll_request(angle)
+    if grasp is None:
+        grasp = plan_grasp(robot, item, options.grasp)
+    problem = build_roll(robot, item, grasp, angle, axis, options)
+    try:
+        values, info = _solve(problem, options)
+    except PlanningError as err:
+        reach = reachable_angle(robot, item, grasp, axis, angle, options)
+        raise PlanningError(
+            f"a roll of {np.degrees(angle):.1f} deg about the gripper's {axis} axis is beyond "
+            f"one stroke for {item.name}: the workspace and limits allow "
+            f"{np.degrees(reach):.1f} deg ({err})",
+            limit="stroke",
+            needed=abs(angle),
+            allowed=reach,
+            status=err.status,
+        ) from err
+    plan = assemble_roll(robot, grasp, problem, values, info)
+    from hashi_plan.plan.check import check_plan
+
+    violations = check_plan(plan)
+    if violations:
+        raise PlanningError(
+            "the solver returned a roll that violates limits: " + "; ".join(violations[:5]),
+            status=info["status"],
+        )
+    return plan
+
+
+def reachable_angle(
+    robot: Robot,
+    item: Item,
+    grasp: Plan,
+    axis: str,
+    beyond: float,
+    options: RollOptions | None = None,
+    resolution: float = np.radians(1.0),
+) -> float:
+    """The largest turn [rad] one stroke reaches about ``axis``, toward ``beyond`` (a turn
+    known to be out of reach), by bisection on the solved problem, to ``resolution``; 0 if not
+    even ``resolution`` is."""
+    options = options or RollOptions()
+    low, high = 0.0, abs(beyond)
+    sign = np.sign(beyond)
+    while high - low > resolution:
+        middle = 0.5 * (low + high)
+        try:
+            _solve(build_roll(robot, item, grasp, sign * middle, axis, options), options)
+            low = middle
+        except PlanningError:
+            high = middle
+    return float(sign * low)
+
+
+def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
+    opti = problem.opti
+    opti.solver(
+        "ipopt",
+        {"expand": True, "print_time": False},
+        {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": options.max_iterations,
+            "constr_viol_tol": 1e-10,
+            "tol": 1e-8,
+        },
+    )
+    start = time.perf_counter()
+    try:
+        solution = opti.solve()
+    except RuntimeError as err:
+        status = str(opti.stats().get("return_status", "unknown"))
+        raise PlanningError(f"ipopt status {status!r}", status=status) from err
+    value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
+    values = {
+        "x": np.array([value(x).ravel() for x in problem.x]),
+        "theta": np.array(
+            [float(value(t)) if isinstance(t, ca.MX) else float(t) for t in problem.theta]
+        ),
+        "centre": np.array([value(p).ravel() for p in problem.centre]),
+        "coords": [np.array([value(c[i]).ravel() for c in problem.coords]) for i in (0, 1)],
+        "force": [np.array([value(f[i]).ravel() for f in problem.force]) for i in (0, 1)],
+    }
+    stats = solution.stats()
+    info = {
+        "name": "ipopt",
+        "status": str(stats.get("return_status", "success")),
+        "iterations": int(stats.get("iter_count", -1)),
+        "solve_time_s": time.perf_counter() - start,
+    }
+    return values, info
+
+
+def assemble_roll(
+    robot: Robot, grasp: Plan, problem: RollProblem, values: dict, info: dict
+) -> Plan:
+    """The grasp plan followed by the roll, every quantity in the world frame."""
+    start, a, surface = problem.start, problem.axis, problem.surface
+    r_wg, b = start["r_wg"], start["base"]
+    item = grasp.item
+    times = problem.times
+    dt = times[1] - times[0]
+    theta, centre = values["theta"], values["centre"]
+    rotations = [Rotation.from_rotvec(a * t).as_matrix() @ start["r_gi"] for t in theta]
+
+    def central(q):  # at rest at both ends, as in the problem
+        padded = np.concatenate([q[:1], q, q[-1:]])
+        return (padded[2:] - padded[:-2]) / (2 * dt), (
+            padded[2:] - 2 * padded[1:-1] + padded[:-2]
+        ) / dt**2
+
+    velocity, acceleration = central(centre)
+    rate, spin = central(theta)
+    compliance = 1.0 / item["contact_stiffness"]
+    gravity = start["gravity"]
+    sticks = []
+    for i in (0, 1):
+        fn_stick = stick_function(robot, i)
+        rows = {
+            key: []
+            for key in (
+                "joints",
+                "tip",
+                "point",
+                "surface",
+                "normal",
+                "force",
+                "origin",
+                "quat",
+                "wrench",
+            )
+        }
+        for k in range(len(times)):
+            u, n_out = (
+                np.asarray(v, dtype=float).ravel()
+                for v in surface.point(ca.DM(values["coords"][i][k]))
+            )
+            normal = -(rotations[k] @ n_out)
+            f = values["force"][i][k]
+            fn = float(f @ normal)
+            point = centre[k] + rotations[k] @ u
+            x = values["x"][k, 3 * i : 3 * i + 3]
+            out = fn_stick(x, np.zeros(3), f, 0.0, normal, gravity)
+            tip, wrench, angles, origin = (np.asarray(out[j]).ravel() for j in (0, 3, 4, 11))
+            rows["joints"].append([x[0], *angles])
+            rows["tip"].append(b + r_wg @ tip)
+            rows["surface"].append(b + r_wg @ point)
+            rows["point"].append(b + r_wg @ (point + fn * compliance * normal))
+            rows["normal"].append(r_wg @ normal)
+            rows["force"].append(r_wg @ f)
+            rows["origin"].append(b + r_wg @ origin)
+            rows["quat"].append(
+                Rotation.from_matrix(r_wg @ np.asarray(out[10])).as_quat(scalar_first=True)
+            )
+            rows["wrench"].append(wrench)
+        old = grasp.sticks[i]
+        joints = np.array(rows["joints"])[1:]
+        sticks.append(
+            StickTrajectory(
+                joints=np.concatenate([old.joints, joints]),
+                ticks=np.concatenate([old.ticks, robot.joints_to_ticks(i, joints)]),
+                tip=np.concatenate([old.tip, np.array(rows["tip"])[1:]]),
+                contact_active=np.concatenate([old.contact_active, np.ones(len(times) - 1, bool)]),
+                contact_point=np.concatenate([old.contact_point, np.array(rows["point"])[1:]]),
+                contact_surface_point=np.concatenate(
+                    [old.contact_surface_point, np.array(rows["surface"])[1:]]
+                ),
+                contact_normal=np.concatenate([old.contact_normal, np.array(rows["normal"])[1:]]),
+                contact_force=np.concatenate([old.contact_force, np.array(rows["force"])[1:]]),
+                contact_torsion=np.concatenate([old.contact_torsion, np.zeros(len(times) - 1)]),
+                sensor_origin=np.concatenate([old.sensor_origin, np.array(rows["origin"])[1:]]),
+                sensor_quaternion=np.concatenate(
+                    [old.sensor_quaternion, np.array(rows["quat"])[1:]]
+                ),
+                sensor_wrench=np.concatenate([old.sensor_wrench, np.array(rows["wrench"])[1:]]),
+            )
+        )
+    n = len(times) - 1
+    world = lambda vectors: np.asarray(vectors)[1:] @ r_wg.T  # noqa: E731
+    quats = [Rotation.from_matrix(r_wg @ r).as_quat(scalar_first=True) for r in rotations[1:]]
+    return replace(
+        grasp,
+        kind="roll",
+        t=np.concatenate([grasp.t, grasp.t[-1] + times[1:]]),
+        phases=(*grasp.phases, *(["roll"] * n)),
+        base_position=np.concatenate([grasp.base_position, np.tile(b, (n, 1))]),
+        base_quaternion=np.concatenate(
+            [grasp.base_quaternion, np.tile(grasp.base_quaternion[-1], (n, 1))]
+        ),
+        object_position=np.concatenate([grasp.object_position, b + world(centre)]),
+        object_quaternion=np.concatenate([grasp.object_quaternion, np.array(quats)]),
+        object_velocity=np.concatenate([grasp.object_velocity, world(velocity)]),
+        object_acceleration=np.concatenate([grasp.object_acceleration, world(acceleration)]),
+        object_angular_velocity=np.concatenate(
+            [grasp.object_angular_velocity, world(np.outer(rate, a))]
+        ),
+        object_angular_acceleration=np.concatenate(
+            [grasp.object_angular_acceleration, world(np.outer(spin, a))]
+        ),
+        support_force=np.concatenate([grasp.support_force, np.zeros((n, 3))]),
+        sticks=(sticks[0], sticks[1]),
+        solver={
+            **{k: v for k, v in grasp.solver.items() if not k.startswith("nlp_")},
+            "roll": info,
+        },
+        options={
+            **grasp.options,
+            "roll": {"angle": float(theta[-1]), "axis": [float(c) for c in a]},
+        },
+    )

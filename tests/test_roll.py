@@ -1,0 +1,117 @@
+"""In-hand roll: rolling contact geometry, no slip, the limits, MuJoCo, and refusals."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import InputError, PlanningError
+from hashi_plan.items import load_item
+from hashi_plan.ocp.roll_solve import plan_roll
+from hashi_plan.ocp.rolling import rolling_surface
+from hashi_plan.plan.check import check_plan
+from hashi_plan.verify import verify_plan
+
+
+@pytest.mark.parametrize(
+    ("name", "axis"), [("grape", [0, 0, 1.0]), ("cooked_scallop", [0, 0, 1.0])]
+)
+def test_rolling_surface_lies_on_the_item_with_its_normal(name, axis):
+    """The CasADi surface against the item's own NumPy geometry (items.py)."""
+    item = load_item(name)
+    surface = rolling_surface(item, np.array(axis))
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        if surface.size == 3:
+            s = rng.normal(size=3)
+            s /= np.linalg.norm(s)
+        else:
+            s = np.array([rng.uniform(-np.pi, np.pi), rng.uniform(-surface.side, surface.side)])
+        u, n = (np.asarray(v).ravel() for v in surface.point(ca.DM(s)))
+        assert item.contains(u * (1 - 1e-9)) and not item.contains(u * (1 + 1e-6))
+        np.testing.assert_allclose(n, item.normal_at(u), atol=1e-9)
+        np.testing.assert_allclose(surface.coordinates(u), s, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def rolls(paper_robot):
+    """Roll about each axis across the grasp, on an ellipsoid and a cylinder."""
+    cases = {("grape", "y"): 30.0, ("grape", "z"): 30.0, ("cooked_scallop", "z"): 30.0}
+    return {
+        key: plan_roll(paper_robot, load_item(key[0]), np.radians(deg), key[1])
+        for key, deg in cases.items()
+    }
+
+
+@pytest.mark.parametrize("key", [("grape", "y"), ("grape", "z"), ("cooked_scallop", "z")])
+def test_roll_turns_the_item_as_asked_and_holds_in_mujoco(paper_robot, rolls, key):
+    plan = rolls[key]
+    assert check_plan(plan) == []
+    rolling = np.array([p == "roll" for p in plan.phases])
+    start = Rotation.from_quat(plan.object_quaternion[~rolling][-1], scalar_first=True)
+    end = Rotation.from_quat(plan.object_quaternion[-1], scalar_first=True)
+    base = Rotation.from_quat(plan.base_quaternion[-1], scalar_first=True)
+    turn = base.inv() * end * start.inv() * base  # in the gripper frame
+    expected = np.radians(30.0) * np.array([0.0, 1.0, 0.0] if key[1] == "y" else [0, 0, 1.0])
+    np.testing.assert_allclose(turn.as_rotvec(), expected, atol=1e-9)
+    result = verify_plan(paper_robot, plan)
+    assert result.passed, result.reasons
+    assert result.orientation_error < np.radians(10) and result.position_error < 5e-3
+
+
+@pytest.mark.parametrize("key", [("grape", "y"), ("cooked_scallop", "z")])
+def test_the_contacts_roll_without_slipping(rolls, key):
+    """From the plan file alone: between knots, the item's material point at each contact
+    moves as the sock's does (midpoint rule); slip is a small fraction of the motion."""
+    plan = rolls[key]
+    idx = np.flatnonzero([p == "roll" for p in plan.phases])
+    idx = np.r_[idx[0] - 1, idx]
+    r_item = Rotation.from_quat(plan.object_quaternion[idx], scalar_first=True).as_matrix()
+    centre = plan.object_position[idx]
+    for stick in plan.sticks:
+        r_rod = Rotation.from_quat(stick.sensor_quaternion[idx], scalar_first=True).as_matrix()
+        normal = stick.contact_normal[idx]
+        contact = stick.contact_surface_point[idx]
+        sock = stick.contact_point[idx] - plan.geometry["sock_radius"] * normal
+        slips, travel = [], []
+        for j in range(len(idx) - 1):
+            u = [r_item[m].T @ (contact[m] - centre[m]) for m in (j, j + 1)]
+            v = [r_rod[m].T @ (plan.geometry["sock_radius"] * normal[m]) for m in (j, j + 1)]
+            on_item = (
+                centre[j + 1] - centre[j] + (r_item[j + 1] - r_item[j]) @ (0.5 * (u[0] + u[1]))
+            )
+            on_sock = sock[j + 1] - sock[j] + (r_rod[j + 1] - r_rod[j]) @ (0.5 * (v[0] + v[1]))
+            n = 0.5 * (normal[j] + normal[j + 1])
+            n /= np.linalg.norm(n)
+            gap = on_item - on_sock
+            slips.append(np.linalg.norm(gap - (gap @ n) * n))
+            travel.append(np.linalg.norm(on_item))
+        assert max(slips) < 1e-3 * max(travel) + 1e-9, (max(slips), max(travel))
+
+
+def test_refusals_name_the_reason(paper_robot):
+    with pytest.raises(PlanningError, match="flat face has no rolling contact") as info:
+        plan_roll(paper_robot, load_item("salmon_sashimi"), 0.5, "z")
+    assert info.value.limit == "rolling contact model"
+    with pytest.raises(PlanningError, match="rolls only about its own"):
+        plan_roll(paper_robot, load_item("cooked_scallop"), 0.5, "y")
+    with pytest.raises(InputError, match="roll axis must be one of"):
+        plan_roll(paper_robot, load_item("grape"), 0.5, "x")
+    with pytest.raises(InputError, match="finite non-zero"):
+        plan_roll(paper_robot, load_item("grape"), float("nan"), "z")
+
+
+def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot, rolls):
+    from hashi_plan.ocp.solve import plan_grasp
+
+    grape = load_item("grape")
+    grasp = plan_grasp(paper_robot, grape)
+    with pytest.raises(PlanningError, match="beyond one stroke") as info:
+        plan_roll(paper_robot, grape, np.radians(120.0), "z", grasp=grasp)
+    err = info.value
+    assert err.limit == "stroke" and err.needed == pytest.approx(np.radians(120.0))
+    # the stated stroke is reachable (30 deg planned above), and a little more is not
+    assert np.radians(30.0) <= err.allowed < np.radians(120.0)
+    plan_roll(paper_robot, grape, err.allowed, "z", grasp=grasp)
