@@ -1,0 +1,89 @@
+"""Solve times of the roll problem (IPOPT), and the reachable stroke.
+
+Run: ``python benchmarks/bench_roll.py [--repeats 5] [--item grape] [--angle 90]``.
+
+The NLP is built once (``build``: the CasADi Opti problem; ``setup``: the solver function
+with the SX expansion and its derivatives), then solved repeatedly from the planner's initial
+guess (``cold``). The issue's target is 100 ms for a 90 degree roll; a turn beyond one stroke
+is reported with the stroke the limits allow (bisection, to 1 degree). FATROP is not run:
+the rolling rows couple each interval's two knots through the contact coordinates and sock
+rotations in a way its stage-structure detection does not accept (not yet reformulated).
+
+Figures are medians over the repeats, wall clock on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import hashi_plan
+from hashi_plan.errors import PlanningError
+from hashi_plan.items import load_item
+from hashi_plan.ocp.roll import RollOptions, build_roll
+from hashi_plan.ocp.roll_solve import reachable_angle
+from hashi_plan.ocp.solve import plan_grasp
+
+
+def measure(robot, item, grasp, angle, axis, repeats):
+    options = RollOptions()
+    start = time.perf_counter()
+    problem = build_roll(robot, item, grasp, angle, axis, options)
+    build = time.perf_counter() - start
+    opti = problem.opti
+    opti.solver(
+        "ipopt",
+        {"expand": True, "print_time": False},
+        {"print_level": 0, "sb": "yes", "tol": 1e-8, "constr_viol_tol": 1e-10, "max_iter": 1000},
+    )
+    start = time.perf_counter()
+    solve = opti.to_function("roll", [opti.x], [opti.x])
+    setup = time.perf_counter() - start
+    x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        solve(x0)
+        times.append(time.perf_counter() - start)
+    status = solve.stats()["return_status"]
+    return build, setup, statistics.median(times), status
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--item", default="grape")
+    parser.add_argument("--angle", type=float, default=90.0, help="[deg]")
+    args = parser.parse_args()
+    robot = hashi_plan.load_robot()
+    item = load_item(args.item)
+    grasp = plan_grasp(robot, item)
+    stroke = RollOptions().duration
+    print(f"roll of {item.name}, {stroke:g} s stroke, IPOPT, medians of {args.repeats}")
+    for axis in ("y", "z"):
+        try:
+            build_roll(robot, item, grasp, 0.1, axis)
+        except PlanningError as err:
+            print(f"  axis {axis}: {err}")
+            continue
+        for deg in (30.0, args.angle):
+            build, setup, cold, status = measure(
+                robot, item, grasp, np.radians(deg), axis, args.repeats
+            )
+            print(
+                f"  axis {axis} {deg:5.1f} deg: build {build * 1e3:6.0f} ms, setup "
+                f"{setup * 1e3:6.0f} ms, solve {cold * 1e3:6.0f} ms ({status}; target 100 ms "
+                "for 90 deg)"
+            )
+        try:
+            reach = reachable_angle(robot, item, grasp, axis, np.radians(180.0))
+            print(f"  axis {axis}: one stroke reaches {np.degrees(reach):.0f} deg")
+        except PlanningError as err:
+            print(f"  axis {axis}: {err}")
+
+
+if __name__ == "__main__":
+    main()
