@@ -159,6 +159,15 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         slide.axis = _normal_in_tip_frame(robot, plan, stick)
         slide.stiffness = [k, 0.0, 0.0]
         slide.damping = [2.0 * np.sqrt(k * sock_mass), 0.0, 0.0]
+        if "roll" in plan.phases:
+            # Rolling sweeps the contact around the sock in the plane across the roll axis;
+            # a second spring in that plane keeps the compliance along the contact normal.
+            across = sock_body.add_joint()
+            across.name = f"s{stick}_sock_across"
+            across.type = mujoco.mjtJoint.mjJNT_SLIDE
+            across.axis = _across_in_tip_frame(robot, plan, stick, slide.axis)
+            across.stiffness = [k, 0.0, 0.0]
+            across.damping = [2.0 * np.sqrt(k * sock_mass), 0.0, 0.0]
         sock = sock_body.add_geom()
         sock.name = f"s{stick}_sock"
         sock.solref = [servo.contact_timeconst, 1.0]
@@ -245,6 +254,19 @@ def _normal_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
     r_wg = Rotation.from_quat(plan.base_quaternion[k], scalar_first=True).as_matrix()
     normal = r_gs.T @ r_wg.T @ plan.sticks[stick].contact_normal[k]
     return normal / np.linalg.norm(normal)
+
+
+def _across_in_tip_frame(robot: Robot, plan: Plan, stick: int, normal) -> np.ndarray:
+    """In the tip frame at the touch: the unit direction across the roll axis and ``normal``."""
+    from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+
+    k = int(np.argmax(plan.sticks[stick].contact_active))
+    x = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])
+    out = stick_function(robot, stick)(x, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), np.zeros(3))
+    r_gs = np.asarray(out[10])
+    axis_in_tip = r_gs.T @ np.asarray(plan.options["roll"]["axis"])
+    across = np.cross(axis_in_tip, np.asarray(normal))
+    return across / np.linalg.norm(across)
 
 
 def _shape(geom, item: dict) -> None:

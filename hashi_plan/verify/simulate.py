@@ -92,7 +92,7 @@ def initial_qpos(robot: Robot, scene: VerificationScene, plan: Plan) -> NDArray[
             item = name == "item_free"
             qpos[adr : adr + 3] = plan.object_position[0] if item else plan.base_position[0]
             qpos[adr + 3 : adr + 7] = plan.object_quaternion[0] if item else plan.base_quaternion[0]
-        elif name.endswith("_sock"):
+        elif name.endswith(("_sock", "_sock_across")):
             continue  # the compliant socks start unloaded
         else:
             qpos[model.jnt_qposadr[j]] = closed.q[joint_index(robot, name)]
