@@ -75,6 +75,8 @@ class GraspOptions:
 
     Attributes:
         item_yaw: item yaw on the support [rad]; ``None`` puts its narrow side across the grasp.
+        grasp_yaw: yaw of the grasp line in the world [rad] (0: along the gripper's x axis,
+            between the pivots); a regrasp after a roll uses the line the roll ended on.
         support_height: world z of the support [m].
         lift: lift height without transport [m].
         lift_time: duration of the lift [s].
@@ -100,6 +102,7 @@ class GraspOptions:
     """
 
     item_yaw: float | None = None
+    grasp_yaw: float = 0.0
     support_height: float = 0.0
     lift: float = 0.03
     lift_time: float = 1.0
@@ -200,6 +203,7 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
         sock_radius=g.sock_radius,
         tcp_in_gripper=tcp,
         item_yaw=yaw,
+        grasp_yaw=options.grasp_yaw,
         support_height=options.support_height,
         support_clearance=options.support_clearance,
         open_distance=options.open_distance,
@@ -288,7 +292,8 @@ def build_grasp(
     k_touch = scene.index("squeeze")
     k_lift = scene.index("lift")
     k_pre = scene.index("close")
-    half_width = _extent_along_x(scene)
+    line = _grasp_line(scene)  # unit, gripper frame: from stick 0's contact to stick 1's
+    half_width = _extent_along_line(scene, line)
     top = _item_top_above_contacts(scene)
 
     opti = ca.Opti()
@@ -359,7 +364,8 @@ def build_grasp(
             dent = f_local[2] / item.contact_stiffness
             bend = f_local[2] / k_rod
             for dist in np.linspace(g.sock_radius, top + g.sock_radius, 3):
-                reach = side * (tip[0] - dist * axis[0] - scene.com_in_gripper[0])
+                shaft = tip - dist * axis - ca.DM(scene.com_in_gripper)
+                reach = side * ca.dot(ca.DM(line), shaft)
                 needed = half_width[stick] + g.stick_radius - dent - bend * _bend_profile(dist, rod)
                 opti.subject_to(reach >= needed - slack["shaft clearance"])
             if k == k_pre:
@@ -402,7 +408,7 @@ def build_grasp(
             cost += weight_dt[k] * (
                 w["squeeze"] * fn**2 + w["torsion"] * tn**2 + w["tangential"] * tangential
             )
-        opti.subject_to(tips[1][0] - tips[0][0] >= 2 * g.sock_radius)
+        opti.subject_to(ca.dot(ca.DM(line), tips[1] - tips[0]) >= 2 * g.sock_radius)
         # ---- support and item Newton-Euler
         fs = x[SUPPORT]
         if k <= k_touch:
@@ -442,10 +448,18 @@ def _bend_profile(distance_from_tip: float, length: float) -> float:
     return x * x * (3.0 * length - x) / (2.0 * length**3)
 
 
-def _extent_along_x(scene: Scene) -> tuple[float, float]:
-    """How far the item reaches from its centre toward stick 0 (-x) and stick 1 (+x) [m]."""
+def _grasp_line(scene: Scene) -> np.ndarray:
+    """Unit direction from stick 0's contact to stick 1's, horizontal, gripper frame."""
+    line = scene.contacts[1].point - scene.contacts[0].point
+    line[2] = 0.0
+    return line / np.linalg.norm(line)
+
+
+def _extent_along_line(scene: Scene, line: np.ndarray) -> tuple[float, float]:
+    """How far the item reaches from its centre toward stick 0 (``-line``) and stick 1
+    (``+line``) [m]."""
     r_ig = scene.item_rotation_in_gripper.T
-    return (scene.item.support(r_ig @ [-1.0, 0.0, 0.0]), scene.item.support(r_ig @ [1.0, 0.0, 0.0]))
+    return (scene.item.support(r_ig @ -line), scene.item.support(r_ig @ line))
 
 
 def _item_top_above_contacts(scene: Scene) -> float:

@@ -77,6 +77,8 @@ class RollOptions:
             squared, ``centre`` [1/(m^2 s)] on the item's drift from where it was held.
         grasp: options of the grasp computed when none is given.
         solver: ``"ipopt"`` (the problem couples knots through the rolling rows).
+        max_strokes: most strokes a turn about z beyond one stroke may take (put down and
+            grasped again between strokes); 1 refuses such turns instead.
         max_iterations: solver iteration limit.
     """
 
@@ -95,6 +97,7 @@ class RollOptions:
     grasp: GraspOptions = field(default_factory=GraspOptions)
     solver: str = "ipopt"
     max_iterations: int = 1000
+    max_strokes: int = 4
 
 
 @dataclass
@@ -133,6 +136,17 @@ def held_state(robot: Robot, grasp: Plan) -> dict:
     }
 
 
+def min_jerk(times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The minimum-jerk ramp from 0 to 1 over ``times`` and its first and second time
+    derivatives [1/s, 1/s^2] (zero at both ends)."""
+    duration = times[-1]
+    tau = times / duration
+    ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    rate = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
+    spin = (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
+    return ramp, rate, spin
+
+
 def _rot(axis: np.ndarray, angle):
     """Rodrigues' rotation about a fixed unit ``axis`` by a symbolic ``angle``."""
     k = ca.DM(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]))
@@ -146,12 +160,18 @@ def build_roll(
     angle: float | None,
     axis: str,
     options: RollOptions | None = None,
+    end: dict | None = None,
 ) -> RollProblem:
     """Build the roll NLP (see the module docstring); nothing is solved.
 
     Args:
         angle: the turn [rad], or ``None`` to maximise it (the reachable stroke).
         axis: ``"y"`` or ``"z"`` of the gripper frame.
+        end: optional final state to arrive at exactly, gripper frame: ``surface`` (the two
+            contacts' surface points [m]), ``force`` (the two forces [N]) and ``torsion``
+            (their torsional moments, which the last knot takes over [N m]); the item's
+            centre then ends where it started. A multi-stroke roll ends each stroke on the
+            state a regrasp's lift ends on, so that the put-down is that grasp reversed.
 
     Raises:
         InputError: an unknown axis or bad options.
@@ -180,8 +200,7 @@ def build_roll(
     xs = [opti.variable(6) for _ in range(n_knots)]
     final = opti.variable() if angle is None else angle
     # the turn follows a minimum-jerk time law: smooth, at rest at both ends
-    tau = times / times[-1]
-    ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    ramp, ramp_rate, ramp_spin = min_jerk(times)
     th = [final * float(r) for r in ramp]
     ps = [opti.variable(3) for _ in range(n_knots)]
     ss = [[opti.variable(surface.size) for _ in (0, 1)] for _ in range(n_knots)]
@@ -195,13 +214,20 @@ def build_roll(
         opti.subject_to(fs[0][i] == start["force"][i])
     opti.subject_to(ps[1] == ps[0])
     opti.subject_to(ps[-2] == ps[-1])
+    if end is not None:
+        opti.subject_to(ps[-1] == start["centre"])
+        rotation_end = _rot(a, th[-1]) @ ca.DM(start["r_gi"])
+        for i in (0, 1):
+            u_end, _ = surface.point(ss[-1][i])
+            opti.subject_to(start["centre"] + rotation_end @ u_end == end["surface"][i])
+            opti.subject_to(fs[-1][i] == end["force"][i])
     cost = 0
     geometry = []  # per knot, per stick: (surface point, inward normal, sock centre, rotation)
     for k in range(n_knots):
         rotation = _rot(a, th[k]) @ ca.DM(start["r_gi"])
         prev, nxt = max(k - 1, 0), min(k + 1, n_knots - 1)
         accel = (ps[nxt] - 2 * ps[k] + ps[prev]) / dt**2
-        rate, spin = (th[nxt] - th[prev]) / (2 * dt), (th[nxt] - 2 * th[k] + th[prev]) / dt**2
+        rate, spin = final * float(ramp_rate[k]), final * float(ramp_spin[k])  # exact
         stick_rates = (xs[nxt] - xs[k]) / dt if k < n_knots - 1 else ca.DM.zeros(6)
         total_force, total_moment, row, tips = 0, 0, [], []
         for i in (0, 1):
@@ -255,6 +281,8 @@ def build_roll(
                 opti.subject_to(surface.inside(shaft) >= 1.0)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - ps[k], f)
+            if end is not None and k == n_knots - 1:  # the regrasp's soft-finger torsion
+                total_moment = total_moment + end["torsion"][i] * normal
             cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * ca.sumsqr(tangential))
         geometry.append(row)
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
@@ -286,7 +314,16 @@ def build_roll(
         cost += -1e3 * final  # the largest stroke (its sign picks the direction: positive)
     opti.minimize(cost)
     _initial_guess(robot, opti, start, surface, a, times, angle, xs, th, ps, ss, fs, final)
+    if end is not None:
+        for i in (0, 1):
+            opti.set_initial(ss[-1][i], surface.coordinates(_in_item(start, a, angle, end, i)))
     return RollProblem(opti, times, a, surface, start, xs, th, ps, ss, fs, final)
+
+
+def _in_item(start: dict, a: np.ndarray, angle: float, end: dict, i: int) -> np.ndarray:
+    """An ``end`` surface point in the item frame after turning by ``angle``."""
+    r_end = Rotation.from_rotvec(a * angle).as_matrix() @ start["r_gi"]
+    return r_end.T @ (np.asarray(end["surface"][i]) - start["centre"])
 
 
 def _initial_guess(robot, opti, start, surface, a, times, angle, xs, th, ps, ss, fs, final):

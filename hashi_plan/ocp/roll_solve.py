@@ -17,7 +17,14 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.roll import RollOptions, RollProblem, build_roll, check_roll_request
+from hashi_plan.ocp.roll import (
+    RollOptions,
+    RollProblem,
+    build_roll,
+    check_roll_request,
+    held_state,
+    min_jerk,
+)
 from hashi_plan.ocp.stick_model import stick_function
 from hashi_plan.plan.schema import Plan, StickTrajectory
 from hashi_plan.robot.model import Robot
@@ -51,16 +58,91 @@ def plan_roll(
         values, info = _solve(problem, options)
     except PlanningError as err:
         reach = reachable_angle(robot, item, grasp, axis, angle, options)
+        if axis == "z" and options.max_strokes > 1 and abs(reach) > np.radians(5.0):
+            return plan_strokes(robot, item, angle, reach, grasp, options)
         raise PlanningError(
             f"a roll of {np.degrees(angle):.1f} deg about the gripper's {axis} axis is beyond "
             f"one stroke for {item.name}: the workspace and limits allow "
-            f"{np.degrees(reach):.1f} deg ({err})",
+            f"{np.degrees(reach):.1f} deg ({err})"
+            + (
+                ""
+                if axis == "z"
+                else "; several strokes need the z axis (a regrasp on the support)"
+            ),
             limit="stroke",
             needed=abs(angle),
-            allowed=reach,
+            allowed=abs(reach),
             status=err.status,
         ) from err
     plan = assemble_roll(robot, grasp, problem, values, info)
+    _check(plan, info)
+    return plan
+
+
+def plan_strokes(
+    robot: Robot, item: Item, angle: float, reach: float, grasp: Plan, options: RollOptions
+) -> Plan:
+    """Several strokes about the gripper's z axis, putting the item down and grasping it again
+    between them (the item stands on the support, so a turn about the vertical leaves it
+    standing).
+
+    Each stroke but the last ends exactly on the lift-end state of a grasp of the turned item
+    along the line its contacts ended on; the put-down is that grasp reversed, then the sticks
+    move freely to the next grasp's start, which grasps along the gripper's x axis again.
+
+    Raises:
+        PlanningError: more strokes than ``options.max_strokes`` would be needed, or a stroke,
+            a regrasp or a move between strokes is infeasible.
+    """
+    from hashi_plan.ocp.sequence import concatenate, reverse_grasp, transit
+    from hashi_plan.ocp.solve import plan_grasp
+
+    count = int(np.ceil(abs(angle) / (0.9 * abs(reach))))
+    if count > options.max_strokes:
+        raise PlanningError(
+            f"a roll of {np.degrees(angle):.0f} deg needs {count} strokes of at most "
+            f"{np.degrees(abs(reach)):.0f} deg; max_strokes is {options.max_strokes}",
+            limit="stroke",
+            needed=abs(angle),
+            allowed=options.max_strokes * abs(reach),
+        )
+    stroke = angle / count
+    pieces = []
+    for j in range(count):
+        free = build_roll(robot, item, grasp, stroke, "z", options)
+        values, info = _solve(free, options)
+        if j == count - 1:
+            pieces.append(assemble_roll(robot, grasp, free, values, info))
+            break
+        end_plan = assemble_roll(robot, grasp, free, values, info)
+        r_w = Rotation.from_quat(end_plan.object_quaternion[-1], scalar_first=True).as_matrix()
+        yaw = float(np.arctan2(r_w[1, 0], r_w[0, 0]))
+        line = (
+            end_plan.sticks[1].contact_surface_point[-1]
+            - end_plan.sticks[0].contact_surface_point[-1]
+        )
+        line_yaw = float(np.arctan2(line[1], line[0]))
+        regrasp = plan_grasp(robot, item, replace(options.grasp, item_yaw=yaw, grasp_yaw=line_yaw))
+        last = held_state(robot, regrasp)
+        r_wg, base = free.start["r_wg"], free.start["base"]
+        end = {
+            "surface": [r_wg.T @ (s.contact_surface_point[-1] - base) for s in regrasp.sticks],
+            "force": last["force"],
+            "torsion": [float(s.contact_torsion[-1]) for s in regrasp.sticks],
+        }
+        problem = build_roll(robot, item, grasp, stroke, "z", options, end=end)
+        values, info = _solve(problem, options)
+        rolled = assemble_roll(robot, grasp, problem, values, info, torsion=end["torsion"])
+        place = reverse_grasp(regrasp)
+        following = plan_grasp(robot, item, replace(options.grasp, item_yaw=yaw, grasp_yaw=0.0))
+        pieces += [rolled, place, transit(robot, place, following, item)]
+        grasp = following
+    plan = concatenate(pieces, "roll")
+    _check(plan, info)
+    return plan
+
+
+def _check(plan: Plan, info: dict) -> None:
     from hashi_plan.plan.check import check_plan
 
     violations = check_plan(plan)
@@ -69,7 +151,6 @@ def plan_roll(
             "the solver returned a roll that violates limits: " + "; ".join(violations[:5]),
             status=info["status"],
         )
-    return plan
 
 
 def reachable_angle(
@@ -137,9 +218,15 @@ def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
 
 
 def assemble_roll(
-    robot: Robot, grasp: Plan, problem: RollProblem, values: dict, info: dict
+    robot: Robot,
+    grasp: Plan,
+    problem: RollProblem,
+    values: dict,
+    info: dict,
+    torsion: list[float] | None = None,
 ) -> Plan:
-    """The grasp plan followed by the roll, every quantity in the world frame."""
+    """The grasp plan followed by the roll, every quantity in the world frame (``torsion``:
+    the contacts' torsional moments at the last knot, when it ends on a regrasp's state)."""
     start, a, surface = problem.start, problem.axis, problem.surface
     r_wg, b = start["r_wg"], start["base"]
     item = grasp.item
@@ -155,7 +242,8 @@ def assemble_roll(
         ) / dt**2
 
     velocity, acceleration = central(centre)
-    rate, spin = central(theta)
+    _, ramp_rate, ramp_spin = min_jerk(times)
+    rate, spin = theta[-1] * ramp_rate, theta[-1] * ramp_spin
     compliance = 1.0 / item["contact_stiffness"]
     gravity = start["gravity"]
     sticks = []
@@ -185,7 +273,8 @@ def assemble_roll(
             fn = float(f @ normal)
             point = centre[k] + rotations[k] @ u
             x = values["x"][k, 3 * i : 3 * i + 3]
-            out = fn_stick(x, np.zeros(3), f, 0.0, normal, gravity)
+            twist = torsion[i] if torsion is not None and k == len(times) - 1 else 0.0
+            out = fn_stick(x, np.zeros(3), f, twist, normal, gravity)
             tip, wrench, angles, origin = (np.asarray(out[j]).ravel() for j in (0, 3, 4, 11))
             rows["joints"].append([x[0], *angles])
             rows["tip"].append(b + r_wg @ tip)
@@ -212,7 +301,13 @@ def assemble_roll(
                 ),
                 contact_normal=np.concatenate([old.contact_normal, np.array(rows["normal"])[1:]]),
                 contact_force=np.concatenate([old.contact_force, np.array(rows["force"])[1:]]),
-                contact_torsion=np.concatenate([old.contact_torsion, np.zeros(len(times) - 1)]),
+                contact_torsion=np.concatenate(
+                    [
+                        old.contact_torsion,
+                        np.zeros(len(times) - 2),
+                        [0.0 if torsion is None else torsion[i]],
+                    ]
+                ),
                 sensor_origin=np.concatenate([old.sensor_origin, np.array(rows["origin"])[1:]]),
                 sensor_quaternion=np.concatenate(
                     [old.sensor_quaternion, np.array(rows["quat"])[1:]]

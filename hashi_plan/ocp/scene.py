@@ -117,6 +117,7 @@ def make_scene(
     dt: float,
     motion_dt: float,
     segments: tuple[Segment, ...],
+    grasp_yaw: float = 0.0,
 ) -> Scene:
     """Place the item, the contacts and the gripper; lay out the knots.
 
@@ -133,6 +134,9 @@ def make_scene(
         dt: knot spacing of the grasp phases [s].
         motion_dt: knot spacing while the base moves [s].
         segments: the base motion after the squeeze (lift, then any transport).
+        grasp_yaw: yaw of the grasp line about the world z axis [rad]: the contacts are where
+            the horizontal line at this yaw through the grasp centre leaves the item (0: the
+            gripper's x axis, between the pivots).
     """
     rot_item = Rotation.from_euler("z", item_yaw).as_matrix()
     com_world = np.array([0.0, 0.0, support_height + 0.5 * item.dimensions[2]])
@@ -144,12 +148,14 @@ def make_scene(
     com_g = GRIPPER_DOWN.T @ (com_world - base_position)
     centre_item = rot_item.T @ (centre_world - com_world)
     contacts = []
+    line = np.array([np.cos(grasp_yaw), np.sin(grasp_yaw), 0.0])
     for side in (-1.0, 1.0):
-        direction_item = rot_item.T @ np.array([side, 0.0, 0.0])
+        direction_item = rot_item.T @ (side * line)
         point_item, outward_item = item.surface_point(direction_item, origin=centre_item)
         point = r_gi @ point_item + com_g
         normal = -(r_gi @ outward_item)
-        t1 = np.cross(normal, [0.0, 1.0, 0.0])
+        helper = [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [1.0, 0.0, 0.0]
+        t1 = np.cross(normal, helper)
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(normal, t1)
         touch = point - sock_radius * normal

@@ -1,0 +1,181 @@
+"""Plans in sequence: a grasp played backwards (put down and let go), a free move of the sticks
+between two poses, and the concatenation of plans into one.
+
+A grasp reversed in time is a valid put-down: its constraints hold for the reversed trajectory
+(positions and forces are the same at each instant, velocities change sign, accelerations and
+the quadratic :math:`\\omega\\times I\\omega` do not), so it lowers the item, hands its weight
+to the support, releases the squeeze and backs the tips off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import PlanningError
+from hashi_plan.items import Item
+from hashi_plan.ocp.scene import GRAVITY
+from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.robot.model import Robot
+
+REVERSED = {"approach": "retreat", "close": "open", "squeeze": "release", "lift": "lower"}
+
+
+def reverse_grasp(plan: Plan) -> Plan:
+    """The grasp ``plan`` played backwards: lower, release, open, retreat."""
+
+    def flip(array):
+        return np.asarray(array)[::-1].copy()
+
+    sticks = tuple(
+        StickTrajectory(**{name: flip(getattr(s, name)) for name in s.__dataclass_fields__})
+        for s in plan.sticks
+    )
+    return replace(
+        plan,
+        kind="place",
+        t=plan.t[-1] - plan.t[::-1],
+        phases=tuple(REVERSED.get(p, p) for p in plan.phases[::-1]),
+        base_position=flip(plan.base_position),
+        base_quaternion=flip(plan.base_quaternion),
+        object_position=flip(plan.object_position),
+        object_quaternion=flip(plan.object_quaternion),
+        object_velocity=-flip(plan.object_velocity),
+        object_acceleration=flip(plan.object_acceleration),
+        object_angular_velocity=-flip(plan.object_angular_velocity),
+        object_angular_acceleration=flip(plan.object_angular_acceleration),
+        support_force=flip(plan.support_force),
+        sticks=sticks,
+    )
+
+
+def transit(robot: Robot, before: Plan, after: Plan, item: Item, dt: float = 0.05) -> Plan:
+    """Move the sticks, touching nothing, from ``before``'s last pose to ``after``'s first, in
+    minimum-jerk joint motion at 80 % of the servos' speeds at most; the item rests.
+
+    Raises:
+        PlanningError: a sock would pass through the item on the way.
+    """
+    start = np.stack([s.joints[-1] for s in before.sticks])
+    goal = np.stack([s.joints[0] for s in after.sticks])
+    g = robot.geometry
+    speeds = np.array([g.platform_speed, g.horn_servo_speed, g.horn_servo_speed]) * 0.8
+    duration = max(0.3, 1.875 * float(np.max(np.abs(goal - start) / speeds)) * 1.05)
+    n = int(np.ceil(duration / dt))
+    tau = np.linspace(0.0, 1.0, n + 1)
+    ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    joints = start[None] + ramp[:, None, None] * (goal - start)[None]
+    r_wg = Rotation.from_quat(after.base_quaternion[0], scalar_first=True).as_matrix()
+    base = after.base_position[0]
+    centre = after.object_position[0]
+    r_wi = Rotation.from_quat(after.object_quaternion[0], scalar_first=True).as_matrix()
+    gravity_g = r_wg.T @ GRAVITY
+    sticks = []
+    for k in (0, 1):
+        fn = stick_function(robot, k)
+        normal = after.sticks[k].contact_normal[0]
+        rows = {"tip": [], "origin": [], "quat": [], "wrench": []}
+        for q in joints[:, k]:
+            x = tree_coordinates(robot, k, q)
+            out = fn(x, np.zeros(3), np.zeros(3), 0.0, r_wg.T @ normal, gravity_g)
+            tip = base + r_wg @ np.asarray(out[0]).ravel()
+            inward = r_wi.T @ (centre - tip)
+            nearest = r_wi.T @ (tip - centre) + g.sock_radius * inward / np.linalg.norm(inward)
+            if item.contains(nearest):
+                raise PlanningError(
+                    f"the move between strokes would push stick {k}'s sock into the {item.name}",
+                    limit="clearance",
+                )
+            rows["tip"].append(tip)
+            rows["origin"].append(base + r_wg @ np.asarray(out[11]).ravel())
+            rotation = Rotation.from_matrix(r_wg @ np.asarray(out[10]))
+            rows["quat"].append(rotation.as_quat(scalar_first=True))
+            rows["wrench"].append(np.asarray(out[3]).ravel())
+        count = len(tau)
+        sticks.append(
+            StickTrajectory(
+                joints=joints[:, k].copy(),
+                ticks=robot.joints_to_ticks(k, joints[:, k]),
+                tip=np.array(rows["tip"]),
+                contact_active=np.zeros(count, bool),
+                contact_point=np.tile(after.sticks[k].contact_point[0], (count, 1)),
+                contact_surface_point=np.tile(after.sticks[k].contact_surface_point[0], (count, 1)),
+                contact_normal=np.tile(normal, (count, 1)),
+                contact_force=np.zeros((count, 3)),
+                contact_torsion=np.zeros(count),
+                sensor_origin=np.array(rows["origin"]),
+                sensor_quaternion=np.array(rows["quat"]),
+                sensor_wrench=np.array(rows["wrench"]),
+            )
+        )
+    count = len(tau)
+    still = np.zeros((count, 3))
+    return replace(
+        after,
+        kind="transit",
+        t=tau * n * dt,
+        phases=("transit",) * count,
+        base_position=np.tile(base, (count, 1)),
+        base_quaternion=np.tile(after.base_quaternion[0], (count, 1)),
+        object_position=np.tile(centre, (count, 1)),
+        object_quaternion=np.tile(after.object_quaternion[0], (count, 1)),
+        object_velocity=still,
+        object_acceleration=still.copy(),
+        object_angular_velocity=still.copy(),
+        object_angular_acceleration=still.copy(),
+        support_force=np.tile(-item.mass * GRAVITY, (count, 1)),
+        sticks=(sticks[0], sticks[1]),
+    )
+
+
+def concatenate(plans: list[Plan], kind: str) -> Plan:
+    """One plan of ``plans`` in order; each starts where the one before ends (that shared
+    knot is kept once)."""
+    first = plans[0]
+    out = {
+        "t": [first.t],
+        "phases": list(first.phases),
+    }
+    arrays = (
+        "base_position",
+        "base_quaternion",
+        "object_position",
+        "object_quaternion",
+        "object_velocity",
+        "object_acceleration",
+        "object_angular_velocity",
+        "object_angular_acceleration",
+        "support_force",
+    )
+    for name in arrays:
+        out[name] = [getattr(first, name)]
+    sticks = [{n: [getattr(s, n)] for n in s.__dataclass_fields__} for s in first.sticks]
+    end = first.t[-1]
+    for plan in plans[1:]:
+        joint_jump = max(
+            float(np.max(np.abs(plan.sticks[k].joints[0] - sticks[k]["joints"][-1][-1])))
+            for k in (0, 1)
+        )
+        if joint_jump > 1e-6:
+            raise PlanningError(f"plans do not join: the joints jump by {joint_jump:.3g}")
+        out["t"].append(end + plan.t[1:] - plan.t[0])
+        out["phases"] += list(plan.phases[1:])
+        for name in arrays:
+            out[name].append(getattr(plan, name)[1:])
+        for k in (0, 1):
+            for n in sticks[k]:
+                sticks[k][n].append(getattr(plan.sticks[k], n)[1:])
+        end = out["t"][-1][-1]
+    return replace(
+        plans[-1],
+        kind=kind,
+        t=np.concatenate(out["t"]),
+        phases=tuple(out["phases"]),
+        **{name: np.concatenate(out[name]) for name in arrays},
+        sticks=tuple(
+            StickTrajectory(**{n: np.concatenate(v) for n, v in s.items()}) for s in sticks
+        ),
+    )
