@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -104,14 +106,35 @@ def test_refusals_name_the_reason(paper_robot):
 
 
 def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot, rolls):
+    """About y there is no regrasp (the item would not stand tilted): one stroke or a
+    refusal that states the stroke the limits allow."""
     from hashi_plan.ocp.solve import plan_grasp
 
     grape = load_item("grape")
     grasp = plan_grasp(paper_robot, grape)
     with pytest.raises(PlanningError, match="beyond one stroke") as info:
-        plan_roll(paper_robot, grape, np.radians(120.0), "z", grasp=grasp)
+        plan_roll(paper_robot, grape, np.radians(120.0), "y", grasp=grasp)
     err = info.value
     assert err.limit == "stroke" and err.needed == pytest.approx(np.radians(120.0))
     # the stated stroke is reachable (30 deg planned above), and a little more is not
     assert np.radians(30.0) <= err.allowed < np.radians(120.0)
-    plan_roll(paper_robot, grape, err.allowed, "z", grasp=grasp)
+    plan_roll(paper_robot, grape, err.allowed, "y", grasp=grasp)
+
+
+def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_robot):
+    """180 degrees about z is beyond one stroke for the cooked scallop (about 90): several
+    strokes, with a put-down and a regrasp between them, in one plan that verifies whole."""
+    plan = plan_roll(paper_robot, load_item("cooked_scallop"), np.pi, "z")
+    assert check_plan(plan) == []
+    phases = list(plan.phases)
+    strokes = sum(1 for a, b in itertools.pairwise(phases) if a != "roll" and b == "roll")
+    assert strokes >= 2 and phases.count("release") > 0 and phases.count("transit") > 0
+    # between strokes the item stands on the support, carried by it alone
+    resting = np.array([p == "transit" for p in phases])
+    weight = plan.item["mass"] * 9.81
+    np.testing.assert_allclose(plan.support_force[resting, 2], weight, rtol=1e-9)
+    start = Rotation.from_quat(plan.object_quaternion[0], scalar_first=True)
+    end = Rotation.from_quat(plan.object_quaternion[-1], scalar_first=True)
+    assert np.degrees((end * start.inv()).magnitude()) == pytest.approx(180.0, abs=1e-6)
+    result = verify_plan(paper_robot, plan)
+    assert result.passed, result.reasons

@@ -96,7 +96,7 @@ class RollOptions:
     )
     grasp: GraspOptions = field(default_factory=GraspOptions)
     solver: str = "ipopt"
-    max_iterations: int = 1000
+    max_iterations: int = 300
     max_strokes: int = 4
 
 

@@ -57,15 +57,21 @@ def plan_roll(
     try:
         values, info = _solve(problem, options)
     except PlanningError as err:
+        tried = []
+        if axis == "z":
+            for count in range(2, options.max_strokes + 1):  # the fewest strokes that work
+                try:
+                    _solve(build_roll(robot, item, grasp, angle / count, axis, options), options)
+                    return plan_strokes(robot, item, angle, count, grasp, options)
+                except PlanningError as failed:
+                    tried.append(f"{count} strokes: {failed}")
         reach = reachable_angle(robot, item, grasp, axis, angle, options)
-        if axis == "z" and options.max_strokes > 1 and abs(reach) > np.radians(5.0):
-            return plan_strokes(robot, item, angle, reach, grasp, options)
         raise PlanningError(
             f"a roll of {np.degrees(angle):.1f} deg about the gripper's {axis} axis is beyond "
             f"one stroke for {item.name}: the workspace and limits allow "
             f"{np.degrees(reach):.1f} deg ({err})"
             + (
-                ""
+                "; with regrasps on the support, " + "; ".join(tried)
                 if axis == "z"
                 else "; several strokes need the z axis (a regrasp on the support)"
             ),
@@ -80,7 +86,7 @@ def plan_roll(
 
 
 def plan_strokes(
-    robot: Robot, item: Item, angle: float, reach: float, grasp: Plan, options: RollOptions
+    robot: Robot, item: Item, angle: float, count: int, grasp: Plan, options: RollOptions
 ) -> Plan:
     """Several strokes about the gripper's z axis, putting the item down and grasping it again
     between them (the item stands on the support, so a turn about the vertical leaves it
@@ -91,21 +97,11 @@ def plan_strokes(
     move freely to the next grasp's start, which grasps along the gripper's x axis again.
 
     Raises:
-        PlanningError: more strokes than ``options.max_strokes`` would be needed, or a stroke,
-            a regrasp or a move between strokes is infeasible.
+        PlanningError: a stroke, a regrasp or a move between strokes is infeasible.
     """
     from hashi_plan.ocp.sequence import concatenate, reverse_grasp, transit
     from hashi_plan.ocp.solve import plan_grasp
 
-    count = int(np.ceil(abs(angle) / (0.9 * abs(reach))))
-    if count > options.max_strokes:
-        raise PlanningError(
-            f"a roll of {np.degrees(angle):.0f} deg needs {count} strokes of at most "
-            f"{np.degrees(abs(reach)):.0f} deg; max_strokes is {options.max_strokes}",
-            limit="stroke",
-            needed=abs(angle),
-            allowed=options.max_strokes * abs(reach),
-        )
     stroke = angle / count
     pieces = []
     for j in range(count):
