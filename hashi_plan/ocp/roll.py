@@ -13,8 +13,7 @@ each contact force :math:`f_{i,k}` (on the item, G).
 
 The item turns about ``a`` by :math:`\theta(t) = \Theta\,(10\tau^3 - 15\tau^4 + 6\tau^5)`,
 :math:`\tau = t/T` (minimum jerk: at rest at both ends), so its orientation is
-:math:`R_k = \mathrm{Rot}(a, \theta_k) R_0`; :math:`\Theta` is the commanded angle, or a
-variable to maximise when asking for the reachable stroke.
+:math:`R_k = \mathrm{Rot}(a, \theta_k) R_0`; :math:`\Theta` is the commanded angle.
 
 Constraints:
 
@@ -102,7 +101,8 @@ class RollOptions:
 
 @dataclass
 class RollProblem:
-    """The built roll NLP and handles to its variables (one entry per knot)."""
+    """The built roll NLP and handles to its variables (one entry per knot; ``theta`` holds
+    the prescribed turn [rad] at each knot, ``angle`` the whole turn)."""
 
     opti: ca.Opti
     times: np.ndarray
@@ -114,7 +114,7 @@ class RollProblem:
     centre: list
     coords: list
     force: list
-    angle: object
+    angle: float
 
 
 def held_state(robot: Robot, grasp: Plan) -> dict:
@@ -157,7 +157,7 @@ def build_roll(
     robot: Robot,
     item: Item,
     grasp: Plan,
-    angle: float | None,
+    angle: float,
     axis: str,
     options: RollOptions | None = None,
     end: dict | None = None,
@@ -165,7 +165,7 @@ def build_roll(
     """Build the roll NLP (see the module docstring); nothing is solved.
 
     Args:
-        angle: the turn [rad], or ``None`` to maximise it (the reachable stroke).
+        angle: the turn [rad].
         axis: ``"y"`` or ``"z"`` of the gripper frame.
         end: optional final state to arrive at exactly, gripper frame: ``surface`` (the two
             contacts' surface points [m]), ``force`` (the two forces [N]) and ``torsion``
@@ -198,7 +198,7 @@ def build_roll(
 
     opti = ca.Opti()
     xs = [opti.variable(6) for _ in range(n_knots)]
-    final = opti.variable() if angle is None else angle
+    final = float(angle)
     # the turn follows a minimum-jerk time law: smooth, at rest at both ends
     ramp, ramp_rate, ramp_spin = min_jerk(times)
     th = [final * float(r) for r in ramp]
@@ -310,10 +310,8 @@ def build_roll(
             t2 = ca.cross(nu, t1)
             opti.subject_to(ca.dot(on_item - on_sock, t1) == 0)
             opti.subject_to(ca.dot(on_item - on_sock, t2) == 0)
-    if angle is None:
-        cost += -1e3 * final  # the largest stroke (its sign picks the direction: positive)
     opti.minimize(cost)
-    _initial_guess(robot, opti, start, surface, a, times, angle, xs, th, ps, ss, fs, final)
+    _initial_guess(robot, opti, start, surface, a, times, angle, xs, ps, ss, fs)
     if end is not None:
         for i in (0, 1):
             opti.set_initial(ss[-1][i], surface.coordinates(_in_item(start, a, angle, end, i)))
@@ -326,12 +324,10 @@ def _in_item(start: dict, a: np.ndarray, angle: float, end: dict, i: int) -> np.
     return r_end.T @ (np.asarray(end["surface"][i]) - start["centre"])
 
 
-def _initial_guess(robot, opti, start, surface, a, times, angle, xs, th, ps, ss, fs, final):
+def _initial_guess(robot, opti, start, surface, a, times, angle, xs, ps, ss, fs):
     """The item turning in place, each contact swept about ``a`` by the rolling ratio of a
     sphere (the sock centre circles the item's centre while the item turns further)."""
-    target = 0.5 if angle is None else angle
-    if angle is None:
-        opti.set_initial(final, target)
+    target = angle
     r_sock = robot.geometry.sock_radius
     ramp = 3 * (times / times[-1]) ** 2 - 2 * (times / times[-1]) ** 3
     for i in (0, 1):

@@ -22,7 +22,6 @@ from hashi_plan.ocp.roll import (
     RollProblem,
     build_roll,
     check_roll_request,
-    held_state,
     min_jerk,
 )
 from hashi_plan.ocp.stick_model import stick_function
@@ -48,6 +47,7 @@ def plan_roll(
             beyond one stroke (the message states the reachable angle).
     """
     from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.ocp.strokes import plan_strokes
 
     options = options or RollOptions()
     check_roll_request(angle)
@@ -81,59 +81,6 @@ def plan_roll(
             status=err.status,
         ) from err
     plan = assemble_roll(robot, grasp, problem, values, info)
-    _check(plan, info)
-    return plan
-
-
-def plan_strokes(
-    robot: Robot, item: Item, angle: float, count: int, grasp: Plan, options: RollOptions
-) -> Plan:
-    """Several strokes about the gripper's z axis, putting the item down and grasping it again
-    between them (the item stands on the support, so a turn about the vertical leaves it
-    standing).
-
-    Each stroke but the last ends exactly on the lift-end state of a grasp of the turned item
-    along the line its contacts ended on; the put-down is that grasp reversed, then the sticks
-    move freely to the next grasp's start, which grasps along the gripper's x axis again.
-
-    Raises:
-        PlanningError: a stroke, a regrasp or a move between strokes is infeasible.
-    """
-    from hashi_plan.ocp.sequence import concatenate, reverse_grasp, transit
-    from hashi_plan.ocp.solve import plan_grasp
-
-    stroke = angle / count
-    pieces = []
-    for j in range(count):
-        free = build_roll(robot, item, grasp, stroke, "z", options)
-        values, info = _solve(free, options)
-        if j == count - 1:
-            pieces.append(assemble_roll(robot, grasp, free, values, info))
-            break
-        end_plan = assemble_roll(robot, grasp, free, values, info)
-        r_w = Rotation.from_quat(end_plan.object_quaternion[-1], scalar_first=True).as_matrix()
-        yaw = float(np.arctan2(r_w[1, 0], r_w[0, 0]))
-        line = (
-            end_plan.sticks[1].contact_surface_point[-1]
-            - end_plan.sticks[0].contact_surface_point[-1]
-        )
-        line_yaw = float(np.arctan2(line[1], line[0]))
-        regrasp = plan_grasp(robot, item, replace(options.grasp, item_yaw=yaw, grasp_yaw=line_yaw))
-        last = held_state(robot, regrasp)
-        r_wg, base = free.start["r_wg"], free.start["base"]
-        end = {
-            "surface": [r_wg.T @ (s.contact_surface_point[-1] - base) for s in regrasp.sticks],
-            "force": last["force"],
-            "torsion": [float(s.contact_torsion[-1]) for s in regrasp.sticks],
-        }
-        problem = build_roll(robot, item, grasp, stroke, "z", options, end=end)
-        values, info = _solve(problem, options)
-        rolled = assemble_roll(robot, grasp, problem, values, info, torsion=end["torsion"])
-        place = reverse_grasp(regrasp)
-        following = plan_grasp(robot, item, replace(options.grasp, item_yaw=yaw, grasp_yaw=0.0))
-        pieces += [rolled, place, transit(robot, place, following, item)]
-        grasp = following
-    plan = concatenate(pieces, "roll")
     _check(plan, info)
     return plan
 
@@ -196,9 +143,7 @@ def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
     value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
     values = {
         "x": np.array([value(x).ravel() for x in problem.x]),
-        "theta": np.array(
-            [float(value(t)) if isinstance(t, ca.MX) else float(t) for t in problem.theta]
-        ),
+        "theta": np.asarray(problem.theta, dtype=float),
         "centre": np.array([value(p).ravel() for p in problem.centre]),
         "coords": [np.array([value(c[i]).ravel() for c in problem.coords]) for i in (0, 1)],
         "force": [np.array([value(f[i]).ravel() for f in problem.force]) for i in (0, 1)],
