@@ -6,8 +6,8 @@ The NLP is built once (``build``: the CasADi Opti problem; ``setup``: the solver
 with the SX expansion and its derivatives), then solved repeatedly from the planner's initial
 guess (``cold``). The issue's target is 100 ms for a 90 degree roll; a turn beyond one stroke
 is reported with the stroke the limits allow (bisection, to 1 degree). FATROP is not run:
-the rolling rows couple each interval's two knots through the contact coordinates and sock
-rotations in a way its stage-structure detection does not accept (not yet reformulated).
+the roll problem is not laid out in the stage order its structure detection needs (each
+stage's states, then its gap rows, as the grasp problem is); that layout is still to do.
 
 Figures are medians over the repeats, wall clock on this machine.
 """
