@@ -122,24 +122,32 @@ def reachable_angle(
 
 
 def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
+    """Solve with IPOPT; if that fails, once more without IPOPT's gradient-based scaling.
+
+    Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
+    scaling with an error in the step computation or at the iteration limit, and solve
+    unscaled; others need the scaling. Both attempts start from the same initial guess.
+    """
     opti = problem.opti
-    opti.solver(
-        "ipopt",
-        {"expand": True, "print_time": False},
-        {
-            "print_level": 0,
-            "sb": "yes",
-            "max_iter": options.max_iterations,
-            "constr_viol_tol": 1e-10,
-            "tol": 1e-8,
-        },
-    )
+    base = {
+        "print_level": 0,
+        "sb": "yes",
+        "max_iter": options.max_iterations,
+        "constr_viol_tol": 1e-10,
+        "tol": 1e-8,
+    }
     start = time.perf_counter()
-    try:
-        solution = opti.solve()
-    except RuntimeError as err:
-        status = str(opti.stats().get("return_status", "unknown"))
-        raise PlanningError(f"ipopt status {status!r}", status=status) from err
+    statuses = []
+    for extra in ({}, {"nlp_scaling_method": "none"}):
+        opti.solver("ipopt", {"expand": True, "print_time": False}, {**base, **extra})
+        try:
+            solution = opti.solve()
+            break
+        except RuntimeError:
+            statuses.append(str(opti.stats().get("return_status", "unknown")))
+    else:
+        status = statuses[-1]
+        raise PlanningError(f"ipopt status {statuses[0]!r}, and {status!r} unscaled", status=status)
     value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
     values = {
         "x": np.array([value(x).ravel() for x in problem.x]),
