@@ -29,19 +29,11 @@ from numpy.typing import NDArray
 
 from hashi_plan.errors import BusError, InputError
 from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
-from hashi_plan.execute.protocol import MODELS, TABLE
+from hashi_plan.execute.protocol import ADDRESS, MODELS, OPERATING_MODES, signed
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
 
-ADDR_OPERATING_MODE = TABLE["operating_mode"][0]
-ADDR_TORQUE = TABLE["torque_enable"][0]
-ADDR_HW_ERROR = TABLE["hardware_error_status"][0]
-ADDR_PROFILE_ACCELERATION = TABLE["profile_acceleration"][0]
-ADDR_PROFILE_VELOCITY = TABLE["profile_velocity"][0]
-ADDR_GOAL_POSITION = TABLE["goal_position"][0]
-ADDR_PRESENT_POSITION = TABLE["present_position"][0]
-MODE = {"position": 3, "extended_position": 4}
 #: Bytes of one cycle on the wire: sync write of 12 bytes x 6 servos, sync read request, and
 #: six status packets of (error + 66 bytes from address 70 to 135) + framing.
 _WRITE_BYTES = 14 + 6 * 13
@@ -161,9 +153,12 @@ def execute_stream(
                     )
                 except HomingInterrupted:
                     return _stopped(robot, stream, port, sdk, options, "interrupted while homing")
-            writer = GroupSyncWrite(port, sdk, ADDR_PROFILE_ACCELERATION, 12)
+            writer = GroupSyncWrite(port, sdk, ADDRESS["profile_acceleration"], 12)
             reader = GroupSyncRead(
-                port, sdk, ADDR_HW_ERROR, ADDR_PRESENT_POSITION + 4 - ADDR_HW_ERROR
+                port,
+                sdk,
+                ADDRESS["hardware_error_status"],
+                ADDRESS["present_position"] + 4 - ADDRESS["hardware_error_status"],
             )
             for servo_id in stream.ids:
                 reader.addParam(servo_id)
@@ -203,7 +198,7 @@ class _InterruptFlag:
 def _stopped(robot, stream, port, sdk, options, fault: str) -> ExecutionReport:
     if options.on_fault == "release":
         for servo_id in stream.ids:
-            sdk.write1ByteTxRx(port, servo_id, ADDR_TORQUE, 0)
+            sdk.write1ByteTxRx(port, servo_id, ADDRESS["torque_enable"], 0)
     return ExecutionReport(
         completed=False,
         fault=fault,
@@ -231,8 +226,11 @@ def _setup(robot: Robot, port, sdk, ok: int, homing: str) -> None:
                 )
             if role == "linear" and homing != "none":
                 continue  # homing sets its modes and offset
-            steps = [(1, ADDR_TORQUE, 0), (1, ADDR_OPERATING_MODE, MODE[servo.mode])]
-            steps.append((1, ADDR_TORQUE, 1))
+            steps = [
+                (1, ADDRESS["torque_enable"], 0),
+                (1, ADDRESS["operating_mode"], OPERATING_MODES[servo.mode]),
+            ]
+            steps.append((1, ADDRESS["torque_enable"], 1))
             for size, address, value in steps:
                 write = sdk.write1ByteTxRx if size == 1 else sdk.write4ByteTxRx
                 result, error = write(port, servo.id, address, value)
@@ -248,8 +246,8 @@ def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float =
     ``False`` if interrupted (the servos then hold where they are)."""
     for j, servo_id in enumerate(stream.ids):
         for address, value in (
-            (ADDR_PROFILE_VELOCITY, 0),
-            (ADDR_GOAL_POSITION, int(stream.goal[0, j])),
+            (ADDRESS["profile_velocity"], 0),
+            (ADDRESS["goal_position"], int(stream.goal[0, j])),
         ):  # 0: no speed profile
             result, error = sdk.write4ByteTxRx(port, servo_id, address, value)
             if result != ok or error:
@@ -260,13 +258,13 @@ def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float =
     deadline = time.monotonic() + timeout
     while True:
         present = [
-            _signed(sdk.read4ByteTxRx(port, i, ADDR_PRESENT_POSITION)[0]) for i in stream.ids
+            signed(sdk.read4ByteTxRx(port, i, ADDRESS["present_position"])[0]) for i in stream.ids
         ]
         if np.all(np.abs(np.array(present) - stream.goal[0]) <= options.start_tolerance):
             return True
         if interrupted():
             for servo_id, now in zip(stream.ids, present, strict=True):
-                sdk.write4ByteTxRx(port, servo_id, ADDR_GOAL_POSITION, now & 0xFFFFFFFF)
+                sdk.write4ByteTxRx(port, servo_id, ADDRESS["goal_position"], now & 0xFFFFFFFF)
             return False
         if time.monotonic() > deadline:
             raise BusError(
@@ -316,12 +314,12 @@ def _stream(
             break
         row = []
         for servo_id in ids:
-            hardware = reader.getData(servo_id, ADDR_HW_ERROR, 1)
+            hardware = reader.getData(servo_id, ADDRESS["hardware_error_status"], 1)
             status_error = reader.getError(servo_id)[1] if hasattr(reader, "getError") else 0
             if hardware or status_error:
                 fault = f"servo {servo_id} reports hardware error 0x{hardware:02x}"
                 break
-            row.append(_signed(reader.getData(servo_id, ADDR_PRESENT_POSITION, 4)))
+            row.append(signed(reader.getData(servo_id, ADDRESS["present_position"], 4)))
         if fault:
             fault_sample = k
             break
@@ -343,7 +341,7 @@ def _stream(
             progress(k + 1, len(stream.t))
     if fault and options.on_fault == "release":
         for servo_id in ids:
-            sdk.write1ByteTxRx(port, servo_id, ADDR_TORQUE, 0)
+            sdk.write1ByteTxRx(port, servo_id, ADDRESS["torque_enable"], 0)
     return ExecutionReport(
         completed=fault is None,
         fault=fault,
@@ -353,7 +351,3 @@ def _stream(
         tracking_error=worst,
         ids=ids,
     )
-
-
-def _signed(value: int) -> int:
-    return value - (1 << 32) if value & 0x80000000 else value

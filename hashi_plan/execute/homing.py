@@ -27,17 +27,9 @@ import time
 from dataclasses import dataclass
 
 from hashi_plan.errors import BusError, InputError
-from hashi_plan.execute.protocol import PWM_LIMIT, TABLE
+from hashi_plan.execute.protocol import ADDRESS, OPERATING_MODES, PWM_LIMIT, signed
 from hashi_plan.robot.servos import Servo
 
-ADDR_OPERATING_MODE = TABLE["operating_mode"][0]
-ADDR_HOMING_OFFSET = TABLE["homing_offset"][0]
-ADDR_TORQUE = TABLE["torque_enable"][0]
-ADDR_GOAL_PWM = TABLE["goal_pwm"][0]
-ADDR_GOAL_POSITION = TABLE["goal_position"][0]
-ADDR_PRESENT_CURRENT = TABLE["present_current"][0]
-ADDR_PRESENT_POSITION = TABLE["present_position"][0]
-MODE_PWM, MODE_EXTENDED_POSITION = 16, 4
 METHODS = ("endstop", "current", "none")
 _TARGET = {"endstop": "endstop switch", "current": "mechanical stop"}
 
@@ -138,13 +130,13 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
     deadline = time.monotonic() + options.timeout
 
     def position(servo: Servo) -> int:
-        return _signed(_read(port, sdk, ok, servo.id, 4, ADDR_PRESENT_POSITION))
+        return signed(_read(port, sdk, ok, servo.id, 4, ADDRESS["present_position"]))
 
     def seek(pwm: int, until) -> dict[int, int]:
         """Drive every axis at ``pwm`` toward travel 0 (negative: away) until ``until(index,
         servo, states)``; stop each as it gets there and return its raw position."""
         for servo in axes:
-            write(servo.id, 2, ADDR_GOAL_PWM, (-servo.sign * pwm) & 0xFFFF)
+            write(servo.id, 2, ADDRESS["goal_pwm"], (-servo.sign * pwm) & 0xFFFF)
         done: dict[int, int] = {}
         while len(done) < len(axes):
             if interrupted():
@@ -160,21 +152,21 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
             states = reader.read() if reader else None
             for index, servo in enumerate(axes):
                 if servo.id not in done and until(index, servo, states):
-                    write(servo.id, 2, ADDR_GOAL_PWM, 0)
+                    write(servo.id, 2, ADDRESS["goal_pwm"], 0)
                     done[servo.id] = position(servo)
             time.sleep(options.poll)
         return done
 
     def at_stop(index, servo, states) -> bool:
-        current = _signed(_read(port, sdk, ok, servo.id, 2, ADDR_PRESENT_CURRENT), 16)
+        current = signed(_read(port, sdk, ok, servo.id, 2, ADDRESS["present_current"]), 16)
         return abs(current) >= 1000.0 * options.current_threshold
 
     try:
         for servo in axes:
-            write(servo.id, 1, ADDR_TORQUE, 0)
-            write(servo.id, 4, ADDR_HOMING_OFFSET, 0)
-            write(servo.id, 1, ADDR_OPERATING_MODE, MODE_PWM)
-            write(servo.id, 1, ADDR_TORQUE, 1)
+            write(servo.id, 1, ADDRESS["torque_enable"], 0)
+            write(servo.id, 4, ADDRESS["homing_offset"], 0)
+            write(servo.id, 1, ADDRESS["operating_mode"], OPERATING_MODES["pwm"])
+            write(servo.id, 1, ADDRESS["torque_enable"], 1)
         if reader is None:
             # At the stop the axis cannot overshoot: one pass finds it exactly.
             found = seek(options.pwm, at_stop)
@@ -200,12 +192,12 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
         if options.method == "current":  # travel 0 lies short of the stop, against -sign
             raw_zero += round(servo.sign * options.hard_stop_beyond_switch * servo.ticks_per_unit)
         offsets[servo.id] = servo.zero - raw_zero
-        write(servo.id, 1, ADDR_TORQUE, 0)
-        write(servo.id, 4, ADDR_HOMING_OFFSET, offsets[servo.id] & 0xFFFFFFFF)
-        write(servo.id, 1, ADDR_OPERATING_MODE, MODE_EXTENDED_POSITION)
+        write(servo.id, 1, ADDRESS["torque_enable"], 0)
+        write(servo.id, 4, ADDRESS["homing_offset"], offsets[servo.id] & 0xFFFFFFFF)
+        write(servo.id, 1, ADDRESS["operating_mode"], OPERATING_MODES["extended_position"])
         hold = found[servo.id] + offsets[servo.id]
-        write(servo.id, 4, ADDR_GOAL_POSITION, hold & 0xFFFFFFFF)
-        write(servo.id, 1, ADDR_TORQUE, 1)
+        write(servo.id, 4, ADDRESS["goal_position"], hold & 0xFFFFFFFF)
+        write(servo.id, 1, ADDRESS["torque_enable"], 1)
     return offsets
 
 
@@ -233,8 +225,4 @@ def _read(port, sdk, ok, servo_id: int, size: int, address: int) -> int:
 def _stop(sdk, port, axes: list[Servo]) -> None:
     """Best effort: no drive on any axis (a servo that does not answer is already lost)."""
     for servo in axes:
-        sdk.write2ByteTxRx(port, servo.id, ADDR_GOAL_PWM, 0)
-
-
-def _signed(value: int, bits: int = 32) -> int:
-    return value - (1 << bits) if value & (1 << (bits - 1)) else value
+        sdk.write2ByteTxRx(port, servo.id, ADDRESS["goal_pwm"], 0)

@@ -88,5 +88,16 @@ def packet(servo_id: int, instruction: int, params: bytes) -> bytes:
     return head + body + bytes([crc & 0xFF, crc >> 8])
 
 
+#: Control-table address by name, for the client side (:data:`TABLE` has the sizes too).
+ADDRESS = {name: address for name, (address, _) in TABLE.items()}
+#: Operating-mode values (e-Manual, address 11).
+OPERATING_MODES = {"position": 3, "extended_position": 4, "pwm": 16}
+
+
+def signed(value: int, bits: int = 32) -> int:
+    """A register read as unsigned, as the two's-complement signed value it holds."""
+    return value - (1 << bits) if value & (1 << (bits - 1)) else value
+
+
 def word(params: bytes, offset: int) -> int:
     return params[offset] | (params[offset + 1] << 8)
