@@ -26,6 +26,16 @@ CHROMIUM = find_chromium()
 REQUIRE_BROWSER = os.environ.get("HASHI_PLAN_REQUIRE_CHROMIUM") == "1"
 
 
+def _require_chromium() -> None:
+    """Skip without a browser, except in CI, which installs Debian's chromium and must run
+    these tests."""
+    if CHROMIUM is None:
+        message = "needs Debian's chromium: apt-get install chromium (.ci/run does)"
+        if REQUIRE_BROWSER:
+            pytest.fail(message)
+        pytest.skip(message)
+
+
 @pytest.fixture(scope="module")
 def grape_plan(paper_robot):
     return plan_grasp(paper_robot, load_item("grape"))
@@ -97,12 +107,7 @@ def _screenshot(html, png) -> np.ndarray:
 def test_static_html_draws_the_robot_and_the_item_in_chromium(paper_robot, grape_plan, tmp_path):
     """Three pages from one scene: whole, without the robot, without the item. Each part is
     drawn if taking it away changes the rendered picture where it was."""
-    if CHROMIUM is None:
-        message = "needs Debian's chromium: apt-get install chromium (.ci/run does)"
-        if REQUIRE_BROWSER:
-            pytest.fail(message)
-        pytest.skip(message)
-
+    _require_chromium()
     from hashi_plan.viz.meshcat_view import draw_frames
     from hashi_plan.viz.playback import open_viewer
 
@@ -202,10 +207,7 @@ def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
 
 def test_readme_figures_script_makes_both_pictures(tmp_path):
     """The README's pictures come from notebooks/readme_figures.py, not from hand."""
-    if CHROMIUM is None:
-        if REQUIRE_BROWSER:
-            pytest.fail("needs Debian's chromium")
-        pytest.skip("needs Debian's chromium")
+    _require_chromium()
     import importlib.util
     from pathlib import Path
 

@@ -86,24 +86,11 @@ def _play(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    import json
-    from pathlib import Path
-
-    from hashi_plan.errors import ConfigError
-    from hashi_plan.execute.log import SCHEMA as LOG_SCHEMA
-    from hashi_plan.execute.log import load_log
-    from hashi_plan.plan.schema import load_plan
     from hashi_plan.robot.model import load_robot
+    from hashi_plan.viz.playback import load_plan_or_log
     from hashi_plan.viz.plots import plot_plan, save_figure
 
-    try:
-        schema = json.loads(Path(args.file).read_text(encoding="utf-8")).get("schema")
-    except (OSError, json.JSONDecodeError, AttributeError) as err:
-        raise ConfigError(f"cannot read {args.file}: {err}") from err
-    if schema == LOG_SCHEMA:
-        log = load_log(args.file)
-        figure = plot_plan(log.plan, log, load_robot(args.profile))
-    else:
-        figure = plot_plan(load_plan(args.file))
-    print(f"wrote {save_figure(figure, args.output)}")
+    plan, log = load_plan_or_log(args.file)
+    robot = None if log is None else load_robot(args.profile)
+    print(f"wrote {save_figure(plot_plan(plan, log, robot), args.output)}")
     return 0

@@ -21,8 +21,9 @@ from hashi_plan.viz.frames import Frames, frames_from_log, frames_from_plan
 CAMERA_POSITION, CAMERA_TARGET = (0.26, -0.32, 0.26), (0.0, 0.0, 0.12)
 
 
-def load_frames(robot: Robot, path: str | Path, fps: float = 30.0) -> Frames:
-    """Frames of a plan file (``hashi-plan/1``) or an execution log (``hashi-log/1``).
+def load_plan_or_log(path: str | Path):
+    """``(plan, log)`` from a plan file (``hashi-plan/1``; ``log`` is ``None``) or an execution
+    log (``hashi-log/1``; ``plan`` is the one it ran).
 
     Raises:
         ConfigError: neither, or invalid.
@@ -37,12 +38,19 @@ def load_frames(robot: Robot, path: str | Path, fps: float = 30.0) -> Frames:
     except (OSError, json.JSONDecodeError, AttributeError) as err:
         raise ConfigError(f"cannot read {path} as a plan or an execution log: {err}") from err
     if schema == PLAN_SCHEMA:
-        return frames_from_plan(robot, load_plan(path), fps)
+        return load_plan(path), None
     if schema == LOG_SCHEMA:
-        return frames_from_log(robot, load_log(path), fps)
+        log = load_log(path)
+        return log.plan, log
     raise ConfigError(
         f"{path}: schema {schema!r} is neither {PLAN_SCHEMA!r} (a plan) nor {LOG_SCHEMA!r} (a log)"
     )
+
+
+def load_frames(robot: Robot, path: str | Path, fps: float = 30.0) -> Frames:
+    """Frames of a plan file or an execution log (see :func:`load_plan_or_log`)."""
+    plan, log = load_plan_or_log(path)
+    return frames_from_plan(robot, plan, fps) if log is None else frames_from_log(robot, log, fps)
 
 
 def open_viewer():
