@@ -61,8 +61,9 @@ def plan_roll(
         if axis == "z":
             for count in range(2, options.max_strokes + 1):  # the fewest strokes that work
                 try:
-                    _solve(build_roll(robot, item, grasp, angle / count, axis, options), options)
-                    return plan_strokes(robot, item, angle, count, grasp, options)
+                    probe = build_roll(robot, item, grasp, angle / count, axis, options)
+                    first = (probe, *_solve(probe, options))  # stroke 1, solved: reused
+                    return plan_strokes(robot, item, angle, count, grasp, options, first)
                 except PlanningError as failed:
                     tried.append(f"{count} strokes: {failed}")
         reach = reachable_angle(robot, item, grasp, axis, angle, options)

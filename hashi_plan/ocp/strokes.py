@@ -26,7 +26,13 @@ from hashi_plan.robot.model import Robot
 
 
 def plan_strokes(
-    robot: Robot, item: Item, angle: float, count: int, grasp: Plan, options: RollOptions
+    robot: Robot,
+    item: Item,
+    angle: float,
+    count: int,
+    grasp: Plan,
+    options: RollOptions,
+    first: tuple | None = None,
 ) -> Plan:
     """Several strokes about the gripper's z axis, putting the item down and grasping it again
     between them (the item stands on the support, so a turn about the vertical leaves it
@@ -36,6 +42,10 @@ def plan_strokes(
     along the line its contacts ended on; the put-down is that grasp reversed, then the sticks
     move freely to the next grasp's start, which grasps along the gripper's x axis again.
 
+    Args:
+        first: the first stroke's free problem already solved, ``(problem, values, info)``
+            (:func:`~hashi_plan.ocp.roll_solve.plan_roll` probes it), so it is not solved twice.
+
     Raises:
         PlanningError: a stroke, a regrasp or a move between strokes is infeasible.
     """
@@ -44,8 +54,11 @@ def plan_strokes(
     stroke = angle / count
     pieces = []
     for j in range(count):
-        free = build_roll(robot, item, grasp, stroke, "z", options)
-        values, info = _solve(free, options)
+        if j == 0 and first is not None:
+            free, values, info = first
+        else:
+            free = build_roll(robot, item, grasp, stroke, "z", options)
+            values, info = _solve(free, options)
         if j == count - 1:
             pieces.append(assemble_roll(robot, grasp, free, values, info))
             break
