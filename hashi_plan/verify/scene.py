@@ -165,7 +165,7 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
             across = sock_body.add_joint()
             across.name = f"s{stick}_sock_across"
             across.type = mujoco.mjtJoint.mjJNT_SLIDE
-            across.axis = _across_in_tip_frame(robot, plan, stick, slide.axis)
+            across.axis = _across_in_tip_frame(robot, plan, stick)
             across.stiffness = [k, 0.0, 0.0]
             across.damping = [2.0 * np.sqrt(k * sock_mass), 0.0, 0.0]
         sock = sock_body.add_geom()
@@ -243,8 +243,9 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
     return VerificationScene(model, (actuators[0], actuators[1]), (sensors[0], sensors[1]), "item")
 
 
-def _normal_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
-    """The plan's contact normal at the first touching knot, in the tip frame there."""
+def _touch_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> tuple[np.ndarray, np.ndarray]:
+    """At the first touching knot: the tip frame's rotation in the gripper frame, and the
+    plan's contact normal in the tip frame."""
     from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 
     k = int(np.argmax(plan.sticks[stick].contact_active))
@@ -253,19 +254,20 @@ def _normal_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
     r_gs = np.asarray(out[10])  # the tip frame has the sensor frame's orientation
     r_wg = Rotation.from_quat(plan.base_quaternion[k], scalar_first=True).as_matrix()
     normal = r_gs.T @ r_wg.T @ plan.sticks[stick].contact_normal[k]
-    return normal / np.linalg.norm(normal)
+    return r_gs, normal / np.linalg.norm(normal)
 
 
-def _across_in_tip_frame(robot: Robot, plan: Plan, stick: int, normal) -> np.ndarray:
-    """In the tip frame at the touch: the unit direction across the roll axis and ``normal``."""
-    from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+def _normal_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
+    """The plan's contact normal at the first touching knot, in the tip frame there."""
+    return _touch_in_tip_frame(robot, plan, stick)[1]
 
-    k = int(np.argmax(plan.sticks[stick].contact_active))
-    x = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])
-    out = stick_function(robot, stick)(x, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), np.zeros(3))
-    r_gs = np.asarray(out[10])
+
+def _across_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
+    """In the tip frame at the touch: the unit direction across the roll axis (gripper frame)
+    and the normal."""
+    r_gs, normal = _touch_in_tip_frame(robot, plan, stick)
     axis_in_tip = r_gs.T @ np.asarray(plan.options["roll"]["axis"])
-    across = np.cross(axis_in_tip, np.asarray(normal))
+    across = np.cross(axis_in_tip, normal)
     return across / np.linalg.norm(across)
 
 
