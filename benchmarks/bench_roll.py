@@ -15,10 +15,10 @@ Figures are medians over the repeats, wall clock on this machine.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
+from _timing import median_solve  # benchmarks/ is on sys.path when a script in it runs
 
 import hashi_plan
 from hashi_plan.errors import PlanningError
@@ -29,27 +29,11 @@ from hashi_plan.ocp.solve import plan_grasp
 
 
 def measure(robot, item, grasp, angle, axis, repeats):
-    options = RollOptions()
     start = time.perf_counter()
-    problem = build_roll(robot, item, grasp, angle, axis, options)
+    problem = build_roll(robot, item, grasp, angle, axis, RollOptions())
     build = time.perf_counter() - start
-    opti = problem.opti
-    opti.solver(
-        "ipopt",
-        {"expand": True, "print_time": False},
-        {"print_level": 0, "sb": "yes", "tol": 1e-8, "constr_viol_tol": 1e-10, "max_iter": 1000},
-    )
-    start = time.perf_counter()
-    solve = opti.to_function("roll", [opti.x], [opti.x])
-    setup = time.perf_counter() - start
-    x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        solve(x0)
-        times.append(time.perf_counter() - start)
-    status = solve.stats()["return_status"]
-    return build, setup, statistics.median(times), status
+    setup, cold, status = median_solve(problem.opti, repeats)
+    return build, setup, cold, status
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""``hashi-plan plan grasp|roll`` and ``hashi-plan check``: plan to a file, re-check a file."""
+"""``hashi-plan plan grasp|roll|flip`` and ``hashi-plan check``: plan to a file, re-check a file."""
 
 from __future__ import annotations
 
@@ -67,6 +67,22 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     roll.add_argument("-o", "--output", required=True, help="plan file to write")
     add_profile_option(roll)
     roll.set_defaults(func=_run_roll)
+
+    flip = kinds.add_parser(
+        "flip",
+        help="turn an item on the support upside down, and leave it there or hold it",
+        description="Grasp the item where it rests and turn it 180 degrees about its grasp "
+        "line while it rolls (round profiles) or pivots edge over edge (cornered ones) on the "
+        "support, the arm carrying the gripper along; then release it and back off (--end "
+        "place) or take it off the support and lift it (--end hold). An impossible flip exits "
+        "with status 2 and names the binding limit.",
+    )
+    flip.add_argument("--item", required=True, help="item name (scenarios/items/) or item file")
+    flip.add_argument("--end", choices=("place", "hold"), default="place", help="default place")
+    flip.add_argument("--duration", type=float, default=3.0, help="turn time [s] (default 3)")
+    flip.add_argument("-o", "--output", required=True, help="plan file to write")
+    add_profile_option(flip)
+    flip.set_defaults(func=_run_flip)
 
     check = subparsers.add_parser(
         "check",
@@ -141,6 +157,28 @@ def _run_roll(args: argparse.Namespace) -> int:
         f"{roll['solve_time_s'] * 1e3:.0f} ms"
     )
     print(f"  wrote {plan.save(args.output)}")
+    return 0
+
+
+def _run_flip(args: argparse.Namespace) -> int:
+    from hashi_plan.items import load_item
+    from hashi_plan.ocp.flip import FlipOptions
+    from hashi_plan.ocp.flip_solve import plan_flip
+    from hashi_plan.robot.model import load_robot
+
+    robot, item = load_robot(args.profile), load_item(args.item)
+    plan = plan_flip(robot, item, FlipOptions(end=args.end, duration=args.duration))
+    flip = plan.solver["flip"]
+    shift = plan.object_position[-1] - plan.object_position[0]
+    print(
+        f"planned flip of {item.name} ({args.end}): {plan.knots} knots over {plan.t[-1]:.2f} s; "
+        f"ipopt {flip['status']} in {flip['iterations']} iterations, "
+        f"{flip['solve_time_s'] * 1e3:.0f} ms"
+    )
+    print(
+        f"  the item ends {np.linalg.norm(shift[:2]) * 1e3:.0f} mm from where it lay, "
+        f"{shift[2] * 1e3:+.0f} mm in height; wrote {plan.save(args.output)}"
+    )
     return 0
 
 

@@ -22,16 +22,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     verify.add_argument(
         "--position-tolerance",
         type=float,
-        default=5.0,
         metavar="MM",
-        help="final position error allowed [mm] (default 5)",
+        help="final position error allowed [mm] (default 10 for a flip, else 5)",
     )
     verify.add_argument(
         "--orientation-tolerance",
         type=float,
-        default=10.0,
         metavar="DEG",
-        help="final orientation error allowed [deg] (default 10)",
+        help="final orientation error allowed [deg] (default 20 for a flip, else 10)",
     )
     add_profile_option(verify)
     verify.set_defaults(func=_run)
@@ -50,8 +48,12 @@ def _run(args: argparse.Namespace) -> int:
             f"pass --profile {plan.geometry.get('profile')}"
         )
     options = VerifyOptions(
-        position_tolerance=args.position_tolerance * 1e-3,
-        orientation_tolerance=np.radians(args.orientation_tolerance),
+        position_tolerance=None
+        if args.position_tolerance is None
+        else args.position_tolerance * 1e-3,
+        orientation_tolerance=(
+            None if args.orientation_tolerance is None else np.radians(args.orientation_tolerance)
+        ),
     )
     result = verify_plan(load_robot(args.profile), plan, options)
     force, torque = result.wrench_limits

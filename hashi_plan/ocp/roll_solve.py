@@ -8,7 +8,6 @@ the same problem for the largest turn.
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import casadi as ca
@@ -17,6 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
+from hashi_plan.ocp.nlp import solve_ipopt
 from hashi_plan.ocp.roll import (
     RollOptions,
     RollProblem,
@@ -123,32 +123,8 @@ def reachable_angle(
 
 
 def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
-    """Solve with IPOPT; if that fails, once more without IPOPT's gradient-based scaling.
-
-    Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
-    scaling with an error in the step computation or at the iteration limit, and solve
-    unscaled; others need the scaling. Both attempts start from the same initial guess.
-    """
-    opti = problem.opti
-    base = {
-        "print_level": 0,
-        "sb": "yes",
-        "max_iter": options.max_iterations,
-        "constr_viol_tol": 1e-10,
-        "tol": 1e-8,
-    }
-    start = time.perf_counter()
-    statuses = []
-    for extra in ({}, {"nlp_scaling_method": "none"}):
-        opti.solver("ipopt", {"expand": True, "print_time": False}, {**base, **extra})
-        try:
-            solution = opti.solve()
-            break
-        except RuntimeError:
-            statuses.append(str(opti.stats().get("return_status", "unknown")))
-    else:
-        status = statuses[-1]
-        raise PlanningError(f"ipopt status {statuses[0]!r}, and {status!r} unscaled", status=status)
+    """Solve (:func:`hashi_plan.ocp.nlp.solve_ipopt`) and read the variables out."""
+    solution, info = solve_ipopt(problem.opti, options.max_iterations)
     value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
     values = {
         "x": np.array([value(x).ravel() for x in problem.x]),
@@ -156,13 +132,6 @@ def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
         "centre": np.array([value(p).ravel() for p in problem.centre]),
         "coords": [np.array([value(c[i]).ravel() for c in problem.coords]) for i in (0, 1)],
         "force": [np.array([value(f[i]).ravel() for f in problem.force]) for i in (0, 1)],
-    }
-    stats = solution.stats()
-    info = {
-        "name": "ipopt",
-        "status": str(stats.get("return_status", "success")),
-        "iterations": int(stats.get("iter_count", -1)),
-        "solve_time_s": time.perf_counter() - start,
     }
     return values, info
 
@@ -288,6 +257,8 @@ def assemble_roll(
             [grasp.object_angular_acceleration, world(np.outer(spin, a))]
         ),
         support_force=np.concatenate([grasp.support_force, np.zeros((n, 3))]),
+        support_point=None,  # the default: the grasp's, and none carried while rolling
+        base_acceleration=None,
         sticks=(sticks[0], sticks[1]),
         solver={
             **{k: v for k, v in grasp.solver.items() if not k.startswith("nlp_")},

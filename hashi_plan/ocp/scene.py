@@ -118,6 +118,7 @@ def make_scene(
     motion_dt: float,
     segments: tuple[Segment, ...],
     grasp_yaw: float = 0.0,
+    line_offset: float = 0.0,
 ) -> Scene:
     """Place the item, the contacts and the gripper; lay out the knots.
 
@@ -137,18 +138,21 @@ def make_scene(
         grasp_yaw: yaw of the grasp line about the world z axis [rad]: the contacts are where
             the horizontal line at this yaw through the grasp centre leaves the item (0: the
             gripper's x axis, between the pivots).
+        line_offset: the grasp line's horizontal offset from the centre of mass, across the
+            line [m] (a flip grasps a long item off its centre).
     """
     rot_item = Rotation.from_euler("z", item_yaw).as_matrix()
     com_world = np.array([0.0, 0.0, support_height + 0.5 * item.dimensions[2]])
     # Raise the grasp line only if the tip spheres would touch the support.
     lowest = support_height + sock_radius + support_clearance
-    centre_world = com_world + [0.0, 0.0, max(0.0, lowest - com_world[2])]
+    line = np.array([np.cos(grasp_yaw), np.sin(grasp_yaw), 0.0])
+    across = np.array([-line[1], line[0], 0.0])
+    centre_world = com_world + [0.0, 0.0, max(0.0, lowest - com_world[2])] + line_offset * across
     base_position = centre_world - GRIPPER_DOWN @ tcp_in_gripper
     r_gi = GRIPPER_DOWN.T @ rot_item
     com_g = GRIPPER_DOWN.T @ (com_world - base_position)
     centre_item = rot_item.T @ (centre_world - com_world)
     contacts = []
-    line = np.array([np.cos(grasp_yaw), np.sin(grasp_yaw), 0.0])
     for side in (-1.0, 1.0):
         direction_item = rot_item.T @ (side * line)
         point_item, outward_item = item.surface_point(direction_item, origin=centre_item)

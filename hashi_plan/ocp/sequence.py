@@ -48,6 +48,8 @@ def reverse_grasp(plan: Plan) -> Plan:
         object_angular_velocity=-flip(plan.object_angular_velocity),
         object_angular_acceleration=flip(plan.object_angular_acceleration),
         support_force=flip(plan.support_force),
+        support_point=None if plan.support_point is None else flip(plan.support_point),
+        base_acceleration=None if plan.base_acceleration is None else flip(plan.base_acceleration),
         sticks=sticks,
     )
 
@@ -61,6 +63,26 @@ def transit(robot: Robot, before: Plan, after: Plan, item: Item, dt: float = 0.0
     """
     start = np.stack([s.joints[-1] for s in before.sticks])
     goal = np.stack([s.joints[0] for s in after.sticks])
+    return free_motion(robot, start, goal, after, 0, item, dt, "transit")
+
+
+def free_motion(
+    robot: Robot,
+    start: np.ndarray,
+    goal: np.ndarray,
+    template: Plan,
+    at: int,
+    item: Item,
+    dt: float = 0.05,
+    phase: str = "transit",
+) -> Plan:
+    """Move the sticks, touching nothing, from joints ``start`` to ``goal`` (``(2, 3)``) in
+    minimum-jerk joint motion at 80 % of the servos' speeds at most, with the base, the item
+    (resting) and the contact normals of ``template``'s knot ``at``.
+
+    Raises:
+        PlanningError: a sock would pass through the item on the way.
+    """
     g = robot.geometry
     speeds = np.array([g.platform_speed, g.horn_servo_speed, g.horn_servo_speed]) * 0.8
     duration = max(0.3, 1.875 * float(np.max(np.abs(goal - start) / speeds)) * 1.05)
@@ -68,15 +90,15 @@ def transit(robot: Robot, before: Plan, after: Plan, item: Item, dt: float = 0.0
     tau = np.linspace(0.0, 1.0, n + 1)
     ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
     joints = start[None] + ramp[:, None, None] * (goal - start)[None]
-    r_wg = Rotation.from_quat(after.base_quaternion[0], scalar_first=True).as_matrix()
-    base = after.base_position[0]
-    centre = after.object_position[0]
-    r_wi = Rotation.from_quat(after.object_quaternion[0], scalar_first=True).as_matrix()
+    r_wg = Rotation.from_quat(template.base_quaternion[at], scalar_first=True).as_matrix()
+    base = template.base_position[at]
+    centre = template.object_position[at]
+    r_wi = Rotation.from_quat(template.object_quaternion[at], scalar_first=True).as_matrix()
     gravity_g = r_wg.T @ GRAVITY
     sticks = []
     for k in (0, 1):
         fn = stick_function(robot, k)
-        normal = after.sticks[k].contact_normal[0]
+        normal = template.sticks[k].contact_normal[at]
         rows = {"tip": [], "origin": [], "quat": [], "wrench": []}
         for q in joints[:, k]:
             x = tree_coordinates(robot, k, q)
@@ -86,7 +108,7 @@ def transit(robot: Robot, before: Plan, after: Plan, item: Item, dt: float = 0.0
             nearest = r_wi.T @ (tip - centre) + g.sock_radius * inward / np.linalg.norm(inward)
             if item.contains(nearest):
                 raise PlanningError(
-                    f"the move between strokes would push stick {k}'s sock into the {item.name}",
+                    f"the free move ({phase}) would push stick {k}'s sock into the {item.name}",
                     limit="clearance",
                 )
             rows["tip"].append(tip)
@@ -95,14 +117,15 @@ def transit(robot: Robot, before: Plan, after: Plan, item: Item, dt: float = 0.0
             rows["quat"].append(rotation.as_quat(scalar_first=True))
             rows["wrench"].append(np.asarray(out[3]).ravel())
         count = len(tau)
+        old = template.sticks[k]
         sticks.append(
             StickTrajectory(
                 joints=joints[:, k].copy(),
                 ticks=robot.joints_to_ticks(k, joints[:, k]),
                 tip=np.array(rows["tip"]),
                 contact_active=np.zeros(count, bool),
-                contact_point=np.tile(after.sticks[k].contact_point[0], (count, 1)),
-                contact_surface_point=np.tile(after.sticks[k].contact_surface_point[0], (count, 1)),
+                contact_point=np.tile(old.contact_point[at], (count, 1)),
+                contact_surface_point=np.tile(old.contact_surface_point[at], (count, 1)),
                 contact_normal=np.tile(normal, (count, 1)),
                 contact_force=np.zeros((count, 3)),
                 contact_torsion=np.zeros(count),
@@ -114,19 +137,21 @@ def transit(robot: Robot, before: Plan, after: Plan, item: Item, dt: float = 0.0
     count = len(tau)
     still = np.zeros((count, 3))
     return replace(
-        after,
-        kind="transit",
+        template,
+        kind=phase,
         t=tau * n * dt,
-        phases=("transit",) * count,
+        phases=(phase,) * count,
         base_position=np.tile(base, (count, 1)),
-        base_quaternion=np.tile(after.base_quaternion[0], (count, 1)),
+        base_quaternion=np.tile(template.base_quaternion[at], (count, 1)),
         object_position=np.tile(centre, (count, 1)),
-        object_quaternion=np.tile(after.object_quaternion[0], (count, 1)),
+        object_quaternion=np.tile(template.object_quaternion[at], (count, 1)),
         object_velocity=still,
         object_acceleration=still.copy(),
         object_angular_velocity=still.copy(),
         object_angular_acceleration=still.copy(),
         support_force=np.tile(-item.mass * GRAVITY, (count, 1)),
+        support_point=np.tile(template.support_points[at], (count, 1)),
+        base_acceleration=None if template.base_acceleration is None else still.copy(),
         sticks=(sticks[0], sticks[1]),
     )
 
@@ -152,6 +177,10 @@ def concatenate(plans: list[Plan], kind: str) -> Plan:
     )
     for name in arrays:
         out[name] = [getattr(first, name)]
+    points = any(p.support_point is not None for p in plans)
+    out["support_point"] = [first.support_points]
+    accelerations = any(p.base_acceleration is not None for p in plans)
+    out["base_acceleration"] = [_base_acceleration(first)]
     sticks = [{n: [getattr(s, n)] for n in s.__dataclass_fields__} for s in first.sticks]
     end = first.t[-1]
     for plan in plans[1:]:
@@ -165,6 +194,8 @@ def concatenate(plans: list[Plan], kind: str) -> Plan:
         out["phases"] += list(plan.phases[1:])
         for name in arrays:
             out[name].append(getattr(plan, name)[1:])
+        out["support_point"].append(plan.support_points[1:])
+        out["base_acceleration"].append(_base_acceleration(plan)[1:])
         for k in (0, 1):
             for n in sticks[k]:
                 sticks[k][n].append(getattr(plan.sticks[k], n)[1:])
@@ -175,7 +206,20 @@ def concatenate(plans: list[Plan], kind: str) -> Plan:
         t=np.concatenate(out["t"]),
         phases=tuple(out["phases"]),
         **{name: np.concatenate(out[name]) for name in arrays},
+        support_point=np.concatenate(out["support_point"]) if points else None,
+        base_acceleration=np.concatenate(out["base_acceleration"]) if accelerations else None,
         sticks=tuple(
             StickTrajectory(**{n: np.concatenate(v) for n, v in s.items()}) for s in sticks
         ),
     )
+
+
+def _base_acceleration(plan: Plan) -> np.ndarray:
+    """The gripper's acceleration [m/s^2]: stored, or as the plan file's default implies (the
+    item's, except where the item moves in a gripper at rest)."""
+    from hashi_plan.plan.check import IN_HAND
+
+    if plan.base_acceleration is not None:
+        return plan.base_acceleration
+    in_hand = np.array([p in IN_HAND for p in plan.phases])
+    return np.where(in_hand[:, None], 0.0, plan.object_acceleration)

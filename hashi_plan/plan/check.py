@@ -11,7 +11,10 @@ stored trajectories (world frame):
 - contact: inactive contacts carry no force; on active ones the commanded tip, bent back by the
   rod (``f_n / tip_stiffness``), touches the contact point, which is the surface point dented
   by ``f_n / contact_stiffness``; friction cones with margin; damage force;
-- support: a cone while it carries the item, zero from the lift on;
+- torsion: within the static soft-finger cone, or, where a flip spins the item against the
+  sock, the sliding friction moment :math:`-\\mu_t f_n\\,\\mathrm{sign}(\\omega\\cdot n)`;
+- support: a cone while it carries the item, zero from the lift on, acting at
+  ``support_point``;
 - item Newton-Euler: ``m (a - g) = sum f`` and
   ``sum (p - c) x f + tau n = I_w alpha + omega x I_w omega``;
 - sensor wrench: recomputed from the contact force, the sensor pose and the rod's apparent
@@ -32,6 +35,8 @@ from hashi_plan.plan.schema import Plan
 #: rates and servo torques, which the file only gives through finite differences and the
 #: tip-point Jacobian.
 TOL = {"position": 1e-6, "force": 1e-6, "torque": 1e-7, "rate": 0.03, "servo_torque": 0.05}
+#: Phases in which the item moves in a gripper at rest.
+IN_HAND = ("roll", "flip", "release", "pick")
 
 
 def stick_kinematics_from_plan(plan: Plan, stick: int) -> StickKinematics:
@@ -67,11 +72,15 @@ def check_plan(plan: Plan) -> list[str]:
     gravity = np.asarray(lim["gravity"])
     g_eff = gravity - plan.object_acceleration  # apparent gravity, world
     # The rods' apparent gravity is the gripper's: the item's while it moves with the gripper,
-    # plain gravity while it rolls in a gripper at rest (checked below).
-    rolling = np.array([p == "roll" for p in plan.phases])
+    # plain gravity while the item moves in a gripper at rest (checked below).
+    rolling = np.array([p in IN_HAND for p in plan.phases])
     rod_g = np.where(rolling[:, None], gravity, g_eff)
+    if plan.base_acceleration is not None:  # the file says how the gripper moves
+        rod_g = gravity - plan.base_acceleration
     mu = item["friction"] / lim["friction_margin"]
     mu_t = item["torsional_friction"] / lim["friction_margin"]
+    omega = plan.object_angular_velocity
+    flipping = np.array([p == "flip" for p in plan.phases])
     mu_s = item["support_friction"] / lim["friction_margin"]
     dt = np.diff(plan.t)
 
@@ -81,14 +90,14 @@ def check_plan(plan: Plan) -> list[str]:
             k = int(np.unravel_index(np.argmax(excess), excess.shape)[0])
             out.append(f"{name} exceeded by {np.max(excess):.3g} at t = {plan.t[k]:.3f} s")
 
-    if np.any(rolling):
-        still = np.linalg.norm(plan.base_position[rolling] - plan.base_position[rolling][0], axis=1)
+    strokes = np.array([p == "roll" for p in plan.phases])
+    if np.any(strokes) and plan.base_acceleration is None:
+        still = np.linalg.norm(plan.base_position[strokes] - plan.base_position[strokes][0], axis=1)
         report("base at rest while rolling", still, TOL["position"])
 
     total_force = plan.support_force.copy()
     c = plan.object_position
-    below = np.array([0.0, 0.0, -0.5 * item["dimensions"][2]])
-    total_moment = np.cross(np.broadcast_to(below, c.shape), plan.support_force)
+    total_moment = np.cross(plan.support_points - c, plan.support_force)
     for index, stick in enumerate(plan.sticks):
         kin = stick_kinematics_from_plan(plan, index)
         geom = geo["sticks"][index]
@@ -164,9 +173,19 @@ def check_plan(plan: Plan) -> list[str]:
         )
         report(f"stick {index} normal force >= 0", np.where(active, -fn, 0.0), TOL["force"])
         report(f"stick {index} friction cone", np.where(active, ft - mu * fn, 0.0), TOL["force"])
+        # a sock the item spins against slides in torsion: the moment is the sliding
+        # friction's, against the spin; otherwise within the static cone (with margin)
+        spin = np.einsum("ki,ki->k", omega, n)
+        sliding = active & flipping & (np.abs(spin) > 1e-12)
+        kinetic = -np.sign(spin) * item["torsional_friction"] * fn
         report(
             f"stick {index} torsional friction",
-            np.where(active, np.abs(stick.contact_torsion) - mu_t * fn, 0.0),
+            np.where(active & ~sliding, np.abs(stick.contact_torsion) - mu_t * fn, 0.0),
+            TOL["torque"],
+        )
+        report(
+            f"stick {index} sliding torsion",
+            np.where(sliding, np.abs(stick.contact_torsion - kinetic), 0.0),
             TOL["torque"],
         )
         report(f"stick {index} damage force", fn - item["damage_force"], TOL["force"])

@@ -5,11 +5,14 @@ Top-level keys (arrays have K rows, one per time point):
 - ``schema`` ``"hashi-plan/1"``; ``kind`` (``"grasp"``, ...); ``frame`` (a reminder: world, z up).
 - ``t`` [s]; ``phases`` (phase name per time point).
 - ``base``: ``position`` [m], ``quaternion_wxyz`` — the gripper frame (top of the base plate, z
-  toward the tips) in the world.
+  toward the tips) in the world — and, optionally, ``acceleration`` [m/s^2] (by default the
+  item's: it moves with the gripper, or the gripper is at rest while it moves in the hand).
 - ``object``: ``position`` [m] and ``quaternion_wxyz`` of the item's centre of mass frame, its
   ``velocity`` [m/s], ``acceleration`` [m/s^2], ``angular_velocity`` [rad/s] and
   ``angular_acceleration`` [rad/s^2] (world).
-- ``support_force``: force of the support on the item [N] (world).
+- ``support_force``: force of the support on the item [N] (world); ``support_point``: where
+  it acts [m] (world; optional, by default the point half the item's height below its centre,
+  as for an item resting upright).
 - ``sticks``: two entries, each with ``joints`` {``platform`` [m], ``pitch``, ``yaw`` [rad]} (the
   commanded joint values), ``ticks`` {``linear``, ``pitch``, ``yaw``}, ``tip`` [m] (sock sphere
   centre, commanded: rigid kinematics), ``contact`` {``active``, ``point`` (where the force acts
@@ -105,11 +108,30 @@ class Plan:
     limits: dict[str, Any]
     solver: dict[str, Any]
     options: dict[str, Any]
+    support_point: NDArray[np.float64] | None = None
+    base_acceleration: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("support_point", "base_acceleration"):
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != (len(self.t), 3):
+                raise PlanFileError(
+                    f"{name} has shape {np.shape(value)}, expected {(len(self.t), 3)}"
+                )
 
     @property
     def knots(self) -> int:
         """Number of time points K."""
         return len(self.t)
+
+    @property
+    def support_points(self) -> NDArray[np.float64]:
+        """Where the support force acts, world [m], ``(K, 3)``: the stored points, or half
+        the item's height below its centre (an item resting upright)."""
+        if self.support_point is not None:
+            return self.support_point
+        below = np.array([0.0, 0.0, 0.5 * self.item["dimensions"][2]])
+        return self.object_position - below
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of the plan."""
@@ -144,6 +166,11 @@ class Plan:
             "base": {
                 "position": self.base_position.tolist(),
                 "quaternion_wxyz": self.base_quaternion.tolist(),
+                **(
+                    {}
+                    if self.base_acceleration is None
+                    else {"acceleration": self.base_acceleration.tolist()}
+                ),
             },
             "object": {
                 "position": self.object_position.tolist(),
@@ -154,6 +181,7 @@ class Plan:
                 "angular_acceleration": self.object_angular_acceleration.tolist(),
             },
             "support_force": self.support_force.tolist(),
+            "support_point": self.support_points.tolist(),
             "sticks": sticks,
             "geometry": self.geometry,
             "item": self.item,
@@ -236,6 +264,12 @@ def plan_from_dict(doc: dict[str, Any], where: str = "plan") -> Plan:
         object_angular_velocity=get(("object", "angular_velocity"), 3),
         object_angular_acceleration=get(("object", "angular_acceleration"), 3),
         support_force=get(("support_force",), 3),
+        support_point=get(("support_point",), 3) if "support_point" in doc else None,
+        base_acceleration=(
+            get(("base", "acceleration"), 3)
+            if isinstance(doc.get("base"), dict) and "acceleration" in doc["base"]
+            else None
+        ),
         sticks=(sticks[0], sticks[1]),
         geometry=doc["geometry"],
         item=doc["item"],

@@ -30,8 +30,10 @@ class VerifyOptions:
         settle_before: simulated time before the plan starts, item resting [s].
         settle_after: simulated time after the plan ends, commands held [s].
         drop_distance: the item counts as dropped once this far from its planned position [m].
-        position_tolerance: final position error allowed [m].
-        orientation_tolerance: final orientation error allowed [rad].
+        position_tolerance: final position error allowed [m]; ``None``: by the plan's kind,
+            10 mm for a flip, else 5 mm.
+        orientation_tolerance: final orientation error allowed [rad]; ``None``: 20 degrees
+            for a flip, else 10 degrees.
         sensor_filter: window of the moving average applied to the simulated F/T readings before
             the limit check [s] (the contact solver's single-step spikes are not loads).
         servo: the simulated servos and mechanism.
@@ -41,8 +43,8 @@ class VerifyOptions:
     settle_before: float = 0.2
     settle_after: float = 0.3
     drop_distance: float = 0.02
-    position_tolerance: float = 0.005
-    orientation_tolerance: float = np.radians(10.0)
+    position_tolerance: float | None = None
+    orientation_tolerance: float | None = None
     sensor_filter: float = 0.01
     servo: ServoModel = field(default_factory=ServoModel)
 
@@ -109,6 +111,12 @@ def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) 
     from hashi_plan.execute.stream import build_stream
 
     options = options or VerifyOptions()
+    flip = plan.kind == "flip"
+    if options.position_tolerance is None:
+        options = dataclasses.replace(options, position_tolerance=0.010 if flip else 0.005)
+    if options.orientation_tolerance is None:
+        tolerance = np.radians(20.0 if flip else 10.0)
+        options = dataclasses.replace(options, orientation_tolerance=tolerance)
     run = execute_stream_sim(
         robot,
         plan,

@@ -1,0 +1,60 @@
+"""Solve times of the flip problem (IPOPT), with its build and setup.
+
+Run: ``python benchmarks/bench_flip.py [--repeats 5] [--item sushi_roll]``.
+
+For each ending (``place``: released on the support; ``hold``: lifted by the arm) the flip is
+laid out once (:func:`hashi_plan.ocp.flip_setup.flip_setup`), the NLP built
+(:func:`hashi_plan.ocp.flip.build_flip`), the solver set up (the SX expansion and its
+derivatives), then solved repeatedly from the planner's initial guess. The issue's target is
+1 s. ``plan`` is the whole :func:`~hashi_plan.ocp.flip_solve.plan_flip` call, once: setup,
+build, solve, assembly, the approach and retreat moves and the independent re-check. FATROP
+is not run: the flip problem is not laid out in the stage order its structure detection needs
+(each stage's states, then its gap rows, as the grasp problem is).
+
+Figures are medians over the repeats, wall clock on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from _timing import median_solve  # benchmarks/ is on sys.path when a script in it runs
+
+import hashi_plan
+from hashi_plan.items import load_item
+from hashi_plan.ocp.flip import FlipOptions, build_flip
+from hashi_plan.ocp.flip_setup import flip_setup
+from hashi_plan.ocp.flip_solve import plan_flip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--item", default="sushi_roll")
+    args = parser.parse_args()
+    robot = hashi_plan.load_robot()
+    item = load_item(args.item)
+    print(f"flip of {item.name}, IPOPT, medians of {args.repeats} (target 1 s)")
+    for end in ("place", "hold"):
+        options = FlipOptions(end=end)
+        start = time.perf_counter()
+        setup = flip_setup(robot, item, options)
+        laid = time.perf_counter() - start
+        start = time.perf_counter()
+        problem = build_flip(robot, item, setup.start, setup.track, options)
+        build = time.perf_counter() - start
+        solver_setup, solve, status = median_solve(problem.opti, args.repeats)
+        start = time.perf_counter()
+        plan_flip(robot, item, options)
+        whole = time.perf_counter() - start
+        print(
+            f"  {end:5s}: {len(setup.track.times)} knots, {problem.opti.nx} variables, "
+            f"{problem.opti.ng} constraints; layout {laid * 1e3:.0f} ms, build "
+            f"{build * 1e3:.0f} ms, setup {solver_setup * 1e3:.0f} ms, solve "
+            f"{solve * 1e3:.0f} ms ({status}); plan_flip {whole * 1e3:.0f} ms"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,244 @@
+"""``plan_flip``: turn an item resting on the support upside down, and leave it or hold it.
+
+Strategies a flip can take, and which one is planned:
+
+- **turn it on the support about the grasp line** (planned; :mod:`hashi_plan.ocp.flip`): pinch
+  the item on a line along the gripper's x axis and turn it 180 degrees about that line while
+  it rolls or pivots on the support (:mod:`hashi_plan.ocp.tumble`); the arm carries the gripper
+  along with the line, so the sticks only squeeze. A round profile (a cylinder pinched by its
+  ends, a sphere) rolls, pinched on its axis. A cornered one (a slice, a box) pivots over one
+  edge until it stands on its end, then over the next: pushed at its centre it would slide
+  before it tipped, so the line is set off toward the end that rises, and lifts it. Contact
+  modes: approach, close, squeeze (item resting); turn (socks sticking and spinning about their
+  normals, the support sticking at a moving point or edge); then release and back off (place),
+  or unload the support and lift with the arm (hold).
+- successive roll strokes about the gripper's y axis with regrasps in between: a y stroke
+  leaves the contacts on a line tilted in the vertical plane, and the regrasp of a tilted line
+  on the support runs the lower sock into the support for all but small strokes. Not planned.
+- pivoting under gravity about a grasp line off the centre of mass, in the air: a pendulum
+  braked only by the socks' torsional friction, which position-controlled sticks cannot meter
+  open-loop (and which needs more squeeze than the damage limits allow). Not planned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import casadi as ca
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import LimitError, PlanningError
+from hashi_plan.items import Item
+from hashi_plan.ocp.assemble import _item_dict, plan_geometry, plan_limits
+from hashi_plan.ocp.flip import FlipOptions, FlipProblem, build_flip
+from hashi_plan.ocp.flip_setup import FlipSetup, contact_joints, flip_setup
+from hashi_plan.ocp.grasp import SENSOR_TORQUE_LIMIT
+from hashi_plan.ocp.nlp import solve_ipopt
+from hashi_plan.ocp.sequence import concatenate, free_motion
+from hashi_plan.ocp.stick_model import stick_function
+from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.robot.model import Robot
+
+
+def plan_flip(robot: Robot, item: Item, options: FlipOptions | None = None) -> Plan:
+    """Grasp ``item`` where it rests, turn it over on the support (see the module docstring)
+    and release it there or lift it, as ``options.end`` asks.
+
+    Raises:
+        InputError: a bad option (the message lists the valid choices).
+        PlanningError: the item's axes or thickness do not suit the strategy, a stick cannot
+            reach, or no flip satisfies the limits (the message names the binding limit and by
+            how much).
+    """
+    from hashi_plan.plan.check import check_plan
+
+    options = options or FlipOptions()
+    setup = flip_setup(robot, item, options)
+    problem = build_flip(robot, item, setup.start, setup.track, options)
+    try:
+        solution, info = solve_ipopt(problem.opti, options.max_iterations)
+    except PlanningError as err:
+        raise _diagnosis(robot, item, setup, options, err) from err
+    turn = assemble_flip(robot, item, setup, problem, solution, info, options)
+    pieces = []
+    for phase, frm, to in (("approach", "open", "pre"), ("close", "pre", "touch")):
+        joints = [
+            np.stack([contact_joints(robot, setup.scene, k, where) for k in (0, 1)])
+            for where in (frm, to)
+        ]
+        pieces.append(free_motion(robot, *joints, turn, 0, item, phase=phase))
+    pieces.append(turn)
+    if options.end == "place":
+        pieces.append(_retreat(robot, item, turn, options))
+    plan = concatenate(pieces, kind="flip")
+    violations = check_plan(plan)
+    if violations:
+        raise PlanningError(
+            "the solver returned a flip that violates limits: " + "; ".join(violations[:5]),
+            status=info["status"],
+        )
+    return plan
+
+
+def _diagnosis(
+    robot: Robot, item: Item, setup: FlipSetup, options: FlipOptions, err: PlanningError
+) -> PlanningError:
+    """Why no flip exists: the elastic problem's largest slack names the limit that binds and
+    by how much (or, if even that fails, the solver's status)."""
+    mu = {
+        "support friction": item.support_friction / options.grasp.friction_margin,
+        "sock friction": item.friction / options.grasp.friction_margin,
+        "damage force": item.damage_force,
+        "sensor torque": SENSOR_TORQUE_LIMIT,
+    }
+    unit = {"damage force": " N", "sensor torque": " N m"}
+    try:
+        elastic = build_flip(robot, item, setup.start, setup.track, options, elastic=True)
+        solution, _ = solve_ipopt(elastic.opti, options.max_iterations)
+    except PlanningError:
+        return PlanningError(
+            f"no flip of the {item.name} within the limits: {err}", limit="flip", status=err.status
+        )
+    excess = {name: float(solution.value(v)) for name, v in elastic.slack.items()}
+    name = max(excess, key=lambda n: excess[n] / mu[n])
+    if excess[name] <= 1e-6 * mu[name]:
+        return PlanningError(
+            f"no flip of the {item.name}: the solver failed ({err}) though the limits allow one",
+            limit="flip",
+            status=err.status,
+        )
+    needed, allowed = mu[name] + excess[name], mu[name]
+    what = {
+        "support friction": "the support's friction coefficient (with margin)",
+        "sock friction": "the socks' friction coefficient (with margin)",
+        "damage force": "a squeeze",
+        "sensor torque": "a sensor torque",
+    }[name]
+    return PlanningError(
+        f"no flip of the {item.name} by turning it on the support about its grasp line: it needs "
+        f"{what} of {needed:.3g}{unit.get(name, '')}; the limit is {allowed:.3g}"
+        f"{unit.get(name, '')}",
+        limit=name,
+        needed=needed,
+        allowed=allowed,
+        status=err.status,
+    )
+
+
+def assemble_flip(
+    robot: Robot,
+    item: Item,
+    setup: FlipSetup,
+    problem: FlipProblem,
+    solution: ca.OptiSol,
+    info: dict,
+    options: FlipOptions,
+) -> Plan:
+    """The squeeze, the turn and its ending as a plan, every quantity in the world frame."""
+    track = problem.track
+    value = lambda v: np.asarray(solution.value(v), dtype=float).ravel()  # noqa: E731
+    n = len(track.times)
+    r_wg = track.base_rotation[0]
+    to_w = lambda k, v: track.base_position[k] + r_wg @ v  # noqa: E731
+    compliance = 1.0 / item.contact_stiffness
+    sticks = []
+    for i in (0, 1):
+        fn_stick = stick_function(robot, i)
+        rows: dict[str, list] = {key: [] for key in ("joints", "tip", "point", "surface")}
+        rows.update({key: [] for key in ("normal", "force", "torsion", "origin", "quat", "wrench")})
+        normal_item = -item.normal_at(problem.points[i])
+        for k in range(n):
+            x, f = value(problem.x[k])[3 * i : 3 * i + 3], value(problem.force[k][i])
+            tau = float(value(problem.torsion[k][i])[0])
+            normal = track.rotation[k] @ normal_item
+            surface = track.centre[k] + track.rotation[k] @ problem.points[i]
+            fn = float(f @ normal)
+            out = fn_stick(x, np.zeros(3), f, tau, normal, track.gravity[k])
+            tip, wrench, angles, origin = (np.asarray(out[j]).ravel() for j in (0, 3, 4, 11))
+            rows["joints"].append([x[0], *angles])
+            rows["tip"].append(to_w(k, tip))
+            rows["surface"].append(to_w(k, surface))
+            rows["point"].append(to_w(k, surface + fn * compliance * normal))
+            rows["normal"].append(r_wg @ normal)
+            rows["force"].append(r_wg @ f)
+            rows["torsion"].append(tau)
+            rows["origin"].append(to_w(k, origin))
+            rotation = Rotation.from_matrix(r_wg @ np.asarray(out[10]))
+            rows["quat"].append(rotation.as_quat(scalar_first=True))
+            rows["wrench"].append(wrench)
+        joints = np.array(rows["joints"])
+        sticks.append(
+            StickTrajectory(
+                joints=joints,
+                ticks=robot.joints_to_ticks(i, joints),
+                tip=np.array(rows["tip"]),
+                contact_active=np.ones(n, bool),
+                contact_point=np.array(rows["point"]),
+                contact_surface_point=np.array(rows["surface"]),
+                contact_normal=np.array(rows["normal"]),
+                contact_force=np.array(rows["force"]),
+                contact_torsion=np.array(rows["torsion"]),
+                sensor_origin=np.array(rows["origin"]),
+                sensor_quaternion=np.array(rows["quat"]),
+                sensor_wrench=np.array(rows["wrench"]),
+            )
+        )
+    world = lambda v: np.asarray(v) @ r_wg.T  # noqa: E731
+    where = []
+    for k in range(n):
+        ends = track.support[k]
+        if np.all(np.isfinite(ends)):
+            lam = float(value(problem.where[k])[0])
+            where.append(to_w(k, ends[0] + lam * (ends[1] - ends[0])))
+        else:
+            where.append(to_w(k, track.centre[k]))  # carries no force
+    base_quaternion = Rotation.from_matrix(r_wg).as_quat(scalar_first=True)
+    quats = Rotation.from_matrix(np.einsum("ij,kjl->kil", r_wg, track.rotation))
+    return Plan(
+        kind="flip",
+        t=track.times.copy(),
+        phases=track.phases,
+        base_position=track.base_position.copy(),
+        base_quaternion=np.tile(base_quaternion, (n, 1)),
+        object_position=np.array([to_w(k, track.centre[k]) for k in range(n)]),
+        object_quaternion=quats.as_quat(scalar_first=True),
+        object_velocity=world(track.velocity) + track.base_velocity,
+        object_acceleration=world(track.acceleration) + track.base_acceleration,
+        object_angular_velocity=world(track.angular_velocity),
+        object_angular_acceleration=world(track.angular_acceleration),
+        support_force=world([value(s) for s in problem.support]),
+        support_point=np.array(where),
+        base_acceleration=track.base_acceleration.copy(),
+        sticks=(sticks[0], sticks[1]),
+        geometry=plan_geometry(robot),
+        item=_item_dict(item),
+        limits=plan_limits(robot, setup.scene, options.grasp),
+        solver={"flip": info, **info},
+        options={
+            "grasp": asdict(options.grasp),
+            "flip": {
+                "end": options.end,
+                "angle": float(options.angle),
+                "duration": float(options.duration),
+                "line_offset": setup.line_offset,
+                "strategy": "turn on the support about the grasp line",
+            },
+        },
+    )
+
+
+def _retreat(robot: Robot, item: Item, plan: Plan, options: FlipOptions) -> Plan:
+    """Back the released socks off along their normals by the grasp's open distance."""
+    goal = []
+    r_wg = Rotation.from_quat(plan.base_quaternion[-1], scalar_first=True).as_matrix()
+    for i in (0, 1):
+        stick = plan.sticks[i]
+        tip = stick.tip[-1] - options.grasp.open_distance * stick.contact_normal[-1]
+        tip_g = r_wg.T @ (tip - plan.base_position[-1])
+        try:
+            goal.append(robot.sticks[i].ik(robot.tip_in_mount(i, tip_g[None]))[0])
+        except LimitError as err:
+            raise PlanningError(f"stick {i} cannot back off after the flip: {err}") from err
+    start = np.stack([s.joints[-1] for s in plan.sticks])
+    return free_motion(robot, start, np.stack(goal), plan, -1, item, phase="retreat")

@@ -1,0 +1,52 @@
+"""Solving the in-hand problems (roll, flip) with IPOPT, and reporting how it went."""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+
+from hashi_plan.errors import PlanningError
+
+
+def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
+    """Solve ``opti`` with IPOPT; if that fails, once more without IPOPT's gradient-based
+    scaling, from the same initial guess.
+
+    Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
+    scaling with an error in the step computation or at the iteration limit, and solve
+    unscaled; others need the scaling.
+
+    Returns:
+        The solution and the plan file's ``solver`` record (``name``, ``status``,
+        ``iterations``, ``solve_time_s``).
+
+    Raises:
+        PlanningError: both attempts failed (with IPOPT's statuses).
+    """
+    base = {
+        "print_level": 0,
+        "sb": "yes",
+        "max_iter": max_iterations,
+        "constr_viol_tol": 1e-10,
+        "tol": 1e-8,
+    }
+    start = time.perf_counter()
+    statuses = []
+    for extra in ({}, {"nlp_scaling_method": "none"}):
+        opti.solver("ipopt", {"expand": True, "print_time": False}, {**base, **extra})
+        try:
+            solution = opti.solve()
+            break
+        except RuntimeError:
+            statuses.append(str(opti.stats().get("return_status", "unknown")))
+    else:
+        status = statuses[-1]
+        raise PlanningError(f"ipopt status {statuses[0]!r}, and {status!r} unscaled", status=status)
+    stats = solution.stats()
+    return solution, {
+        "name": "ipopt",
+        "status": str(stats.get("return_status", "success")),
+        "iterations": int(stats.get("iter_count", -1)),
+        "solve_time_s": time.perf_counter() - start,
+    }
