@@ -1,15 +1,14 @@
-"""Solve times of the flip problem (IPOPT), with its build and setup.
+"""Solve times of the flip problem, FATROP and IPOPT side by side, with its build and setup.
 
 Run: ``python benchmarks/bench_flip.py [--repeats 5] [--item sushi_roll]``.
 
 For each ending (``place``: released on the support; ``hold``: lifted by the arm) the flip is
 laid out once (:func:`hashi_plan.ocp.flip_setup.flip_setup`), the NLP built
 (:func:`hashi_plan.ocp.flip.build_flip`), the solver set up (the SX expansion and its
-derivatives), then solved repeatedly from the planner's initial guess. The issue's target is
-1 s. ``plan`` is the whole :func:`~hashi_plan.ocp.flip_solve.plan_flip` call, once: setup,
-build, solve, assembly, the approach and retreat moves and the independent re-check. FATROP
-is not run: the flip problem is not laid out in the stage order its structure detection needs
-(each stage's states, then its gap rows, as the grasp problem is).
+derivatives), then solved repeatedly from the planner's initial guess, by each solver. The
+issue's target is 1 s. ``plan_flip`` is the whole :func:`~hashi_plan.ocp.flip_solve.plan_flip`
+call, once: layout, build, solver setup, solve, assembly, the approach and retreat moves and
+the independent re-check.
 
 Figures are medians over the repeats, wall clock on this machine.
 """
@@ -35,25 +34,38 @@ def main() -> None:
     args = parser.parse_args()
     robot = hashi_plan.load_robot()
     item = load_item(args.item)
-    print(f"flip of {item.name}, IPOPT, medians of {args.repeats} (target 1 s)")
+    print(f"flip of {item.name}, medians of {args.repeats} solves (target 1 s)")
+    fatrop = (
+        {
+            "expand": True,
+            "structure_detection": "auto",
+            "print_time": False,
+            "fatrop": {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-10, "max_iter": 1000},
+        },
+        {},
+    )
     for end in ("place", "hold"):
-        options = FlipOptions(end=end)
-        start = time.perf_counter()
-        setup = flip_setup(robot, item, options)
-        laid = time.perf_counter() - start
-        start = time.perf_counter()
-        problem = build_flip(robot, item, setup.start, setup.track, options)
-        build = time.perf_counter() - start
-        solver_setup, solve, status = median_solve(problem.opti, args.repeats)
-        start = time.perf_counter()
-        plan_flip(robot, item, options)
-        whole = time.perf_counter() - start
-        print(
-            f"  {end:5s}: {len(setup.track.times)} knots, {problem.opti.nx} variables, "
-            f"{problem.opti.ng} constraints; layout {laid * 1e3:.0f} ms, build "
-            f"{build * 1e3:.0f} ms, setup {solver_setup * 1e3:.0f} ms, solve "
-            f"{solve * 1e3:.0f} ms ({status}); plan_flip {whole * 1e3:.0f} ms"
-        )
+        for solver in ("fatrop", "ipopt"):
+            options = FlipOptions(end=end, solver=solver)
+            start = time.perf_counter()
+            setup = flip_setup(robot, item, options)
+            laid = time.perf_counter() - start
+            start = time.perf_counter()
+            problem = build_flip(robot, item, setup.start, setup.track, options)
+            build = time.perf_counter() - start
+            plugin, solver_options = fatrop if solver == "fatrop" else (None, None)
+            solver_setup, solve, status = median_solve(
+                problem.opti, args.repeats, solver, plugin, solver_options
+            )
+            start = time.perf_counter()
+            plan_flip(robot, item, options)
+            whole = time.perf_counter() - start
+            print(
+                f"  {end:5s} {solver:6s}: {len(setup.track.times)} knots, {problem.opti.nx} "
+                f"variables, {problem.opti.ng} constraints; layout {laid * 1e3:.0f} ms, build "
+                f"{build * 1e3:.0f} ms, setup {solver_setup * 1e3:.0f} ms, solve "
+                f"{solve * 1e3:.0f} ms ({status}); plan_flip {whole * 1e3:.0f} ms"
+            )
 
 
 if __name__ == "__main__":

@@ -132,6 +132,18 @@ def test_the_flip_file_round_trips_and_the_checker_catches_a_wrong_torsion(flips
     assert any("moment balance" in v for v in broken)
 
 
+def test_fatrop_and_ipopt_find_the_same_flip(paper_robot, flips):
+    """Two solvers on one problem (laid out in stages for FATROP): the same optimum, to the
+    solvers' tolerances (the least-determined forces are the last millinewtons of the release,
+    where the objective is flattest)."""
+    plan = plan_flip(paper_robot, load_item("sushi_roll"), FlipOptions(solver="fatrop"))
+    assert plan.solver["flip"]["name"] == "fatrop" and check_plan(plan) == []
+    for ours, theirs in zip(plan.sticks, flips["place"].sticks, strict=True):
+        np.testing.assert_allclose(ours.contact_force, theirs.contact_force, atol=5e-4)
+        np.testing.assert_allclose(ours.joints, theirs.joints, atol=2e-5)
+    np.testing.assert_allclose(plan.support_force, flips["place"].support_force, atol=5e-4)
+
+
 def test_refusals_name_the_binding_limit(paper_robot):
     with pytest.raises(PlanningError, match="support's friction") as grape:
         plan_flip(paper_robot, load_item("grape"))
@@ -140,5 +152,10 @@ def test_refusals_name_the_binding_limit(paper_robot):
     with pytest.raises(PlanningError, match="too thin") as sashimi:
         plan_flip(paper_robot, load_item("salmon_sashimi"))
     assert sashimi.value.limit == "support clearance"
+    with pytest.raises(PlanningError, match="slides before it turns") as scallop:
+        plan_flip(paper_robot, load_item("cooked_scallop"))
+    assert scallop.value.limit == "support friction" and scallop.value.needed > 1.0
     with pytest.raises(InputError, match="place"):
         plan_flip(paper_robot, load_item("sushi_roll"), FlipOptions(end="drop"))
+    with pytest.raises(InputError, match="fatrop"):
+        plan_flip(paper_robot, load_item("sushi_roll"), FlipOptions(solver="snopt"))

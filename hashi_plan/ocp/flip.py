@@ -27,7 +27,8 @@ Constraints at every knot after the first (the grasp's, fixed):
   sock's moment about the normal is the sliding friction
   :math:`\tau_i = -\mu_t f_n\,\mathrm{sign}(\omega\cdot\nu)` (nominal :math:`\mu_t`: the load it
   really is); at rest the static soft-finger cone :math:`|\tau_i| \le (\mu_t/s) f_n`;
-- friction cones (smooth): :math:`\lVert f_t\rVert \le (\mu/s) f_n`,
+- friction cones (the 8-sided pyramid inscribed in :math:`\lVert f_t\rVert \le (\mu/s) f_n`,
+  linear, as in the grasp),
   :math:`f_{min} \le f_n \le` damage force (:math:`f_n \ge 0` while releasing, zero at the
   end); the support :math:`\lVert F_t\rVert \le (\mu_s/s) F_n`, :math:`F_n \ge F_{min}` while it
   carries the item, :math:`F = 0` once lifted;
@@ -66,6 +67,21 @@ from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 ENDS = ("place", "hold")
+SOLVERS = ("ipopt", "fatrop")
+#: The regular 8-sided pyramid inscribed in the friction cone, as the grasp uses: linear, so
+#: it has no degenerate apex when a contact lets go (conservative by at most 7.6 %).
+PYRAMID = ca.DM(
+    np.column_stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)])
+    / np.cos(np.pi / 8)
+)
+#: Layout of the state at a knot: both sticks' (d, alpha, beta), each contact's force (G),
+#: each torsional moment, the support force (G) and where on the touching face it acts. The
+#: controls are their rates; every equality row of a stage involves states only.
+FORCE = (slice(6, 9), slice(9, 12))
+TORSION = (12, 13)
+SUPPORT = slice(14, 17)
+WHERE = 17
+NX = 18
 #: Limits the elastic (diagnostic) flip may exceed, and the cost per unit of each: the friction
 #: coefficients (with margin) of the support and the socks, the damage force [N] and the sensor
 #: torque [N m].
@@ -99,6 +115,7 @@ class FlipOptions:
         weights: ``squeeze``, ``tangential`` [1/(N^2 s)], ``rate`` [s], ``force_rate`` [s/N^2].
         grasp: options of the grasp that starts the flip; its ``friction_margin`` is the flip's
             too, and its ``open_distance`` how far the socks back off after a place.
+        solver: ``"ipopt"`` or ``"fatrop"`` (the problem is laid out in stages for it).
         max_iterations: solver iteration limit.
     """
 
@@ -122,6 +139,7 @@ class FlipOptions:
         }
     )
     grasp: GraspOptions = field(default_factory=GraspOptions)
+    solver: str = "ipopt"
     max_iterations: int = 300
 
 
@@ -210,34 +228,41 @@ def build_flip(
     support_height = options.grasp.support_height
 
     opti = ca.Opti()
-    xs = [opti.variable(6) for _ in range(n_knots)]
-    fs = [[opti.variable(3) for _ in (0, 1)] for _ in range(n_knots)]
-    taus = [[opti.variable() for _ in (0, 1)] for _ in range(n_knots)]
-    supports = [opti.variable(3) for _ in range(n_knots)]
-    lams = [opti.variable() for _ in range(n_knots)]
+    # Elastic slacks are global: that problem goes to IPOPT, whose layout does not matter.
     slack = {name: opti.variable() for name in SLACK_FAMILIES} if elastic else {}
     relax = {name: slack.get(name, 0) for name in SLACK_FAMILIES}
     for value in slack.values():
         opti.subject_to(value >= 0)
         opti.set_initial(value, 1.0)
-    opti.subject_to(xs[0] == np.concatenate(start["x"]))
-    for i in (0, 1):
-        opti.subject_to(fs[0][i] == start["force"][i])
-        opti.subject_to(taus[0][i] == start["torsion"][i])
-    opti.subject_to(supports[0] == start["support"])
-    opti.subject_to(lams[0] == 0.5)
+    start_state = np.concatenate(
+        [*start["x"], *start["force"], start["torsion"], start["support"], [0.5]]
+    )
+    # Stage order, as FATROP's structure detection reads it: the state, the rates to the next
+    # state, the next state, the gap row, then the stage's own rows (states only in equalities).
+    states, rates_of = [], []
+    x_next = opti.variable(NX)
     cost = 0
     for k in range(n_knots):
+        state = x_next
+        states.append(state)
+        if k < n_knots - 1:
+            control = opti.variable(NX)
+            x_next = opti.variable(NX)
+            opti.subject_to(x_next == state + dts[k] * control)
+            rates_of.append(control)
+            cost += w["force_rate"] * dts[k] * ca.sumsqr(control[6:12])
+        if k == 0:
+            opti.subject_to(state == start_state)
         dt = dts[min(k, n_knots - 2)]
         r_gi, p = track.rotation[k], track.centre[k]
         omega, gravity = track.angular_velocity[k], track.gravity[k]
         up = track.base_rotation[k].T @ np.array([0.0, 0.0, 1.0])
-        rates = (xs[k + 1] - xs[k]) / dts[k] if k < n_knots - 1 else ca.DM.zeros(6)
+        rates = rates_of[k][:6] if k < n_knots - 1 else ca.DM.zeros(6)
         cost += dt * w["rate"] * ca.sumsqr(rates)
         total_force, total_moment = 0, 0
         for i in (0, 1):
-            x = xs[k][3 * i : 3 * i + 3]
-            f, tau = fs[k][i], taus[k][i]
+            x = state[3 * i : 3 * i + 3]
+            f, tau = state[FORCE[i]], state[TORSION[i]]
             normal = r_gi @ normals[i]
             point = p + r_gi @ points[i]
             fn = ca.dot(f, ca.DM(normal))
@@ -250,7 +275,6 @@ def build_flip(
                 opti.subject_to(opti.bounded(-speed, rates[3 * i], speed))
                 horn = usable["horn_speed"]
                 opti.subject_to(opti.bounded(-horn, servo_rate, horn))
-                cost += w["force_rate"] * ca.sumsqr(fs[k + 1][i] - f) / dts[k]
             tangential = f - fn * normal
             cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * ca.sumsqr(tangential))
             if k == 0:
@@ -270,17 +294,21 @@ def build_flip(
                 opti.bounded(-usable["platform_force"], pforce, usable["platform_force"])
             )
             releasing = track.released and track.phases[k] == "release"
-            opti.subject_to(fn >= (0.0 if releasing else options.min_normal_force))
-            opti.subject_to(fn <= item.damage_force + relax["damage force"])
-            opti.subject_to(ca.sumsqr(tangential) <= ((mu + relax["sock friction"]) * fn) ** 2)
-            spin = float(omega @ normal)
-            if abs(spin) > 1e-12:
-                opti.subject_to(tau == -np.sign(spin) * mu_t * fn)
-            else:
-                limit = mu_t / options.grasp.friction_margin * fn
-                opti.subject_to(opti.bounded(-limit, tau, limit))
             if track.released and k == n_knots - 1:
+                # let go: no force and no moment (the cone rows would be 0 <= 0, degenerate)
                 opti.subject_to(f == 0)
+                opti.subject_to(tau == 0)
+            else:
+                opti.subject_to(fn >= (0.0 if releasing else options.min_normal_force))
+                opti.subject_to(fn <= item.damage_force + relax["damage force"])
+                grip = (mu + relax["sock friction"]) * fn
+                opti.subject_to(PYRAMID @ (_tangent_basis(normal).T @ f) <= grip)
+                spin = float(omega @ normal)
+                if abs(spin) > 1e-12:
+                    opti.subject_to(tau == -np.sign(spin) * mu_t * fn)
+                else:
+                    limit = mu_t / options.grasp.friction_margin * fn
+                    opti.subject_to(opti.bounded(-limit, tau, limit))
             world_z = track.base_position[k][2] + (track.base_rotation[k] @ tip)[2]
             opti.subject_to(world_z >= support_height + clearance)
             for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
@@ -291,34 +319,71 @@ def build_flip(
             total_moment = total_moment + ca.cross(dented - p, f) + tau * normal
         if k == 0:
             continue
-        support = supports[k]
+        support, lam = state[SUPPORT], state[WHERE]
         if np.all(np.isfinite(track.support[k])):
             a, b = (ca.DM(track.support[k][j]) for j in (0, 1))
-            opti.subject_to(opti.bounded(0.0, lams[k], 1.0))
-            where = a + lams[k] * (b - a)
+            opti.subject_to(opti.bounded(0.0, lam, 1.0))
+            where = a + lam * (b - a)
             normal_force = ca.dot(support, ca.DM(up))
             tangential = support - normal_force * up
             opti.subject_to(normal_force >= options.min_support_force)
-            reach = mu_s + relax["support friction"]
-            opti.subject_to(ca.sumsqr(tangential) <= (reach * normal_force) ** 2)
+            reach = (mu_s + relax["support friction"]) * normal_force
+            opti.subject_to(PYRAMID @ (_tangent_basis(up).T @ support) <= reach)
             total_moment = total_moment + ca.cross(where - p, support)
         else:
             opti.subject_to(support == 0)
-            opti.subject_to(lams[k] == 0.5)
+            opti.subject_to(lam == 0.5)
         total_force = total_force + support
+        if track.released and k == n_knots - 1:
+            # Let go, at rest: the support carries the weight from below the centre. (Newton-
+            # Euler would say so with moment rows that read 0 = 0, which FATROP, needing a
+            # full-rank equality Jacobian, does not accept.)
+            opti.subject_to(support == -item.mass * gravity)
+            opti.subject_to(lam == _below(track.support[k], p, up))
+            continue
         inertia = r_gi @ np.diag(item.inertia) @ r_gi.T
         euler = inertia @ track.angular_acceleration[k] + np.cross(omega, inertia @ omega)
         opti.subject_to(total_force == item.mass * (track.acceleration[k] - gravity))
         opti.subject_to(total_moment == euler)
     opti.minimize(cost + sum(ELASTIC_WEIGHT[name] * value for name, value in slack.items()))
-    _initial_guess(robot, item, opti, start, track, points, normals, xs, fs, supports, lams)
-    return FlipProblem(opti, track, start, points, xs, fs, taus, supports, lams, slack)
+    _initial_guess(robot, item, opti, start, track, points, normals, states)
+    return FlipProblem(
+        opti,
+        track,
+        start,
+        points,
+        x=[x[:6] for x in states],
+        force=[[x[FORCE[0]], x[FORCE[1]]] for x in states],
+        torsion=[[x[TORSION[0]], x[TORSION[1]]] for x in states],
+        support=[x[SUPPORT] for x in states],
+        where=[x[WHERE] for x in states],
+        slack=slack,
+    )
 
 
-def _initial_guess(robot, item, opti, start, track, points, normals, xs, fs, supports, lams):
-    """The sticks on the prescribed contacts at the grasp's squeeze (closed-form IK), the
-    grasp's forces turned with the item, the rest of the weight on the support."""
+def _below(ends: np.ndarray, centre: np.ndarray, up: np.ndarray) -> float:
+    """Where on the touching face ``ends`` the point below ``centre`` lies (0 at its first
+    end, 1 at its second; 0.5 on a point contact)."""
+    span = ends[1] - ends[0]
+    flat = span - (span @ up) * up
+    if np.linalg.norm(flat) < 1e-12:
+        return 0.5
+    return float(np.clip((centre - ends[0]) @ flat / (flat @ flat), 0.0, 1.0))
+
+
+def _tangent_basis(normal: np.ndarray) -> ca.DM:
+    """Two unit tangents ``(3, 2)`` completing ``normal`` to a right-handed frame."""
+    helper = np.array([0.0, 1.0, 0.0]) if abs(normal[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    t1 = np.cross(normal, helper)
+    t1 /= np.linalg.norm(t1)
+    return ca.DM(np.column_stack([t1, np.cross(normal, t1)]))
+
+
+def _initial_guess(robot, item, opti, start, track, points, normals, states):
+    """The sticks on the prescribed contacts (closed-form IK), the start's forces, the weight
+    on the support while it carries the item."""
     r = robot.geometry.sock_radius
+    guess = np.zeros((len(track.times), NX))
     for i in (0, 1):
         tips = [
             track.centre[k] + track.rotation[k] @ points[i] - r * (track.rotation[k] @ normals[i])
@@ -326,14 +391,13 @@ def _initial_guess(robot, item, opti, start, track, points, normals, xs, fs, sup
         ]
         try:
             joints = robot.sticks[i].ik(robot.tip_in_mount(i, np.array(tips)))
-            guess = tree_coordinates(robot, i, joints)
+            guess[:, 3 * i : 3 * i + 3] = tree_coordinates(robot, i, joints)
         except LimitError:
-            guess = np.tile(start["x"][i], (len(track.times), 1))
-        for k in range(len(track.times)):
-            opti.set_initial(xs[k][3 * i : 3 * i + 3], guess[k])
-            opti.set_initial(fs[k][i], start["force"][i])
+            guess[:, 3 * i : 3 * i + 3] = start["x"][i]
+        guess[:, FORCE[i]] = start["force"][i]
     weight = -item.mass * track.gravity
-    for k in range(len(track.times)):
-        lifted = not np.all(np.isfinite(track.support[k]))
-        opti.set_initial(supports[k], 0.0 if lifted else weight[k])
-        opti.set_initial(lams[k], 0.5)
+    lifted = ~np.all(np.isfinite(track.support), axis=(1, 2))
+    guess[:, SUPPORT] = np.where(lifted[:, None], 0.0, weight)
+    guess[:, WHERE] = 0.5
+    for k, state in enumerate(states):
+        opti.set_initial(state, guess[k])

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.flip import ENDS, FlipOptions, FlipTrack
+from hashi_plan.ocp.flip import ENDS, SOLVERS, FlipOptions, FlipTrack
 from hashi_plan.ocp.roll import min_jerk
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.ocp.stick_model import tree_coordinates
@@ -86,6 +86,8 @@ def flip_setup(robot: Robot, item: Item, options: FlipOptions) -> FlipSetup:
 
 
 def check_options(options: FlipOptions) -> None:
+    if options.solver not in SOLVERS:
+        raise InputError(f"flip solver must be one of {SOLVERS}, got {options.solver!r}")
     if options.end not in ENDS:
         raise InputError(f"flip end must be one of {ENDS}, got {options.end!r}")
     if not 1e-3 <= abs(options.angle) <= np.pi:

@@ -34,7 +34,7 @@ from hashi_plan.ocp.assemble import _item_dict, plan_geometry, plan_limits
 from hashi_plan.ocp.flip import FlipOptions, FlipProblem, build_flip
 from hashi_plan.ocp.flip_setup import FlipSetup, contact_joints, flip_setup
 from hashi_plan.ocp.grasp import SENSOR_TORQUE_LIMIT
-from hashi_plan.ocp.nlp import solve_ipopt
+from hashi_plan.ocp.nlp import solve_ipopt, solve_nlp
 from hashi_plan.ocp.sequence import concatenate, free_motion
 from hashi_plan.ocp.stick_model import stick_function
 from hashi_plan.plan.schema import Plan, StickTrajectory
@@ -57,7 +57,7 @@ def plan_flip(robot: Robot, item: Item, options: FlipOptions | None = None) -> P
     setup = flip_setup(robot, item, options)
     problem = build_flip(robot, item, setup.start, setup.track, options)
     try:
-        solution, info = solve_ipopt(problem.opti, options.max_iterations)
+        solution, info = solve_nlp(problem.opti, options.solver, options.max_iterations)
     except PlanningError as err:
         raise _diagnosis(robot, item, setup, options, err) from err
     turn = assemble_flip(robot, item, setup, problem, solution, info, options)

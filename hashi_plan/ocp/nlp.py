@@ -1,4 +1,4 @@
-"""Solving the in-hand problems (roll, flip) with IPOPT, and reporting how it went."""
+"""Solving the in-hand problems (roll, flip) with IPOPT or FATROP, and reporting how it went."""
 
 from __future__ import annotations
 
@@ -46,6 +46,44 @@ def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
     stats = solution.stats()
     return solution, {
         "name": "ipopt",
+        "status": str(stats.get("return_status", "success")),
+        "iterations": int(stats.get("iter_count", -1)),
+        "solve_time_s": time.perf_counter() - start,
+    }
+
+
+def solve_nlp(opti: ca.Opti, solver: str, max_iterations: int) -> tuple[ca.OptiSol, dict]:
+    """Solve ``opti`` with ``solver``: IPOPT as :func:`solve_ipopt` does, or FATROP, whose
+    structure detection needs the problem laid out in stages (the flip's is).
+
+    Raises:
+        PlanningError: the solver failed (with its status).
+    """
+    if solver == "ipopt":
+        return solve_ipopt(opti, max_iterations)
+    start = time.perf_counter()
+    opti.solver(
+        "fatrop",
+        {
+            "expand": True,
+            "structure_detection": "auto",
+            "print_time": False,
+            "fatrop": {
+                "print_level": 0,
+                "max_iter": max_iterations,
+                "constr_viol_tol": 1e-10,
+                "tol": 1e-8,
+            },
+        },
+    )
+    try:
+        solution = opti.solve()
+    except RuntimeError as err:
+        status = str(opti.stats().get("return_status", "unknown"))
+        raise PlanningError(f"fatrop status {status!r}", status=status) from err
+    stats = solution.stats()
+    return solution, {
+        "name": "fatrop",
         "status": str(stats.get("return_status", "success")),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": time.perf_counter() - start,
