@@ -40,6 +40,31 @@ def test_transport_protocol_holds_in_mujoco(paper_robot):
     assert lifted == pytest.approx(0.25, abs=1e-3)
 
 
+def test_the_rotation_trial_holds_a_round_item_only_if_the_upper_sock_keeps_squeezing(
+    paper_robot,
+):
+    """At the 90 degree turn about Y the grasp line is vertical. With no least squeeze the
+    optimum unloads the upper sock and the grape, balanced on the lower one, rolls off."""
+    grape = load_item("grape")
+    options = GraspOptions(transport=True, rotate=True)
+    plan = plan_grasp(paper_robot, grape, options)
+    axis = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()[:, :, 0]
+    vertical = np.abs(axis[:, 2]) > 0.999
+    assert np.any(vertical)
+    for stick in plan.sticks:
+        fn = np.einsum("ki,ki->k", stick.contact_force, stick.contact_normal)
+        assert np.all(fn[vertical] >= options.min_squeeze - 1e-9)
+    result = verify_plan(paper_robot, plan)
+    assert result.passed, result.reasons
+    loose = plan_grasp(paper_robot, grape, dataclasses.replace(options, min_squeeze=0.0))
+    upper = min(
+        np.min(np.einsum("ki,ki->k", s.contact_force, s.contact_normal)[vertical])
+        for s in loose.sticks
+    )
+    assert upper < 1e-3
+    assert verify_plan(paper_robot, loose).dropped
+
+
 def test_simulated_sensor_matches_the_plan(grape):
     plan, result = grape
     # At rest the sensor carries the rod's weight (the plan's model) and, in the simulation,

@@ -13,8 +13,9 @@ Constraints at every knot (all of them the plan file lets a reader re-check):
   \omega\times I\omega`;
 - friction cones with margin :math:`s`: the tangential force within the 8-sided pyramid
   inscribed in :math:`\lVert t\rVert \le (\mu/s)\, n` (polyhedral, conservative by at most
-  7.6 %), :math:`|\tau_n| \le (\mu_t/s)\, n`, :math:`n \ge 0`; the same for the support with
-  its own friction; the support force is zero from the lift on;
+  7.6 %), :math:`|\tau_n| \le (\mu_t/s)\, n`, :math:`n \ge 0` (at least ``min_squeeze`` once
+  lifted); the same for the support with its own friction; the support force is zero from
+  the lift on;
 - squeeze :math:`n \le` the item's damage force; sensor force and torque per axis within
   :math:`\pm 25` N and :math:`\pm 125` mN m; servo angles, rates and torques, platform travel,
   speed and force within their limits;
@@ -89,6 +90,13 @@ class GraspOptions:
             is what the MuJoCo verification needs for round items under the transport protocol:
             with compliant contacts the axial inertial load shifts the item toward one stick,
             and the other contact's friction drops below what a margin of 1.5 allows for.
+        min_squeeze: least normal force at each contact once the item is off the support
+            [N]. With the grasp line vertical (the rotation trials) the least-squeeze optimum
+            would unload the upper sock and balance the item on the lower one, an unstable
+            equilibrium that a round item rolls off; the squeeze from above keeps it. The
+            default, 0.15 N, is the least of those tried in MuJoCo that keeps the grape and
+            the sushi roll through the turn (0.05 N does not); the model has no rolling
+            stability term to derive it from.
         open_distance: start this far back from the touching tip, along the normal [m].
         pre_gap: gap at the end of the approach [m].
         support_clearance: least gap between tip spheres and the support [m].
@@ -114,6 +122,7 @@ class GraspOptions:
     dt: float = 0.05
     motion_dt: float = 0.05
     friction_margin: float = 2.0
+    min_squeeze: float = 0.15
     open_distance: float = 0.012
     pre_gap: float = 0.002
     support_clearance: float = 0.001
@@ -380,7 +389,7 @@ def build_grasp(
                 # The rigid-kinematics tip goes in by the item's dent plus the rod's bending.
                 pushed = ca.DM(contact.touch) + fn * compliance * ca.DM(contact.normal)
                 opti.subject_to(tip == pushed)
-                opti.subject_to(fn >= 0)
+                opti.subject_to(fn >= (options.min_squeeze if k >= k_lift else 0.0))
                 opti.subject_to(pyramid @ f_local[:2] <= mu * fn)
                 opti.subject_to(opti.bounded(-mu_t * fn, tn, mu_t * fn))
                 opti.subject_to(fn <= item.damage_force + slack["damage force"])

@@ -73,8 +73,8 @@ def check_plan(plan: Plan) -> list[str]:
     g_eff = gravity - plan.object_acceleration  # apparent gravity, world
     # The rods' apparent gravity is the gripper's: the item's while it moves with the gripper,
     # plain gravity while the item moves in a gripper at rest (checked below).
-    rolling = np.array([p in IN_HAND for p in plan.phases])
-    rod_g = np.where(rolling[:, None], gravity, g_eff)
+    in_hand = np.array([p in IN_HAND for p in plan.phases])
+    rod_g = np.where(in_hand[:, None], gravity, g_eff)
     if plan.base_acceleration is not None:  # the file says how the gripper moves
         rod_g = gravity - plan.base_acceleration
     mu = item["friction"] / lim["friction_margin"]
