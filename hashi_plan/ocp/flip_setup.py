@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.flip import ENDS, SOLVERS, FlipOptions, FlipTrack
+from hashi_plan.ocp.grasp import grasp_centre_in_gripper
 from hashi_plan.ocp.roll import min_jerk
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.ocp.stick_model import tree_coordinates
@@ -54,11 +55,10 @@ def flip_setup(robot: Robot, item: Item, options: FlipOptions) -> FlipSetup:
     offset = options.line_offset
     if offset is None:
         offset = _default_offset(item, r_wi0, options)
-    g = robot.geometry
     scene = make_scene(
         item,
-        sock_radius=g.sock_radius,
-        tcp_in_gripper=np.array([0.0, 0.0, g.pivot_height + 0.012 + g.stick_length]),
+        sock_radius=robot.geometry.sock_radius,
+        tcp_in_gripper=grasp_centre_in_gripper(robot),
         item_yaw=yaw,
         support_height=grasp.support_height,
         support_clearance=grasp.support_clearance,

@@ -188,10 +188,17 @@ def usable_limits(robot: Robot, options: GraspOptions) -> dict[str, float]:
     }
 
 
+def grasp_centre_in_gripper(robot: Robot) -> np.ndarray:
+    """Where the grasp centre sits in the gripper frame [m]: between the tips of upright
+    sticks at 12 mm of platform travel (a third of it, room to squeeze and to lift)."""
+    g = robot.geometry
+    return np.array([0.0, 0.0, g.pivot_height + 0.012 + g.stick_length])
+
+
 def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     """The grasp scene for ``item`` under ``options``."""
     g = robot.geometry
-    tcp = np.array([0.0, 0.0, g.pivot_height + 0.012 + g.stick_length])
+    tcp = grasp_centre_in_gripper(robot)
     if options.transport:
         segments = protocol_segments(
             0.25,

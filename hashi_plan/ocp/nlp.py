@@ -43,13 +43,7 @@ def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
     else:
         status = statuses[-1]
         raise PlanningError(f"ipopt status {statuses[0]!r}, and {status!r} unscaled", status=status)
-    stats = solution.stats()
-    return solution, {
-        "name": "ipopt",
-        "status": str(stats.get("return_status", "success")),
-        "iterations": int(stats.get("iter_count", -1)),
-        "solve_time_s": time.perf_counter() - start,
-    }
+    return solution, _record("ipopt", solution, start)
 
 
 def solve_nlp(opti: ca.Opti, solver: str, max_iterations: int) -> tuple[ca.OptiSol, dict]:
@@ -81,9 +75,14 @@ def solve_nlp(opti: ca.Opti, solver: str, max_iterations: int) -> tuple[ca.OptiS
     except RuntimeError as err:
         status = str(opti.stats().get("return_status", "unknown"))
         raise PlanningError(f"fatrop status {status!r}", status=status) from err
+    return solution, _record("fatrop", solution, start)
+
+
+def _record(name: str, solution: ca.OptiSol, start: float) -> dict:
+    """The plan file's ``solver`` record of a solve that began at ``start``."""
     stats = solution.stats()
-    return solution, {
-        "name": "fatrop",
+    return {
+        "name": name,
         "status": str(stats.get("return_status", "success")),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": time.perf_counter() - start,
