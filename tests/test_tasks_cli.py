@@ -55,3 +55,19 @@ def test_plan_check_and_refusal_from_the_command_line(tmp_path):
     out.write_text(json.dumps(doc))
     result = _cli("check", str(out))
     assert result.returncode == 1 and "sensor" in result.stdout
+
+
+def test_flip_from_the_command_line_plans_checks_verifies_and_refuses(tmp_path):
+    out = tmp_path / "flip.json"
+    result = _cli("plan", "flip", "--item", "sushi_roll", "--end", "hold", "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(out.read_text())
+    assert doc["kind"] == "flip" and doc["options"]["flip"]["end"] == "hold"
+    assert "support_point" in doc and "acceleration" in doc["base"]
+    assert _cli("check", str(out)).returncode == 0
+    verified = _cli("verify", str(out))
+    assert verified.returncode == 0 and "PASS" in verified.stdout
+    refused = tmp_path / "sashimi.json"
+    result = _cli("plan", "flip", "--item", "salmon_sashimi", "-o", str(refused))
+    assert result.returncode == 2 and not refused.exists()
+    assert "too thin" in result.stderr and len(result.stderr.splitlines()) == 1

@@ -86,6 +86,11 @@ def flip_setup(robot: Robot, item: Item, options: FlipOptions) -> FlipSetup:
 
 
 def check_options(options: FlipOptions) -> None:
+    """Refuse an unknown solver or ending, an angle out of range, a non-positive time.
+
+    Raises:
+        InputError: naming the option, its value and the valid choices or range.
+    """
     if options.solver not in SOLVERS:
         raise InputError(f"flip solver must be one of {SOLVERS}, got {options.solver!r}")
     if options.end not in ENDS:
