@@ -18,6 +18,17 @@ Strategies a flip can take, and which one is planned:
 - pivoting under gravity about a grasp line off the centre of mass, in the air: a pendulum
   braked only by the socks' torsional friction, which position-controlled sticks cannot meter
   open-loop (and which needs more squeeze than the damage limits allow). Not planned.
+- pivoting about an edge on the support across the grasp line, one stick pressing near the
+  pivot and the other lifting the far side by friction (the lever is the item's width, so the
+  support's friction need not carry the turn). What a flat item needs: a puck pushed on its
+  grasp line slides unless the support's friction exceeds its radius over the line's height
+  (about 1.5 for the cooked scallop), and a 5 mm slice is thinner than two socks' clearance.
+  By a quarter turn the pressing sock would be under the item, so this needs a contact switch
+  (that sock let go and placed again) in the middle of the turn. Not built yet.
+
+How one is chosen: only the first is planned; :func:`~hashi_plan.ocp.flip_setup.flip_setup`
+refuses in closed form what it cannot do (normals off the line, socks on the support, too
+little support friction), and a failed solve is diagnosed by the elastic problem.
 """
 
 from __future__ import annotations
