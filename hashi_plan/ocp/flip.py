@@ -15,10 +15,10 @@ backed off; or, to hold it, the support unloaded and the item lifted by the arm.
 Everything the item does is prescribed (the path, then rest or the arm's lift), so the problem
 is a force and kinematics problem per knot. Gripper frame G; decision variables at knot k: the
 stick states :math:`x_k` (6), the contact forces :math:`f_{i,k}` (on the item, G) and torsions
-:math:`\tau_{i,k}`, the support
-force :math:`F_k` (G) and where it acts on the face that touches,
-:math:`q = a + \lambda(b - a)`, :math:`\lambda\in[0, 1]` (the state, :data:`NX` values), and
-their rates on each interval (the controls, :math:`X_{k+1} = X_k + \Delta t\,U_k`).
+:math:`\tau_{i,k}`, the support force :math:`F_k` (G) and where it acts on the face that
+touches, :math:`q = a + \lambda(b - a)`, :math:`\lambda\in[0, 1]` (together the state,
+:data:`NX` values), and their rates on each interval (the controls,
+:math:`X_{k+1} = X_k + \Delta t\,U_k`).
 
 Constraints at every knot after the first (socks touching with no force, fixed):
 
