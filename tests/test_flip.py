@@ -71,15 +71,19 @@ def test_the_support_point_does_not_slip_and_the_rates_match_the_positions(name)
 
 @pytest.fixture(scope="module")
 def flips(paper_robot):
-    item = load_item("sushi_roll")
-    return {end: plan_flip(paper_robot, item, FlipOptions(end=end)) for end in ("place", "hold")}
+    """A round item rolled over (released, and held), and a block pivoted edge over edge."""
+    roll = load_item("sushi_roll")
+    plans = {end: plan_flip(paper_robot, roll, FlipOptions(end=end)) for end in ("place", "hold")}
+    plans["block"] = plan_flip(paper_robot, load_item("silicone_0040"))
+    return plans
 
 
-@pytest.mark.parametrize("end", ["place", "hold"])
+@pytest.mark.parametrize("key", ["place", "hold", "block"])
 def test_the_flip_turns_the_item_over_within_every_limit_and_holds_in_mujoco(
-    paper_robot, flips, end
+    paper_robot, flips, key
 ):
-    plan = flips[end]
+    plan = flips[key]
+    end = "hold" if key == "hold" else "place"
     assert check_plan(plan) == []
     start = Rotation.from_quat(plan.object_quaternion[0], scalar_first=True)
     final = Rotation.from_quat(plan.object_quaternion[-1], scalar_first=True)
@@ -90,6 +94,13 @@ def test_the_flip_turns_the_item_over_within_every_limit_and_holds_in_mujoco(
     assert np.linalg.norm(plan.support_force[-1]) == pytest.approx(
         0.0 if end == "hold" else plan.item["mass"] * 9.81, abs=1e-6
     )
+    if key == "block":  # a cornered profile: two pivots, at rest standing on its end between
+        assert plan.options["flip"]["line_offset"] > 0
+        turning = np.flatnonzero([p == "flip" for p in plan.phases])[:-1]
+        still = turning[np.linalg.norm(plan.object_angular_velocity[turning], axis=1) < 1e-12]
+        assert len(still) == 1
+        halfway = Rotation.from_quat(plan.object_quaternion[still[0]], scalar_first=True)
+        assert (halfway * start.inv()).magnitude() == pytest.approx(0.5 * np.pi, abs=1e-9)
     result = verify_plan(paper_robot, plan)
     assert result.passed, result.reasons
     assert result.position_error < 0.010 and result.orientation_error < np.radians(20.0)
