@@ -20,8 +20,9 @@ from hashi_plan.ocp.grasp import (
     usable_limits,
 )
 from hashi_plan.ocp.scene import GRAVITY, Scene
-from hashi_plan.ocp.stick_model import rod_mass, stick_function
-from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.ocp.stick_model import rod_mass
+from hashi_plan.ocp.stick_rows import stick_trajectory
+from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
@@ -30,51 +31,31 @@ def assemble_plan(
     robot: Robot, scene: Scene, options: GraspOptions, states: np.ndarray, solver: dict
 ) -> Plan:
     """Build the plan from the solved states ``(K, NX)``: every quantity in the world frame."""
-    fns = [stick_function(robot, 0), stick_function(robot, 1)]
     times = scene.times
     k_touch, item = scene.index("squeeze"), scene.item
     bases = [scene.base(t) for t in times]
     r_wi = [b.rotation @ scene.item_rotation_in_gripper for b in bases]
+    count = len(times)
     sticks = []
     for stick in (0, 1):
         contact = scene.contacts[stick]
-        keys = ("joints", "tip", "point", "surface", "normal", "force", "origin", "quat", "wrench")
-        rows: dict[str, list] = {key: [] for key in keys}
-        for k, base in enumerate(bases):
-            x = states[k, STICK[stick]]
-            f_g = contact.force(states[k, FORCE[stick]])
-            g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
-            out = fns[stick](x, np.zeros(3), f_g, states[k, TORSION[stick]], contact.normal, g_eff)
-            tip, wrench, theta, origin = (np.asarray(out[i]).ravel() for i in (0, 3, 4, 11))
-            sensor_rotation = np.asarray(out[10])
-            rows["joints"].append([x[0], *theta])
-            rows["tip"].append(base.position + base.rotation @ tip)
-            dent = states[k, FORCE[stick]][2] / item.contact_stiffness
-            rows["point"].append(
-                base.position + base.rotation @ (contact.point + dent * contact.normal)
-            )
-            rows["surface"].append(base.position + base.rotation @ contact.point)
-            rows["normal"].append(base.rotation @ contact.normal)
-            rows["force"].append(base.rotation @ f_g)
-            rows["origin"].append(base.position + base.rotation @ origin)
-            world_sensor = Rotation.from_matrix(base.rotation @ sensor_rotation)
-            rows["quat"].append(world_sensor.as_quat(scalar_first=True))
-            rows["wrench"].append(wrench)
-        joints = np.array(rows["joints"])
         sticks.append(
-            StickTrajectory(
-                joints=joints,
-                ticks=robot.joints_to_ticks(stick, joints),
-                tip=np.array(rows["tip"]),
-                contact_active=np.arange(len(times)) >= k_touch,  # touching from k_touch on
-                contact_point=np.array(rows["point"]),
-                contact_surface_point=np.array(rows["surface"]),
-                contact_normal=np.array(rows["normal"]),
-                contact_force=np.array(rows["force"]),
-                contact_torsion=states[:, TORSION[stick]].copy(),
-                sensor_origin=np.array(rows["origin"]),
-                sensor_quaternion=np.array(rows["quat"]),
-                sensor_wrench=np.array(rows["wrench"]),
+            stick_trajectory(
+                robot,
+                stick,
+                x=states[:, STICK[stick]],
+                force=[contact.force(states[k, FORCE[stick]]) for k in range(count)],
+                torsion=states[:, TORSION[stick]],
+                normal=np.tile(contact.normal, (count, 1)),
+                surface=np.tile(contact.point, (count, 1)),
+                gravity=[
+                    b.rotation.T @ (GRAVITY - b.point_acceleration(scene.com_in_gripper))
+                    for b in bases
+                ],
+                base_position=[b.position for b in bases],
+                base_rotation=[b.rotation for b in bases],
+                contact_stiffness=item.contact_stiffness,
+                active=np.arange(count) >= k_touch,  # touching from k_touch on
             )
         )
     com = np.array([b.position + b.rotation @ scene.com_in_gripper for b in bases])

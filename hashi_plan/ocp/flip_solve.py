@@ -47,8 +47,8 @@ from hashi_plan.ocp.flip_setup import FlipSetup, contact_joints, flip_setup
 from hashi_plan.ocp.grasp import SENSOR_TORQUE_LIMIT
 from hashi_plan.ocp.nlp import solve_ipopt, solve_nlp
 from hashi_plan.ocp.sequence import concatenate, free_motion
-from hashi_plan.ocp.stick_model import stick_function
-from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.ocp.stick_rows import stick_trajectory
+from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 
 
@@ -152,47 +152,23 @@ def assemble_flip(
     n = len(track.times)
     r_wg = track.base_rotation[0]
     to_w = lambda k, v: track.base_position[k] + r_wg @ v  # noqa: E731
-    compliance = 1.0 / item.contact_stiffness
     sticks = []
     for i in (0, 1):
-        fn_stick = stick_function(robot, i)
-        rows: dict[str, list] = {key: [] for key in ("joints", "tip", "point", "surface")}
-        rows.update({key: [] for key in ("normal", "force", "torsion", "origin", "quat", "wrench")})
         normal_item = -item.normal_at(problem.points[i])
-        for k in range(n):
-            x, f = value(problem.x[k])[3 * i : 3 * i + 3], value(problem.force[k][i])
-            tau = float(value(problem.torsion[k][i])[0])
-            normal = track.rotation[k] @ normal_item
-            surface = track.centre[k] + track.rotation[k] @ problem.points[i]
-            fn = float(f @ normal)
-            out = fn_stick(x, np.zeros(3), f, tau, normal, track.gravity[k])
-            tip, wrench, angles, origin = (np.asarray(out[j]).ravel() for j in (0, 3, 4, 11))
-            rows["joints"].append([x[0], *angles])
-            rows["tip"].append(to_w(k, tip))
-            rows["surface"].append(to_w(k, surface))
-            rows["point"].append(to_w(k, surface + fn * compliance * normal))
-            rows["normal"].append(r_wg @ normal)
-            rows["force"].append(r_wg @ f)
-            rows["torsion"].append(tau)
-            rows["origin"].append(to_w(k, origin))
-            rotation = Rotation.from_matrix(r_wg @ np.asarray(out[10]))
-            rows["quat"].append(rotation.as_quat(scalar_first=True))
-            rows["wrench"].append(wrench)
-        joints = np.array(rows["joints"])
         sticks.append(
-            StickTrajectory(
-                joints=joints,
-                ticks=robot.joints_to_ticks(i, joints),
-                tip=np.array(rows["tip"]),
-                contact_active=np.ones(n, bool),
-                contact_point=np.array(rows["point"]),
-                contact_surface_point=np.array(rows["surface"]),
-                contact_normal=np.array(rows["normal"]),
-                contact_force=np.array(rows["force"]),
-                contact_torsion=np.array(rows["torsion"]),
-                sensor_origin=np.array(rows["origin"]),
-                sensor_quaternion=np.array(rows["quat"]),
-                sensor_wrench=np.array(rows["wrench"]),
+            stick_trajectory(
+                robot,
+                i,
+                x=[value(x)[3 * i : 3 * i + 3] for x in problem.x],
+                force=[value(f[i]) for f in problem.force],
+                torsion=[float(value(t[i])[0]) for t in problem.torsion],
+                normal=track.rotation @ normal_item,
+                surface=track.centre + track.rotation @ problem.points[i],
+                gravity=track.gravity,
+                base_position=track.base_position,
+                base_rotation=track.base_rotation,
+                contact_stiffness=item.contact_stiffness,
+                active=np.ones(n, bool),
             )
         )
     world = lambda v: np.asarray(v) @ r_wg.T  # noqa: E731

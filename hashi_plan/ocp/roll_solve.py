@@ -24,8 +24,8 @@ from hashi_plan.ocp.roll import (
     check_roll_request,
     min_jerk,
 )
-from hashi_plan.ocp.stick_model import stick_function
-from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.ocp.stick_rows import extend, stick_trajectory
+from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 
 
@@ -163,77 +163,32 @@ def assemble_roll(
     velocity, acceleration = central(centre)
     _, ramp_rate, ramp_spin = min_jerk(times)
     rate, spin = theta[-1] * ramp_rate, theta[-1] * ramp_spin
-    compliance = 1.0 / item["contact_stiffness"]
-    gravity = start["gravity"]
+    count = len(times)
     sticks = []
     for i in (0, 1):
-        fn_stick = stick_function(robot, i)
-        rows = {
-            key: []
-            for key in (
-                "joints",
-                "tip",
-                "point",
-                "surface",
-                "normal",
-                "force",
-                "origin",
-                "quat",
-                "wrench",
-            )
-        }
-        for k in range(len(times)):
-            u, n_out = (
-                np.asarray(v, dtype=float).ravel()
-                for v in surface.point(ca.DM(values["coords"][i][k]))
-            )
-            normal = -(rotations[k] @ n_out)
-            f = values["force"][i][k]
-            fn = float(f @ normal)
-            point = centre[k] + rotations[k] @ u
-            x = values["x"][k, 3 * i : 3 * i + 3]
-            twist = torsion[i] if torsion is not None and k == len(times) - 1 else 0.0
-            out = fn_stick(x, np.zeros(3), f, twist, normal, gravity)
-            tip, wrench, angles, origin = (np.asarray(out[j]).ravel() for j in (0, 3, 4, 11))
-            rows["joints"].append([x[0], *angles])
-            rows["tip"].append(b + r_wg @ tip)
-            rows["surface"].append(b + r_wg @ point)
-            rows["point"].append(b + r_wg @ (point + fn * compliance * normal))
-            rows["normal"].append(r_wg @ normal)
-            rows["force"].append(r_wg @ f)
-            rows["origin"].append(b + r_wg @ origin)
-            rows["quat"].append(
-                Rotation.from_matrix(r_wg @ np.asarray(out[10])).as_quat(scalar_first=True)
-            )
-            rows["wrench"].append(wrench)
-        old = grasp.sticks[i]
-        joints = np.array(rows["joints"])[1:]
-        sticks.append(
-            StickTrajectory(
-                joints=np.concatenate([old.joints, joints]),
-                ticks=np.concatenate([old.ticks, robot.joints_to_ticks(i, joints)]),
-                tip=np.concatenate([old.tip, np.array(rows["tip"])[1:]]),
-                contact_active=np.concatenate([old.contact_active, np.ones(len(times) - 1, bool)]),
-                contact_point=np.concatenate([old.contact_point, np.array(rows["point"])[1:]]),
-                contact_surface_point=np.concatenate(
-                    [old.contact_surface_point, np.array(rows["surface"])[1:]]
-                ),
-                contact_normal=np.concatenate([old.contact_normal, np.array(rows["normal"])[1:]]),
-                contact_force=np.concatenate([old.contact_force, np.array(rows["force"])[1:]]),
-                contact_torsion=np.concatenate(
-                    [
-                        old.contact_torsion,
-                        np.zeros(len(times) - 2),
-                        [0.0 if torsion is None else torsion[i]],
-                    ]
-                ),
-                sensor_origin=np.concatenate([old.sensor_origin, np.array(rows["origin"])[1:]]),
-                sensor_quaternion=np.concatenate(
-                    [old.sensor_quaternion, np.array(rows["quat"])[1:]]
-                ),
-                sensor_wrench=np.concatenate([old.sensor_wrench, np.array(rows["wrench"])[1:]]),
-            )
+        surface_g, normal_g = [], []
+        for k, c in enumerate(values["coords"][i]):
+            u, n_out = (np.asarray(v, dtype=float).ravel() for v in surface.point(ca.DM(c)))
+            surface_g.append(centre[k] + rotations[k] @ u)
+            normal_g.append(-(rotations[k] @ n_out))
+        torsions = np.zeros(count)
+        if torsion is not None:  # the regrasp's soft-finger torsion, taken over at the end
+            torsions[-1] = torsion[i]
+        new = stick_trajectory(
+            robot,
+            i,
+            x=values["x"][:, 3 * i : 3 * i + 3],
+            force=values["force"][i],
+            torsion=torsions,
+            normal=normal_g,
+            surface=surface_g,
+            gravity=np.tile(start["gravity"], (count, 1)),
+            base_position=np.tile(b, (count, 1)),
+            base_rotation=np.tile(r_wg, (count, 1, 1)),
+            contact_stiffness=item["contact_stiffness"],
+            active=np.ones(count, bool),
         )
+        sticks.append(extend(grasp.sticks[i], new))
     n = len(times) - 1
     world = lambda vectors: np.asarray(vectors)[1:] @ r_wg.T  # noqa: E731
     quats = [Rotation.from_matrix(r_wg @ r).as_quat(scalar_first=True) for r in rotations[1:]]

@@ -1,0 +1,86 @@
+"""One stick's rows of a plan file from solved gripper-frame states: the grasp, the roll and the
+flip all turn their solutions into :class:`~hashi_plan.plan.schema.StickTrajectory` here."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.ocp.stick_model import stick_function
+from hashi_plan.plan.schema import StickTrajectory
+from hashi_plan.robot.model import Robot
+
+
+def stick_trajectory(
+    robot: Robot,
+    stick: int,
+    *,
+    x: ArrayLike,
+    force: ArrayLike,
+    torsion: ArrayLike,
+    normal: ArrayLike,
+    surface: ArrayLike,
+    gravity: ArrayLike,
+    base_position: ArrayLike,
+    base_rotation: ArrayLike,
+    contact_stiffness: float,
+    active: ArrayLike,
+) -> StickTrajectory:
+    """The stick's plan rows at K knots, in the world frame.
+
+    Args:
+        x: tree coordinates (travel [m], pivot angles [rad]), ``(K, 3)``.
+        force: force on the item [N], gripper frame, ``(K, 3)``; torsion: about the normal
+            [N m], ``(K,)``.
+        normal: unit contact normal into the item, gripper frame, ``(K, 3)``.
+        surface: the undeformed item surface point of the contact [m], gripper frame.
+        gravity: the rod's apparent gravity in the gripper frame [m/s^2], ``(K, 3)``.
+        base_position, base_rotation: the gripper in the world, ``(K, 3)`` and ``(K, 3, 3)``.
+        contact_stiffness: the item's [N/m]: the force acts at the surface point dented by
+            :math:`f_n / k`.
+        active: whether the stick touches, ``(K,)``.
+    """
+    fn = stick_function(robot, stick)
+    x, force, normal, surface = (np.asarray(a, dtype=float) for a in (x, force, normal, surface))
+    torsion, gravity = np.asarray(torsion, dtype=float), np.asarray(gravity, dtype=float)
+    base_position = np.asarray(base_position, dtype=float)
+    base_rotation = np.asarray(base_rotation, dtype=float)
+    rows: dict[str, list] = {key: [] for key in ("joints", "tip", "origin", "quat", "wrench")}
+    for k in range(len(x)):
+        out = fn(x[k], np.zeros(3), force[k], torsion[k], normal[k], gravity[k])
+        tip, wrench, angles, origin = (np.asarray(out[j]).ravel() for j in (0, 3, 4, 11))
+        rows["joints"].append([x[k, 0], *angles])
+        rows["tip"].append(tip)
+        rows["origin"].append(origin)
+        sensor = Rotation.from_matrix(base_rotation[k] @ np.asarray(out[10]))
+        rows["quat"].append(sensor.as_quat(scalar_first=True))
+        rows["wrench"].append(wrench)
+    world = lambda v: base_position + np.einsum("kij,kj->ki", base_rotation, v)  # noqa: E731
+    turn = lambda v: np.einsum("kij,kj->ki", base_rotation, v)  # noqa: E731
+    pressed = np.einsum("ki,ki->k", force, normal) / contact_stiffness
+    joints = np.array(rows["joints"])
+    return StickTrajectory(
+        joints=joints,
+        ticks=robot.joints_to_ticks(stick, joints),
+        tip=world(np.array(rows["tip"])),
+        contact_active=np.asarray(active, dtype=bool),
+        contact_point=world(surface + pressed[:, None] * normal),
+        contact_surface_point=world(surface),
+        contact_normal=turn(normal),
+        contact_force=turn(force),
+        contact_torsion=torsion.copy(),
+        sensor_origin=world(np.array(rows["origin"])),
+        sensor_quaternion=np.array(rows["quat"]),
+        sensor_wrench=np.array(rows["wrench"]),
+    )
+
+
+def extend(old: StickTrajectory, new: StickTrajectory) -> StickTrajectory:
+    """``old`` followed by ``new``, whose first knot is ``old``'s last (kept once)."""
+    return StickTrajectory(
+        **{
+            name: np.concatenate([getattr(old, name), getattr(new, name)[1:]])
+            for name in StickTrajectory.__dataclass_fields__
+        }
+    )
