@@ -205,8 +205,8 @@ def build_flip(
     """Build the flip NLP (see the module docstring); nothing is solved.
 
     Args:
-        start: the state the flip starts from, gripper frame (as
-            :func:`hashi_plan.ocp.roll.held_state` gives it, with ``support`` the support force).
+        start: the state the flip starts from, gripper frame: socks touching with no force
+            (:attr:`hashi_plan.ocp.flip_setup.FlipSetup.start`).
         track: the item's motion, whose first knot is ``start``.
         elastic: the diagnostic problem: each family of :data:`SLACK_FAMILIES` may be exceeded
             by a slack (one per family, over the whole flip) at a cost of

@@ -162,7 +162,7 @@ def flip_track(path: TumblePath, start: dict, options: FlipOptions) -> FlipTrack
     dt = options.dt
     squeeze = max(1, round(options.squeeze_time / dt))
     for k in range(squeeze):
-        rows.append(_knot(path, 0, k * dt - squeeze * dt, "squeeze", line, r_wg, base0, True))
+        rows.append(_knot(path, 0, k * dt - squeeze * dt, "squeeze", line, r_wg, base0))
     for k in range(len(path.times)):
         rows.append(_knot(path, k, path.times[k], "flip" if k else "squeeze", line, r_wg, base0))
 
@@ -216,22 +216,21 @@ def flip_track(path: TumblePath, start: dict, options: FlipOptions) -> FlipTrack
     )
 
 
-def _knot(path, k, time, phase, line, r_wg, base0, rest=False) -> dict:
+def _knot(path, k, time, phase, line, r_wg, base0) -> dict:
     """Knot ``k`` of the path in G, with the arm carrying the grasp line (item frame point
     ``line``) along: it moves as the line does, :math:`a = a_p + \\alpha\\times r +
-    \\omega\\times(\\omega\\times r)`, :math:`r = R\\,u_{line}`."""
+    \\omega\\times(\\omega\\times r)`, :math:`r = R\\,u_{line}`. (The path's first knot, which
+    the squeeze repeats, is at rest.)"""
     omega, alpha = path.rate[k] * X, path.spin[k] * X
-    if rest:
-        omega, alpha = np.zeros(3), np.zeros(3)
     r = path.rotation[k] @ line
     r0 = path.rotation[0] @ line
     base = base0 + path.centre[k] + r - (path.centre[0] + r0)
-    base_velocity = (0 if rest else 1) * (path.velocity[k] + np.cross(omega, r))
-    base_acceleration = (0 if rest else 1) * (
+    base_velocity = path.velocity[k] + np.cross(omega, r)
+    base_acceleration = (
         path.acceleration[k] + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r))
     )
-    velocity = path.velocity[k] * (0 if rest else 1) - base_velocity
-    acceleration = path.acceleration[k] * (0 if rest else 1) - base_acceleration
+    velocity = path.velocity[k] - base_velocity
+    acceleration = path.acceleration[k] - base_acceleration
     return {
         "time": time,
         "phase": phase,
@@ -243,8 +242,8 @@ def _knot(path, k, time, phase, line, r_wg, base0, rest=False) -> dict:
         "alpha": r_wg.T @ alpha,
         "support": (path.support[k] - base) @ r_wg,
         "base": base,
-        "base_velocity": np.asarray(base_velocity, dtype=float),
-        "base_acceleration": np.asarray(base_acceleration, dtype=float),
+        "base_velocity": base_velocity,
+        "base_acceleration": base_acceleration,
     }
 
 

@@ -117,26 +117,21 @@ class RollProblem:
     angle: float
 
 
-def held_state(robot: Robot, grasp: Plan, index: int = -1) -> dict:
-    """A grasp plan's knot (its last by default) in the gripper frame: what the roll or the
-    flip starts from. Surface points are in the item frame, forces in G."""
-    r_wg = Rotation.from_quat(grasp.base_quaternion[index], scalar_first=True).as_matrix()
-    b = grasp.base_position[index]
+def held_state(robot: Robot, grasp: Plan) -> dict:
+    """The grasp plan's last knot in the gripper frame: what the roll starts from."""
+    r_wg = Rotation.from_quat(grasp.base_quaternion[-1], scalar_first=True).as_matrix()
+    b = grasp.base_position[-1]
     to_g = lambda w: r_wg.T @ (np.asarray(w) - b)  # noqa: E731
-    r_wi = Rotation.from_quat(grasp.object_quaternion[index], scalar_first=True).as_matrix()
-    r_gi = r_wg.T @ r_wi
-    centre = to_g(grasp.object_position[index])
-    sticks = grasp.sticks
+    r_gi = r_wg.T @ Rotation.from_quat(grasp.object_quaternion[-1], scalar_first=True).as_matrix()
+    centre = to_g(grasp.object_position[-1])
     return {
         "r_wg": r_wg,
         "base": b,
         "r_gi": r_gi,
         "centre": centre,
-        "surface": [r_gi.T @ (to_g(s.contact_surface_point[index]) - centre) for s in sticks],
-        "force": [r_wg.T @ s.contact_force[index] for s in sticks],
-        "torsion": [float(s.contact_torsion[index]) for s in sticks],
-        "support": r_wg.T @ grasp.support_force[index],
-        "x": [tree_coordinates(robot, k, sticks[k].joints[index]) for k in (0, 1)],
+        "surface": [r_gi.T @ (to_g(s.contact_surface_point[-1]) - centre) for s in grasp.sticks],
+        "force": [r_wg.T @ s.contact_force[-1] for s in grasp.sticks],
+        "x": [tree_coordinates(robot, k, grasp.sticks[k].joints[-1]) for k in (0, 1)],
         "gravity": r_wg.T @ GRAVITY,
     }
 

@@ -180,7 +180,7 @@ def concatenate(plans: list[Plan], kind: str) -> Plan:
     points = any(p.support_point is not None for p in plans)
     out["support_point"] = [first.support_points]
     accelerations = any(p.base_acceleration is not None for p in plans)
-    out["base_acceleration"] = [_base_acceleration(first)]
+    out["base_acceleration"] = [first.base_accelerations]
     sticks = [{n: [getattr(s, n)] for n in s.__dataclass_fields__} for s in first.sticks]
     end = first.t[-1]
     for plan in plans[1:]:
@@ -195,7 +195,7 @@ def concatenate(plans: list[Plan], kind: str) -> Plan:
         for name in arrays:
             out[name].append(getattr(plan, name)[1:])
         out["support_point"].append(plan.support_points[1:])
-        out["base_acceleration"].append(_base_acceleration(plan)[1:])
+        out["base_acceleration"].append(plan.base_accelerations[1:])
         for k in (0, 1):
             for n in sticks[k]:
                 sticks[k][n].append(getattr(plan.sticks[k], n)[1:])
@@ -212,14 +212,3 @@ def concatenate(plans: list[Plan], kind: str) -> Plan:
             StickTrajectory(**{n: np.concatenate(v) for n, v in s.items()}) for s in sticks
         ),
     )
-
-
-def _base_acceleration(plan: Plan) -> np.ndarray:
-    """The gripper's acceleration [m/s^2]: stored, or as the plan file's default implies (the
-    item's, except where the item moves in a gripper at rest)."""
-    from hashi_plan.plan.check import IN_HAND
-
-    if plan.base_acceleration is not None:
-        return plan.base_acceleration
-    in_hand = np.array([p in IN_HAND for p in plan.phases])
-    return np.where(in_hand[:, None], 0.0, plan.object_acceleration)

@@ -35,8 +35,6 @@ from hashi_plan.plan.schema import Plan
 #: rates and servo torques, which the file only gives through finite differences and the
 #: tip-point Jacobian.
 TOL = {"position": 1e-6, "force": 1e-6, "torque": 1e-7, "rate": 0.03, "servo_torque": 0.05}
-#: Phases in which the item moves in a gripper at rest.
-IN_HAND = ("roll", "flip", "release", "pick")
 
 
 def stick_kinematics_from_plan(plan: Plan, stick: int) -> StickKinematics:
@@ -71,12 +69,9 @@ def check_plan(plan: Plan) -> list[str]:
     r_wg = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
     gravity = np.asarray(lim["gravity"])
     g_eff = gravity - plan.object_acceleration  # apparent gravity, world
-    # The rods' apparent gravity is the gripper's: the item's while it moves with the gripper,
-    # plain gravity while the item moves in a gripper at rest (checked below).
-    in_hand = np.array([p in IN_HAND for p in plan.phases])
-    rod_g = np.where(in_hand[:, None], gravity, g_eff)
-    if plan.base_acceleration is not None:  # the file says how the gripper moves
-        rod_g = gravity - plan.base_acceleration
+    # The rods' apparent gravity is the gripper's (Plan.base_accelerations: the file's, or the
+    # item's while it moves with the gripper, zero while it moves in a gripper at rest).
+    rod_g = gravity - plan.base_accelerations
     mu = item["friction"] / lim["friction_margin"]
     mu_t = item["torsional_friction"] / lim["friction_margin"]
     omega = plan.object_angular_velocity

@@ -50,6 +50,8 @@ from hashi_plan._io import atomic_write_text
 from hashi_plan.errors import PlanFileError
 
 SCHEMA = "hashi-plan/1"
+#: Phases in which the item moves in a gripper at rest (the default base acceleration is 0).
+IN_HAND = ("roll", "flip", "release", "pick")
 
 
 @dataclass(frozen=True)
@@ -132,6 +134,16 @@ class Plan:
             return self.support_point
         below = np.array([0.0, 0.0, 0.5 * self.item["dimensions"][2]])
         return self.object_position - below
+
+    @property
+    def base_accelerations(self) -> NDArray[np.float64]:
+        """The gripper's acceleration, world [m/s^2], ``(K, 3)``: the stored one, or by default
+        the item's (it moves with the gripper), except in the :data:`IN_HAND` phases, where
+        the gripper is at rest."""
+        if self.base_acceleration is not None:
+            return self.base_acceleration
+        in_hand = np.array([p in IN_HAND for p in self.phases])
+        return np.where(in_hand[:, None], 0.0, self.object_acceleration)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of the plan."""

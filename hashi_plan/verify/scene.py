@@ -153,21 +153,12 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         # One slide joint along the planned contact normal (in the tip's frame at the touch):
         # the planner's compliance is normal only; tangential springs would let the sock ride
         # up the item instead of lifting it.
-        slide = sock_body.add_joint()
-        slide.name = f"s{stick}_sock"
-        slide.type = mujoco.mjtJoint.mjJNT_SLIDE
-        slide.axis = _normal_in_tip_frame(robot, plan, stick)
-        slide.stiffness = [k, 0.0, 0.0]
-        slide.damping = [2.0 * np.sqrt(k * sock_mass), 0.0, 0.0]
+        _add_spring(sock_body, f"s{stick}_sock", _normal_in_tip_frame(robot, plan, stick), k)
         if "roll" in plan.phases:
             # Rolling sweeps the contact around the sock in the plane across the roll axis;
             # a second spring in that plane keeps the compliance along the contact normal.
-            across = sock_body.add_joint()
-            across.name = f"s{stick}_sock_across"
-            across.type = mujoco.mjtJoint.mjJNT_SLIDE
-            across.axis = _across_in_tip_frame(robot, plan, stick)
-            across.stiffness = [k, 0.0, 0.0]
-            across.damping = [2.0 * np.sqrt(k * sock_mass), 0.0, 0.0]
+            axis = _across_in_tip_frame(robot, plan, stick)
+            _add_spring(sock_body, f"s{stick}_sock_across", axis, k)
         sock = sock_body.add_geom()
         sock.name = f"s{stick}_sock"
         sock.solref = [servo.contact_timeconst, 1.0]
@@ -241,6 +232,19 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         raise ConfigError(f"MuJoCo cannot compile the verification scene: {err}") from err
     sensors = tuple((f"s{k}_ft_force", f"s{k}_ft_torque") for k in (0, 1))
     return VerificationScene(model, (actuators[0], actuators[1]), (sensors[0], sensors[1]), "item")
+
+
+def _add_spring(body, name: str, axis: np.ndarray, stiffness: float) -> None:
+    """A slide joint of ``body`` along ``axis`` with ``stiffness`` [N/m], critically damped for
+    the body's mass."""
+    import mujoco
+
+    joint = body.add_joint()
+    joint.name = name
+    joint.type = mujoco.mjtJoint.mjJNT_SLIDE
+    joint.axis = axis
+    joint.stiffness = [stiffness, 0.0, 0.0]
+    joint.damping = [2.0 * np.sqrt(stiffness * body.mass), 0.0, 0.0]
 
 
 def _touch_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> tuple[np.ndarray, np.ndarray]:
