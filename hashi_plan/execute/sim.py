@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.interpolate import PchipInterpolator
+from scipy.spatial.transform import Rotation, RotationSpline
 
 from hashi_plan.execute.stream import VELOCITY_UNIT, ServoStream
 from hashi_plan.plan.schema import Plan
@@ -80,7 +81,7 @@ def execute_stream_sim(
     per_unit = np.array([[robot.servos.servo(k, r).ticks_per_unit for r in ROLES] for k in (0, 1)])
     ticks_per_s = stream.profile_velocity * VELOCITY_UNIT / 60.0 * robot.servos.ticks_per_revolution
     speed = ticks_per_s.reshape(-1, 2, 3) / per_unit
-    slerp = Slerp(plan.t, Rotation.from_quat(plan.base_quaternion, scalar_first=True))
+    turn = RotationSpline(plan.t, Rotation.from_quat(plan.base_quaternion, scalar_first=True))
     actuators = [[model.actuator(n).id for n in names] for names in scene.actuators]
     sensors = [[model.sensor_adr[model.sensor(n).id] for n in names] for names in scene.sensors]
     joint_adr = [
@@ -93,10 +94,12 @@ def execute_stream_sim(
     # Everything that does not depend on the simulated state, for all steps at once.
     times = np.arange(steps) * dt - settle_before
     t_plan = np.clip(times, plan.t[0], plan.t[-1])
-    arm_position = np.column_stack(
-        [np.interp(t_plan, plan.t, plan.base_position[:, i]) for i in range(3)]
-    )
-    arm_quaternion = slerp(t_plan).as_quat(scalar_first=True)
+    # The arm's path through the plan's knots is smooth, as a real arm's is: a monotone cubic
+    # in position (C1) and a cubic rotation spline (C2). Joined by straight lines and slerps,
+    # its velocity would jump at every knot, each jump an impulse on the held item that no
+    # plan has.
+    arm_position = PchipInterpolator(plan.t, plan.base_position, axis=0)(t_plan)
+    arm_quaternion = turn(t_plan).as_quat(scalar_first=True)
     sample = np.minimum(
         np.floor(np.maximum(times, 0.0) * stream.rate + 1e-9).astype(int), len(stream.t) - 1
     )
