@@ -14,13 +14,15 @@ from dataclasses import replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.errors import PlanningError
+from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.scene import GRAVITY
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.plan.schema import Plan, StickTrajectory
 from hashi_plan.robot.model import Robot
 
+#: Fastest the arm carries the gripper between two grasps [m/s] (the paper's transport speed).
+ARM_SPEED = 0.2
 REVERSED = {"approach": "retreat", "close": "open", "squeeze": "release", "lift": "lower"}
 
 
@@ -75,34 +77,66 @@ def free_motion(
     item: Item,
     dt: float = 0.05,
     phase: str = "transit",
+    *,
+    straight: bool = False,
+    base_goal: np.ndarray | None = None,
 ) -> Plan:
     """Move the sticks, touching nothing, from joints ``start`` to ``goal`` (``(2, 3)``) in
-    minimum-jerk joint motion at 80 % of the servos' speeds at most, with the base, the item
-    (resting) and the contact normals of ``template``'s knot ``at``.
+    minimum-jerk motion at 80 % of the servos' speeds at most, with the item (resting) and the
+    contact normals of ``template``'s knot ``at``.
+
+    Args:
+        straight: move each tip on the straight line between its two ends (joints from the
+            inverse kinematics at each knot), not along a straight line in joint space; a
+            sock that approaches a contact along its normal then stays at the contact's height.
+        base_goal: where the arm takes the gripper meanwhile, world [m], on a minimum-jerk
+            straight line at most :data:`ARM_SPEED` from ``template``'s base at ``at``
+            (``None``: the gripper stays there).
 
     Raises:
-        PlanningError: a sock would pass through the item on the way.
+        PlanningError: a sock would pass through the item on the way, or a straight path
+            leaves a stick's workspace.
     """
     g = robot.geometry
     speeds = np.array([g.platform_speed, g.horn_servo_speed, g.horn_servo_speed]) * 0.8
-    duration = max(0.3, 1.875 * float(np.max(np.abs(goal - start) / speeds)) * 1.05)
+    base0 = template.base_position[at]
+    travel = 0.0 if base_goal is None else float(np.linalg.norm(base_goal - base0))
+    duration = max(
+        0.3, 1.875 * max(float(np.max(np.abs(goal - start) / speeds)), travel / ARM_SPEED) * 1.05
+    )
     n = int(np.ceil(duration / dt))
     tau = np.linspace(0.0, 1.0, n + 1)
     ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-    joints = start[None] + ramp[:, None, None] * (goal - start)[None]
+    if straight:  # the joints' path bends: slow down if a servo would exceed its share
+        joints = _straight_joints(robot, start, goal, ramp, phase)
+        peak = float(np.max(np.abs(np.diff(joints, axis=0)) / (dt * speeds)))
+        if peak > 1.0:
+            n = int(np.ceil(n * peak))
+            tau = np.linspace(0.0, 1.0, n + 1)
+            ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+            joints = _straight_joints(robot, start, goal, ramp, phase)
+    else:
+        joints = start[None] + ramp[:, None, None] * (goal - start)[None]
+    period = n * dt
+    if base_goal is None:
+        bases = np.tile(base0, (n + 1, 1))
+        base_accelerations = np.zeros((n + 1, 3))
+    else:
+        bases = base0 + ramp[:, None] * (base_goal - base0)
+        jerk_acc = (60 * tau - 180 * tau**2 + 120 * tau**3) / period**2
+        base_accelerations = jerk_acc[:, None] * (base_goal - base0)
     r_wg = Rotation.from_quat(template.base_quaternion[at], scalar_first=True).as_matrix()
-    base = template.base_position[at]
     centre = template.object_position[at]
     r_wi = Rotation.from_quat(template.object_quaternion[at], scalar_first=True).as_matrix()
-    gravity_g = r_wg.T @ GRAVITY
+    gravity_g = (GRAVITY - base_accelerations) @ r_wg  # apparent, per knot
     sticks = []
     for k in (0, 1):
         fn = stick_function(robot, k)
         normal = template.sticks[k].contact_normal[at]
         rows = {"tip": [], "origin": [], "quat": [], "wrench": []}
-        for q in joints[:, k]:
+        for q, base, gravity in zip(joints[:, k], bases, gravity_g, strict=True):
             x = tree_coordinates(robot, k, q)
-            out = fn(x, np.zeros(3), np.zeros(3), 0.0, r_wg.T @ normal, gravity_g)
+            out = fn(x, np.zeros(3), np.zeros(3), 0.0, r_wg.T @ normal, gravity)
             tip = base + r_wg @ np.asarray(out[0]).ravel()
             inward = r_wi.T @ (centre - tip)
             nearest = r_wi.T @ (tip - centre) + g.sock_radius * inward / np.linalg.norm(inward)
@@ -139,9 +173,9 @@ def free_motion(
     return replace(
         template,
         kind=phase,
-        t=tau * n * dt,
+        t=tau * period,
         phases=(phase,) * count,
-        base_position=np.tile(base, (count, 1)),
+        base_position=bases,
         base_quaternion=np.tile(template.base_quaternion[at], (count, 1)),
         object_position=np.tile(centre, (count, 1)),
         object_quaternion=np.tile(template.object_quaternion[at], (count, 1)),
@@ -151,9 +185,29 @@ def free_motion(
         object_angular_acceleration=still.copy(),
         support_force=np.tile(-item.mass * GRAVITY, (count, 1)),
         support_point=np.tile(template.support_points[at], (count, 1)),
-        base_acceleration=None if template.base_acceleration is None else still.copy(),
+        base_acceleration=(
+            None if template.base_acceleration is None and base_goal is None else base_accelerations
+        ),
         sticks=(sticks[0], sticks[1]),
     )
+
+
+def _straight_joints(
+    robot: Robot, start: np.ndarray, goal: np.ndarray, ramp: np.ndarray, phase: str
+) -> np.ndarray:
+    """Joints ``(n, 2, 3)`` moving each tip along the straight line between its ends."""
+    out = np.empty((len(ramp), 2, 3))
+    for k in (0, 1):
+        stick = robot.sticks[k]
+        a, b = stick.fk(start[k]), stick.fk(goal[k])
+        try:
+            out[:, k] = stick.ik(a[None] + ramp[:, None] * (b - a)[None])
+        except LimitError as err:
+            raise PlanningError(
+                f"the {phase} moves stick {k}'s tip out of its workspace: {err}", limit="workspace"
+            ) from err
+    out[0], out[-1] = start, goal
+    return out
 
 
 def concatenate(plans: list[Plan], kind: str) -> Plan:
