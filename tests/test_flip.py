@@ -161,7 +161,7 @@ def test_refusals_name_the_binding_limit(paper_robot):
     assert grape.value.limit == "support friction"
     assert grape.value.needed > grape.value.allowed
     with pytest.raises(PlanningError, match="too thin") as sashimi:
-        plan_flip(paper_robot, load_item("salmon_sashimi"))
+        plan_flip(paper_robot, load_item("salmon_sashimi"), FlipOptions(strategy="line"))
     assert sashimi.value.limit == "support clearance"
     with pytest.raises(PlanningError, match="slides before it turns") as scallop:
         plan_flip(paper_robot, load_item("cooked_scallop"))

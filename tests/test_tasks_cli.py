@@ -68,6 +68,14 @@ def test_flip_from_the_command_line_plans_checks_verifies_and_refuses(tmp_path):
     verified = _cli("verify", str(out))
     assert verified.returncode == 0 and "PASS" in verified.stdout
     refused = tmp_path / "sashimi.json"
-    result = _cli("plan", "flip", "--item", "salmon_sashimi", "-o", str(refused))
+    result = _cli(
+        "plan", "flip", "--item", "salmon_sashimi", "--strategy", "line", "-o", str(refused)
+    )
     assert result.returncode == 2 and not refused.exists()
     assert "too thin" in result.stderr and len(result.stderr.splitlines()) == 1
+    result = _cli("plan", "flip", "--item", "salmon_sashimi", "--end", "hold", "-o", str(refused))
+    assert result.returncode == 2 and not refused.exists()
+    assert "damage limit" in result.stderr
+    result = _cli("plan", "flip", "--item", "salmon_sashimi", "-o", str(refused))
+    assert result.returncode == 0 and "two quarter turns" in result.stdout
+    assert json.loads(refused.read_text())["options"]["flip"]["strategy"] == "regrasp"

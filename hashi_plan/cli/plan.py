@@ -80,6 +80,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     flip.add_argument("--item", required=True, help="item name (scenarios/items/) or item file")
     flip.add_argument("--end", choices=("place", "hold"), default="place", help="default place")
     flip.add_argument("--duration", type=float, default=3.0, help="turn time [s] (default 3)")
+    flip.add_argument(
+        "--strategy",
+        choices=("auto", "line", "regrasp"),
+        default="auto",
+        help="line: one grasp line; regrasp: two quarter turns, regrasped standing on its side; "
+        "auto (default): line unless the item is too thin for it",
+    )
     flip.add_argument("-o", "--output", required=True, help="plan file to write")
     add_profile_option(flip)
     flip.set_defaults(func=_run_flip)
@@ -167,11 +174,14 @@ def _run_flip(args: argparse.Namespace) -> int:
     from hashi_plan.robot.model import load_robot
 
     robot, item = load_robot(args.profile), load_item(args.item)
-    plan = plan_flip(robot, item, FlipOptions(end=args.end, duration=args.duration))
+    options = FlipOptions(end=args.end, duration=args.duration, strategy=args.strategy)
+    plan = plan_flip(robot, item, options)
     flip = plan.solver["flip"]
     shift = plan.object_position[-1] - plan.object_position[0]
+    how = {"line": "about one grasp line", "regrasp": "in two quarter turns with a regrasp"}
     print(
-        f"planned flip of {item.name} ({args.end}): {plan.knots} knots over {plan.t[-1]:.2f} s; "
+        f"planned flip of {item.name} ({args.end}, {how[plan.options['flip']['strategy']]}): "
+        f"{plan.knots} knots over {plan.t[-1]:.2f} s; "
         f"ipopt {flip['status']} in {flip['iterations']} iterations, "
         f"{flip['solve_time_s'] * 1e3:.0f} ms"
     )

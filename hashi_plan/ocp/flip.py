@@ -70,6 +70,10 @@ from hashi_plan.robot.model import Robot
 
 ENDS = ("place", "hold")
 SOLVERS = ("ipopt", "fatrop")
+#: How a flip is made (:mod:`hashi_plan.ocp.flip_solve` describes each): ``"line"`` turns the
+#: item over about one grasp line, ``"regrasp"`` by two quarter turns with a regrasp while it
+#: stands on its side, ``"auto"`` the first unless the item is too thin for it.
+STRATEGIES = ("auto", "line", "regrasp")
 #: The regular 8-sided pyramid inscribed in the friction cone, as the grasp uses: linear, so
 #: it has no degenerate apex when a contact lets go (conservative by at most 7.6 %).
 PYRAMID = ca.DM(
@@ -104,16 +108,23 @@ class FlipOptions:
         end: ``"place"`` (release the item flipped on the support and back off) or ``"hold"``
             (take it off the support and lift it with the arm).
         angle: the turn about the grasp line [rad]; positive tips the item toward -y (world).
+        strategy: ``"auto"``, ``"line"`` or ``"regrasp"`` (:data:`STRATEGIES`).
         line_offset: the grasp line's offset from the centre of mass toward the end that rises
             [m]; ``None`` chooses: 0 for a round profile, which rolls, and half the item's
             half-length for a cornered one, which the line must lift by its far end (pushed at
-            its centre it slides before it tips).
+            its centre it slides before it tips); for a regrasp, the half-length less a sock
+            radius.
         duration: time for the turn [s]; dt: knot spacing [s].
         squeeze_time: time to squeeze before the turn [s].
         release_time: time to release the squeeze (place) or to take the item's weight off the
             support (hold) [s]; lift, lift_time: the arm's lift when holding [m, s].
         min_normal_force: least normal force at each sock while turning [N];
             min_support_force: least normal force on the support while it carries the item [N].
+        regrasp_normal_force: least normal force at each sock in a regrasp's strokes [N]: the
+            item stands on its narrow side between them, and a stroke that lands it a few
+            degrees off lets it fall back. One horn tick moves a tip about 0.2 mm, some 0.03 N
+            through soft food and the rod, and in MuJoCo the 0.05 N least squeeze lost the
+            salmon slice near the stand while 0.2 N kept it.
         weights: ``squeeze``, ``tangential`` [1/(N^2 s)], ``rate`` [s], ``force_rate`` [s/N^2].
         grasp: options of the grasp that starts the flip; its ``friction_margin`` is the flip's
             too, and its ``open_distance`` how far the socks back off after a place.
@@ -122,6 +133,7 @@ class FlipOptions:
     """
 
     end: str = "place"
+    strategy: str = "auto"
     angle: float = np.pi
     line_offset: float | None = None
     duration: float = 3.0
@@ -132,6 +144,7 @@ class FlipOptions:
     lift_time: float = 1.0
     min_normal_force: float = 0.05
     min_support_force: float = 0.01
+    regrasp_normal_force: float = 0.2
     weights: dict[str, float] = field(
         default_factory=lambda: {
             "squeeze": 1.0,

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.flip import ENDS, SOLVERS, FlipOptions, FlipTrack
+from hashi_plan.ocp.flip import ENDS, SOLVERS, STRATEGIES, FlipOptions, FlipTrack
 from hashi_plan.ocp.grasp import grasp_centre_in_gripper
 from hashi_plan.ocp.roll import min_jerk
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
@@ -39,9 +39,24 @@ class FlipSetup:
     line_offset: float
 
 
-def flip_setup(robot: Robot, item: Item, options: FlipOptions) -> FlipSetup:
+def flip_setup(
+    robot: Robot,
+    item: Item,
+    options: FlipOptions,
+    *,
+    tilt: float = 0.0,
+    line_height: float | None = None,
+    centre_xy: tuple[float, float] = (0.0, 0.0),
+) -> FlipSetup:
     """Place the item and the contacts, lay out the turn and the arm's motion, and refuse in
     closed form what no forces can fix (:func:`check_geometry`).
+
+    Args:
+        tilt: the item's turn about the grasp line before the flip [rad] (0: lying as its file
+            describes it; a second stroke starts from a quarter turn).
+        line_height: the grasp line's height above the support [m]; ``None``: through the
+            centre, raised as far as the socks need.
+        centre_xy: where the item's centre rests, world x and y [m].
 
     Raises:
         InputError: a bad option. PlanningError: the item's axes or thickness do not suit the
@@ -50,7 +65,7 @@ def flip_setup(robot: Robot, item: Item, options: FlipOptions) -> FlipSetup:
     check_options(options)
     grasp = options.grasp
     yaw = flip_yaw(item) if grasp.item_yaw is None else grasp.item_yaw
-    r_wi0 = Rotation.from_euler("z", yaw).as_matrix()
+    r_wi0 = Rotation.from_euler("x", tilt).as_matrix() @ Rotation.from_euler("z", yaw).as_matrix()
     check_flip_axis(item, r_wi0)
     offset = options.line_offset
     if offset is None:
@@ -69,6 +84,9 @@ def flip_setup(robot: Robot, item: Item, options: FlipOptions) -> FlipSetup:
         motion_dt=options.dt,
         segments=(),
         line_offset=float(np.sign(options.angle)) * offset,
+        tilt=tilt,
+        line_height=line_height,
+        centre_xy=centre_xy,
     )
     start = _touching_state(robot, scene)
     path = tumble_path(
@@ -95,6 +113,8 @@ def check_options(options: FlipOptions) -> None:
         raise InputError(f"flip solver must be one of {SOLVERS}, got {options.solver!r}")
     if options.end not in ENDS:
         raise InputError(f"flip end must be one of {ENDS}, got {options.end!r}")
+    if options.strategy not in STRATEGIES:
+        raise InputError(f"flip strategy must be one of {STRATEGIES}, got {options.strategy!r}")
     if not 1e-3 <= abs(options.angle) <= np.pi:
         raise InputError(f"flip angle must be within 0.001..pi rad in size, got {options.angle}")
     for name in ("duration", "dt", "squeeze_time", "release_time", "lift_time"):
@@ -113,7 +133,8 @@ def flip_yaw(item: Item) -> float:
 def _default_offset(item: Item, r_wi0: np.ndarray, options: FlipOptions) -> float:
     """0 for a profile that rolls; for one that pivots, half its half-length across the line,
     if the contact faces stay normal to the line there (flat ends), else 0."""
-    probe = tumble_path(item, r_wi0, np.zeros(3), 0.0, angle=options.angle, dt=options.duration)
+    turn = np.sign(options.angle) * np.pi  # a half turn shows the corners of any stroke
+    probe = tumble_path(item, r_wi0, np.zeros(3), 0.0, angle=turn, dt=options.duration)
     if len(probe.stages) == 1:
         return 0.0
     offset = 0.5 * item.support(r_wi0.T @ np.array([0.0, 1.0, 0.0]))

@@ -1,17 +1,22 @@
 """``plan_flip``: turn an item resting on the support upside down, and leave it or hold it.
 
-Strategies a flip can take, and which one is planned:
+Strategies a flip can take, and which are planned (``FlipOptions.strategy``):
 
-- **turn it on the support about the grasp line** (planned; :mod:`hashi_plan.ocp.flip`): pinch
-  the item on a line along the gripper's x axis and turn it 180 degrees about that line while
-  it rolls or pivots on the support (:mod:`hashi_plan.ocp.tumble`); the arm carries the gripper
-  along with the line, so the sticks only squeeze. A round profile (a cylinder pinched by its
-  ends, a sphere) rolls, pinched on its axis. A cornered one (a slice, a box) pivots over one
-  edge until it stands on its end, then over the next: pushed at its centre it would slide
-  before it tipped, so the line is set off toward the end that rises, and lifts it. Contact
-  modes: approach, close, squeeze (item resting); turn (socks sticking and spinning about their
-  normals, the support sticking at a moving point or edge); then release and back off (place),
-  or unload the support and lift with the arm (hold).
+- **turn it on the support about one grasp line** (``"line"``; :mod:`hashi_plan.ocp.flip`):
+  pinch the item on a line along the gripper's x axis and turn it 180 degrees about that line
+  while it rolls or pivots on the support (:mod:`hashi_plan.ocp.tumble`); the arm carries the
+  gripper along with the line, so the sticks only squeeze. A round profile (a cylinder pinched
+  by its ends, a sphere) rolls, pinched on its axis. A cornered one (a slice, a box) pivots
+  over one edge until it stands on its end, then over the next: pushed at its centre it would
+  slide before it tipped, so the line is set off toward the end that rises, and lifts it.
+  Contact modes: approach, close, squeeze (item resting); turn (socks sticking and spinning
+  about their normals, the support sticking at a moving point or edge); then release and back
+  off (place), or unload the support and lift with the arm (hold).
+- **two quarter turns with a regrasp** (``"regrasp"``; :mod:`hashi_plan.ocp.flip_regrasp`):
+  for a flat-faced item too thin to be pinched on one line over both of its faces (a slice of
+  sashimi): a quarter turn about one line until it stands on its side, let go, the gripper
+  moved across its thickness, and a quarter turn about a second line. Contact modes: those of
+  a ``"line"`` stroke, twice, joined by a free move with the item standing.
 - successive roll strokes about the gripper's y axis with regrasps in between: a y stroke
   leaves the contacts on a line tilted in the vertical plane, and the regrasp of a tilted line
   on the support runs the lower sock into the support for all but small strokes. Not planned.
@@ -20,20 +25,21 @@ Strategies a flip can take, and which one is planned:
   open-loop (and which needs more squeeze than the damage limits allow). Not planned.
 - pivoting about an edge on the support across the grasp line, one stick pressing near the
   pivot and the other lifting the far side by friction (the lever is the item's width, so the
-  support's friction need not carry the turn). What a flat item needs: a puck pushed on its
-  grasp line slides unless the support's friction exceeds its radius over the line's height
-  (about 1.5 for the cooked scallop), and a 5 mm slice is thinner than two socks' clearance.
-  By a quarter turn the pressing sock would be under the item, so this needs a contact switch
-  (that sock let go and placed again) in the middle of the turn. Not built yet.
+  support's friction need not carry the turn). What a round-sided flat item (a scallop) needs:
+  pinched on its round side, its contact normals lie along the line only through its axis,
+  and pushed there a puck slides unless the support's friction exceeds its radius over the
+  line's height (about 1.5 for the cooked scallop). By a quarter turn the pressing sock would
+  be under the item, so this needs a contact switch in the middle of the turn. Not built.
 
-How one is chosen: only the first is planned; :func:`~hashi_plan.ocp.flip_setup.flip_setup`
-refuses in closed form what it cannot do (normals off the line, socks on the support, too
-little support friction), and a failed solve is diagnosed by the elastic problem.
+How one is chosen: ``"auto"`` plans about one line, and if the item is too thin for that (the
+socks would end on the support), by the regrasp; each refuses in closed form what it cannot
+do (normals off the line, socks on the support, too little support friction, a held item
+hanging off its line), and a failed solve is diagnosed by the elastic problem.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import casadi as ca
 import numpy as np
@@ -43,7 +49,7 @@ from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.assemble import _item_dict, plan_geometry, plan_limits
 from hashi_plan.ocp.flip import FlipOptions, FlipProblem, build_flip
-from hashi_plan.ocp.flip_setup import FlipSetup, contact_joints, flip_setup
+from hashi_plan.ocp.flip_setup import FlipSetup, check_options, contact_joints, flip_setup
 from hashi_plan.ocp.grasp import SENSOR_TORQUE_LIMIT
 from hashi_plan.ocp.nlp import solve_ipopt, solve_nlp
 from hashi_plan.ocp.sequence import concatenate, free_motion
@@ -62,10 +68,83 @@ def plan_flip(robot: Robot, item: Item, options: FlipOptions | None = None) -> P
             reach, or no flip satisfies the limits (the message names the binding limit and by
             how much).
     """
+    from hashi_plan.ocp.flip_regrasp import regrasp_flip
     from hashi_plan.plan.check import check_plan
 
     options = options or FlipOptions()
-    setup = flip_setup(robot, item, options)
+    check_options(options)
+    strategy = options.strategy
+    if strategy == "regrasp":
+        pieces, infos = regrasp_flip(robot, item, options)
+    else:
+        try:
+            _, pieces, info = flip_stroke(robot, item, options)
+            infos = [info]
+            strategy = "line"
+        except PlanningError as err:
+            if strategy == "line" or err.limit != "support clearance":
+                raise
+            try:  # too thin to be pinched on one line on both faces
+                pieces, infos = regrasp_flip(robot, item, options)
+            except PlanningError as second:
+                raise PlanningError(
+                    f"{err}; and by two quarter turns with a regrasp: {second}",
+                    limit=second.limit,
+                    needed=second.needed,
+                    allowed=second.allowed,
+                    status=second.status,
+                ) from second
+            strategy = "regrasp"
+    strokes = [piece.options["flip"] for piece in pieces if piece.kind == "flip"]
+    combined = {
+        **infos[-1],
+        "iterations": sum(int(i["iterations"]) for i in infos),
+        "solve_time_s": sum(float(i["solve_time_s"]) for i in infos),
+    }
+    plan = concatenate(pieces, kind="flip")
+    plan = replace(
+        plan,
+        solver={**combined, "flip": combined, "strokes": infos},
+        options={
+            **plan.options,
+            "flip": {
+                "end": options.end,
+                "angle": float(options.angle),
+                "duration": float(options.duration),
+                "line_offset": strokes[0]["line_offset"],
+                "strategy": strategy,
+                "strokes": strokes,
+            },
+        },
+    )
+    violations = check_plan(plan)
+    if violations:
+        raise PlanningError(
+            "the solver returned a flip that violates limits: " + "; ".join(violations[:5]),
+            status=infos[-1]["status"],
+        )
+    return plan
+
+
+def flip_stroke(
+    robot: Robot, item: Item, options: FlipOptions, **pose
+) -> tuple[FlipSetup, list[Plan], dict]:
+    """One turn about one grasp line, as plans in order: approach, close (the socks moving
+    straight along the contact normals), the squeeze, the turn and its ending, and (place) the
+    socks backed off along their normals.
+
+    Args:
+        pose: where and how the item rests and is pinched, passed to
+            :func:`~hashi_plan.ocp.flip_setup.flip_setup` (``tilt``, ``line_height``,
+            ``centre_xy``).
+
+    Returns:
+        The setup, the plans, and the solver's report.
+
+    Raises:
+        PlanningError: as :func:`plan_flip`.
+    """
+    setup = flip_setup(robot, item, options, **pose)
     problem = build_flip(robot, item, setup.start, setup.track, options)
     try:
         solution, info = solve_nlp(problem.opti, options.solver, options.max_iterations)
@@ -78,18 +157,11 @@ def plan_flip(robot: Robot, item: Item, options: FlipOptions | None = None) -> P
             np.stack([contact_joints(robot, setup.scene, k, where) for k in (0, 1)])
             for where in (frm, to)
         ]
-        pieces.append(free_motion(robot, *joints, turn, 0, item, phase=phase))
+        pieces.append(free_motion(robot, *joints, turn, 0, item, phase=phase, straight=True))
     pieces.append(turn)
     if options.end == "place":
         pieces.append(_retreat(robot, item, turn, options))
-    plan = concatenate(pieces, kind="flip")
-    violations = check_plan(plan)
-    if violations:
-        raise PlanningError(
-            "the solver returned a flip that violates limits: " + "; ".join(violations[:5]),
-            status=info["status"],
-        )
-    return plan
+    return setup, pieces, info
 
 
 def _diagnosis(
@@ -209,7 +281,6 @@ def assemble_flip(
                 "angle": float(options.angle),
                 "duration": float(options.duration),
                 "line_offset": setup.line_offset,
-                "strategy": "turn on the support about the grasp line",
             },
         },
     )
@@ -228,4 +299,4 @@ def _retreat(robot: Robot, item: Item, plan: Plan, options: FlipOptions) -> Plan
         except LimitError as err:
             raise PlanningError(f"stick {i} cannot back off after the flip: {err}") from err
     start = np.stack([s.joints[-1] for s in plan.sticks])
-    return free_motion(robot, start, np.stack(goal), plan, -1, item, phase="retreat")
+    return free_motion(robot, start, np.stack(goal), plan, -1, item, phase="retreat", straight=True)

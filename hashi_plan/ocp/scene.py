@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.motion import BaseMotion, BaseState, Segment
 
@@ -119,6 +120,9 @@ def make_scene(
     segments: tuple[Segment, ...],
     grasp_yaw: float = 0.0,
     line_offset: float = 0.0,
+    tilt: float = 0.0,
+    line_height: float | None = None,
+    centre_xy: tuple[float, float] = (0.0, 0.0),
 ) -> Scene:
     """Place the item, the contacts and the gripper; lay out the knots.
 
@@ -140,18 +144,45 @@ def make_scene(
             gripper's x axis, between the pivots).
         line_offset: the grasp line's horizontal offset from the centre of mass, across the
             line [m] (a flip grasps a long item off its centre).
+        tilt: the item's turn about the world x axis after its yaw [rad], for an item resting
+            on another face (a flip's second stroke starts from one); its centre is as high
+            above the support as its lowest point is deep below it.
+        line_height: the grasp line's height above the support [m]; ``None`` puts it through
+            the centre of mass, raised only as far as the tip spheres need.
+        centre_xy: where the centre of mass rests, world x and y [m].
     """
-    rot_item = Rotation.from_euler("z", item_yaw).as_matrix()
-    com_world = np.array([0.0, 0.0, support_height + 0.5 * item.dimensions[2]])
-    # Raise the grasp line only if the tip spheres would touch the support.
+    rot_item = (
+        Rotation.from_euler("x", tilt).as_matrix() @ Rotation.from_euler("z", item_yaw).as_matrix()
+    )
+    down_in_item = rot_item.T @ np.array([0.0, 0.0, -1.0])
+    com_world = np.array([*centre_xy, support_height + item.support(down_in_item)])
     lowest = support_height + sock_radius + support_clearance
+    if line_height is None:  # raise the grasp line only if the tip spheres would touch
+        height = max(com_world[2], lowest)
+    elif line_height + support_height >= lowest:
+        height = support_height + line_height
+    else:
+        raise PlanningError(
+            f"a grasp line {line_height * 1e3:.2f} mm above the support puts the socks on it: "
+            f"it must be at least {(lowest - support_height) * 1e3:.2f} mm (sock radius and "
+            "clearance)",
+            limit="support clearance",
+            needed=lowest - support_height,
+            allowed=line_height,
+        )
     line = np.array([np.cos(grasp_yaw), np.sin(grasp_yaw), 0.0])
     across = np.array([-line[1], line[0], 0.0])
-    centre_world = com_world + [0.0, 0.0, max(0.0, lowest - com_world[2])] + line_offset * across
+    centre_world = com_world + [0.0, 0.0, height - com_world[2]] + line_offset * across
     base_position = centre_world - GRIPPER_DOWN @ tcp_in_gripper
     r_gi = GRIPPER_DOWN.T @ rot_item
     com_g = GRIPPER_DOWN.T @ (com_world - base_position)
     centre_item = rot_item.T @ (centre_world - com_world)
+    if not item.contains(centre_item):
+        raise PlanningError(
+            f"the grasp line, {(centre_world[2] - support_height) * 1e3:.2f} mm above the support "
+            f"and {line_offset * 1e3:.2f} mm off the centre, misses the {item.name}",
+            limit="grasp line",
+        )
     contacts = []
     for side in (-1.0, 1.0):
         direction_item = rot_item.T @ (side * line)
