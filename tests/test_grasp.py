@@ -79,6 +79,17 @@ def test_ticks_and_limits_are_consistent(grape_plans, paper_robot):
         assert np.max(np.abs(stick.sensor_wrench[:, 3:])) <= plan.limits["sensor_torque"]
 
 
+def test_a_joint_beyond_its_range_is_reported_not_raised(grape_plans, paper_robot):
+    """The re-check reads any plan file: a yaw a hair past its servo's range is a violation
+    in the list, not an exception out of the kinematics."""
+    plan = grape_plans["ipopt"]
+    joints = plan.sticks[0].joints.copy()
+    joints[-1, 2] = paper_robot.sticks[0].yaw.limits[1] + 1e-9
+    sticks = (dataclasses.replace(plan.sticks[0], joints=joints), plan.sticks[1])
+    problems = check_plan(dataclasses.replace(plan, sticks=sticks))
+    assert any("stick 0 joints beyond their limits" in p and "yaw" in p for p in problems)
+
+
 def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
     plan = grape_plans["ipopt"]
     path = plan.save(tmp_path / "plan.json")

@@ -62,6 +62,7 @@ from hashi_plan.ocp.grasp import (
     SENSOR_FORCE_LIMIT,
     SENSOR_TORQUE_LIMIT,
     GraspOptions,
+    joint_ranges,
     usable_limits,
 )
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
@@ -297,9 +298,10 @@ def build_flip(
             dented = point + fn / item.contact_stiffness * normal
             opti.subject_to(tip == point - g.sock_radius * normal + fn * compliance * normal)
             kin = robot.sticks[i]
-            opti.subject_to(opti.bounded(kin.travel_limits[0], x[0], kin.travel_limits[1]))
-            opti.subject_to(opti.bounded(kin.pitch.limits[0], theta[0], kin.pitch.limits[1]))
-            opti.subject_to(opti.bounded(kin.yaw.limits[0], theta[1], kin.yaw.limits[1]))
+            ranges = joint_ranges(kin)
+            opti.subject_to(opti.bounded(ranges["travel"][0], x[0], ranges["travel"][1]))
+            opti.subject_to(opti.bounded(ranges["pitch"][0], theta[0], ranges["pitch"][1]))
+            opti.subject_to(opti.bounded(ranges["yaw"][0], theta[1], ranges["yaw"][1]))
             opti.subject_to(margins >= 1e-8)
             opti.subject_to(opti.bounded(-SENSOR_FORCE_LIMIT, wrench[:3], SENSOR_FORCE_LIMIT))
             torque_limit = SENSOR_TORQUE_LIMIT + relax["sensor torque"]

@@ -188,6 +188,23 @@ def usable_limits(robot: Robot, options: GraspOptions) -> dict[str, float]:
     }
 
 
+#: How far inside each servo and travel range the planner keeps [rad, m]: IPOPT relaxes
+#: constraint bounds by 1e-8 (``bound_relax_factor``), and the kinematics refuse joints a hair
+#: beyond a range.
+RANGE_MARGIN = 1e-7
+
+
+def joint_ranges(kin) -> dict[str, tuple[float, float]]:
+    """A stick's platform travel [m] and pitch and yaw servo ranges [rad] as the planner
+    enforces them, :data:`RANGE_MARGIN` inside the hardware's."""
+    inside = lambda lo, hi: (lo + RANGE_MARGIN, hi - RANGE_MARGIN)  # noqa: E731
+    return {
+        "travel": inside(*kin.travel_limits),
+        "pitch": inside(*kin.pitch.limits),
+        "yaw": inside(*kin.yaw.limits),
+    }
+
+
 def grasp_centre_in_gripper(robot: Robot) -> np.ndarray:
     """Where the grasp centre sits in the gripper frame [m]: between the tips of upright
     sticks at 12 mm of platform travel (a third of it, room to squeeze and to lift)."""
@@ -366,9 +383,10 @@ def build_grasp(
                 xi, rates, f_g, tn, contact.normal, g_eff
             )
             tips.append(tip)
-            opti.subject_to(opti.bounded(kin.travel_limits[0], xi[0], kin.travel_limits[1]))
-            opti.subject_to(opti.bounded(kin.pitch.limits[0], theta[0], kin.pitch.limits[1]))
-            opti.subject_to(opti.bounded(kin.yaw.limits[0], theta[1], kin.yaw.limits[1]))
+            ranges = joint_ranges(kin)
+            opti.subject_to(opti.bounded(ranges["travel"][0], xi[0], ranges["travel"][1]))
+            opti.subject_to(opti.bounded(ranges["pitch"][0], theta[0], ranges["pitch"][1]))
+            opti.subject_to(opti.bounded(ranges["yaw"][0], theta[1], ranges["yaw"][1]))
             opti.subject_to(margins >= 1e-8)
             tip_z_world = base.position[2] + ca.DM(r_wg[2]).T @ tip
             opti.subject_to(tip_z_world >= lowest_tip)

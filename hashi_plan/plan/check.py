@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.errors import LimitError
 from hashi_plan.kinematics.horn import Horn
 from hashi_plan.kinematics.stick import StickKinematics
 from hashi_plan.plan.schema import Plan
@@ -98,7 +99,11 @@ def check_plan(plan: Plan) -> list[str]:
         geom = geo["sticks"][index]
         q = stick.joints
         pivot = np.asarray(geom["pivot_in_gripper"])
-        tip_mount = kin.fk(q)
+        try:
+            tip_mount = kin.fk(q)
+        except LimitError as err:  # nothing more of this stick can be re-checked
+            out.append(f"stick {index} joints beyond their limits: {err}")
+            continue
         tip_g = tip_mount @ pivot[:3, :3].T + pivot[:3, 3]
         tip_w = np.einsum("kij,kj->ki", r_wg, tip_g) + plan.base_position
         report(
