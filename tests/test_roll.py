@@ -138,3 +138,24 @@ def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_ro
     assert np.degrees((end * start.inv()).magnitude()) == pytest.approx(180.0, abs=1e-6)
     result = verify_plan(paper_robot, plan)
     assert result.passed, result.reasons
+
+
+@pytest.mark.parametrize("name, axis", [("grape", "y"), ("cooked_scallop", "z")])
+def test_the_roll_problems_equalities_are_independent(paper_robot, name, axis):
+    """Dependent equality rows make IPOPT regularise every factorisation: the moment balance
+    about the line through two point contacts involves no force unless the socks carry
+    torsion, and knot 0's fixed surface coordinates would repeat their surface's row. At the
+    initial guess the equality Jacobian has full row rank (SVD)."""
+    from hashi_plan.ocp.roll import build_roll
+    from hashi_plan.ocp.solve import plan_grasp
+
+    item = load_item(name)
+    problem = build_roll(paper_robot, item, plan_grasp(paper_robot, item), 0.5, axis)
+    opti = problem.opti
+    jacobian = ca.Function("J", [opti.x], [ca.jacobian(opti.g, opti.x)])
+    x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
+    lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
+    upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
+    rows = np.asarray(jacobian(x0).full())[lower == upper]
+    singular = np.linalg.svd(rows, compute_uv=False)
+    assert singular[-1] > 1e-6 * singular[0]

@@ -30,12 +30,17 @@ Constraints:
   :math:`\sum (c_i - p)\times f_i = I\ddot\theta a + \dot\theta^2 a\times I a` with
   :math:`I = R I_0 R^T` and central differences (at rest at both ends);
 - friction: the smooth cone :math:`\lVert f_t\rVert \le (\mu/s) f_n`, and
-  :math:`f_{min} \le f_n \le` the damage force; no torsion (held as zero);
+  :math:`f_{min} \le f_n \le` the damage force; each sock a soft finger, its moment
+  :math:`\tau_i` about the normal in the static cone :math:`|\tau_i| \le (\mu_t/s) f_n` (the
+  item turns about ``a``, across the normals, so nothing spins against a sock). Without it the
+  moment balance about the line through the contacts would involve no force at all, a row
+  that is all but dependent, which costs IPOPT many regularised factorisations;
 - every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
   platform travel, speed and force; the socks apart; the shafts outside the item.
 
-Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t \lVert f_t\rVert^2 + w_v \lVert\dot x\rVert^2
-+ w_c \lVert p - p_0\rVert^2]`: gentle, smooth, and the item kept where it was held.
+Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t (\lVert f_t\rVert^2 + (\tau/\mu_t)^2)
++ w_v \lVert\dot x\rVert^2 + w_c \lVert p - p_0\rVert^2]`: gentle, smooth, and the item
+kept where it was held.
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ from hashi_plan.ocp.grasp import (
     SENSOR_FORCE_LIMIT,
     SENSOR_TORQUE_LIMIT,
     GraspOptions,
+    joint_ranges,
     usable_limits,
 )
 from hashi_plan.ocp.rolling import RollingSurface, rolling_surface
@@ -102,7 +108,8 @@ class RollOptions:
 @dataclass
 class RollProblem:
     """The built roll NLP and handles to its variables (one entry per knot; ``theta`` holds
-    the prescribed turn [rad] at each knot, ``angle`` the whole turn)."""
+    the prescribed turn [rad] at each knot, ``angle`` the whole turn; ``torsion`` each
+    contact's torsion over the item's torsional friction length, ``tau / mu_t`` [N])."""
 
     opti: ca.Opti
     times: np.ndarray
@@ -115,6 +122,7 @@ class RollProblem:
     coords: list
     force: list
     angle: float
+    torsion: list
 
 
 def held_state(robot: Robot, grasp: Plan) -> dict:
@@ -131,6 +139,7 @@ def held_state(robot: Robot, grasp: Plan) -> dict:
         "centre": centre,
         "surface": [r_gi.T @ (to_g(s.contact_surface_point[-1]) - centre) for s in grasp.sticks],
         "force": [r_wg.T @ s.contact_force[-1] for s in grasp.sticks],
+        "torsion": [float(s.contact_torsion[-1]) for s in grasp.sticks],
         "x": [tree_coordinates(robot, k, grasp.sticks[k].joints[-1]) for k in (0, 1)],
         "gravity": r_wg.T @ GRAVITY,
     }
@@ -169,7 +178,7 @@ def build_roll(
         axis: ``"y"`` or ``"z"`` of the gripper frame.
         end: optional final state to arrive at exactly, gripper frame: ``surface`` (the two
             contacts' surface points [m]), ``force`` (the two forces [N]) and ``torsion``
-            (their torsional moments, which the last knot takes over [N m]); the item's
+            (their torsional moments, which the last knot ends on [N m]); the item's
             centre then ends where it started. A multi-stroke roll ends each stroke on the
             state a regrasp's lift ends on, so that the put-down is that grasp reversed.
 
@@ -205,6 +214,10 @@ def build_roll(
     ps = [opti.variable(3) for _ in range(n_knots)]
     ss = [[opti.variable(surface.size) for _ in (0, 1)] for _ in range(n_knots)]
     fs = [[opti.variable(3) for _ in (0, 1)] for _ in range(n_knots)]
+    # each torsion as the force it equals over the soft finger's patch, tau / mu_t [N]: the
+    # moments themselves are some 1e-4 N m, badly scaled next to the forces and metres
+    ts = [[opti.variable() for _ in (0, 1)] for _ in range(n_knots)]
+    patch = item.torsional_friction
     s0 = [surface.coordinates(u) for u in start["surface"]]
     # start held as the grasp left it; at rest at both ends
     opti.subject_to(xs[0] == np.concatenate(start["x"]))
@@ -212,6 +225,9 @@ def build_roll(
     for i in (0, 1):
         opti.subject_to(ss[0][i] == s0[i])
         opti.subject_to(fs[0][i] == start["force"][i])
+        opti.subject_to(ts[0][i] == start["torsion"][i] / patch)
+        for k in range(n_knots):
+            opti.set_initial(ts[k][i], start["torsion"][i] / patch)
     opti.subject_to(ps[1] == ps[0])
     opti.subject_to(ps[-2] == ps[-1])
     if end is not None:
@@ -221,6 +237,7 @@ def build_roll(
             u_end, _ = surface.point(ss[-1][i])
             opti.subject_to(start["centre"] + rotation_end @ u_end == end["surface"][i])
             opti.subject_to(fs[-1][i] == end["force"][i])
+            opti.subject_to(ts[-1][i] == end["torsion"][i] / patch)
     cost = 0
     geometry = []  # per knot, per stick: (surface point, inward normal, sock centre, rotation)
     for k in range(n_knots):
@@ -234,7 +251,8 @@ def build_roll(
             s = ss[k][i]
             u, n_out = surface.point(s)
             if surface.size == 3:
-                opti.subject_to(surface.equalities(s) == 0)
+                if k > 0:  # knot 0's coordinates are fixed: the row would repeat them
+                    opti.subject_to(surface.equalities(s) == 0)
             else:
                 rows, lo, hi = surface.bounds(s)
                 opti.subject_to(opti.bounded(lo[0], rows, hi[0]))
@@ -261,9 +279,10 @@ def build_roll(
                 continue  # knot 0 is the grasp's last, fixed whole: its rows hold already
             opti.subject_to(tip == tip_cmd)
             kin = robot.sticks[i]
-            opti.subject_to(opti.bounded(kin.travel_limits[0], x[0], kin.travel_limits[1]))
-            opti.subject_to(opti.bounded(kin.pitch.limits[0], theta[0], kin.pitch.limits[1]))
-            opti.subject_to(opti.bounded(kin.yaw.limits[0], theta[1], kin.yaw.limits[1]))
+            ranges = joint_ranges(kin)
+            opti.subject_to(opti.bounded(ranges["travel"][0], x[0], ranges["travel"][1]))
+            opti.subject_to(opti.bounded(ranges["pitch"][0], theta[0], ranges["pitch"][1]))
+            opti.subject_to(opti.bounded(ranges["yaw"][0], theta[1], ranges["yaw"][1]))
             opti.subject_to(margins >= 1e-8)
             opti.subject_to(opti.bounded(-SENSOR_FORCE_LIMIT, wrench[:3], SENSOR_FORCE_LIMIT))
             opti.subject_to(opti.bounded(-SENSOR_TORQUE_LIMIT, wrench[3:], SENSOR_TORQUE_LIMIT))
@@ -275,15 +294,17 @@ def build_roll(
             opti.subject_to(fn >= options.min_normal_force)
             opti.subject_to(fn <= item.damage_force)
             opti.subject_to(ca.sumsqr(tangential) <= (mu * fn) ** 2)
+            opti.subject_to(ts[k][i] <= fn / options.friction_margin)
+            opti.subject_to(-ts[k][i] <= fn / options.friction_margin)
+            tau = patch * ts[k][i]
             # the shaft above the sock stays outside the item
             for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
                 shaft = rotation.T @ (tip - dist * axis_g - ps[k])
                 opti.subject_to(surface.inside(shaft) >= 1.0)
             total_force = total_force + f
-            total_moment = total_moment + ca.cross(dented - ps[k], f)
-            if end is not None and k == n_knots - 1:  # the regrasp's soft-finger torsion
-                total_moment = total_moment + end["torsion"][i] * normal
-            cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * ca.sumsqr(tangential))
+            total_moment = total_moment + ca.cross(dented - ps[k], f) + tau * normal
+            twist = ts[k][i] ** 2
+            cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * (ca.sumsqr(tangential) + twist))
         geometry.append(row)
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
         if k == 0:
@@ -315,7 +336,7 @@ def build_roll(
     if end is not None:
         for i in (0, 1):
             opti.set_initial(ss[-1][i], surface.coordinates(_in_item(start, a, angle, end, i)))
-    return RollProblem(opti, times, a, surface, start, xs, th, ps, ss, fs, final)
+    return RollProblem(opti, times, a, surface, start, xs, th, ps, ss, fs, final, ts)
 
 
 def _in_item(start: dict, a: np.ndarray, angle: float, end: dict, i: int) -> np.ndarray:
@@ -329,7 +350,7 @@ def _initial_guess(robot, opti, start, surface, a, times, angle, xs, ps, ss, fs)
     sphere (the sock centre circles the item's centre while the item turns further)."""
     target = angle
     r_sock = robot.geometry.sock_radius
-    ramp = 3 * (times / times[-1]) ** 2 - 2 * (times / times[-1]) ** 3
+    ramp = min_jerk(times)[0]  # the time law the turn follows
     for i in (0, 1):
         u0 = start["surface"][i]
         g_point = start["r_gi"] @ u0

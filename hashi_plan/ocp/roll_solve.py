@@ -126,12 +126,16 @@ def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
     """Solve (:func:`hashi_plan.ocp.nlp.solve_ipopt`) and read the variables out."""
     solution, info = solve_ipopt(problem.opti, options.max_iterations)
     value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
+    patch = problem.surface.item.torsional_friction  # the torsions are tau / mu_t
     values = {
         "x": np.array([value(x).ravel() for x in problem.x]),
         "theta": np.asarray(problem.theta, dtype=float),
         "centre": np.array([value(p).ravel() for p in problem.centre]),
         "coords": [np.array([value(c[i]).ravel() for c in problem.coords]) for i in (0, 1)],
         "force": [np.array([value(f[i]).ravel() for f in problem.force]) for i in (0, 1)],
+        "torsion": [
+            patch * np.array([float(value(t[i])) for t in problem.torsion]) for i in (0, 1)
+        ],
     }
     return values, info
 
@@ -142,10 +146,8 @@ def assemble_roll(
     problem: RollProblem,
     values: dict,
     info: dict,
-    torsion: list[float] | None = None,
 ) -> Plan:
-    """The grasp plan followed by the roll, every quantity in the world frame (``torsion``:
-    the contacts' torsional moments at the last knot, when it ends on a regrasp's state)."""
+    """The grasp plan followed by the roll, every quantity in the world frame."""
     start, a, surface = problem.start, problem.axis, problem.surface
     r_wg, b = start["r_wg"], start["base"]
     item = grasp.item
@@ -171,15 +173,12 @@ def assemble_roll(
             u, n_out = (np.asarray(v, dtype=float).ravel() for v in surface.point(ca.DM(c)))
             surface_g.append(centre[k] + rotations[k] @ u)
             normal_g.append(-(rotations[k] @ n_out))
-        torsions = np.zeros(count)
-        if torsion is not None:  # the regrasp's soft-finger torsion, taken over at the end
-            torsions[-1] = torsion[i]
         new = stick_trajectory(
             robot,
             i,
             x=values["x"][:, 3 * i : 3 * i + 3],
             force=values["force"][i],
-            torsion=torsions,
+            torsion=values["torsion"][i],
             normal=normal_g,
             surface=surface_g,
             gravity=np.tile(start["gravity"], (count, 1)),

@@ -80,7 +80,7 @@ def plan_strokes(
         }
         problem = build_roll(robot, item, grasp, stroke, "z", options, end=end)
         values, info = _solve(problem, options)
-        rolled = assemble_roll(robot, grasp, problem, values, info, torsion=end["torsion"])
+        rolled = assemble_roll(robot, grasp, problem, values, info)
         place = reverse_grasp(regrasp)
         following = plan_grasp(robot, item, replace(options.grasp, item_yaw=yaw, grasp_yaw=0.0))
         pieces += [rolled, place, transit(robot, place, following, item)]
