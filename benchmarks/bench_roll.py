@@ -4,10 +4,11 @@ Run: ``python benchmarks/bench_roll.py [--repeats 5] [--item grape] [--angle 90]
 
 The NLP is built once (``build``: the CasADi Opti problem; ``setup``: the solver function
 with the SX expansion and its derivatives), then solved repeatedly from the planner's initial
-guess (``cold``). The issue's target is 100 ms for a 90 degree roll; a turn beyond one stroke
-is reported with the stroke the limits allow (bisection, to 1 degree). FATROP is not run:
-the roll problem is not laid out in the stage order its structure detection needs (each
-stage's states, then its gap rows, as the grasp problem is); that layout is still to do.
+guess (``cold``) with ``plan_roll``'s IPOPT options. The issue's target is 100 ms for a 90
+degree roll; a turn beyond one stroke is reported with the stroke the limits allow
+(bisection, to 1 degree). FATROP is not run: the roll problem is not laid out in the stage
+order its structure detection needs (each stage's states, then its gap rows, as the grasp
+problem is); that layout is still to do.
 
 Figures are medians over the repeats, wall clock on this machine.
 """
@@ -23,6 +24,7 @@ from _timing import median_solve  # benchmarks/ is on sys.path when a script in 
 import hashi_plan
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import load_item
+from hashi_plan.ocp.nlp import IPOPT_OPTIONS
 from hashi_plan.ocp.roll import RollOptions, build_roll
 from hashi_plan.ocp.roll_solve import reachable_angle
 from hashi_plan.ocp.solve import plan_grasp
@@ -32,7 +34,8 @@ def measure(robot, item, grasp, angle, axis, repeats):
     start = time.perf_counter()
     problem = build_roll(robot, item, grasp, angle, axis, RollOptions())
     build = time.perf_counter() - start
-    setup, cold, status = median_solve(problem.opti, repeats)
+    options = {**IPOPT_OPTIONS, "max_iter": 1000}  # plan_roll's, with room to finish
+    setup, cold, status = median_solve(problem.opti, repeats, options=options)
     return build, setup, cold, status
 
 

@@ -8,6 +8,19 @@ import casadi as ca
 
 from hashi_plan.errors import PlanningError
 
+#: IPOPT's options in :func:`solve_ipopt` (the roll, and the elastic diagnoses).
+IPOPT_OPTIONS = {
+    "print_level": 0,
+    "sb": "yes",
+    "constr_viol_tol": 1e-10,
+    "tol": 1e-8,
+    # MUMPS's maximum-transversal permutation and scaling (ICNTL(6)) delays so many pivots
+    # on a roll near the edge of its stroke, where the multipliers grow large on the way,
+    # that a factorisation took 100-250 ms instead of 5: the cooked scallop's 90 degree roll
+    # took 17 s, and takes 1.3 s without it; well-posed rolls are unchanged
+    "mumps_permuting_scaling": 0,
+}
+
 
 def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
     """Solve ``opti`` with IPOPT; if that fails, once more without IPOPT's gradient-based
@@ -24,13 +37,7 @@ def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
     Raises:
         PlanningError: both attempts failed (with IPOPT's statuses).
     """
-    base = {
-        "print_level": 0,
-        "sb": "yes",
-        "max_iter": max_iterations,
-        "constr_viol_tol": 1e-10,
-        "tol": 1e-8,
-    }
+    base = {**IPOPT_OPTIONS, "max_iter": max_iterations}
     start = time.perf_counter()
     statuses = []
     for extra in ({}, {"nlp_scaling_method": "none"}):

@@ -38,9 +38,9 @@ Constraints:
 - every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
   platform travel, speed and force; the socks apart; the shafts outside the item.
 
-Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t (\lVert f_t\rVert^2 + (\tau/\mu_t)^2)
-+ w_v \lVert\dot x\rVert^2 + w_c \lVert p - p_0\rVert^2]`: gentle, smooth, and the item
-kept where it was held.
+Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t \lVert f_t\rVert^2 + w_\tau
+(\tau/\mu_t)^2 + w_v \lVert\dot x\rVert^2 + w_c \lVert p - p_0\rVert^2]`: gentle, smooth,
+and the item kept where it was held.
 """
 
 from __future__ import annotations
@@ -78,8 +78,11 @@ class RollOptions:
         duration: time for the stroke [s]; dt: knot spacing [s].
         friction_margin: safety factor on the sock friction (>= 1).
         min_normal_force: least normal force at each contact while rolling [N].
-        weights: ``squeeze`` and ``tangential`` [1/(N^2 s)], ``rate`` [s] on the stick rates
-            squared, ``centre`` [1/(m^2 s)] on the item's drift from where it was held.
+        weights: ``squeeze`` and ``tangential`` [1/(N^2 s)]; ``torsion`` [1/(N^2 s)] on each
+            torsion over the torsional friction length, tau / mu_t (ten times the tangential
+            weight: the cooked scallop's 90 degree roll then takes 75 IPOPT iterations, not
+            180); ``rate`` [s] on the stick rates squared; ``centre`` [1/(m^2 s)] on the item's
+            drift from where it was held.
         grasp: options of the grasp computed when none is given.
         solver: ``"ipopt"`` (the problem couples knots through the rolling rows).
         max_strokes: most strokes a turn about z beyond one stroke may take (put down and
@@ -95,6 +98,7 @@ class RollOptions:
         default_factory=lambda: {
             "squeeze": 1.0,
             "tangential": 0.1,
+            "torsion": 1.0,
             "rate": 1e-2,
             "centre": 1e3,
         }
@@ -303,8 +307,11 @@ def build_roll(
                 opti.subject_to(surface.inside(shaft) >= 1.0)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - ps[k], f) + tau * normal
-            twist = ts[k][i] ** 2
-            cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * (ca.sumsqr(tangential) + twist))
+            cost += dt * (
+                w["squeeze"] * fn**2
+                + w["tangential"] * ca.sumsqr(tangential)
+                + w["torsion"] * ts[k][i] ** 2
+            )
         geometry.append(row)
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
         if k == 0:
