@@ -118,6 +118,13 @@ class PlanningError(HashiPlanError):
         self.allowed = allowed
         self.status = status
 
+    def reworded(self, message: str) -> PlanningError:
+        """The same refusal (limit, figures, status) with ``message`` instead: for a caller
+        that knows more of the context, e.g. which stroke of a sequence failed."""
+        return PlanningError(
+            message, limit=self.limit, needed=self.needed, allowed=self.allowed, status=self.status
+        )
+
 
 class LoopClosureError(HashiPlanError):
     """Gauss-Newton did not close the loops (no assembly near the starting configuration)."""

@@ -139,7 +139,7 @@ def regrasp_flip(robot: Robot, item: Item, options: FlipOptions) -> tuple[list[P
         try:
             _, plans, info = flip_stroke(robot, item, stroke.options, **stroke.pose)
         except PlanningError as err:
-            raise _prefixed(f"the {which} quarter turn", err) from err
+            raise err.reworded(f"the {which} quarter turn fails: {err}") from err
         if pieces:
             before, after = pieces[-1], plans[0]
             pieces.append(
@@ -247,14 +247,3 @@ def second_line(
     line_mid = r_mid @ (r_end.T @ line_end)
     centre_mid = grasp.support_height + item.support(r_mid.T @ down)
     return float(line_mid[1]), float(centre_mid + line_mid[2])
-
-
-def _prefixed(which: str, err: PlanningError) -> PlanningError:
-    """``err`` with ``which`` stroke failed in front of its message."""
-    return PlanningError(
-        f"{which} fails: {err}",
-        limit=err.limit,
-        needed=err.needed,
-        allowed=err.allowed,
-        status=err.status,
-    )

@@ -87,13 +87,8 @@ def plan_flip(robot: Robot, item: Item, options: FlipOptions | None = None) -> P
             try:  # too thin to be pinched on one line on both faces
                 pieces, infos = regrasp_flip(robot, item, options)
             except PlanningError as second:
-                raise PlanningError(
-                    f"{err}; and by two quarter turns with a regrasp: {second}",
-                    limit=second.limit,
-                    needed=second.needed,
-                    allowed=second.allowed,
-                    status=second.status,
-                ) from second
+                message = f"{err}; and by two quarter turns with a regrasp: {second}"
+                raise second.reworded(message) from second
             strategy = "regrasp"
     strokes = [piece.options["flip"] for piece in pieces if piece.kind == "flip"]
     combined = {
