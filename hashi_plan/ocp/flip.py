@@ -1,9 +1,10 @@
 r"""The flip problem: the forces and stick motions that turn a pinched item over on the support.
 
-Strategy (the one :func:`hashi_plan.ocp.flip_solve.plan_flip` plans): the item is pinched on a
-line along the gripper's x axis whose contact normals lie along it (the ends of a round item's
-axis, the flat end faces of a box), and turned 180 degrees about that line while its lowest
-point stays on the support: it rolls (a round profile) or pivots edge over edge (a cornered
+One stroke of a flip (:func:`hashi_plan.ocp.flip_solve.plan_flip` plans one, or two with a
+regrasp between them): the item is pinched on a line along the gripper's x axis whose contact
+normals lie along it (the ends of a round item's axis, the flat end faces of a box), and
+turned about that line (180 degrees, or a quarter turn per stroke) while its lowest point
+stays on the support: it rolls (a round profile) or pivots edge over edge (a cornered
 one), as :mod:`hashi_plan.ocp.tumble` lays out exactly. The arm carries the gripper along with
 the line (:mod:`hashi_plan.ocp.flip_setup`), so the sticks squeeze, push the line around and
 brake it once the centre has passed over the support point, with little motion of their own.
