@@ -80,7 +80,7 @@ class RollOptions:
         min_normal_force: least normal force at each contact while rolling [N].
         weights: ``squeeze`` and ``tangential`` [1/(N^2 s)]; ``torsion`` [1/(N^2 s)] on each
             torsion over the torsional friction length, tau / mu_t (ten times the tangential
-            weight: the cooked scallop's 90 degree roll then takes 75 IPOPT iterations, not
+            weight: the cooked scallop's 90 degree roll then takes 75-95 IPOPT iterations, not
             180); ``rate`` [s] on the stick rates squared; ``centre`` [1/(m^2 s)] on the item's
             drift from where it was held.
         grasp: options of the grasp computed when none is given.
