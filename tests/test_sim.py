@@ -25,3 +25,45 @@ def test_per_sample_rate_limit_equals_the_step_by_step_limit():
     np.testing.assert_allclose(fast, np.array(slow), rtol=0, atol=1e-12)
     # and the limit binds somewhere, so the test can tell a clip from no clip
     assert np.any(np.abs(np.diff(fast, axis=0)) > limits[sample[1:]] - 1e-12)
+
+
+def test_the_simulated_arm_passes_the_knots_with_no_jump_in_velocity(paper_robot):
+    """The arm through a plan's knots (here a circle and a turn about y sampled at them): on
+    them exactly, and at each knot its velocity and angular velocity from the left equal those
+    from the right (one-sided differences), where straight lines between knots would jump."""
+    import dataclasses
+
+    from scipy.spatial.transform import Rotation
+
+    from hashi_plan.execute.sim import arm_path
+    from hashi_plan.items import load_item
+    from hashi_plan.ocp.solve import plan_grasp
+
+    plan = plan_grasp(paper_robot, load_item("grape"))
+    phase = np.linspace(0.0, np.pi, plan.knots) ** 1.5  # unevenly: the speed changes
+    circle = 0.1 * np.column_stack([np.cos(phase), np.sin(phase), 0.2 * phase])
+    turn = Rotation.from_rotvec(np.outer(phase, [0.0, 1.0, 0.0]))
+    plan = dataclasses.replace(
+        plan, base_position=circle, base_quaternion=turn.as_quat(scalar_first=True)
+    )
+    position, quaternion = arm_path(plan, plan.t)
+    np.testing.assert_allclose(position, plan.base_position, atol=1e-12)
+    np.testing.assert_allclose(np.abs(np.sum(quaternion * plan.base_quaternion, axis=1)), 1.0)
+    inner, h = plan.t[1:-1], 1e-6
+
+    def jump(path):  # velocity from the right minus from the left, at each inner knot
+        at, left, right = path(inner), path(inner - h), path(inner + h)
+        return (right - at) / h - (at - left) / h
+
+    def spin_jump(times):
+        turns = [Rotation.from_quat(arm_path(plan, t)[1], scalar_first=True) for t in times]
+        return (
+            (turns[2] * turns[1].inv()).as_rotvec() - (turns[1] * turns[0].inv()).as_rotvec()
+        ) / h
+
+    def linear(t):
+        return np.column_stack([np.interp(t, plan.t, circle[:, i]) for i in range(3)])
+
+    assert np.max(np.abs(jump(linear))) > 0.01  # straight lines would jolt the item
+    np.testing.assert_allclose(jump(lambda t: arm_path(plan, t)[0]), 0.0, atol=1e-4)
+    np.testing.assert_allclose(spin_jump((inner - h, inner, inner + h)), 0.0, atol=1e-4)

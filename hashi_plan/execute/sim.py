@@ -52,6 +52,21 @@ class SimRun:
     timestep: float
 
 
+def arm_path(plan: Plan, times: NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray]:
+    """Where the arm holds the gripper at ``times`` [s]: positions [m] ``(T, 3)`` and
+    quaternions (w, x, y, z) ``(T, 4)``, world.
+
+    The path through the plan's knots is smooth, as a real arm's is: a monotone cubic in
+    position (C1, no overshoot between knots) and a cubic rotation spline (C2). Joined by
+    straight lines and slerps, its velocity would jump at every knot, each jump an impulse on
+    the held item that no plan has.
+    """
+    position = PchipInterpolator(plan.t, plan.base_position, axis=0)(times)
+    rotations = Rotation.from_quat(plan.base_quaternion, scalar_first=True)
+    quaternion = RotationSpline(plan.t, rotations)(times).as_quat(scalar_first=True)
+    return position, quaternion
+
+
 def execute_stream_sim(
     robot: Robot,
     plan: Plan,
@@ -81,7 +96,6 @@ def execute_stream_sim(
     per_unit = np.array([[robot.servos.servo(k, r).ticks_per_unit for r in ROLES] for k in (0, 1)])
     ticks_per_s = stream.profile_velocity * VELOCITY_UNIT / 60.0 * robot.servos.ticks_per_revolution
     speed = ticks_per_s.reshape(-1, 2, 3) / per_unit
-    turn = RotationSpline(plan.t, Rotation.from_quat(plan.base_quaternion, scalar_first=True))
     actuators = [[model.actuator(n).id for n in names] for names in scene.actuators]
     sensors = [[model.sensor_adr[model.sensor(n).id] for n in names] for names in scene.sensors]
     joint_adr = [
@@ -94,12 +108,7 @@ def execute_stream_sim(
     # Everything that does not depend on the simulated state, for all steps at once.
     times = np.arange(steps) * dt - settle_before
     t_plan = np.clip(times, plan.t[0], plan.t[-1])
-    # The arm's path through the plan's knots is smooth, as a real arm's is: a monotone cubic
-    # in position (C1) and a cubic rotation spline (C2). Joined by straight lines and slerps,
-    # its velocity would jump at every knot, each jump an impulse on the held item that no
-    # plan has.
-    arm_position = PchipInterpolator(plan.t, plan.base_position, axis=0)(t_plan)
-    arm_quaternion = turn(t_plan).as_quat(scalar_first=True)
+    arm_position, arm_quaternion = arm_path(plan, t_plan)
     sample = np.minimum(
         np.floor(np.maximum(times, 0.0) * stream.rate + 1e-9).astype(int), len(stream.t) - 1
     )
