@@ -22,9 +22,11 @@ IPOPT_OPTIONS = {
 }
 
 
-def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
-    """Solve ``opti`` with IPOPT; if that fails, once more without IPOPT's gradient-based
-    scaling, from the same initial guess.
+def solve_ipopt(
+    opti: ca.Opti, max_iterations: int, *, retry: bool = True
+) -> tuple[ca.OptiSol, dict]:
+    """Solve ``opti`` with IPOPT; if that fails and ``retry``, once more without IPOPT's
+    gradient-based scaling, from the same initial guess.
 
     Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
     scaling with an error in the step computation or at the iteration limit, and solve
@@ -35,12 +37,13 @@ def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
         ``iterations``, ``solve_time_s``).
 
     Raises:
-        PlanningError: both attempts failed (with IPOPT's statuses).
+        PlanningError: every attempt failed (with IPOPT's statuses).
     """
     base = {**IPOPT_OPTIONS, "max_iter": max_iterations}
     start = time.perf_counter()
     statuses = []
-    for extra in ({}, {"nlp_scaling_method": "none"}):
+    attempts = ({}, {"nlp_scaling_method": "none"}) if retry else ({},)
+    for extra in attempts:
         opti.solver("ipopt", {"expand": True, "print_time": False}, {**base, **extra})
         try:
             solution = opti.solve()
@@ -49,7 +52,8 @@ def solve_ipopt(opti: ca.Opti, max_iterations: int) -> tuple[ca.OptiSol, dict]:
             statuses.append(str(opti.stats().get("return_status", "unknown")))
     else:
         status = statuses[-1]
-        raise PlanningError(f"ipopt status {statuses[0]!r}, and {status!r} unscaled", status=status)
+        unscaled = f", and {status!r} unscaled" if retry else ""
+        raise PlanningError(f"ipopt status {statuses[0]!r}{unscaled}", status=status)
     return solution, _record("ipopt", solution, start)
 
 

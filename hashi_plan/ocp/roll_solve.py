@@ -97,6 +97,12 @@ def _check(plan: Plan, info: dict) -> None:
         )
 
 
+#: Most IPOPT iterations of one probe of :func:`reachable_angle` (``RollOptions``' default
+#: limit; with 120, probes near the grape's 74-77 degree reach about z failed, and it was
+#: stated as 59).
+PROBE_ITERATIONS = 300
+
+
 def reachable_angle(
     robot: Robot,
     item: Item,
@@ -108,14 +114,21 @@ def reachable_angle(
 ) -> float:
     """The largest turn [rad] one stroke reaches about ``axis``, toward ``beyond`` (a turn
     known to be out of reach), by bisection on the solved problem, to ``resolution``; 0 if not
-    even ``resolution`` is."""
+    even ``resolution`` is.
+
+    Each probe is one IPOPT solve of at most :data:`PROBE_ITERATIONS`, with no unscaled
+    retry (a turn out of reach costs IPOPT hundreds of iterations to call infeasible, twice
+    with the retry): a probe that does not converge counts as out of reach, so the turn
+    returned is one the planner reaches, perhaps a little short of what the limits allow
+    (the grape about z: 74 degrees, 77 with the retries, in half the time)."""
     options = options or RollOptions()
     low, high = 0.0, abs(beyond)
     sign = np.sign(beyond)
     while high - low > resolution:
         middle = 0.5 * (low + high)
         try:
-            _solve(build_roll(robot, item, grasp, sign * middle, axis, options), options)
+            problem = build_roll(robot, item, grasp, sign * middle, axis, options)
+            solve_ipopt(problem.opti, min(PROBE_ITERATIONS, options.max_iterations), retry=False)
             low = middle
         except PlanningError:
             high = middle
