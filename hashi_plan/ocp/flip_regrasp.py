@@ -39,7 +39,7 @@ from hashi_plan.items import Item
 from hashi_plan.ocp.flip import FlipOptions
 from hashi_plan.ocp.scene import GRAVITY
 from hashi_plan.ocp.sequence import free_motion
-from hashi_plan.ocp.tumble import X, tumble_path
+from hashi_plan.ocp.tumble import X, depth, tumble_path
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 
@@ -88,11 +88,11 @@ def regrasp_strokes(robot: Robot, item: Item, options: FlipOptions) -> tuple[Str
         duration=options.duration * QUARTER / abs(options.angle),
         line_offset=offset,
     )
-    centre0 = [0.0, 0.0, grasp.support_height + item.support(r_wi0.T @ [0.0, 0.0, -1.0])]
+    centre0 = np.array([0.0, 0.0, grasp.support_height + depth(item, r_wi0, 0.0)])
     path = tumble_path(
         item,
         r_wi0,
-        np.array(centre0),
+        centre0,
         grasp.support_height,
         angle=first.angle,
         duration=first.duration,
@@ -210,7 +210,7 @@ def line_height(robot: Robot, item: Item, r_wi: np.ndarray, grasp) -> float:
     Raises:
         PlanningError: the item's top is lower than that lowest line.
     """
-    centre = item.support(r_wi.T @ np.array([0.0, 0.0, -1.0]))
+    centre = depth(item, r_wi, 0.0)
     lowest = robot.geometry.sock_radius + grasp.support_clearance
     if centre >= lowest:
         return float(centre)
@@ -237,13 +237,13 @@ def second_line(
     :func:`line_height` there, set off by ``offset`` toward the end that rises when the turn
     is played backwards (the far one).
     """
-    down = np.array([0.0, 0.0, -1.0])
+    quarter = np.sign(angle) * QUARTER
     r_end = Rotation.from_rotvec(angle * X).as_matrix() @ r_wi0
-    r_mid = Rotation.from_rotvec(np.sign(angle) * QUARTER * X).as_matrix() @ r_wi0
-    centre_end = item.support(r_end.T @ down)
+    r_mid = Rotation.from_rotvec(quarter * X).as_matrix() @ r_wi0
+    centre_end = depth(item, r_wi0, angle)
     line_end = np.array(
         [0.0, -np.sign(angle) * offset, line_height(robot, item, r_end, grasp) - centre_end]
     )
     line_mid = r_mid @ (r_end.T @ line_end)
-    centre_mid = grasp.support_height + item.support(r_mid.T @ down)
+    centre_mid = grasp.support_height + depth(item, r_wi0, quarter)
     return float(line_mid[1]), float(centre_mid + line_mid[2])
