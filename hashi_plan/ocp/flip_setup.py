@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.flip import ENDS, SOLVERS, STRATEGIES, FlipOptions, FlipTrack
-from hashi_plan.ocp.grasp import grasp_centre_in_gripper
+from hashi_plan.ocp.grasp import scene_keywords
 from hashi_plan.ocp.roll import min_jerk
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.ocp.stick_model import tree_coordinates
@@ -72,14 +72,8 @@ def flip_setup(
         offset = _default_offset(item, r_wi0, options)
     scene = make_scene(
         item,
-        sock_radius=robot.geometry.sock_radius,
-        tcp_in_gripper=grasp_centre_in_gripper(robot),
+        **scene_keywords(robot, grasp),
         item_yaw=yaw,
-        support_height=grasp.support_height,
-        support_clearance=grasp.support_clearance,
-        open_distance=grasp.open_distance,
-        pre_gap=grasp.pre_gap,
-        durations=grasp.durations,
         dt=options.dt,
         motion_dt=options.dt,
         segments=(),

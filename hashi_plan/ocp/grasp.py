@@ -214,7 +214,6 @@ def grasp_centre_in_gripper(robot: Robot) -> np.ndarray:
 
 def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     """The grasp scene for ``item`` under ``options``."""
-    g = robot.geometry
     tcp = grasp_centre_in_gripper(robot)
     if options.transport:
         segments = protocol_segments(
@@ -233,19 +232,28 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
         yaw = default_item_yaw(item)
     return make_scene(
         item,
-        sock_radius=g.sock_radius,
-        tcp_in_gripper=tcp,
+        **scene_keywords(robot, options),
         item_yaw=yaw,
         grasp_yaw=options.grasp_yaw,
-        support_height=options.support_height,
-        support_clearance=options.support_clearance,
-        open_distance=options.open_distance,
-        pre_gap=options.pre_gap,
-        durations=options.durations,
         dt=options.dt,
         motion_dt=options.motion_dt if not options.transport else max(options.motion_dt, 0.1),
         segments=segments,
     )
+
+
+def scene_keywords(robot: Robot, options: GraspOptions) -> dict:
+    """What :func:`~hashi_plan.ocp.scene.make_scene` takes from the robot and the grasp's
+    options alike for every problem that starts with a grasp (the grasp, the flip): the sock,
+    the grasp centre, the support and the approach."""
+    return {
+        "sock_radius": robot.geometry.sock_radius,
+        "tcp_in_gripper": grasp_centre_in_gripper(robot),
+        "support_height": options.support_height,
+        "support_clearance": options.support_clearance,
+        "open_distance": options.open_distance,
+        "pre_gap": options.pre_gap,
+        "durations": options.durations,
+    }
 
 
 def initial_guess(robot: Robot, scene: Scene) -> np.ndarray:
