@@ -1,14 +1,13 @@
-"""Solve times of the roll problem (IPOPT), and the reachable stroke.
+"""Solve times of the roll problem, FATROP against IPOPT, and the reachable stroke.
 
 Run: ``python benchmarks/bench_roll.py [--repeats 5] [--item grape] [--angle 90]``.
 
-The NLP is built once (``build``: the CasADi Opti problem; ``setup``: the solver function
-with the SX expansion and its derivatives), then solved repeatedly from the planner's initial
-guess (``cold``) with ``plan_roll``'s IPOPT options. The issue's target is 100 ms for a 90
-degree roll; a turn beyond one stroke is reported with the stroke the limits allow
-(bisection, to 1 degree). FATROP is not run: the roll problem is not laid out in the stage
-order its structure detection needs (each stage's states, then its gap rows, as the grasp
-problem is); that layout is still to do.
+For each solver the NLP is built once in the layout that solver takes (``build``: the CasADi
+Opti problem, :mod:`hashi_plan.ocp.roll_layout`; ``setup``: the solver function with the SX
+expansion and its derivatives), then solved repeatedly from the planner's initial guess with
+``plan_roll``'s options (FATROP to :data:`~hashi_plan.ocp.roll_solve.FATROP_TOL`). The
+issue's target is 100 ms for a 90 degree roll; a turn beyond one stroke is reported with the
+stroke the limits allow (bisection with IPOPT, to 1 degree).
 
 Figures are medians over the repeats, wall clock on this machine.
 """
@@ -26,16 +25,23 @@ from hashi_plan.errors import PlanningError
 from hashi_plan.items import load_item
 from hashi_plan.ocp.nlp import IPOPT_OPTIONS
 from hashi_plan.ocp.roll import RollOptions, build_roll
-from hashi_plan.ocp.roll_solve import reachable_angle
+from hashi_plan.ocp.roll_solve import FATROP_TOL, ROLL_IPOPT, reachable_angle
 from hashi_plan.ocp.solve import plan_grasp
 
 
-def measure(robot, item, grasp, angle, axis, repeats):
+def measure(robot, item, grasp, angle, axis, repeats, solver):
     start = time.perf_counter()
-    problem = build_roll(robot, item, grasp, angle, axis, RollOptions())
+    problem = build_roll(robot, item, grasp, angle, axis, RollOptions(solver=solver))
     build = time.perf_counter() - start
-    options = {**IPOPT_OPTIONS, "max_iter": 1000}  # plan_roll's, with room to finish
-    setup, cold, status = median_solve(problem.opti, repeats, options=options)
+    if solver == "ipopt":
+        # plan_roll's, with room to finish
+        options = {**IPOPT_OPTIONS, **ROLL_IPOPT, "max_iter": 1000}
+        setup, cold, status = median_solve(problem.opti, repeats, options=options)
+    else:
+        fatrop = {"print_level": 0, "tol": FATROP_TOL, "constr_viol_tol": 1e-10, "max_iter": 1000}
+        plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
+        plugin["fatrop"] = fatrop
+        setup, cold, status = median_solve(problem.opti, repeats, "fatrop", plugin, {})
     return build, setup, cold, status
 
 
@@ -49,7 +55,7 @@ def main() -> None:
     item = load_item(args.item)
     grasp = plan_grasp(robot, item)
     stroke = RollOptions().duration
-    print(f"roll of {item.name}, {stroke:g} s stroke, IPOPT, medians of {args.repeats}")
+    print(f"roll of {item.name}, {stroke:g} s stroke, medians of {args.repeats}")
     for axis in ("y", "z"):
         try:
             build_roll(robot, item, grasp, 0.1, axis)
@@ -57,14 +63,15 @@ def main() -> None:
             print(f"  axis {axis}: {err}")
             continue
         for deg in (30.0, args.angle):
-            build, setup, cold, status = measure(
-                robot, item, grasp, np.radians(deg), axis, args.repeats
-            )
-            print(
-                f"  axis {axis} {deg:5.1f} deg: build {build * 1e3:6.0f} ms, setup "
-                f"{setup * 1e3:6.0f} ms, solve {cold * 1e3:6.0f} ms ({status}; target 100 ms "
-                "for 90 deg)"
-            )
+            for solver in ("fatrop", "ipopt"):
+                build, setup, cold, status = measure(
+                    robot, item, grasp, np.radians(deg), axis, args.repeats, solver
+                )
+                print(
+                    f"  axis {axis} {deg:5.1f} deg {solver:<6}: build {build * 1e3:6.0f} ms, "
+                    f"setup {setup * 1e3:6.0f} ms, solve {cold * 1e3:6.0f} ms ({status}; "
+                    "target 100 ms for 90 deg)"
+                )
         try:
             reach = reachable_angle(robot, item, grasp, axis, np.radians(180.0))
             print(f"  axis {axis}: one stroke reaches {np.degrees(reach):.0f} deg")

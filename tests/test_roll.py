@@ -159,3 +159,91 @@ def test_the_roll_problems_equalities_are_independent(paper_robot, name, axis):
     rows = np.asarray(jacobian(x0).full())[lower == upper]
     singular = np.linalg.svd(rows, compute_uv=False)
     assert singular[-1] > 1e-6 * singular[0]
+
+
+def _staged_point(compact):
+    """The compact problem's solution written in the staged layout: each knot's state, and
+    on each interval the rates (the next knot less this one, over dt) as the control."""
+    opti = compact.opti
+    knots = []
+    for k in range(len(compact.times)):
+        view = compact.variables.knot(k)
+        parts = [view.x, view.centre, *view.coords, *view.force, *view.torsion]
+        knots.append([np.atleast_1d(np.asarray(opti.value(p), dtype=float)) for p in parts])
+    dt = compact.times[1] - compact.times[0]
+    velocity = [np.zeros(3)] + [(knots[k + 1][1] - knots[k][1]) / dt for k in range(len(knots) - 1)]
+    states = [
+        np.concatenate([x, p, w, *rest]) for (x, p, *rest), w in zip(knots, velocity, strict=True)
+    ]
+    rates = []
+    for k in range(len(knots) - 1):
+        step = (states[k + 1] - states[k]) / dt
+        rates.append(np.delete(step, np.s_[9:12]))
+    return states, rates
+
+
+@pytest.mark.parametrize(("name", "axis"), [("grape", "y"), ("cooked_scallop", "z")])
+def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
+    """FATROP's staged layout (states, rates as controls, gap rows) against the compact one:
+    IPOPT's solution of the compact problem, written as states and rates, meets every row of
+    the staged problem (its gap rows exactly) at the same objective; and each stage has the
+    state and control sizes FATROP's structure detection must find."""
+    from hashi_plan.ocp.nlp import solve_ipopt
+    from hashi_plan.ocp.roll import RollOptions, build_roll
+    from hashi_plan.ocp.roll_solve import ROLL_IPOPT
+    from hashi_plan.ocp.solve import plan_grasp
+
+    item = load_item(name)
+    grasp = plan_grasp(paper_robot, item)
+    compact = build_roll(paper_robot, item, grasp, np.radians(20.0), axis)
+    solve_ipopt(compact.opti, 300, options=ROLL_IPOPT)
+    staged = build_roll(
+        paper_robot, item, grasp, np.radians(20.0), axis, RollOptions(solver="fatrop")
+    )
+    layout = staged.variables
+    states, rates = _staged_point(compact)
+    opti = staged.opti
+    rows = ca.Function("rows", [*layout.states, *layout.controls], [opti.g, opti.f])
+    g, f = (np.asarray(v).ravel() for v in rows(*states, *rates))
+    lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
+    upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
+    assert np.all(g >= lower - 1e-8) and np.all(g <= upper + 1e-8)
+    assert f[0] == pytest.approx(float(compact.opti.value(compact.opti.f)), rel=1e-9)
+    # and the detected stages: K states of 20 + 2 z, K - 1 controls of 17 + 2 z
+    opti.solver(
+        "fatrop",
+        {
+            "expand": True,
+            "structure_detection": "auto",
+            "print_time": False,
+            "fatrop": {"print_level": 0, "max_iter": 0},
+        },
+    )
+    with pytest.raises(RuntimeError):  # no iterations allowed: only the structure is read
+        opti.solve()
+    stats = opti.stats()
+    size = staged.surface.size
+    assert stats["nx"] == [20 + 2 * size] * len(states)
+    assert stats["nu"] == [17 + 2 * size] * (len(states) - 1) + [0]
+
+
+def test_fatrop_rolls_as_ipopt_does(paper_robot, rolls):
+    """The grape's 30 degree roll about z with FATROP on the staged layout: a plan that meets
+    every limit, at IPOPT's optimum (tolerance 1e-6 against IPOPT's 1e-8)."""
+    from hashi_plan.ocp.roll import RollOptions
+
+    reference = rolls[("grape", "z")]
+    plan = plan_roll(
+        paper_robot, load_item("grape"), np.radians(30.0), "z", options=RollOptions(solver="fatrop")
+    )
+    assert plan.solver["roll"]["name"] == "fatrop"
+    assert check_plan(plan) == []
+    rolling = np.array([p == "roll" for p in plan.phases])
+    for mine, theirs in zip(plan.sticks, reference.sticks, strict=True):
+        np.testing.assert_allclose(
+            mine.contact_force[rolling], theirs.contact_force[rolling], atol=1e-3
+        )
+        np.testing.assert_allclose(mine.tip[rolling], theirs.tip[rolling], atol=1e-6)
+    np.testing.assert_allclose(
+        plan.object_position[rolling], reference.object_position[rolling], atol=1e-6
+    )

@@ -64,6 +64,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     roll.add_argument("--axis", choices=("y", "z"), required=True, help="gripper-frame axis")
     roll.add_argument("--grasp", metavar="PLAN", help="start from this grasp plan's last knot")
     roll.add_argument("--duration", type=float, default=2.0, help="stroke time [s] (default 2)")
+    roll.add_argument(
+        "--solver", choices=("ipopt", "fatrop"), default="ipopt", help="NLP solver (default ipopt)"
+    )
     roll.add_argument("-o", "--output", required=True, help="plan file to write")
     add_profile_option(roll)
     roll.set_defaults(func=_run_roll)
@@ -86,6 +89,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         default="auto",
         help="line: one grasp line; regrasp: two quarter turns, regrasped standing on its side; "
         "auto (default): line unless the item is too thin for it",
+    )
+    flip.add_argument(
+        "--solver", choices=("ipopt", "fatrop"), default="ipopt", help="NLP solver (default ipopt)"
     )
     flip.add_argument("-o", "--output", required=True, help="plan file to write")
     add_profile_option(flip)
@@ -154,13 +160,13 @@ def _run_roll(args: argparse.Namespace) -> int:
 
     robot, item = load_robot(args.profile), load_item(args.item)
     grasp = load_plan(args.grasp) if args.grasp else None
-    options = RollOptions(duration=args.duration)
+    options = RollOptions(duration=args.duration, solver=args.solver)
     plan = plan_roll(robot, item, np.radians(args.angle), args.axis, grasp=grasp, options=options)
     roll = plan.solver["roll"]
     print(
         f"planned roll of {item.name} by {args.angle:g} deg about the gripper's {args.axis} "
         f"axis: {plan.knots} knots over {plan.t[-1]:.2f} s (the grasp, then the stroke); "
-        f"ipopt {roll['status']} in {roll['iterations']} iterations, "
+        f"{roll['name']} {roll['status']} in {roll['iterations']} iterations, "
         f"{roll['solve_time_s'] * 1e3:.0f} ms"
     )
     print(f"  wrote {plan.save(args.output)}")
@@ -174,7 +180,9 @@ def _run_flip(args: argparse.Namespace) -> int:
     from hashi_plan.robot.model import load_robot
 
     robot, item = load_robot(args.profile), load_item(args.item)
-    options = FlipOptions(end=args.end, duration=args.duration, strategy=args.strategy)
+    options = FlipOptions(
+        end=args.end, duration=args.duration, strategy=args.strategy, solver=args.solver
+    )
     plan = plan_flip(robot, item, options)
     flip = plan.solver["flip"]
     shift = plan.object_position[-1] - plan.object_position[0]
@@ -182,7 +190,7 @@ def _run_flip(args: argparse.Namespace) -> int:
     print(
         f"planned flip of {item.name} ({args.end}, {how[plan.options['flip']['strategy']]}): "
         f"{plan.knots} knots over {plan.t[-1]:.2f} s; "
-        f"ipopt {flip['status']} in {flip['iterations']} iterations, "
+        f"{flip['name']} {flip['status']} in {flip['iterations']} iterations, "
         f"{flip['solve_time_s'] * 1e3:.0f} ms"
     )
     print(

@@ -23,10 +23,11 @@ IPOPT_OPTIONS = {
 
 
 def solve_ipopt(
-    opti: ca.Opti, max_iterations: int, *, retry: bool = True
+    opti: ca.Opti, max_iterations: int, *, retry: bool = True, options: dict | None = None
 ) -> tuple[ca.OptiSol, dict]:
-    """Solve ``opti`` with IPOPT; if that fails and ``retry``, once more without IPOPT's
-    gradient-based scaling, from the same initial guess.
+    """Solve ``opti`` with IPOPT (:data:`IPOPT_OPTIONS` and ``options`` over them); if that
+    fails and ``retry``, once more without IPOPT's gradient-based scaling, from the same
+    initial guess.
 
     Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
     scaling with an error in the step computation or at the iteration limit, and solve
@@ -39,7 +40,7 @@ def solve_ipopt(
     Raises:
         PlanningError: every attempt failed (with IPOPT's statuses).
     """
-    base = {**IPOPT_OPTIONS, "max_iter": max_iterations}
+    base = {**IPOPT_OPTIONS, **(options or {}), "max_iter": max_iterations}
     start = time.perf_counter()
     statuses = []
     attempts = ({}, {"nlp_scaling_method": "none"}) if retry else ({},)
@@ -57,9 +58,12 @@ def solve_ipopt(
     return solution, _record("ipopt", solution, start)
 
 
-def solve_nlp(opti: ca.Opti, solver: str, max_iterations: int) -> tuple[ca.OptiSol, dict]:
-    """Solve ``opti`` with ``solver``: IPOPT as :func:`solve_ipopt` does, or FATROP, whose
-    structure detection needs the problem laid out in stages (the flip's is).
+def solve_nlp(
+    opti: ca.Opti, solver: str, max_iterations: int, *, fatrop_tol: float = 1e-8
+) -> tuple[ca.OptiSol, dict]:
+    """Solve ``opti`` with ``solver``: IPOPT as :func:`solve_ipopt` does, or FATROP (to
+    ``fatrop_tol``, its overall NLP error), whose structure detection needs the problem laid
+    out in stages, each stage's gap row first (the flip's and the staged roll's are).
 
     Raises:
         PlanningError: the solver failed (with its status).
@@ -77,7 +81,7 @@ def solve_nlp(opti: ca.Opti, solver: str, max_iterations: int) -> tuple[ca.OptiS
                 "print_level": 0,
                 "max_iter": max_iterations,
                 "constr_viol_tol": 1e-10,
-                "tol": 1e-8,
+                "tol": fatrop_tol,
             },
         },
     )

@@ -60,6 +60,7 @@ from hashi_plan.ocp.grasp import (
     joint_ranges,
     usable_limits,
 )
+from hashi_plan.ocp.roll_layout import LAYOUTS, KnotView, RollVariables
 from hashi_plan.ocp.rolling import RollingSurface, rolling_surface
 from hashi_plan.ocp.scene import GRAVITY
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
@@ -84,7 +85,8 @@ class RollOptions:
             180); ``rate`` [s] on the stick rates squared; ``centre`` [1/(m^2 s)] on the item's
             drift from where it was held.
         grasp: options of the grasp computed when none is given.
-        solver: ``"ipopt"`` (the problem couples knots through the rolling rows).
+        solver: ``"ipopt"`` or ``"fatrop"``; each gets the variables in the layout it needs
+            (:mod:`hashi_plan.ocp.roll_layout`), the rows are the same.
         max_strokes: most strokes a turn about z beyond one stroke may take (put down and
             grasped again between strokes); 1 refuses such turns instead.
         max_iterations: solver iteration limit.
@@ -113,7 +115,8 @@ class RollOptions:
 class RollProblem:
     """The built roll NLP and handles to its variables (one entry per knot; ``theta`` holds
     the prescribed turn [rad] at each knot, ``angle`` the whole turn; ``torsion`` each
-    contact's torsion over the item's torsional friction length, ``tau / mu_t`` [N])."""
+    contact's torsion over the item's torsional friction length, ``tau / mu_t`` [N];
+    ``variables`` the layout they are views of)."""
 
     opti: ca.Opti
     times: np.ndarray
@@ -127,6 +130,7 @@ class RollProblem:
     force: list
     angle: float
     torsion: list
+    variables: RollVariables | None = None
 
 
 def held_state(robot: Robot, grasp: Plan) -> dict:
@@ -195,6 +199,8 @@ def build_roll(
         raise InputError(f"roll axis must be one of {tuple(AXES)} (gripper frame), got {axis!r}")
     if options.friction_margin < 1.0 or options.duration <= 0 or options.dt <= 0:
         raise InputError("friction_margin must be >= 1, duration and dt positive")
+    if options.solver not in LAYOUTS:
+        raise InputError(f"unknown roll solver {options.solver!r}; valid: {tuple(LAYOUTS)}")
     a = AXES[axis]
     start = held_state(robot, grasp)
     surface = rolling_surface(item, start["r_gi"].T @ a)
@@ -210,71 +216,108 @@ def build_roll(
     gravity = ca.DM(start["gravity"])
 
     opti = ca.Opti()
-    xs = [opti.variable(6) for _ in range(n_knots)]
+    staged = options.solver == "fatrop"
+    layout = RollVariables(opti, n_knots, surface.size, dt, staged=staged)
+    knots = [layout.knot(k) for k in range(n_knots)]
     final = float(angle)
     # the turn follows a minimum-jerk time law: smooth, at rest at both ends
     ramp, ramp_rate, ramp_spin = min_jerk(times)
     th = [final * float(r) for r in ramp]
-    ps = [opti.variable(3) for _ in range(n_knots)]
-    ss = [[opti.variable(surface.size) for _ in (0, 1)] for _ in range(n_knots)]
-    fs = [[opti.variable(3) for _ in (0, 1)] for _ in range(n_knots)]
-    # each torsion as the force it equals over the soft finger's patch, tau / mu_t [N]: the
+    rotations = [_rot(a, t) @ ca.DM(start["r_gi"]) for t in th]
+    # each torsion is the force it equals over the soft finger's patch, tau / mu_t [N]: the
     # moments themselves are some 1e-4 N m, badly scaled next to the forces and metres
-    ts = [[opti.variable() for _ in (0, 1)] for _ in range(n_knots)]
     patch = item.torsional_friction
     s0 = [surface.coordinates(u) for u in start["surface"]]
-    # start held as the grasp left it; at rest at both ends
-    opti.subject_to(xs[0] == np.concatenate(start["x"]))
-    opti.subject_to(ps[0] == start["centre"])
-    for i in (0, 1):
-        opti.subject_to(ss[0][i] == s0[i])
-        opti.subject_to(fs[0][i] == start["force"][i])
-        opti.subject_to(ts[0][i] == start["torsion"][i] / patch)
-        for k in range(n_knots):
-            opti.set_initial(ts[k][i], start["torsion"][i] / patch)
-    opti.subject_to(ps[1] == ps[0])
-    opti.subject_to(ps[-2] == ps[-1])
-    if end is not None:
-        opti.subject_to(ps[-1] == start["centre"])
-        rotation_end = _rot(a, th[-1]) @ ca.DM(start["r_gi"])
+    for knot in knots:
         for i in (0, 1):
-            u_end, _ = surface.point(ss[-1][i])
-            opti.subject_to(start["centre"] + rotation_end @ u_end == end["surface"][i])
-            opti.subject_to(fs[-1][i] == end["force"][i])
-            opti.subject_to(ts[-1][i] == end["torsion"][i] / patch)
+            opti.set_initial(knot.torsion[i], start["torsion"][i] / patch)
+
+    def contact(knot: KnotView, k: int, i: int):
+        """Contact ``i``'s surface point (item frame), inward normal, normal force, the
+        dented point where the force acts, and the sock centre (of the bent rod), G."""
+        u, n_out = surface.point(knot.coords[i])
+        normal = -(rotations[k] @ n_out)
+        fn = ca.dot(knot.force[i], normal)
+        point = knot.centre + rotations[k] @ u
+        dented = point + fn / item.contact_stiffness * normal
+        return u, normal, fn, point, dented, dented - g.sock_radius * normal
+
+    # each knot's contact geometry and stick model: (contact(), stick outputs) per stick
+    rows = []
+    for k, knot in enumerate(knots):
+        rates = layout.stick_rates(k)
+        row = []
+        for i in (0, 1):
+            geometry = contact(knot, k, i)
+            x = knot.x[3 * i : 3 * i + 3]
+            out = fns[i](x, rates[3 * i : 3 * i + 3], knot.force[i], 0, geometry[1], gravity)
+            row.append((geometry, out))
+        rows.append(row)
+
+    def next_geometry(k: int, i: int):
+        """Contact ``i``'s (surface point, normal, sock centre, sensor rotation) at knot
+        ``k + 1``, as stage ``k``'s rows may use them."""
+        if not staged:
+            (u, normal, _, _, _, centre), out = rows[k + 1][i]
+            return u, normal, centre, out[10]
+        knot = layout.next_knot(k)
+        u, normal, _, _, _, centre = contact(knot, k + 1, i)
+        zero = ca.DM.zeros(3)
+        rod = fns[i](knot.x[3 * i : 3 * i + 3], zero, zero, 0, zero, zero)[10]
+        return u, normal, centre, rod
+
+    def start_rows():
+        """Start held as the grasp left it, at rest."""
+        knot = knots[0]
+        rows = [knot.x == np.concatenate(start["x"]), knot.centre == start["centre"]]
+        for i in (0, 1):
+            rows.append(knot.coords[i] == s0[i])
+            rows.append(knot.force[i] == start["force"][i])
+            rows.append(knot.torsion[i] == start["torsion"][i] / patch)
+        return [*rows, layout.start_displacement() == 0]
+
+    def end_rows():
+        """End at rest and, if asked, exactly on ``end`` with the centre where it started."""
+        knot = knots[-1]
+        rows = [layout.end_displacement() == 0]
+        if end is not None:
+            rows.append(knot.centre == start["centre"])
+            for i in (0, 1):
+                u_end, _ = surface.point(knot.coords[i])
+                rows.append(start["centre"] + rotations[-1] @ u_end == end["surface"][i])
+                rows.append(knot.force[i] == end["force"][i])
+                rows.append(knot.torsion[i] == end["torsion"][i] / patch)
+        return rows
+
+    # FATROP reads the rows stage by stage, so each is declared in its stage, the stage's gap
+    # row first (both layouts alike: IPOPT's iterations are the same or within the round-off
+    # scatter of a stroke near its reach, 106 against 112 for the cooked scallop's 90 degrees)
     cost = 0
-    geometry = []  # per knot, per stick: (surface point, inward normal, sock centre, rotation)
-    for k in range(n_knots):
-        rotation = _rot(a, th[k]) @ ca.DM(start["r_gi"])
-        prev, nxt = max(k - 1, 0), min(k + 1, n_knots - 1)
-        accel = (ps[nxt] - 2 * ps[k] + ps[prev]) / dt**2
-        rate, spin = final * float(ramp_rate[k]), final * float(ramp_spin[k])  # exact
-        stick_rates = (xs[nxt] - xs[k]) / dt if k < n_knots - 1 else ca.DM.zeros(6)
-        total_force, total_moment, row, tips = 0, 0, [], []
+    for k, knot in enumerate(knots):
+        last = k == n_knots - 1
+        layout.begin_stage(k)
+        if k == 0:
+            for row in start_rows():
+                opti.subject_to(row)
+        stick_rates = layout.stick_rates(k)
+        total_force, total_moment, tips = 0, 0, []
         for i in (0, 1):
-            s = ss[k][i]
-            u, n_out = surface.point(s)
+            s = knot.coords[i]
+            (_, normal, fn, point, dented, _), out = rows[k][i]
             if surface.size == 3:
                 if k > 0:  # knot 0's coordinates are fixed: the row would repeat them
                     opti.subject_to(surface.equalities(s) == 0)
             else:
-                rows, lo, hi = surface.bounds(s)
-                opti.subject_to(opti.bounded(lo[0], rows, hi[0]))
-            point = ps[k] + rotation @ u
-            normal = -(rotation @ n_out)
-            f = fs[k][i]
-            fn = ca.dot(f, normal)
-            dented = point + fn / item.contact_stiffness * normal
+                bounded, lo, hi = surface.bounds(s)
+                opti.subject_to(opti.bounded(lo[0], bounded, hi[0]))
+            f = knot.force[i]
             tip_cmd = point - g.sock_radius * normal + fn * compliance * normal
-            x = xs[k][3 * i : 3 * i + 3]
-            out = fns[i](x, stick_rates[3 * i : 3 * i + 3], f, 0, normal, gravity)
-            tip, wrench, theta, margins, servo_rate, torque, pforce, axis_g, rod = (
-                out[j] for j in (0, 3, 4, 5, 6, 7, 8, 9, 10)
+            x = knot.x[3 * i : 3 * i + 3]
+            tip, wrench, theta, margins, servo_rate, torque, pforce, axis_g = (
+                out[j] for j in (0, 3, 4, 5, 6, 7, 8, 9)
             )
             tips.append(tip)
-            sock_centre = dented - g.sock_radius * normal  # of the bent rod
-            row.append((u, normal, sock_centre, rod))
-            if k < n_knots - 1:
+            if not last:
                 speed = usable["platform_speed"]
                 opti.subject_to(opti.bounded(-speed, stick_rates[3 * i], speed))
                 horn = usable["horn_speed"]
@@ -298,52 +341,74 @@ def build_roll(
             opti.subject_to(fn >= options.min_normal_force)
             opti.subject_to(fn <= item.damage_force)
             opti.subject_to(ca.sumsqr(tangential) <= (mu * fn) ** 2)
-            opti.subject_to(ts[k][i] <= fn / options.friction_margin)
-            opti.subject_to(-ts[k][i] <= fn / options.friction_margin)
-            tau = patch * ts[k][i]
+            opti.subject_to(knot.torsion[i] <= fn / options.friction_margin)
+            opti.subject_to(-knot.torsion[i] <= fn / options.friction_margin)
+            tau = patch * knot.torsion[i]
             # the shaft above the sock stays outside the item
             for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
-                shaft = rotation.T @ (tip - dist * axis_g - ps[k])
+                shaft = rotations[k].T @ (tip - dist * axis_g - knot.centre)
                 opti.subject_to(surface.inside(shaft) >= 1.0)
             total_force = total_force + f
-            total_moment = total_moment + ca.cross(dented - ps[k], f) + tau * normal
+            total_moment = total_moment + ca.cross(dented - knot.centre, f) + tau * normal
             cost += dt * (
                 w["squeeze"] * fn**2
                 + w["tangential"] * ca.sumsqr(tangential)
-                + w["torsion"] * ts[k][i] ** 2
+                + w["torsion"] * knot.torsion[i] ** 2
             )
-        geometry.append(row)
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
-        if k == 0:
-            continue
-        opti.subject_to(ca.sumsqr(tips[1] - tips[0]) >= (2 * g.sock_radius) ** 2)
-        inertia = rotation @ ca.DM(np.diag(item.inertia)) @ rotation.T
-        euler = inertia @ (spin * a) + rate**2 * ca.cross(ca.DM(a), inertia @ a)
-        opti.subject_to(total_force == item.mass * (accel - gravity))
-        opti.subject_to(total_moment == euler)
-        cost += dt * w["centre"] * ca.sumsqr(ps[k] - start["centre"])
-    # rolling without slip, per interval and contact (midpoint rule)
-    for k in range(n_knots - 1):
-        r0, r1 = (_rot(a, th[j]) @ ca.DM(start["r_gi"]) for j in (k, k + 1))
-        for i in (0, 1):
-            u0, nu0, o0, s0_rod = geometry[k][i]
-            u1, nu1, o1, s1_rod = geometry[k + 1][i]
-            nu = 0.5 * (nu0 + nu1)
-            v0 = s0_rod.T @ (g.sock_radius * nu0)  # contact from the sock centre, rod frame
-            v1 = s1_rod.T @ (g.sock_radius * nu1)
-            on_item = (ps[k + 1] - ps[k]) + (r1 - r0) @ (0.5 * (u0 + u1))
-            on_sock = (o1 - o0) + (s1_rod - s0_rod) @ (0.5 * (v0 + v1))
-            t1 = ca.cross(ca.DM(a), nu)
-            t1 = t1 / ca.norm_2(t1)
-            t2 = ca.cross(nu, t1)
-            opti.subject_to(ca.dot(on_item - on_sock, t1) == 0)
-            opti.subject_to(ca.dot(on_item - on_sock, t2) == 0)
+        if k > 0:
+            opti.subject_to(ca.sumsqr(tips[1] - tips[0]) >= (2 * g.sock_radius) ** 2)
+            inertia = rotations[k] @ ca.DM(np.diag(item.inertia)) @ rotations[k].T
+            rate, spin = final * float(ramp_rate[k]), final * float(ramp_spin[k])  # exact
+            euler = inertia @ (spin * a) + rate**2 * ca.cross(ca.DM(a), inertia @ a)
+            opti.subject_to(total_force == item.mass * (layout.acceleration(k) - gravity))
+            opti.subject_to(total_moment == euler)
+            cost += dt * w["centre"] * ca.sumsqr(knot.centre - start["centre"])
+        if not last:
+            # rolling without slip over the interval to the next knot (midpoint rule)
+            centre_next = layout.next_knot(k).centre
+            for i in (0, 1):
+                (u0, nu0, _, _, _, o0), out = rows[k][i]
+                s0_rod = out[10]
+                u1, nu1, o1, s1_rod = next_geometry(k, i)
+                nu = 0.5 * (nu0 + nu1)
+                v0 = s0_rod.T @ (g.sock_radius * nu0)  # contact from the sock centre, rod frame
+                v1 = s1_rod.T @ (g.sock_radius * nu1)
+                on_item = (centre_next - knot.centre) + (rotations[k + 1] - rotations[k]) @ (
+                    0.5 * (u0 + u1)
+                )
+                on_sock = (o1 - o0) + (s1_rod - s0_rod) @ (0.5 * (v0 + v1))
+                t1 = ca.cross(ca.DM(a), nu)
+                t1 = t1 / ca.norm_2(t1)
+                t2 = ca.cross(nu, t1)
+                slip = on_item - on_sock
+                opti.subject_to(ca.dot(slip, t1) == 0)
+                opti.subject_to(ca.dot(slip, t2) == 0)
+        else:
+            for row in end_rows():
+                opti.subject_to(row)
     opti.minimize(cost)
-    _initial_guess(robot, opti, start, surface, a, times, angle, xs, ps, ss, fs)
+    _initial_guess(robot, opti, start, surface, a, times, angle, knots)
     if end is not None:
         for i in (0, 1):
-            opti.set_initial(ss[-1][i], surface.coordinates(_in_item(start, a, angle, end, i)))
-    return RollProblem(opti, times, a, surface, start, xs, th, ps, ss, fs, final, ts)
+            last_coords = knots[-1].coords[i]
+            opti.set_initial(last_coords, surface.coordinates(_in_item(start, a, angle, end, i)))
+    layout.guess_controls()
+    return RollProblem(
+        opti,
+        times,
+        a,
+        surface,
+        start,
+        [kn.x for kn in knots],
+        th,
+        [kn.centre for kn in knots],
+        [kn.coords for kn in knots],
+        [kn.force for kn in knots],
+        final,
+        [kn.torsion for kn in knots],
+        layout,
+    )
 
 
 def _in_item(start: dict, a: np.ndarray, angle: float, end: dict, i: int) -> np.ndarray:
@@ -352,7 +417,7 @@ def _in_item(start: dict, a: np.ndarray, angle: float, end: dict, i: int) -> np.
     return r_end.T @ (np.asarray(end["surface"][i]) - start["centre"])
 
 
-def _initial_guess(robot, opti, start, surface, a, times, angle, xs, ps, ss, fs):
+def _initial_guess(robot, opti, start, surface, a, times, angle, knots):
     """The item turning in place, each contact swept about ``a`` by the rolling ratio of a
     sphere (the sock centre circles the item's centre while the item turns further)."""
     target = angle
@@ -368,8 +433,9 @@ def _initial_guess(robot, opti, start, surface, a, times, angle, xs, ps, ss, fs)
             sweep = Rotation.from_rotvec(a * target * w * ratio)
             turn = Rotation.from_rotvec(a * target * w).as_matrix() @ start["r_gi"]
             point_g = start["centre"] + sweep.apply(g_point)
-            opti.set_initial(ss[k][i], surface.coordinates(turn.T @ (point_g - start["centre"])))
-            opti.set_initial(fs[k][i], sweep.apply(start["force"][i]))
+            in_item = turn.T @ (point_g - start["centre"])
+            opti.set_initial(knots[k].coords[i], surface.coordinates(in_item))
+            opti.set_initial(knots[k].force[i], sweep.apply(start["force"][i]))
             tips.append(point_g + sweep.apply(g_point / radius) * r_sock)
         try:
             joints = robot.sticks[i].ik(robot.tip_in_mount(i, np.array(tips)))
@@ -377,9 +443,9 @@ def _initial_guess(robot, opti, start, surface, a, times, angle, xs, ps, ss, fs)
         except LimitError:
             guess = np.tile(start["x"][i], (len(times), 1))
         for k in range(len(times)):
-            opti.set_initial(xs[k][3 * i : 3 * i + 3], guess[k])
+            opti.set_initial(knots[k].x[3 * i : 3 * i + 3], guess[k])
     for k in range(len(times)):
-        opti.set_initial(ps[k], start["centre"])
+        opti.set_initial(knots[k].centre, start["centre"])
 
 
 def check_roll_request(angle: float) -> None:

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.nlp import solve_ipopt
+from hashi_plan.ocp.nlp import solve_ipopt, solve_nlp
 from hashi_plan.ocp.roll import (
     RollOptions,
     RollProblem,
@@ -116,11 +116,11 @@ def reachable_angle(
     known to be out of reach), by bisection on the solved problem, to ``resolution``; 0 if not
     even ``resolution`` is.
 
-    Each probe is one IPOPT solve of at most :data:`PROBE_ITERATIONS`, with no unscaled
-    retry (a turn out of reach costs IPOPT hundreds of iterations to call infeasible, twice
-    with the retry): a probe that does not converge counts as out of reach, so the turn
-    returned is one the planner reaches, perhaps a little short of what the limits allow
-    (the grape about z: 74 degrees, 77 with the retries, in half the time)."""
+    Each probe is one solve with ``options.solver`` of at most :data:`PROBE_ITERATIONS`,
+    IPOPT's with no unscaled retry (a turn out of reach costs IPOPT hundreds of iterations to
+    call infeasible, twice with the retry): a probe that does not converge counts as out of
+    reach, so the turn returned is one the planner reaches, perhaps a little short of what
+    the limits allow (the grape about z: 74 degrees, 77 with the retries, in half the time)."""
     options = options or RollOptions()
     low, high = 0.0, abs(beyond)
     sign = np.sign(beyond)
@@ -128,16 +128,39 @@ def reachable_angle(
         middle = 0.5 * (low + high)
         try:
             problem = build_roll(robot, item, grasp, sign * middle, axis, options)
-            solve_ipopt(problem.opti, min(PROBE_ITERATIONS, options.max_iterations), retry=False)
+            iterations = min(PROBE_ITERATIONS, options.max_iterations)
+            _solve_roll(problem, options, iterations, retry=False)
             low = middle
         except PlanningError:
             high = middle
     return float(sign * low)
 
 
+#: FATROP's tolerance on the roll's overall NLP error (IPOPT's is 1e-8). Near the optimum
+#: FATROP regularises the roll's Hessian heavily (its bilinear rolling and moment rows make it
+#: indefinite, and FATROP corrects inertia stage by stage), and the dual infeasibility then
+#: stalls at 1e-7 to 1e-6: the grape's 30 degree roll about y took 17 iterations to 1e-6 and
+#: failed after 71 at 1e-8, with the same objective to seven digits.
+FATROP_TOL = 1e-6
+#: IPOPT's options for the roll over :data:`~hashi_plan.ocp.nlp.IPOPT_OPTIONS`. The adaptive
+#: barrier update (its quality-function oracle) takes the strokes near their reach in half
+#: the iterations of the monotone one, which spends tens of iterations at mu = 0.1 with the
+#: multipliers of the tip and rolling rows growing to 1e14 (the cooked scallop's 90 degrees:
+#: 56 iterations, not 106; the grape's 70 degrees about z: 145, not 374); 30 degree strokes
+#: take 8-13, as before.
+ROLL_IPOPT = {"mu_strategy": "adaptive"}
+
+
+def _solve_roll(problem: RollProblem, options: RollOptions, iterations: int, *, retry: bool):
+    """One solve of ``problem`` with ``options.solver`` (IPOPT's unscaled ``retry`` or not)."""
+    if options.solver == "ipopt":
+        return solve_ipopt(problem.opti, iterations, retry=retry, options=ROLL_IPOPT)
+    return solve_nlp(problem.opti, options.solver, iterations, fatrop_tol=FATROP_TOL)
+
+
 def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
-    """Solve (:func:`hashi_plan.ocp.nlp.solve_ipopt`) and read the variables out."""
-    solution, info = solve_ipopt(problem.opti, options.max_iterations)
+    """Solve (:func:`hashi_plan.ocp.nlp.solve_nlp`) and read the variables out."""
+    solution, info = _solve_roll(problem, options, options.max_iterations, retry=True)
     value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
     patch = problem.surface.item.torsional_friction  # the torsions are tau / mu_t
     values = {

@@ -1,0 +1,169 @@
+r"""The roll problem's decision variables, laid out as each solver needs them.
+
+Both layouts hold the same unknowns and give the same expressions of them, so
+:func:`hashi_plan.ocp.roll.build_roll` writes its rows once:
+
+- **compact** (IPOPT): per knot k the stick states :math:`x_k` (6), the item's centre
+  :math:`p_k`, each contact's surface coordinates :math:`s_{i,k}`, force :math:`f_{i,k}` and
+  torsion :math:`t_{i,k}`. Rates and accelerations are differences of neighbouring knots:
+  :math:`\dot x_k = (x_{k+1} - x_k)/\Delta t`,
+  :math:`\ddot p_k = (p_{k+1} - 2 p_k + p_{k-1})/\Delta t^2`.
+- **staged** (FATROP): per knot a state :math:`X_k = (x, p, w, s_0, s_1, f_0, f_1, t_0, t_1)`
+  with :math:`w_k = (p_k - p_{k-1})/\Delta t` the centre's velocity over the interval before,
+  and per interval a control :math:`U_k`, the rates of all of them but ``w``:
+  :math:`X_{k+1} = X_k + \Delta t\,U_k` and :math:`w_{k+1} = \dot p_k`. The same rate is then
+  :math:`U_k`'s and the same central acceleration :math:`(\dot p_k - w_k)/\Delta t`, and the
+  next knot's quantities, which the rolling rows of interval k need, are written as
+  :math:`X_k + \Delta t\,U_k`: every row of stage k involves :math:`X_k` and :math:`U_k`
+  alone, the block structure FATROP's detection reads. It also reads the rows in order, so
+  they must be declared stage by stage, each stage's gap row first (:meth:`begin_stage`).
+
+Before the first knot and after the last the item is at rest (:math:`p_{-1} = p_0`,
+:math:`p_K = p_{K-1}`), as the central differences assume.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+LAYOUTS = {"ipopt": "compact", "fatrop": "staged"}
+
+
+@dataclass(frozen=True)
+class KnotView:
+    """One knot's unknowns (CasADi expressions): stick states (6), item centre (3), and per
+    contact the surface coordinates, force (3) and torsion over the torsional friction
+    length (scalar)."""
+
+    x: ca.MX
+    centre: ca.MX
+    coords: tuple
+    force: tuple
+    torsion: tuple
+
+
+class RollVariables:
+    """The roll's unknowns in one of the two layouts (see the module docstring).
+
+    Args:
+        opti: the problem the variables are made in.
+        n_knots: knot count K.
+        surface_size: number of surface coordinates per contact.
+        dt: knot spacing [s].
+        staged: the staged (FATROP) layout, else the compact one.
+    """
+
+    def __init__(self, opti: ca.Opti, n_knots: int, surface_size: int, dt: float, staged: bool):
+        self.opti, self.n_knots, self.dt, self.staged = opti, n_knots, dt, staged
+        z = surface_size
+        # offsets in the staged state: x, p, w, s0, s1, f0, f1, t0, t1
+        self._slices = {
+            "x": slice(0, 6),
+            "p": slice(6, 9),
+            "w": slice(9, 12),
+            "s": (slice(12, 12 + z), slice(12 + z, 12 + 2 * z)),
+            "f": (slice(12 + 2 * z, 15 + 2 * z), slice(15 + 2 * z, 18 + 2 * z)),
+            "t": (18 + 2 * z, 19 + 2 * z),
+        }
+        self.nx = 20 + 2 * z
+        if staged:
+            # states and controls alternate, in stage order: X_0, U_0, X_1, ..., X_{K-1}
+            self.states, self.controls = [], []
+            for k in range(n_knots):
+                self.states.append(opti.variable(self.nx))
+                if k < n_knots - 1:
+                    self.controls.append(opti.variable(self.nx - 3))
+            self._knots = [self._view(state) for state in self.states]
+        else:
+            xs = [opti.variable(6) for _ in range(n_knots)]
+            ps = [opti.variable(3) for _ in range(n_knots)]
+            ss = [[opti.variable(z) for _ in (0, 1)] for _ in range(n_knots)]
+            fs = [[opti.variable(3) for _ in (0, 1)] for _ in range(n_knots)]
+            ts = [[opti.variable() for _ in (0, 1)] for _ in range(n_knots)]
+            self._knots = [
+                KnotView(xs[k], ps[k], tuple(ss[k]), tuple(fs[k]), tuple(ts[k]))
+                for k in range(n_knots)
+            ]
+
+    def knot(self, k: int) -> KnotView:
+        """Knot ``k``'s unknowns."""
+        return self._knots[k]
+
+    def next_knot(self, k: int) -> KnotView:
+        """Knot ``k + 1``'s unknowns as stage ``k`` writes them (staged: :math:`X_k + \\Delta t
+        U_k`, not the next state's own variable)."""
+        if not self.staged:
+            return self._knots[k + 1]
+        return self._view(self._step(k))
+
+    def stick_rates(self, k: int):
+        """The stick states' rates on the interval after knot ``k`` (zero at the last)."""
+        if k == self.n_knots - 1:
+            return ca.DM.zeros(6)
+        if self.staged:
+            return self.controls[k][0:6]
+        return (self._knots[k + 1].x - self._knots[k].x) / self.dt
+
+    def acceleration(self, k: int):
+        """The centre's central-difference acceleration at knot ``k`` [m/s^2] (at rest
+        before the first knot and after the last)."""
+        if self.staged:
+            after = self.controls[k][6:9] if k < self.n_knots - 1 else ca.DM.zeros(3)
+            return (after - self.states[k][self._slices["w"]]) / self.dt
+        prev, nxt = max(k - 1, 0), min(k + 1, self.n_knots - 1)
+        p = [self._knots[j].centre for j in (prev, k, nxt)]
+        return (p[2] - 2 * p[1] + p[0]) / self.dt**2
+
+    def begin_stage(self, k: int) -> None:
+        """Declare stage ``k``'s gap row (staged only; call before any other row of stage
+        ``k``)."""
+        if self.staged and k < self.n_knots - 1:
+            self.opti.subject_to(self.states[k + 1] == self._step(k))
+
+    def start_displacement(self):
+        """The centre's displacement over the first interval and, staged, over the one
+        before (``w_0``, which no other row involves): zero, as the roll starts at rest."""
+        if self.staged:
+            before = self.states[0][self._slices["w"]]
+            return self.dt * ca.vertcat(self.controls[0][6:9], before)
+        return self._knots[1].centre - self._knots[0].centre
+
+    def end_displacement(self):
+        """The centre's displacement over the last interval, backward (from the last knot to
+        the one before): zero, as the roll ends at rest."""
+        if self.staged:
+            return -self.dt * self.states[-1][self._slices["w"]]
+        return self._knots[-2].centre - self._knots[-1].centre
+
+    def guess_controls(self) -> None:
+        """Set the staged layout's controls and ``w`` from the initial guess of the states,
+        so that the gap rows hold at the start (nothing to do for the compact one)."""
+        if not self.staged:
+            return
+        opti, w = self.opti, self._slices["w"]
+        values = [opti.debug.value(state, opti.initial()) for state in self.states]
+        keep = [i for i in range(self.nx) if not w.start <= i < w.stop]
+        opti.set_initial(self.states[0][w], ca.DM.zeros(3))
+        for k, control in enumerate(self.controls):
+            rate = (values[k + 1] - values[k]) / self.dt
+            opti.set_initial(control, rate[keep])
+            opti.set_initial(self.states[k + 1][w], rate[6:9])
+
+    def _step(self, k: int):
+        """:math:`X_{k+1}` as a function of :math:`X_k` and :math:`U_k`."""
+        state, control, w = self.states[k], self.controls[k], self._slices["w"]
+        moved = state[[i for i in range(self.nx) if not w.start <= i < w.stop]]
+        moved = moved + self.dt * control
+        return ca.vertcat(moved[0:9], control[6:9], moved[9:])
+
+    def _view(self, state) -> KnotView:
+        sl = self._slices
+        return KnotView(
+            state[sl["x"]],
+            state[sl["p"]],
+            tuple(state[s] for s in sl["s"]),
+            tuple(state[s] for s in sl["f"]),
+            tuple(state[s] for s in sl["t"]),
+        )
