@@ -24,7 +24,7 @@ import numpy as np
 import hashi_plan
 from hashi_plan.items import load_item
 from hashi_plan.ocp.grasp import GraspOptions, build_grasp
-from hashi_plan.ocp.solve import solver_options
+from hashi_plan.ocp.solve import solver_options, warm_ipopt_options
 
 TARGETS_MS = {"grasp": (60.0, 30.0), "transport": (200.0, 200.0)}  # (cold, warm)
 
@@ -51,16 +51,7 @@ def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float
     x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
     lam0 = np.zeros(opti.ng)
     cold, (x_sol, lam_sol) = _median_time(lambda: cold_fn(x0, lam0), repeats)
-    warm_solver = dict(solver)
-    if options.solver == "ipopt":
-        warm_solver.update(
-            {
-                "warm_start_init_point": "yes",
-                "mu_init": 1e-6,
-                "warm_start_bound_push": 1e-9,
-                "warm_start_mult_bound_push": 1e-9,
-            }
-        )
+    warm_solver = warm_ipopt_options(solver) if options.solver == "ipopt" else solver
     opti.solver(options.solver, plugin, warm_solver)
     warm_fn = opti.to_function("warm", [opti.x, opti.lam_g], [opti.x, opti.lam_g])
     warm, _ = _median_time(lambda: warm_fn(x_sol, lam_sol), repeats)
