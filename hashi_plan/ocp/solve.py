@@ -77,11 +77,11 @@ def solver_options(options: GraspOptions) -> tuple[dict, dict]:
             "max_iter": options.max_iterations,
             "constr_viol_tol": 1e-10,
             "tol": 1e-8,
-            # the adaptive barrier update with bound multipliers started from mu: 16-17
-            # iterations on the grape, sushi roll, cooked scallop and salmon sashimi grasps,
-            # where the monotone update with unit multipliers took 21-23
-            "mu_strategy": "adaptive",
-            "bound_mult_init_method": "mu-based",
+            # IPOPT's adaptive barrier update with mu-based bound multipliers takes 16-17
+            # iterations on the grape, sushi roll, cooked scallop and salmon sashimi grasps
+            # (monotone: 21-23), but its slightly different grasps sent the cooked scallop's
+            # 180 degree roll, whose strokes end on a regrasp's lift, from three strokes to
+            # four (a 60 degree stroke at its iteration limit), so the grasp keeps the default
         },
     )
 
@@ -90,7 +90,7 @@ def warm_ipopt_options(solver: dict) -> dict:
     """IPOPT's options of :func:`solver_options` for a start from a previous solution's
     primal and dual values: IPOPT uses supplied duals only with ``warm_start_init_point``, and
     a small barrier parameter keeps it from pushing the seed back into the interior (the
-    grape's grasp: 7 iterations from its own solution, 16 cold)."""
+    grape's grasp: 8 iterations from its own solution, 23 cold)."""
     return {
         **solver,
         "warm_start_init_point": "yes",
