@@ -5,7 +5,7 @@ Run: ``python benchmarks/bench_roll.py [--repeats 5] [--item grape] [--angle 90]
 For each solver the NLP is built once in the layout that solver takes (``build``: the CasADi
 Opti problem, :mod:`hashi_plan.ocp.roll_layout`; ``setup``: the solver function with the SX
 expansion and its derivatives), then solved repeatedly from the planner's initial guess with
-``plan_roll``'s options (FATROP to :data:`~hashi_plan.ocp.roll_solve.FATROP_TOL`). The
+``plan_roll``'s options (FATROP's :data:`~hashi_plan.ocp.roll_solve.ROLL_FATROP`). The
 issue's target is 100 ms for a 90 degree roll; a turn beyond one stroke is reported with the
 stroke the limits allow (bisection with IPOPT, to 1 degree).
 
@@ -23,9 +23,9 @@ from _timing import median_solve  # benchmarks/ is on sys.path when a script in 
 import hashi_plan
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.nlp import IPOPT_OPTIONS
+from hashi_plan.ocp.nlp import FATROP_OPTIONS, IPOPT_OPTIONS
 from hashi_plan.ocp.roll import RollOptions, build_roll
-from hashi_plan.ocp.roll_solve import FATROP_TOL, ROLL_IPOPT, reachable_angle
+from hashi_plan.ocp.roll_solve import ROLL_FATROP, ROLL_IPOPT, reachable_angle
 from hashi_plan.ocp.solve import plan_grasp
 
 
@@ -38,7 +38,7 @@ def measure(robot, item, grasp, angle, axis, repeats, solver):
         options = {**IPOPT_OPTIONS, **ROLL_IPOPT, "max_iter": 1000}
         setup, cold, status = median_solve(problem.opti, repeats, options=options)
     else:
-        fatrop = {"print_level": 0, "tol": FATROP_TOL, "constr_viol_tol": 1e-10, "max_iter": 1000}
+        fatrop = {**FATROP_OPTIONS, **ROLL_FATROP, "max_iter": 1000}
         plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
         plugin["fatrop"] = fatrop
         setup, cold, status = median_solve(problem.opti, repeats, "fatrop", plugin, {})

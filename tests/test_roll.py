@@ -209,7 +209,24 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
     upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
     assert np.all(g >= lower - 1e-8) and np.all(g <= upper + 1e-8)
     assert f[0] == pytest.approx(float(compact.opti.value(compact.opti.f)), rel=1e-9)
-    # and the detected stages: K states of 20 + 2 z, K - 1 controls of 17 + 2 z
+    # and the detected stages: K states of 20 + 2 z, K - 1 controls of 17 + 2 z; with an end
+    # state to arrive at too (a stroke of a multi-stroke roll), whose rows FATROP must take
+    # in a stage with controls (the last has none)
+    size = staged.surface.size
+    start = staged.start
+    end = {"surface": [start["r_gi"] @ u + start["centre"] for u in start["surface"]]}
+    end |= {"force": start["force"], "torsion": start["torsion"]}
+    ending = build_roll(
+        paper_robot, item, grasp, np.radians(20.0), axis, RollOptions(solver="fatrop"), end=end
+    )
+    for problem in (staged, ending):
+        stats = _fatrop_structure(problem.opti)
+        assert stats["nx"] == [20 + 2 * size] * len(states)
+        assert stats["nu"] == [17 + 2 * size] * (len(states) - 1) + [0]
+
+
+def _fatrop_structure(opti):
+    """FATROP's statistics after reading the problem's stage structure (no iterations)."""
     opti.solver(
         "fatrop",
         {
@@ -221,15 +238,12 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
     )
     with pytest.raises(RuntimeError):  # no iterations allowed: only the structure is read
         opti.solve()
-    stats = opti.stats()
-    size = staged.surface.size
-    assert stats["nx"] == [20 + 2 * size] * len(states)
-    assert stats["nu"] == [17 + 2 * size] * (len(states) - 1) + [0]
+    return opti.stats()  # raises if FATROP refused the structure (no statistics then)
 
 
 def test_fatrop_rolls_as_ipopt_does(paper_robot, rolls):
     """The grape's 30 degree roll about z with FATROP on the staged layout: a plan that meets
-    every limit, at IPOPT's optimum (tolerance 1e-6 against IPOPT's 1e-8)."""
+    every limit, at IPOPT's optimum (FATROP's tolerance is 1e-6, IPOPT's 1e-8)."""
     from hashi_plan.ocp.roll import RollOptions
 
     reference = rolls[("grape", "z")]

@@ -50,7 +50,7 @@ def solve_ipopt(
             solution = opti.solve()
             break
         except RuntimeError:
-            statuses.append(str(opti.stats().get("return_status", "unknown")))
+            statuses.append(_status(opti))
     else:
         status = statuses[-1]
         unscaled = f", and {status!r} unscaled" if retry else ""
@@ -58,12 +58,17 @@ def solve_ipopt(
     return solution, _record("ipopt", solution, start)
 
 
+#: FATROP's options in :func:`solve_nlp`, before a caller's own.
+FATROP_OPTIONS = {"print_level": 0, "constr_viol_tol": 1e-10, "tol": 1e-8}
+
+
 def solve_nlp(
-    opti: ca.Opti, solver: str, max_iterations: int, *, fatrop_tol: float = 1e-8
+    opti: ca.Opti, solver: str, max_iterations: int, *, fatrop: dict | None = None
 ) -> tuple[ca.OptiSol, dict]:
-    """Solve ``opti`` with ``solver``: IPOPT as :func:`solve_ipopt` does, or FATROP (to
-    ``fatrop_tol``, its overall NLP error), whose structure detection needs the problem laid
-    out in stages, each stage's gap row first (the flip's and the staged roll's are).
+    """Solve ``opti`` with ``solver``: IPOPT as :func:`solve_ipopt` does, or FATROP
+    (:data:`FATROP_OPTIONS` and ``fatrop`` over them), whose structure detection needs the
+    problem laid out in stages, each stage's gap row first (the flip's and the staged roll's
+    are).
 
     Raises:
         PlanningError: the solver failed (with its status).
@@ -77,20 +82,32 @@ def solve_nlp(
             "expand": True,
             "structure_detection": "auto",
             "print_time": False,
-            "fatrop": {
-                "print_level": 0,
-                "max_iter": max_iterations,
-                "constr_viol_tol": 1e-10,
-                "tol": fatrop_tol,
-            },
+            "fatrop": {**FATROP_OPTIONS, **(fatrop or {}), "max_iter": max_iterations},
         },
     )
     try:
         solution = opti.solve()
     except RuntimeError as err:
-        status = str(opti.stats().get("return_status", "unknown"))
+        status = _status(opti)
+        if status == "not started":  # the solver refused the problem before any iteration
+            raise PlanningError(f"fatrop did not start: {_last_line(err)}", status=status) from err
         raise PlanningError(f"fatrop status {status!r}", status=status) from err
     return solution, _record("fatrop", solution, start)
+
+
+def _status(opti: ca.Opti) -> str:
+    """The solver's return status after a failed solve, or ``"not started"`` when it failed
+    while setting up (CasADi then has no statistics)."""
+    try:
+        return str(opti.stats().get("return_status", "unknown"))
+    except RuntimeError:
+        return "not started"
+
+
+def _last_line(err: Exception) -> str:
+    """The innermost message of a CasADi error (its last non-empty line)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    return lines[-1] if lines else repr(err)
 
 
 def _record(name: str, solution: ca.OptiSol, start: float) -> dict:

@@ -277,8 +277,11 @@ def build_roll(
         return [*rows, layout.start_displacement() == 0]
 
     def end_rows():
-        """End at rest and, if asked, exactly on ``end`` with the centre where it started."""
-        knot = knots[-1]
+        """End at rest and, if asked, exactly on ``end`` with the centre where it started;
+        rows of the stage before the last, on the last knot as that stage writes it (the
+        last stage has no controls, and FATROP takes no more equality rows in a stage than
+        it has unknowns)."""
+        knot = layout.next_knot(n_knots - 2)
         rows = [layout.end_displacement() == 0]
         if end is not None:
             rows.append(knot.centre == start["centre"])
@@ -384,7 +387,7 @@ def build_roll(
                 slip = on_item - on_sock
                 opti.subject_to(ca.dot(slip, t1) == 0)
                 opti.subject_to(ca.dot(slip, t2) == 0)
-        else:
+        if k == n_knots - 2:
             for row in end_rows():
                 opti.subject_to(row)
     opti.minimize(cost)

@@ -132,9 +132,10 @@ class RollVariables:
 
     def end_displacement(self):
         """The centre's displacement over the last interval, backward (from the last knot to
-        the one before): zero, as the roll ends at rest."""
+        the one before), as the stage before the last writes it: zero, as the roll ends at
+        rest."""
         if self.staged:
-            return -self.dt * self.states[-1][self._slices["w"]]
+            return -self.dt * self.controls[-1][6:9]
         return self._knots[-2].centre - self._knots[-1].centre
 
     def guess_controls(self) -> None:

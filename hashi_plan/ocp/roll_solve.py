@@ -136,12 +136,14 @@ def reachable_angle(
     return float(sign * low)
 
 
-#: FATROP's tolerance on the roll's overall NLP error (IPOPT's is 1e-8). Near the optimum
-#: FATROP regularises the roll's Hessian heavily (its bilinear rolling and moment rows make it
-#: indefinite, and FATROP corrects inertia stage by stage), and the dual infeasibility then
-#: stalls at 1e-7 to 1e-6: the grape's 30 degree roll about y took 17 iterations to 1e-6 and
-#: failed after 71 at 1e-8, with the same objective to seven digits.
-FATROP_TOL = 1e-6
+#: FATROP's options for the roll over :data:`~hashi_plan.ocp.nlp.FATROP_OPTIONS`. Near the
+#: optimum FATROP regularises the roll's Hessian heavily (its bilinear rolling and moment rows
+#: make it indefinite, and FATROP corrects inertia stage by stage): the dual infeasibility
+#: stalls at 1e-7 to 1e-6, and on a stroke that ends on a regrasp's lift the primal one at
+#: 4e-8 (metres of slip per knot, newtons) while the barrier parameter waits for it. The
+#: grape's 30 degree roll about y took 17 iterations to these tolerances and failed after 71
+#: at IPOPT's (1e-8, and 1e-10 on the rows), with the same objective to seven digits.
+ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7}
 #: IPOPT's options for the roll over :data:`~hashi_plan.ocp.nlp.IPOPT_OPTIONS`. The adaptive
 #: barrier update (its quality-function oracle) takes the strokes near their reach in half
 #: the iterations of the monotone one, which spends tens of iterations at mu = 0.1 with the
@@ -155,7 +157,7 @@ def _solve_roll(problem: RollProblem, options: RollOptions, iterations: int, *, 
     """One solve of ``problem`` with ``options.solver`` (IPOPT's unscaled ``retry`` or not)."""
     if options.solver == "ipopt":
         return solve_ipopt(problem.opti, iterations, retry=retry, options=ROLL_IPOPT)
-    return solve_nlp(problem.opti, options.solver, iterations, fatrop_tol=FATROP_TOL)
+    return solve_nlp(problem.opti, options.solver, iterations, fatrop=ROLL_FATROP)
 
 
 def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
