@@ -130,7 +130,7 @@ class RollProblem:
     force: list
     angle: float
     torsion: list
-    variables: RollVariables | None = None
+    variables: RollVariables
 
 
 def held_state(robot: Robot, grasp: Plan) -> dict:

@@ -68,6 +68,8 @@ class RollVariables:
             "t": (18 + 2 * z, 19 + 2 * z),
         }
         self.nx = 20 + 2 * z
+        # the state's entries that a control moves (all but w)
+        self._moving = [i for i in range(self.nx) if not 9 <= i < 12]
         if staged:
             # states and controls alternate, in stage order: X_0, U_0, X_1, ..., X_{K-1}
             self.states, self.controls = [], []
@@ -145,18 +147,16 @@ class RollVariables:
             return
         opti, w = self.opti, self._slices["w"]
         values = [opti.debug.value(state, opti.initial()) for state in self.states]
-        keep = [i for i in range(self.nx) if not w.start <= i < w.stop]
         opti.set_initial(self.states[0][w], ca.DM.zeros(3))
         for k, control in enumerate(self.controls):
             rate = (values[k + 1] - values[k]) / self.dt
-            opti.set_initial(control, rate[keep])
+            opti.set_initial(control, rate[self._moving])
             opti.set_initial(self.states[k + 1][w], rate[6:9])
 
     def _step(self, k: int):
         """:math:`X_{k+1}` as a function of :math:`X_k` and :math:`U_k`."""
-        state, control, w = self.states[k], self.controls[k], self._slices["w"]
-        moved = state[[i for i in range(self.nx) if not w.start <= i < w.stop]]
-        moved = moved + self.dt * control
+        state, control = self.states[k], self.controls[k]
+        moved = state[self._moving] + self.dt * control
         return ca.vertcat(moved[0:9], control[6:9], moved[9:])
 
     def _view(self, state) -> KnotView:
