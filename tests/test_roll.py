@@ -103,6 +103,11 @@ def test_refusals_name_the_reason(paper_robot):
         plan_roll(paper_robot, load_item("grape"), 0.5, "x")
     with pytest.raises(InputError, match="finite non-zero"):
         plan_roll(paper_robot, load_item("grape"), float("nan"), "z")
+    from hashi_plan.ocp.roll import RollOptions
+
+    snopt = RollOptions(solver="snopt")  # refused before the grasp is planned
+    with pytest.raises(InputError, match=r"unknown roll solver 'snopt'; valid: \('ipopt', 'fat"):
+        plan_roll(paper_robot, load_item("grape"), 0.5, "z", options=snopt)
 
 
 def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot, rolls):

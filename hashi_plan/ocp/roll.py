@@ -197,10 +197,7 @@ def build_roll(
     options = options or RollOptions()
     if axis not in AXES:
         raise InputError(f"roll axis must be one of {tuple(AXES)} (gripper frame), got {axis!r}")
-    if options.friction_margin < 1.0 or options.duration <= 0 or options.dt <= 0:
-        raise InputError("friction_margin must be >= 1, duration and dt positive")
-    if options.solver not in LAYOUTS:
-        raise InputError(f"unknown roll solver {options.solver!r}; valid: {tuple(LAYOUTS)}")
+    check_roll_options(options)
     a = AXES[axis]
     start = held_state(robot, grasp)
     surface = rolling_surface(item, start["r_gi"].T @ a)
@@ -449,6 +446,22 @@ def _initial_guess(robot, opti, start, surface, a, times, angle, knots):
             opti.set_initial(knots[k].x[3 * i : 3 * i + 3], guess[k])
     for k in range(len(times)):
         opti.set_initial(knots[k].centre, start["centre"])
+
+
+def check_roll_options(options: RollOptions) -> None:
+    """Refuse options no roll can be built with.
+
+    Raises:
+        InputError: a friction margin below 1, a non-positive duration or knot spacing, or an
+            unknown solver (naming the valid ones).
+    """
+    if options.friction_margin < 1.0 or options.duration <= 0 or options.dt <= 0:
+        raise InputError(
+            f"friction_margin must be >= 1, duration and dt positive; got "
+            f"{options.friction_margin}, {options.duration} s and {options.dt} s"
+        )
+    if options.solver not in LAYOUTS:
+        raise InputError(f"unknown roll solver {options.solver!r}; valid: {tuple(LAYOUTS)}")
 
 
 def check_roll_request(angle: float) -> None:

@@ -21,6 +21,7 @@ from hashi_plan.ocp.roll import (
     RollOptions,
     RollProblem,
     build_roll,
+    check_roll_options,
     check_roll_request,
     min_jerk,
 )
@@ -51,6 +52,7 @@ def plan_roll(
 
     options = options or RollOptions()
     check_roll_request(angle)
+    check_roll_options(options)  # before the grasp is planned
     if grasp is None:
         grasp = plan_grasp(robot, item, options.grasp)
     problem = build_roll(robot, item, grasp, angle, axis, options)
