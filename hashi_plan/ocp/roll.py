@@ -239,23 +239,24 @@ def build_roll(
         dented = point + fn / item.contact_stiffness * normal
         return u, normal, fn, point, dented, dented - g.sock_radius * normal
 
-    # each knot's contact geometry and stick model: (contact(), stick outputs) per stick
-    rows = []
+    # each knot's stick rates, and per stick its contact geometry and stick model:
+    # (contact(), stick outputs)
+    knot_rates = [layout.stick_rates(k) for k in range(n_knots)]
+    models = []
     for k, knot in enumerate(knots):
-        rates = layout.stick_rates(k)
-        row = []
+        rates, model = knot_rates[k], []
         for i in (0, 1):
             geometry = contact(knot, k, i)
             x = knot.x[3 * i : 3 * i + 3]
             out = fns[i](x, rates[3 * i : 3 * i + 3], knot.force[i], 0, geometry[1], gravity)
-            row.append((geometry, out))
-        rows.append(row)
+            model.append((geometry, out))
+        models.append(model)
 
     def next_geometry(k: int, i: int):
         """Contact ``i``'s (surface point, normal, sock centre, sensor rotation) at knot
         ``k + 1``, as stage ``k``'s rows may use them."""
         if not staged:
-            (u, normal, _, _, _, centre), out = rows[k + 1][i]
+            (u, normal, _, _, _, centre), out = models[k + 1][i]
             return u, normal, centre, out[10]
         knot = layout.next_knot(k)
         u, normal, _, _, _, centre = contact(knot, k + 1, i)
@@ -299,11 +300,11 @@ def build_roll(
         if k == 0:
             for row in start_rows():
                 opti.subject_to(row)
-        stick_rates = layout.stick_rates(k)
+        stick_rates = knot_rates[k]
         total_force, total_moment, tips = 0, 0, []
         for i in (0, 1):
             s = knot.coords[i]
-            (_, normal, fn, point, dented, _), out = rows[k][i]
+            (_, normal, fn, point, dented, _), out = models[k][i]
             if surface.size == 3:
                 if k > 0:  # knot 0's coordinates are fixed: the row would repeat them
                     opti.subject_to(surface.equalities(s) == 0)
@@ -368,7 +369,7 @@ def build_roll(
             # rolling without slip over the interval to the next knot (midpoint rule)
             centre_next = layout.next_knot(k).centre
             for i in (0, 1):
-                (u0, nu0, _, _, _, o0), out = rows[k][i]
+                (u0, nu0, _, _, _, o0), out = models[k][i]
                 s0_rod = out[10]
                 u1, nu1, o1, s1_rod = next_geometry(k, i)
                 nu = 0.5 * (nu0 + nu1)

@@ -70,6 +70,8 @@ class RollVariables:
         self.nx = 20 + 2 * z
         # the state's entries that a control moves (all but w)
         self._moving = [i for i in range(self.nx) if not 9 <= i < 12]
+        self._steps: dict[int, ca.MX] = {}
+        self._next: dict[int, KnotView] = {}
         if staged:
             # states and controls alternate, in stage order: X_0, U_0, X_1, ..., X_{K-1}
             self.states, self.controls = [], []
@@ -98,7 +100,9 @@ class RollVariables:
         U_k`, not the next state's own variable)."""
         if not self.staged:
             return self._knots[k + 1]
-        return self._view(self._step(k))
+        if k not in self._next:
+            self._next[k] = self._view(self._step(k))
+        return self._next[k]
 
     def stick_rates(self, k: int):
         """The stick states' rates on the interval after knot ``k`` (zero at the last)."""
@@ -154,10 +158,13 @@ class RollVariables:
             opti.set_initial(self.states[k + 1][w], rate[6:9])
 
     def _step(self, k: int):
-        """:math:`X_{k+1}` as a function of :math:`X_k` and :math:`U_k`."""
-        state, control = self.states[k], self.controls[k]
-        moved = state[self._moving] + self.dt * control
-        return ca.vertcat(moved[0:9], control[6:9], moved[9:])
+        """:math:`X_{k+1}` as a function of :math:`X_k` and :math:`U_k`, built once per stage
+        (the gap row and the next knot's views share it)."""
+        if k not in self._steps:
+            state, control = self.states[k], self.controls[k]
+            moved = state[self._moving] + self.dt * control
+            self._steps[k] = ca.vertcat(moved[0:9], control[6:9], moved[9:])
+        return self._steps[k]
 
     def _view(self, state) -> KnotView:
         sl = self._slices
