@@ -6,8 +6,11 @@ For each solver the NLP is built once (``build``: the CasADi Opti problem; ``set
 function, with the SX expansion and its derivatives), then solved repeatedly:
 
 - cold: from the planner's initial guess (straight tip paths, small forces), no duals;
-- warm: from the previous solution's primal and dual values (IPOPT with
-  ``warm_start_init_point``), as when re-planning after a small change.
+- warm: from the cold solution's primal and dual values, with the options
+  :func:`hashi_plan.ocp.solve.warm_solver_options` gives (a re-plan of the same problem);
+- changed: the same warm start for the item made 10 % heavier (a re-plan after a small change).
+
+Each solve's iteration count is printed after its time.
 
 Figures are medians over the repeats, wall clock on this machine.
 """
@@ -24,7 +27,7 @@ import numpy as np
 import hashi_plan
 from hashi_plan.items import load_item
 from hashi_plan.ocp.grasp import GraspOptions, build_grasp
-from hashi_plan.ocp.solve import solver_options, warm_ipopt_options
+from hashi_plan.ocp.solve import solver_options, warm_solver_options
 
 TARGETS_MS = {"grasp": (60.0, 30.0), "transport": (200.0, 200.0)}  # (cold, warm)
 
@@ -38,31 +41,44 @@ def _median_time(fn, repeats: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
+def _solver_function(problem, plugin: dict, solver: dict, name: str):
+    """The problem's solver as a function of (x0, lam_g0) -> (x, lam_g)."""
+    opti = problem.opti
+    opti.solver(problem.options.solver, plugin, solver)
+    return opti.to_function(name, [opti.x, opti.lam_g], [opti.x, opti.lam_g])
+
+
 def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float]:
     start = time.perf_counter()
     problem = build_grasp(robot, item, options)
     build = time.perf_counter() - start
     opti = problem.opti
-    plugin, solver = solver_options(options)
-    opti.solver(options.solver, plugin, solver)
     start = time.perf_counter()
-    cold_fn = opti.to_function("cold", [opti.x, opti.lam_g], [opti.x, opti.lam_g])
+    cold_fn = _solver_function(problem, *solver_options(options), "cold")
     setup = time.perf_counter() - start
     x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
     lam0 = np.zeros(opti.ng)
     cold, (x_sol, lam_sol) = _median_time(lambda: cold_fn(x0, lam0), repeats)
-    warm_solver = warm_ipopt_options(solver) if options.solver == "ipopt" else solver
-    opti.solver(options.solver, plugin, warm_solver)
-    warm_fn = opti.to_function("warm", [opti.x, opti.lam_g], [opti.x, opti.lam_g])
+    cold_iterations = cold_fn.stats()["iter_count"]
+    warm_fn = _solver_function(problem, *warm_solver_options(options), "warm")
     warm, _ = _median_time(lambda: warm_fn(x_sol, lam_sol), repeats)
+    warm_iterations = warm_fn.stats()["iter_count"]
+    heavier = dataclasses.replace(item, mass=1.1 * item.mass)
+    changed_fn = _solver_function(
+        build_grasp(robot, heavier, options), *warm_solver_options(options), "changed"
+    )
+    changed, _ = _median_time(lambda: changed_fn(x_sol, lam_sol), repeats)
+    if not changed_fn.stats()["success"]:
+        raise RuntimeError(f"the changed problem's warm solve failed with {options.solver}")
     return {
         "knots": len(problem.scene.times),
         "nx": opti.nx,
         "ng": opti.ng,
         "build": build,
         "setup": setup,
-        "cold": cold,
-        "warm": warm,
+        "cold": (cold, cold_iterations),
+        "warm": (warm, warm_iterations),
+        "changed": (changed, changed_fn.stats()["iter_count"]),
     }
 
 
@@ -79,17 +95,20 @@ def main() -> None:
         cases.append(("transport", GraspOptions(transport=True)))
     print(f"grasp problem solve times, item {item.name!r}, median of {args.repeats} [ms]")
     print(
-        f"{'case':<10} {'solver':<7} {'knots':>5} {'vars':>6} {'cons':>6} {'build':>8} "
-        f"{'setup':>8} {'cold':>8} {'warm':>8}   target cold/warm"
+        f"{'case':<10} {'solver':<7} {'knots':>5} {'vars':>6} {'cons':>6} {'build':>7} "
+        f"{'setup':>7} {'cold':>10} {'warm':>10} {'changed':>10}   target cold/warm"
     )
     for name, options in cases:
         for solver in ("fatrop", "ipopt"):
             m = measure(robot, item, dataclasses.replace(options, solver=solver), args.repeats)
             cold_t, warm_t = TARGETS_MS[name]
+            solves = " ".join(
+                f"{m[key][0] * 1e3:>6.1f} ({m[key][1]:>2})" for key in ("cold", "warm", "changed")
+            )
             print(
                 f"{name:<10} {solver:<7} {m['knots']:>5} {m['nx']:>6} {m['ng']:>6} "
-                f"{m['build'] * 1e3:>8.0f} {m['setup'] * 1e3:>8.0f} {m['cold'] * 1e3:>8.1f} "
-                f"{m['warm'] * 1e3:>8.1f}   {cold_t:g}/{warm_t:g}"
+                f"{m['build'] * 1e3:>7.0f} {m['setup'] * 1e3:>7.0f} {solves}   "
+                f"{cold_t:g}/{warm_t:g}"
             )
 
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from hashi_plan.errors import PlanningError
+from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
 from hashi_plan.ocp.grasp import GraspOptions, build_grasp
 from hashi_plan.ocp.solve import plan_grasp, solve_grasp
@@ -114,17 +114,58 @@ def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
         load_plan(tampered)
 
 
-def test_warm_start_from_a_previous_plan_converges_faster(grape_plans, paper_robot):
-    plan = grape_plans["ipopt"]
-    problem = build_grasp(paper_robot, load_item("grape"), GraspOptions())
+@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
+def test_warm_start_from_a_previous_plan_converges_faster(grape_plans, paper_robot, solver):
+    plan = grape_plans[solver]
+    options = GraspOptions(solver=solver)
+    problem = build_grasp(paper_robot, load_item("grape"), options)
     warm = solve_grasp(paper_robot, problem, warm_start=plan)
-    assert warm.solver["iterations"] < plan.solver["iterations"]
+    # Seeded at its own optimum the solver has almost nothing left to do.
+    assert warm.solver["start"] == "solution"
+    assert warm.solver["iterations"] <= 3 < plan.solver["iterations"]
     # The same optimum: to 1e-5 N where physics fixes the forces (lifted), to 1 mN on the
     # early squeeze ramp, which only the weak force-rate penalty shapes.
     lifted = _lifted(plan)
     warm_f, cold_f = warm.sticks[0].contact_force, plan.sticks[0].contact_force
     np.testing.assert_allclose(warm_f[lifted], cold_f[lifted], atol=1e-5)
     np.testing.assert_allclose(warm_f, cold_f, atol=1e-3)
+
+
+def test_warm_start_after_a_change_reaches_the_changed_optimum(grape_plans, paper_robot):
+    """Seeded with the grape's plan, the grasp of a grape 10 % heavier converges to the
+    heavier grape's own cold optimum, in fewer iterations."""
+    heavier = dataclasses.replace(load_item("grape"), mass=1.1 * load_item("grape").mass)
+    cold = plan_grasp(paper_robot, heavier)
+    problem = build_grasp(paper_robot, heavier, GraspOptions())
+    warm = solve_grasp(paper_robot, problem, warm_start=grape_plans["ipopt"])
+    assert warm.solver["start"] == "solution"
+    assert warm.solver["iterations"] < cold.solver["iterations"]
+    lifted = _lifted(cold)
+    for stick in (0, 1):
+        warm_f, cold_f = warm.sticks[stick].contact_force, cold.sticks[stick].contact_force
+        np.testing.assert_allclose(warm_f[lifted], cold_f[lifted], atol=1e-5)
+    # and the heavier grape needs more squeeze than the grape did
+    squeeze = lambda p: p.sticks[0].contact_force[lifted] @ p.sticks[0].contact_normal[0]  # noqa: E731
+    assert np.all(squeeze(warm) > squeeze(grape_plans["ipopt"]))
+
+
+def test_a_failed_warm_start_is_solved_cold(grape_plans, paper_robot):
+    """A seed the warm solve cannot recover from (1000 m of travel, 1000 rad, 1000 N, ...)
+    costs a retry from the planner's own guess, not the plan; a seed that is not a number is
+    refused."""
+    plan = grape_plans["ipopt"]
+    far = dict(plan.solver, nlp_x=[1e3] * len(plan.solver["nlp_x"]))
+    problem = build_grasp(paper_robot, load_item("grape"), GraspOptions())
+    retried = solve_grasp(paper_robot, problem, warm_start=dataclasses.replace(plan, solver=far))
+    assert retried.solver["start"].startswith("solution failed (")
+    assert retried.solver["start"].endswith("then cold")
+    assert check_plan(retried) == []
+    np.testing.assert_allclose(
+        retried.sticks[0].contact_force, plan.sticks[0].contact_force, atol=1e-6
+    )
+    broken = dict(plan.solver, nlp_lam_g=[float("nan")] * len(plan.solver["nlp_lam_g"]))
+    with pytest.raises(InputError, match=r"nlp_lam_g has [0-9]+ non-finite"):
+        solve_grasp(paper_robot, problem, warm_start=dataclasses.replace(plan, solver=broken))
 
 
 @pytest.mark.parametrize("name", ["tuna_nigiri", "frozen_scallop"])

@@ -50,7 +50,7 @@ def solve_ipopt(
             solution = opti.solve()
             break
         except RuntimeError:
-            statuses.append(_status(opti))
+            statuses.append(solver_status(opti))
     else:
         status = statuses[-1]
         unscaled = f", and {status!r} unscaled" if retry else ""
@@ -88,14 +88,14 @@ def solve_nlp(
     try:
         solution = opti.solve()
     except RuntimeError as err:
-        status = _status(opti)
+        status = solver_status(opti)
         if status == "not started":  # the solver refused the problem before any iteration
             raise PlanningError(f"fatrop did not start: {_last_line(err)}", status=status) from err
         raise PlanningError(f"fatrop status {status!r}", status=status) from err
     return solution, _record("fatrop", solution, start)
 
 
-def _status(opti: ca.Opti) -> str:
+def solver_status(opti: ca.Opti) -> str:
     """The solver's return status after a failed solve, or ``"not started"`` when it failed
     while setting up (CasADi then has no statistics)."""
     try:

@@ -14,7 +14,7 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.errors import PlanningError
+from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.assemble import assemble_plan
 from hashi_plan.ocp.grasp import (
@@ -30,6 +30,7 @@ from hashi_plan.ocp.grasp import (
     build_grasp,
     usable_limits,
 )
+from hashi_plan.ocp.nlp import solver_status
 from hashi_plan.ocp.scene import GRAVITY, Scene
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.plan.schema import Plan
@@ -86,18 +87,40 @@ def solver_options(options: GraspOptions) -> tuple[dict, dict]:
     )
 
 
-def warm_ipopt_options(solver: dict) -> dict:
-    """IPOPT's options of :func:`solver_options` for a start from a previous solution's
-    primal and dual values: IPOPT uses supplied duals only with ``warm_start_init_point``, and
-    a small barrier parameter keeps it from pushing the seed back into the interior (the
-    grape's grasp: 8 iterations from its own solution, 23 cold)."""
-    return {
-        **solver,
-        "warm_start_init_point": "yes",
-        "mu_init": 1e-6,
-        "warm_start_bound_push": 1e-9,
-        "warm_start_mult_bound_push": 1e-9,
+#: Where a start from a previous solution puts the barrier parameter, and how far it lets
+#: the seed sit from its bounds. The seed is (near) optimal: IPOPT's default pushes (1e-3)
+#: and a barrier of 1e-6 move it back into the interior and re-trace the path to 1e-9. From
+#: the grape's own solution IPOPT then takes 8 iterations (1 with these), and from it for a
+#: grape 10 % heavier 8 (2); likewise for the sushi roll, cooked scallop, salmon sashimi,
+#: small shrimp, broccoli, edamame and potsticker. FATROP, which has no warm-start switch,
+#: takes 38 from the grape's own solution with its defaults (as many as cold), 2 with these,
+#: and 6 for the heavier grape.
+WARM_BARRIER = 1e-9
+
+
+def warm_solver_options(options: GraspOptions) -> tuple[dict, dict]:
+    """:func:`solver_options` for a start from a previous solution's primal and dual values.
+
+    IPOPT uses supplied duals only with ``warm_start_init_point``; both solvers start at the
+    barrier parameter :data:`WARM_BARRIER` and keep the seed where it is (bound pushes and
+    fractions of the same size). A seed far from the new optimum may fail this way:
+    :func:`solve_grasp` then solves cold.
+    """
+    plugin, solver = solver_options(options)
+    if options.solver == "fatrop":
+        fatrop = {**plugin["fatrop"], "mu_init": WARM_BARRIER, "bound_push": WARM_BARRIER}
+        return {**plugin, "fatrop": fatrop}, solver
+    tight = {
+        f"warm_start_{name}": WARM_BARRIER
+        for name in (
+            "bound_push",
+            "bound_frac",
+            "slack_bound_push",
+            "slack_bound_frac",
+            "mult_bound_push",
+        )
     }
+    return plugin, {**solver, "warm_start_init_point": "yes", "mu_init": WARM_BARRIER, **tight}
 
 
 def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None = None) -> Plan:
@@ -106,7 +129,10 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
     Args:
         robot: the robot the problem was built for.
         problem: from :func:`~hashi_plan.ocp.grasp.build_grasp`.
-        warm_start: a previous plan with the same knots; its states seed the solver.
+        warm_start: a previous plan with the same knots. When it carries the NLP vectors of a
+            problem of the same size (a plan of this planner does), they seed the solver's
+            primal and dual values (:func:`warm_solver_options`), and should that solve fail,
+            the problem is solved cold; otherwise its trajectories seed the states.
 
     Raises:
         PlanningError: the solver failed or returned a plan that violates a limit.
@@ -114,21 +140,31 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
     from hashi_plan.plan.check import check_plan
 
     opti = problem.opti
-    plugin, solver = solver_options(problem.options)
+    attempts = [("cold", solver_options(problem.options))]
     if warm_start is not None:
-        exact = _seed(robot, problem, warm_start)
-        if exact and problem.options.solver == "ipopt":
-            solver = warm_ipopt_options(solver)
-    opti.solver(problem.options.solver, plugin, solver)
+        # The planner's own guess, for a cold solve if the warm one fails.
+        guess = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
+        if _seed(robot, problem, warm_start):
+            attempts.insert(0, ("solution", warm_solver_options(problem.options)))
+        else:
+            attempts = [("states", attempts[0][1])]
     start = time.perf_counter()
-    try:
-        solution = opti.solve()
-        status = str(solution.stats().get("return_status", "success"))
-        iterations = int(solution.stats().get("iter_count", -1))
-    except RuntimeError as err:
-        stats = opti.stats()
-        status = str(stats.get("return_status", "unknown"))
-        raise diagnose(robot, problem, status) from err
+    seed, failed = attempts[0][0], []
+    for _, (plugin, solver) in attempts:
+        if failed:  # the warm solve failed: start again from the planner's guess, no duals
+            opti.set_initial(opti.x, guess)
+            opti.set_initial(opti.lam_g, np.zeros(opti.ng))
+        opti.solver(problem.options.solver, plugin, solver)
+        try:
+            solution = opti.solve()
+            break
+        except RuntimeError:
+            failed.append(solver_status(opti))
+    else:
+        raise diagnose(robot, problem, failed[-1])
+    stats = solution.stats()
+    status = str(stats.get("return_status", "success"))
+    iterations = int(stats.get("iter_count", -1))
     elapsed = time.perf_counter() - start
     states = np.array([np.asarray(solution.value(x)).ravel() for x in problem.x])
     info = {
@@ -136,6 +172,9 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
         "status": status,
         "iterations": iterations,
         "solve_time_s": elapsed,
+        # How the solve started: "cold", or from a previous plan's "solution" (NLP vectors)
+        # or "states"; after a failed warm solve, its status and the cold retry.
+        "start": f"{seed} failed ({failed[0]}), then cold" if failed else seed,
         # The raw NLP vectors, so that a later solve of the same problem can warm start.
         "nlp_x": np.asarray(solution.value(opti.x)).ravel().tolist(),
         "nlp_lam_g": np.asarray(solution.value(opti.lam_g)).ravel().tolist(),
@@ -214,6 +253,10 @@ def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> bool:
         raise PlanningError(f"warm start has {plan.knots} knots, the problem {len(problem.x)}")
     opti = problem.opti
     nlp_x, nlp_lam = plan.solver.get("nlp_x"), plan.solver.get("nlp_lam_g")
+    for name, values in (("nlp_x", nlp_x), ("nlp_lam_g", nlp_lam)):
+        if values is not None and not np.all(np.isfinite(np.asarray(values, dtype=float))):
+            bad = int(np.sum(~np.isfinite(np.asarray(values, dtype=float))))
+            raise InputError(f"warm start's solver.{name} has {bad} non-finite values")
     if (
         nlp_x is not None
         and len(nlp_x) == opti.nx
