@@ -120,7 +120,18 @@ def warm_solver_options(options: GraspOptions) -> tuple[dict, dict]:
             "mult_bound_push",
         )
     }
-    return plugin, {**solver, "warm_start_init_point": "yes", "mu_init": WARM_BARRIER, **tight}
+    # MUMPS's analysis (its fill-reducing ordering) runs once per solve: in a solve of one or
+    # two iterations it dominates, and AMD computes its ordering fastest. The transport's warm
+    # solve took 205 ms with MUMPS's own choice of ordering and takes 86 ms with AMD; over a
+    # cold solve's twenty factorisations AMD's larger fill costs more than its analysis saves
+    # (1.23 s against 1.43 s), so cold solves keep MUMPS's choice.
+    return plugin, {
+        **solver,
+        "warm_start_init_point": "yes",
+        "mu_init": WARM_BARRIER,
+        **tight,
+        "mumps_pivot_order": 0,
+    }
 
 
 def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None = None) -> Plan:
