@@ -149,21 +149,36 @@ def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_ro
 def test_the_roll_problems_equalities_are_independent(paper_robot, name, axis):
     """Dependent equality rows make IPOPT regularise every factorisation: the moment balance
     about the line through two point contacts involves no force unless the socks carry
-    torsion, and knot 0's fixed surface coordinates would repeat their surface's row. At the
-    initial guess the equality Jacobian has full row rank (SVD)."""
+    torsion, and knot 0's fixed surface coordinates would repeat their surface's row; a
+    stroke ending on a given state (a multi-stroke roll's) would repeat the last knot's
+    Newton-Euler rows and its surface, were every force and point coordinate pinned. At the
+    initial guess the equality Jacobian has full row rank (SVD), with and without an end."""
     from hashi_plan.ocp.roll import build_roll
     from hashi_plan.ocp.solve import plan_grasp
 
     item = load_item(name)
-    problem = build_roll(paper_robot, item, plan_grasp(paper_robot, item), 0.5, axis)
-    opti = problem.opti
-    jacobian = ca.Function("J", [opti.x], [ca.jacobian(opti.g, opti.x)])
-    x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
-    lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
-    upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
-    rows = np.asarray(jacobian(x0).full())[lower == upper]
-    singular = np.linalg.svd(rows, compute_uv=False)
-    assert singular[-1] > 1e-6 * singular[0]
+    grasp = plan_grasp(paper_robot, item)
+    free = build_roll(paper_robot, item, grasp, 0.5, axis)
+    start = free.start
+    # an end state: the start's contact points and forces (the rows, not their feasibility)
+    end = {"surface": [start["r_gi"] @ u + start["centre"] for u in start["surface"]]}
+    end |= {"force": start["force"], "torsion": start["torsion"]}
+    ending = build_roll(paper_robot, item, grasp, 0.5, axis, end=end)
+    added = ending.opti.ng - free.opti.ng
+    assert added == 9  # the centre (3), each point along its surface (2 each), a squeeze, a torsion
+    # Independent, the ending problem's rows only nearly so (about 3e-8 of the largest): the
+    # no-slip rows along the roll axis, summed over the stroke, say how far each contact
+    # travels along the axis, which the end's pinned points nearly fix too. Pinning every
+    # value, 8 singular values were round-off (1e-17).
+    for problem, least in ((free, 1e-6), (ending, 1e-9)):
+        opti = problem.opti
+        jacobian = ca.Function("J", [opti.x], [ca.jacobian(opti.g, opti.x)])
+        x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
+        lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
+        upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
+        rows = np.asarray(jacobian(x0).full())[lower == upper]
+        singular = np.linalg.svd(rows, compute_uv=False)
+        assert singular[-1] > least * singular[0]
 
 
 def _staged_point(compact):

@@ -184,11 +184,14 @@ def build_roll(
     Args:
         angle: the turn [rad].
         axis: ``"y"`` or ``"z"`` of the gripper frame.
-        end: optional final state to arrive at exactly, gripper frame: ``surface`` (the two
+        end: optional final state to arrive at, gripper frame: ``surface`` (the two
             contacts' surface points [m]), ``force`` (the two forces [N]) and ``torsion``
-            (their torsional moments, which the last knot ends on [N m]); the item's
-            centre then ends where it started. A multi-stroke roll ends each stroke on the
-            state a regrasp's lift ends on, so that the put-down is that grasp reversed.
+            (their torsional moments [N m]); the item's centre then ends where it started.
+            The points are reached exactly; of the forces, contact 0's squeeze and torsion
+            are pinned and the last knot's Newton-Euler rows give the rest, which are
+            ``end``'s when it balances the item as this model does (a grasp's lift-end
+            state does). A multi-stroke roll ends each stroke on the state a regrasp's lift
+            ends on, so that the put-down is that grasp reversed.
 
     Raises:
         InputError: an unknown axis or bad options.
@@ -275,19 +278,38 @@ def build_roll(
         return [*rows, layout.start_displacement() == 0]
 
     def end_rows():
-        """End at rest and, if asked, exactly on ``end`` with the centre where it started;
-        rows of the stage before the last, on the last knot as that stage writes it (the
-        last stage has no controls, and FATROP takes no more equality rows in a stage than
-        it has unknowns)."""
+        """End at rest and, if asked, on ``end``: rows of the stage before the last, on the
+        last knot as that stage writes it (the last stage has no controls, and FATROP takes
+        no more equality rows in a stage than it has unknowns).
+
+        Arriving on ``end`` takes nine rows, not the seventeen that pinning every value
+        would write, eight of which repeat others (the equality Jacobian then lacks rank 8,
+        and IPOPT stopped at its acceptable level after 46 iterations where the free stroke
+        took 9): the centre (3); each contact point along the two tangents of the target's
+        surface there (2 each: the point lies on the surface already); and, as the
+        Newton-Euler rows of the last knot fix the forces but for the squeeze through the
+        grasp and the torsion the two contacts share, contact 0's normal force and torsion.
+        The rows stay nearly dependent (3e-8 of the largest singular value): the no-slip
+        rows along the roll axis, summed over the stroke, are how far each contact travels
+        along the axis, which the pinned points nearly fix as well.
+        """
         knot = layout.next_knot(n_knots - 2)
         rows = [layout.end_displacement() == 0]
-        if end is not None:
-            rows.append(knot.centre == start["centre"])
-            for i in (0, 1):
-                u_end, _ = surface.point(knot.coords[i])
-                rows.append(start["centre"] + rotations[-1] @ u_end == end["surface"][i])
-                rows.append(knot.force[i] == end["force"][i])
-                rows.append(knot.torsion[i] == end["torsion"][i] / patch)
+        if end is None:
+            return rows
+        rows.append(knot.centre == start["centre"])
+        r_end = Rotation.from_rotvec(a * angle).as_matrix() @ start["r_gi"]
+        normals = []
+        for i in (0, 1):
+            target = np.asarray(end["surface"][i], dtype=float)
+            coords = surface.coordinates(r_end.T @ (target - start["centre"]))
+            normals.append(r_end @ np.asarray(surface.point(ca.DM(coords))[1]).ravel())
+            across = np.linalg.svd(normals[i][None, :])[2][1:]  # orthonormal tangents
+            u_end, _ = surface.point(knot.coords[i])
+            rows.append(ca.DM(across) @ (start["centre"] + rotations[-1] @ u_end - target) == 0)
+        squeeze = float(np.asarray(end["force"][0], dtype=float) @ normals[0])
+        rows.append(ca.dot(knot.force[0], ca.DM(normals[0])) == squeeze)
+        rows.append(knot.torsion[0] == end["torsion"][0] / patch)
         return rows
 
     # FATROP reads the rows stage by stage, so each is declared in its stage, the stage's gap
