@@ -31,7 +31,9 @@ Top-level keys (arrays have K rows, one per time point):
   ``inertia`` [kg m^2], ``friction``, ``support_friction``, ``torsional_friction`` [m],
   ``contact_stiffness`` [N/m], ``damage_force`` [N], ``axis``).
 - ``limits``: every value the planner enforced; ``solver``: ``name``, ``status``,
-  ``iterations``, ``solve_time_s``; ``options``: the planner options.
+  ``iterations``, ``solve_time_s`` (wall time of the solve, CasADi's setup of the solver,
+  about a second, included; ``benchmarks/`` time solves apart from it); ``options``: the
+  planner options.
 
 :func:`hashi_plan.plan.check.check_plan` re-checks every constraint from these keys alone.
 """
