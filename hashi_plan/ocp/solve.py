@@ -78,11 +78,12 @@ def solver_options(options: GraspOptions) -> tuple[dict, dict]:
             "max_iter": options.max_iterations,
             "constr_viol_tol": 1e-10,
             "tol": 1e-8,
-            # IPOPT's adaptive barrier update with mu-based bound multipliers takes 16-17
-            # iterations on the grape, sushi roll, cooked scallop and salmon sashimi grasps
-            # (monotone: 21-23), but its slightly different grasps sent the cooked scallop's
-            # 180 degree roll, whose strokes end on a regrasp's lift, from three strokes to
-            # four (a 60 degree stroke at its iteration limit), so the grasp keeps the default
+            # IPOPT's adaptive barrier update (its quality-function oracle) with bound
+            # multipliers started at mu: 15-19 iterations cold on the grape, sushi roll,
+            # cooked scallop, salmon sashimi, small shrimp, potsticker and a silicone block,
+            # where the monotone update takes 21-23, to objectives lower by 2e-7
+            "mu_strategy": "adaptive",
+            "bound_mult_init_method": "mu-based",
         },
     )
 
@@ -128,6 +129,8 @@ def warm_solver_options(options: GraspOptions) -> tuple[dict, dict]:
     return plugin, {
         **solver,
         "warm_start_init_point": "yes",
+        # at the seed's barrier: an adaptive update would first raise it (2 iterations, not 1)
+        "mu_strategy": "monotone",
         "mu_init": WARM_BARRIER,
         **tight,
         "mumps_pivot_order": 0,
