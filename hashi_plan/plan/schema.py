@@ -32,8 +32,10 @@ Top-level keys (arrays have K rows, one per time point):
   ``contact_stiffness`` [N/m], ``damage_force`` [N], ``axis``).
 - ``limits``: every value the planner enforced; ``solver``: ``name``, ``status``,
   ``iterations``, ``solve_time_s`` (wall time of the solve, CasADi's setup of the solver,
-  about a second, included; ``benchmarks/`` time solves apart from it); ``options``: the
-  planner options.
+  about a second, included; ``benchmarks/`` time solves apart from it), and for a grasp
+  ``start`` (``cold``, or seeded from a previous plan's ``solution`` or ``states``) and the
+  NLP vectors ``nlp_x``, ``nlp_lam_g`` a later warm start takes; ``options``: the planner
+  options.
 
 :func:`hashi_plan.plan.check.check_plan` re-checks every constraint from these keys alone.
 """
