@@ -89,10 +89,10 @@ def solver_options(options: GraspOptions) -> tuple[dict, dict]:
 
 
 #: Where a start from a previous solution puts the barrier parameter, and how far it lets
-#: the seed sit from its bounds. The seed is (near) optimal: IPOPT's default pushes (1e-3)
-#: and a barrier of 1e-6 move it back into the interior and re-trace the path to 1e-9. From
-#: the grape's own solution IPOPT then takes 8 iterations (1 with these), and from it for a
-#: grape 10 % heavier 8 (2); likewise for the sushi roll, cooked scallop, salmon sashimi,
+#: the seed sit from its bounds. The seed is (near) optimal: a barrier of 1e-6 and IPOPT's
+#: default slack pushes (1e-3) move it back into the interior and re-trace the path to
+#: 1e-9. From the grape's own solution IPOPT took 8 iterations so (1 with these), and from
+#: it for a grape 10 % heavier 8 (2); likewise for the sushi roll, cooked scallop, salmon sashimi,
 #: small shrimp, broccoli, edamame and potsticker. FATROP, which has no warm-start switch,
 #: takes 38 from the grape's own solution with its defaults (as many as cold), 2 with these,
 #: and 6 for the heavier grape.
