@@ -144,8 +144,12 @@ def test_warm_start_after_a_change_reaches_the_changed_optimum(grape_plans, pape
     for stick in (0, 1):
         warm_f, cold_f = warm.sticks[stick].contact_force, cold.sticks[stick].contact_force
         np.testing.assert_allclose(warm_f[lifted], cold_f[lifted], atol=1e-5)
+
     # and the heavier grape needs more squeeze than the grape did
-    squeeze = lambda p: p.sticks[0].contact_force[lifted] @ p.sticks[0].contact_normal[0]  # noqa: E731
+    def squeeze(plan):  # stick 0's normal force at the lifted knots [N]
+        stick = plan.sticks[0]
+        return np.einsum("ki,ki->k", stick.contact_force, stick.contact_normal)[lifted]
+
     assert np.all(squeeze(warm) > squeeze(grape_plans["ipopt"]))
 
 
