@@ -16,7 +16,7 @@ def median_solve(opti: ca.Opti, repeats: int, solver: str = "ipopt", plugin=None
     ``repeats`` times from its initial guess.
 
     Returns:
-        (setup [s], median solve [s], the last solve's return status).
+        (setup [s], median solve [s], the last solve's return status and iteration count).
     """
     plugin = {"expand": True, "print_time": False} if plugin is None else plugin
     opti.solver(solver, plugin, IPOPT if options is None else options)
@@ -29,4 +29,9 @@ def median_solve(opti: ca.Opti, repeats: int, solver: str = "ipopt", plugin=None
         start = time.perf_counter()
         solve(x0)
         times.append(time.perf_counter() - start)
-    return setup, statistics.median(times), str(solve.stats()["return_status"])
+    stats = solve.stats()
+    return (
+        setup,
+        statistics.median(times),
+        f"{stats['return_status']}, {stats['iter_count']} iterations",
+    )
