@@ -123,7 +123,8 @@ def reachable_angle(
     call infeasible, twice with the retry): a probe that does not converge counts as out of
     reach, so the turn returned is one the planner reaches, perhaps a little short of what
     the limits allow (the grape about z, under IPOPT's monotone barrier update: 74 degrees,
-    77 with the retries at twice the time; under the adaptive one, :data:`ROLL_IPOPT`: 77)."""
+    77 with the retries at twice the time; under the adaptive one, :data:`ROLL_IPOPT`: 77,
+    and 75 from the grasp IPOPT's adaptive update plans)."""
     options = options or RollOptions()
     low, high = 0.0, abs(beyond)
     sign = np.sign(beyond)
