@@ -201,7 +201,12 @@ def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
             assert b"MeshCat" in page.read()
     finally:
         process.send_signal(signal.SIGINT)
-        process.wait(timeout=30)
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            _, err = process.communicate()
+            pytest.fail(f"play did not stop on Ctrl-C within 30 s; its stderr:\n{err.decode()}")
     assert process.returncode == 0
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import signal
+import time
 
 import numpy as np
 
@@ -77,7 +77,10 @@ def _play(args: argparse.Namespace) -> int:
     vis = play(frames, force_scale=scale)  # meshcat prints the URL
     print(f"playing {len(frames.t)} frames at {frames.fps:g} fps; Ctrl-C stops", flush=True)
     try:
-        signal.pause()
+        # short sleeps, not signal.pause(): a Ctrl-C that lands between the print and the
+        # pause() call would be handled only at the next signal, and pause() waits on
+        while True:
+            time.sleep(0.2)
     except KeyboardInterrupt:
         pass
     finally:
