@@ -68,8 +68,10 @@ def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float
         build_grasp(robot, heavier, options), *warm_solver_options(options), "changed"
     )
     changed, _ = _median_time(lambda: changed_fn(x_sol, lam_sol), repeats)
-    if not changed_fn.stats()["success"]:
-        raise RuntimeError(f"the changed problem's warm solve failed with {options.solver}")
+    for name, fn in (("cold", cold_fn), ("warm", warm_fn), ("changed", changed_fn)):
+        if not fn.stats()["success"]:  # a failed solve's time is no figure
+            status = fn.stats()["return_status"]
+            raise RuntimeError(f"the {name} solve failed with {options.solver}: {status}")
     return {
         "knots": len(problem.scene.times),
         "nx": opti.nx,
