@@ -7,6 +7,7 @@ import re
 import signal
 import subprocess
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -204,9 +205,19 @@ def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
         try:
             process.wait(timeout=30)
         except subprocess.TimeoutExpired:
+            status = Path(f"/proc/{process.pid}/status")
+            masks = (
+                [line for line in status.read_text().splitlines() if line.startswith("Sig")]
+                if status.exists()
+                else []
+            )
             process.kill()
             _, err = process.communicate()
-            pytest.fail(f"play did not stop on Ctrl-C within 30 s; its stderr:\n{err.decode()}")
+            pytest.fail(
+                f"play did not stop on Ctrl-C within 30 s; its signal masks {masks}, this "
+                f"process's SIGINT handler {signal.getsignal(signal.SIGINT)}; its stderr:\n"
+                f"{err.decode()}"
+            )
     assert process.returncode == 0
 
 
