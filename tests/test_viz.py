@@ -187,8 +187,13 @@ def test_plot_and_play_commands(grape_plan, sim_log, tmp_path):
 
 def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
     plan_path = grape_plan.save(tmp_path / "plan.json")
+    # As from a terminal, Ctrl-C not ignored: a suite started in the background by a
+    # non-interactive shell (as `.ci/run &` is) ignores SIGINT, and a child inherits that.
     process = subprocess.Popen(
-        ["hashi-plan", "play", str(plan_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        ["hashi-plan", "play", str(plan_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         url = None

@@ -77,8 +77,8 @@ def _play(args: argparse.Namespace) -> int:
     vis = play(frames, force_scale=scale)  # meshcat prints the URL
     print(f"playing {len(frames.t)} frames at {frames.fps:g} fps; Ctrl-C stops", flush=True)
     try:
-        # short sleeps, not signal.pause(): a Ctrl-C that lands between the print and the
-        # pause() call would be handled only at the next signal, and pause() waits on
+        # short sleeps, not signal.pause(): a Ctrl-C that lands just before pause() is
+        # entered is handled only at the next signal, and pause() would wait on
         while True:
             time.sleep(0.2)
     except KeyboardInterrupt:
