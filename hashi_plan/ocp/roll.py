@@ -298,11 +298,11 @@ def build_roll(
         if end is None:
             return rows
         rows.append(knot.centre == start["centre"])
-        r_end = Rotation.from_rotvec(a * angle).as_matrix() @ start["r_gi"]
+        r_end = _turned(start, a, angle)
         normals = []
         for i in (0, 1):
             target = np.asarray(end["surface"][i], dtype=float)
-            coords = surface.coordinates(r_end.T @ (target - start["centre"]))
+            coords = surface.coordinates(_in_item(start, a, angle, end, i))
             normals.append(r_end @ np.asarray(surface.point(ca.DM(coords))[1]).ravel())
             across = np.linalg.svd(normals[i][None, :])[2][1:]  # orthonormal tangents
             u_end, _ = surface.point(knot.coords[i])
@@ -434,10 +434,14 @@ def build_roll(
     )
 
 
+def _turned(start: dict, a: np.ndarray, angle: float) -> np.ndarray:
+    """The item's frame in the gripper frame after turning by ``angle`` about ``a``."""
+    return Rotation.from_rotvec(a * angle).as_matrix() @ start["r_gi"]
+
+
 def _in_item(start: dict, a: np.ndarray, angle: float, end: dict, i: int) -> np.ndarray:
     """An ``end`` surface point in the item frame after turning by ``angle``."""
-    r_end = Rotation.from_rotvec(a * angle).as_matrix() @ start["r_gi"]
-    return r_end.T @ (np.asarray(end["surface"][i]) - start["centre"])
+    return _turned(start, a, angle).T @ (np.asarray(end["surface"][i]) - start["centre"])
 
 
 def _initial_guess(robot, opti, start, surface, a, times, angle, knots):

@@ -268,8 +268,8 @@ def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> bool:
     opti = problem.opti
     nlp_x, nlp_lam = plan.solver.get("nlp_x"), plan.solver.get("nlp_lam_g")
     for name, values in (("nlp_x", nlp_x), ("nlp_lam_g", nlp_lam)):
-        if values is not None and not np.all(np.isfinite(np.asarray(values, dtype=float))):
-            bad = int(np.sum(~np.isfinite(np.asarray(values, dtype=float))))
+        bad = 0 if values is None else int(np.sum(~np.isfinite(np.asarray(values, dtype=float))))
+        if bad:
             raise InputError(f"warm start's solver.{name} has {bad} non-finite values")
     if (
         nlp_x is not None
