@@ -25,6 +25,8 @@ from hashi_plan.items import AXES, Item
 
 ROUND = ("sphere", "ellipsoid")
 SIDED = ("cylinder", "capsule")
+#: Exponent of the length term in the clearance superquadric of cylinders and capsules.
+SIDE_EXPONENT = 16
 
 
 @dataclass(frozen=True)
@@ -74,12 +76,24 @@ class RollingSurface:
         return np.array([np.arctan2(u[b], u[a]), u[k]])
 
     def inside(self, point):
-        """A function that is below 1 strictly inside the item (for clearance rows)."""
+        r"""A function of an item-frame point that is below 1 inside the item and 1 or more
+        outside it, smooth, for clearance rows (``>= 1``).
+
+        Round items: :math:`\sum_j (x_j / h_j)^2`, exact. Cylinders and capsules about axis
+        ``k``: the superquadric :math:`(x_a^2 + x_b^2)/\rho^2 + (x_k / h_k)^{16}` of the
+        bounding cylinder. It is the round side within 1.5 % of the radius over the middle
+        80 % of the length, rounds the rims (a shaft may pass a few millimetres over a rim's
+        edge: over the last 5 %, up to a quarter of the radius) and holds a capsule whole; a
+        point beyond either end is outside whatever its distance from the axis, so a shaft
+        that rises above a flat item is not held off its round side (the radial test alone,
+        an endless cylinder, limited the cooked scallop's roll about z to 101 degrees, at a
+        shaft point 1.4 mm above its top).
+        """
         h = np.asarray(self.item.half_extents, dtype=float)
         if self.item.shape in ROUND:
             return ca.sumsqr(point / ca.DM(h))
-        _, (a, b), rho = self._axes()
-        return (point[a] ** 2 + point[b] ** 2) / rho**2
+        k, (a, b), rho = self._axes()
+        return (point[a] ** 2 + point[b] ** 2) / rho**2 + (point[k] / h[k]) ** SIDE_EXPONENT
 
     def _axes(self):
         k = AXES.index(self.item.axis)
