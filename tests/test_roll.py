@@ -163,7 +163,7 @@ def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot, rolls)
 
 
 def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_robot):
-    """180 degrees about z is beyond one stroke for the cooked scallop (about 90): several
+    """180 degrees about z is beyond one stroke for the cooked scallop (about 143): several
     strokes, with a put-down and a regrasp between them, in one plan that verifies whole."""
     plan = plan_roll(paper_robot, load_item("cooked_scallop"), np.pi, "z")
     assert check_plan(plan) == []

@@ -16,8 +16,9 @@ IPOPT_OPTIONS = {
     "tol": 1e-8,
     # MUMPS's maximum-transversal permutation and scaling (ICNTL(6)) delays so many pivots
     # on a roll near the edge of its stroke, where the multipliers grow large on the way,
-    # that a factorisation took 100-250 ms instead of 5: the cooked scallop's 90 degree roll
-    # took 17 s, and takes 1.3 s without it; well-posed rolls are unchanged
+    # that a factorisation took 100-250 ms instead of 5: the cooked scallop's 90 degree roll,
+    # when a false shaft limit held its stroke to 101 degrees, took 17 s, and 1.3 s without
+    # it; well-posed rolls are unchanged
     "mumps_permuting_scaling": 0,
 }
 

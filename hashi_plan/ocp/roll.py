@@ -81,9 +81,10 @@ class RollOptions:
         min_normal_force: least normal force at each contact while rolling [N].
         weights: ``squeeze`` and ``tangential`` [1/(N^2 s)]; ``torsion`` [1/(N^2 s)] on each
             torsion over the torsional friction length, tau / mu_t (ten times the tangential
-            weight: the cooked scallop's 90 degree roll then takes 75-95 IPOPT iterations, not
-            180); ``rate`` [s] on the stick rates squared; ``centre`` [1/(m^2 s)] on the item's
-            drift from where it was held.
+            weight: the cooked scallop's 90 degree roll then took 75-95 IPOPT iterations, not
+            180, when a false shaft limit held its stroke to 101 degrees); ``rate`` [s] on the
+            stick rates squared; ``centre`` [1/(m^2 s)] on the item's drift from where it
+            was held.
         grasp: options of the grasp computed when none is given.
         solver: ``"ipopt"`` or ``"fatrop"``; each gets the variables in the layout it needs
             (:mod:`hashi_plan.ocp.roll_layout`), the rows are the same.
@@ -314,7 +315,8 @@ def build_roll(
 
     # FATROP reads the rows stage by stage, so each is declared in its stage, the stage's gap
     # row first (both layouts alike: IPOPT's iterations are the same or within the round-off
-    # scatter of a stroke near its reach, 106 against 112 for the cooked scallop's 90 degrees)
+    # scatter of a stroke near its reach: 106 against 112 for the cooked scallop's 90 degrees
+    # when its stroke reached 101)
     cost = 0
     for k, knot in enumerate(knots):
         last = k == n_knots - 1

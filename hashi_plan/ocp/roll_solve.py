@@ -151,9 +151,9 @@ ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7}
 #: IPOPT's options for the roll over :data:`~hashi_plan.ocp.nlp.IPOPT_OPTIONS`. The adaptive
 #: barrier update (its quality-function oracle) takes the strokes near their reach in half
 #: the iterations of the monotone one, which spends tens of iterations at mu = 0.1 with the
-#: multipliers of the tip and rolling rows growing to 1e14 (the cooked scallop's 90 degrees:
-#: 56 iterations, not 106; the grape's 70 degrees about z: 145, not 374); 30 degree strokes
-#: take 8-13, as before.
+#: multipliers of the tip and rolling rows growing to 1e14 (the grape's 70 degrees about z:
+#: 145 iterations, not 374; the cooked scallop's 90 degrees when its stroke reached 101: 56,
+#: not 106); 30 degree strokes take 8-13, as before.
 ROLL_IPOPT = {"mu_strategy": "adaptive"}
 
 
