@@ -185,36 +185,59 @@ def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_ro
 def test_the_roll_problems_equalities_are_independent(paper_robot, name, axis):
     """Dependent equality rows make IPOPT regularise every factorisation: the moment balance
     about the line through two point contacts involves no force unless the socks carry
-    torsion, and knot 0's fixed surface coordinates would repeat their surface's row; a
-    stroke ending on a given state (a multi-stroke roll's) would repeat the last knot's
-    Newton-Euler rows and its surface, were every force and point coordinate pinned. At the
-    initial guess the equality Jacobian has full row rank (SVD), with and without an end."""
+    torsion, and knot 0's fixed surface coordinates would repeat their surface's row. At the
+    initial guess the equality Jacobian has full row rank (SVD)."""
     from hashi_plan.ocp.roll import build_roll
     from hashi_plan.ocp.solve import plan_grasp
 
     item = load_item(name)
     grasp = plan_grasp(paper_robot, item)
-    free = build_roll(paper_robot, item, grasp, 0.5, axis)
-    start = free.start
-    # an end state: the start's contact points and forces (the rows, not their feasibility)
-    end = {"surface": [start["r_gi"] @ u + start["centre"] for u in start["surface"]]}
-    end |= {"force": start["force"], "torsion": start["torsion"]}
-    ending = build_roll(paper_robot, item, grasp, 0.5, axis, end=end)
-    added = ending.opti.ng - free.opti.ng
-    assert added == 9  # the centre (3), each point along its surface (2 each), a squeeze, a torsion
-    # Independent, the ending problem's rows only nearly so (about 3e-8 of the largest): the
-    # no-slip rows along the roll axis, summed over the stroke, say how far each contact
-    # travels along the axis, which the end's pinned points nearly fix too. Pinning every
-    # value, 8 singular values were round-off (1e-17).
-    for problem, least in ((free, 1e-6), (ending, 1e-9)):
-        opti = problem.opti
-        jacobian = ca.Function("J", [opti.x], [ca.jacobian(opti.g, opti.x)])
-        x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
-        lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
-        upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
-        rows = np.asarray(jacobian(x0).full())[lower == upper]
-        singular = np.linalg.svd(rows, compute_uv=False)
-        assert singular[-1] > least * singular[0]
+    opti = build_roll(paper_robot, item, grasp, 0.5, axis).opti
+    jacobian = ca.Function("J", [opti.x], [ca.jacobian(opti.g, opti.x)])
+    x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
+    lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
+    upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
+    rows = np.asarray(jacobian(x0).full())[lower == upper]
+    singular = np.linalg.svd(rows, compute_uv=False)
+    assert singular[-1] > 1e-6 * singular[0]
+
+
+def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
+    """A stroke that a put-down follows and the grasp planned from its last knot are two
+    problems solved apart; the grasp's scene (the contacts the stroke ended on) and the
+    stroke's load of contact 0 alone make its lift end on the stroke's state: the same
+    joints, forces, torsions, item and gripper, Newton-Euler fixing the rest."""
+    from hashi_plan.ocp.roll import RollOptions, build_roll
+    from hashi_plan.ocp.roll_solve import _solve, assemble_roll
+    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.ocp.strokes import end_load, hand_over_scenes
+
+    item = load_item("cooked_scallop")
+    options = RollOptions()
+    grasp = plan_grasp(paper_robot, item, options.grasp)
+    problem = build_roll(paper_robot, item, grasp, np.radians(40.0), "z", put_down=True)
+    rolled = assemble_roll(paper_robot, grasp, problem, *_solve(problem, options))
+    put_down, regrasp = hand_over_scenes(paper_robot, item, options.grasp, rolled)
+    held = plan_grasp(paper_robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))
+    assert check_plan(held) == []
+    np.testing.assert_allclose(held.base_position[-1], rolled.base_position[-1], atol=1e-12)
+    np.testing.assert_allclose(held.object_position[-1], rolled.object_position[-1], atol=1e-12)
+    turn = Rotation.from_quat(held.object_quaternion[-1], scalar_first=True).inv() * (
+        Rotation.from_quat(rolled.object_quaternion[-1], scalar_first=True)
+    )
+    assert turn.magnitude() < 1e-12
+    for a, b in zip(held.sticks, rolled.sticks, strict=True):
+        np.testing.assert_allclose(
+            a.contact_surface_point[-1], b.contact_surface_point[-1], atol=1e-9
+        )
+        np.testing.assert_allclose(a.joints[-1], b.joints[-1], atol=1e-7)
+        np.testing.assert_allclose(a.contact_force[-1], b.contact_force[-1], atol=1e-7)
+        assert a.contact_torsion[-1] == pytest.approx(b.contact_torsion[-1], abs=1e-9)
+    # the next grasp starts where the put-down leaves the gripper and the item
+    reversed_start = held.base_position[0]
+    following = plan_grasp(paper_robot, item, options.grasp, scene=regrasp)
+    np.testing.assert_allclose(following.base_position[0], reversed_start, atol=1e-12)
+    np.testing.assert_allclose(following.object_position[0], held.object_position[0], atol=1e-12)
 
 
 def _staged_point(compact):
@@ -265,16 +288,19 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
     upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
     assert np.all(g >= lower - 1e-8) and np.all(g <= upper + 1e-8)
     assert f[0] == pytest.approx(float(compact.opti.value(compact.opti.f)), rel=1e-9)
-    # and the detected stages: K states of 20 + 2 z, K - 1 controls of 17 + 2 z; with an end
-    # state to arrive at too (a stroke of a multi-stroke roll), whose rows FATROP must take
-    # in a stage with controls (the last has none)
+    # and the detected stages: K states of 20 + 2 z, K - 1 controls of 17 + 2 z; also for a
+    # stroke a put-down follows (a multi-stroke roll's), with its last knot's extra rows
     size = staged.surface.size
-    start = staged.start
-    end = {"surface": [start["r_gi"] @ u + start["centre"] for u in start["surface"]]}
-    end |= {"force": start["force"], "torsion": start["torsion"]}
     ending = build_roll(
-        paper_robot, item, grasp, np.radians(20.0), axis, RollOptions(solver="fatrop"), end=end
+        paper_robot,
+        item,
+        grasp,
+        np.radians(20.0),
+        axis,
+        RollOptions(solver="fatrop"),
+        put_down=True,
     )
+    assert ending.opti.ng == staged.opti.ng + 4  # a cone and a squeeze at each contact
     for problem in (staged, ending):
         stats = _fatrop_structure(problem.opti)
         assert stats["nx"] == [20 + 2 * size] * len(states)

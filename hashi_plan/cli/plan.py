@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 
 import numpy as np
 
@@ -163,11 +164,17 @@ def _run_roll(args: argparse.Namespace) -> int:
     options = RollOptions(duration=args.duration, solver=args.solver)
     plan = plan_roll(robot, item, np.radians(args.angle), args.axis, grasp=grasp, options=options)
     roll = plan.solver["roll"]
+    strokes = sum(1 for a, b in itertools.pairwise(plan.phases) if b == "roll" and a != "roll")
+    layout = (
+        "the grasp, then the stroke; "
+        if strokes == 1
+        else f"{strokes} strokes, the item put down and grasped again between them; the last "
+    )
     print(
         f"planned roll of {item.name} by {args.angle:g} deg about the gripper's {args.axis} "
-        f"axis: {plan.knots} knots over {plan.t[-1]:.2f} s (the grasp, then the stroke); "
+        f"axis: {plan.knots} knots over {plan.t[-1]:.2f} s ({layout}"
         f"{roll['name']} {roll['status']} in {roll['iterations']} iterations, "
-        f"{roll['solve_time_s'] * 1e3:.0f} ms"
+        f"{roll['solve_time_s'] * 1e3:.0f} ms)"
     )
     print(f"  wrote {plan.save(args.output)}")
     return 0

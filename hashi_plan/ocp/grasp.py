@@ -166,6 +166,7 @@ class GraspProblem:
         u: the state rates on each interval, ``(NX,)`` MX.
         x_guess: initial guess of the stick states, ``(K, 6)``.
         slack: the elastic problem's slack variable per limit family (empty otherwise).
+        end_load: the last knot's pinned load of contact 0, if any (:func:`build_grasp`).
     """
 
     opti: ca.Opti
@@ -175,6 +176,7 @@ class GraspProblem:
     u: list
     x_guess: np.ndarray
     slack: dict = field(default_factory=dict)
+    end_load: tuple[float, float] | None = None
 
 
 def usable_limits(robot: Robot, options: GraspOptions) -> dict[str, float]:
@@ -288,7 +290,13 @@ def initial_guess(robot: Robot, scene: Scene) -> np.ndarray:
 
 
 def build_grasp(
-    robot: Robot, item: Item, options: GraspOptions | None = None, *, elastic: bool = False
+    robot: Robot,
+    item: Item,
+    options: GraspOptions | None = None,
+    *,
+    elastic: bool = False,
+    scene: Scene | None = None,
+    end_load: tuple[float, float] | None = None,
 ) -> GraspProblem:
     """Build the grasp NLP (see the module docstring); nothing is solved.
 
@@ -298,6 +306,12 @@ def build_grasp(
         options: problem options.
         elastic: add one slack per limit family (:data:`SLACK_FAMILIES`) so the problem is
             always feasible; what the slacks take is by how much each limit would have to give.
+        scene: the scene to grasp in, instead of the one ``options`` describe (a put-down
+            after a roll stroke grasps where the stroke left the item; its segments are the
+            lift alone).
+        end_load: contact 0's normal force [N] and torsion [N m] at the last knot, the state
+            another plan hands over (the item held still: Newton-Euler then fixes every other
+            force, so these two rows and no more make the end that state's).
             The slacks couple all stages, so elastic problems are for IPOPT.
 
     Raises:
@@ -308,7 +322,7 @@ def build_grasp(
         raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
     if options.friction_margin < 1.0:
         raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
-    scene = build_scene(robot, item, options)
+    scene = scene or build_scene(robot, item, options)
     guess = initial_guess(robot, scene)
     g = robot.geometry
     fns = [stick_function(robot, 0), stick_function(robot, 1)]
@@ -473,6 +487,8 @@ def build_grasp(
         omega, alpha = base.omega, base.alpha
         euler = inertia_g @ alpha + np.cross(omega, inertia_g @ omega)
         opti.subject_to(total_moment == ca.DM(euler))
+        if last and end_load is not None:
+            opti.subject_to(ca.vertcat(x[FORCE[0]][2], x[TORSION[0]]) == ca.DM(end_load))
 
     opti.minimize(cost)
     for k in range(n_knots):
@@ -480,7 +496,7 @@ def build_grasp(
         opti.set_initial(xs[k][FORCE[0]][2], 0.1 if k > k_touch else 0.0)
         opti.set_initial(xs[k][FORCE[1]][2], 0.1 if k > k_touch else 0.0)
         opti.set_initial(xs[k][SUPPORT], resting if k < k_lift else np.zeros(3))
-    return GraspProblem(opti, scene, options, xs, us, guess, slack if elastic else {})
+    return GraspProblem(opti, scene, options, xs, us, guess, slack if elastic else {}, end_load)
 
 
 def _bend_profile(distance_from_tip: float, length: float) -> float:

@@ -54,6 +54,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.grasp import (
+    PYRAMID_FACES,
     SENSOR_FORCE_LIMIT,
     SENSOR_TORQUE_LIMIT,
     GraspOptions,
@@ -178,21 +179,18 @@ def build_roll(
     angle: float,
     axis: str,
     options: RollOptions | None = None,
-    end: dict | None = None,
+    *,
+    put_down: bool = False,
 ) -> RollProblem:
-    """Build the roll NLP (see the module docstring); nothing is solved.
+    r"""Build the roll NLP (see the module docstring); nothing is solved.
 
     Args:
         angle: the turn [rad].
         axis: ``"y"`` or ``"z"`` of the gripper frame.
-        end: optional final state to arrive at, gripper frame: ``surface`` (the two
-            contacts' surface points [m]), ``force`` (the two forces [N]) and ``torsion``
-            (their torsional moments [N m]); the item's centre then ends where it started.
-            The points are reached exactly; of the forces, contact 0's squeeze and torsion
-            are pinned and the last knot's Newton-Euler rows give the rest, which are
-            ``end``'s when it balances the item as this model does (a grasp's lift-end
-            state does). A multi-stroke roll ends each stroke on the state a regrasp's lift
-            ends on, so that the put-down is that grasp reversed.
+        put_down: a grasp takes the last knot over to put the item down (a multi-stroke
+            roll, :mod:`hashi_plan.ocp.strokes`): there the force keeps inside that grasp's
+            polyhedral cone (the smooth cone of :math:`\mu\cos(\pi/8)`, inscribed in it) and
+            at least its ``min_squeeze``.
 
     Raises:
         InputError: an unknown axis or bad options.
@@ -279,39 +277,10 @@ def build_roll(
         return [*rows, layout.start_displacement() == 0]
 
     def end_rows():
-        """End at rest and, if asked, on ``end``: rows of the stage before the last, on the
-        last knot as that stage writes it (the last stage has no controls, and FATROP takes
-        no more equality rows in a stage than it has unknowns).
-
-        Arriving on ``end`` takes nine rows, not the seventeen that pinning every value
-        would write, eight of which repeat others (the equality Jacobian then lacks rank 8,
-        and IPOPT stopped at its acceptable level after 46 iterations where the free stroke
-        took 9): the centre (3); each contact point along the two tangents of the target's
-        surface there (2 each: the point lies on the surface already); and, as the
-        Newton-Euler rows of the last knot fix the forces but for the squeeze through the
-        grasp and the torsion the two contacts share, contact 0's normal force and torsion.
-        The rows stay nearly dependent (3e-8 of the largest singular value): the no-slip
-        rows along the roll axis, summed over the stroke, are how far each contact travels
-        along the axis, which the pinned points nearly fix as well.
-        """
-        knot = layout.next_knot(n_knots - 2)
-        rows = [layout.end_displacement() == 0]
-        if end is None:
-            return rows
-        rows.append(knot.centre == start["centre"])
-        r_end = _turned(start, a, angle)
-        normals = []
-        for i in (0, 1):
-            target = np.asarray(end["surface"][i], dtype=float)
-            coords = surface.coordinates(_in_item(start, a, angle, end, i))
-            normals.append(r_end @ np.asarray(surface.point(ca.DM(coords))[1]).ravel())
-            across = np.linalg.svd(normals[i][None, :])[2][1:]  # orthonormal tangents
-            u_end, _ = surface.point(knot.coords[i])
-            rows.append(ca.DM(across) @ (start["centre"] + rotations[-1] @ u_end - target) == 0)
-        squeeze = float(np.asarray(end["force"][0], dtype=float) @ normals[0])
-        rows.append(ca.dot(knot.force[0], ca.DM(normals[0])) == squeeze)
-        rows.append(knot.torsion[0] == end["torsion"][0] / patch)
-        return rows
+        """End at rest: a row of the stage before the last, on the last knot as that stage
+        writes it (the last stage has no controls, and FATROP takes no more equality rows in
+        a stage than it has unknowns)."""
+        return [layout.end_displacement() == 0]
 
     # FATROP reads the rows stage by stage, so each is declared in its stage, the stage's gap
     # row first (both layouts alike: IPOPT's iterations are the same or within the round-off
@@ -366,6 +335,10 @@ def build_roll(
             opti.subject_to(fn >= options.min_normal_force)
             opti.subject_to(fn <= item.damage_force)
             opti.subject_to(ca.sumsqr(tangential) <= (mu * fn) ** 2)
+            if last and put_down:
+                inscribed = mu * np.cos(np.pi / PYRAMID_FACES)
+                opti.subject_to(ca.sumsqr(tangential) <= (inscribed * fn) ** 2)
+                opti.subject_to(fn >= options.grasp.min_squeeze)
             opti.subject_to(knot.torsion[i] <= fn / options.friction_margin)
             opti.subject_to(-knot.torsion[i] <= fn / options.friction_margin)
             tau = patch * knot.torsion[i]
@@ -414,10 +387,6 @@ def build_roll(
                 opti.subject_to(row)
     opti.minimize(cost)
     _initial_guess(robot, opti, start, surface, a, times, angle, knots)
-    if end is not None:
-        for i in (0, 1):
-            last_coords = knots[-1].coords[i]
-            opti.set_initial(last_coords, surface.coordinates(_in_item(start, a, angle, end, i)))
     layout.guess_controls()
     return RollProblem(
         opti,
@@ -434,16 +403,6 @@ def build_roll(
         [kn.torsion for kn in knots],
         layout,
     )
-
-
-def _turned(start: dict, a: np.ndarray, angle: float) -> np.ndarray:
-    """The item's frame in the gripper frame after turning by ``angle`` about ``a``."""
-    return Rotation.from_rotvec(a * angle).as_matrix() @ start["r_gi"]
-
-
-def _in_item(start: dict, a: np.ndarray, angle: float, end: dict, i: int) -> np.ndarray:
-    """An ``end`` surface point in the item frame after turning by ``angle``."""
-    return _turned(start, a, angle).T @ (np.asarray(end["surface"][i]) - start["centre"])
 
 
 def _initial_guess(robot, opti, start, surface, a, times, angle, knots):

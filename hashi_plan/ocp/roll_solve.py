@@ -63,7 +63,9 @@ def plan_roll(
         if axis == "z":
             for count in range(2, options.max_strokes + 1):  # the fewest strokes that work
                 try:
-                    probe = build_roll(robot, item, grasp, angle / count, axis, options)
+                    probe = build_roll(
+                        robot, item, grasp, angle / count, axis, options, put_down=True
+                    )
                     first = (probe, *_solve(probe, options))  # stroke 1, solved: reused
                     return plan_strokes(robot, item, angle, count, grasp, options, first)
                 except PlanningError as failed:
@@ -143,8 +145,9 @@ def reachable_angle(
 #: FATROP's options for the roll over :data:`~hashi_plan.ocp.nlp.FATROP_OPTIONS`. Near the
 #: optimum FATROP regularises the roll's Hessian heavily (its bilinear rolling and moment rows
 #: make it indefinite, and FATROP corrects inertia stage by stage): the dual infeasibility
-#: stalls at 1e-7 to 1e-6, and on a stroke that ends on a regrasp's lift the primal one at
-#: 4e-8 (metres of slip per knot, newtons) while the barrier parameter waits for it. The
+#: stalls at 1e-7 to 1e-6 (and, on the strokes that once had to end on a regrasp's state, the
+#: primal one at 4e-8, metres of slip per knot and newtons) while the barrier parameter waits
+#: for it. The
 #: grape's 30 degree roll about y took 17 iterations to these tolerances and failed after 71
 #: at IPOPT's (1e-8, and 1e-10 on the rows), with the same objective to seven digits.
 ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7}

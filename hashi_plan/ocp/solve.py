@@ -38,16 +38,25 @@ from hashi_plan.robot.model import Robot
 
 
 def plan_grasp(
-    robot: Robot, item: Item, options: GraspOptions | None = None, *, warm_start: Plan | None = None
+    robot: Robot,
+    item: Item,
+    options: GraspOptions | None = None,
+    *,
+    warm_start: Plan | None = None,
+    scene: Scene | None = None,
+    end_load: tuple[float, float] | None = None,
 ) -> Plan:
     """Plan a force-limited grasp, lift and (optionally) transport of ``item``.
+
+    ``scene`` and ``end_load`` are :func:`~hashi_plan.ocp.grasp.build_grasp`'s: a grasp in a
+    given scene, ending on a given load (a put-down after a roll stroke).
 
     Raises:
         PlanningError: no grasp satisfies the limits (the message names the binding limit and
             by how much), or the solver failed (with its status).
     """
     options = options or GraspOptions()
-    problem = build_grasp(robot, item, options)
+    problem = build_grasp(robot, item, options, scene=scene, end_load=end_load)
     check_squeeze_budget(robot, problem.scene, options)
     return solve_grasp(robot, problem, warm_start=warm_start)
 
@@ -223,7 +232,14 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
 
     item, options = problem.scene.item, problem.options
     head = f"no grasp of {item.name} within the limits ({options.solver} status {status!r})"
-    elastic = build_grasp(robot, item, replace(options, solver="ipopt"), elastic=True)
+    elastic = build_grasp(
+        robot,
+        item,
+        replace(options, solver="ipopt"),
+        elastic=True,
+        scene=problem.scene,
+        end_load=problem.end_load,
+    )
     plugin, solver = solver_options(elastic.options)
     elastic.opti.solver("ipopt", plugin, solver)
     try:

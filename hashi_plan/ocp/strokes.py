@@ -8,21 +8,35 @@ turns with the reachable stroke). The contact-mode sequence of each stroke but t
 both sticks rolling the item in the air; lowered with the contacts fixed; the support taking
 the weight as the squeeze is released; no contact as the sticks open and move to the next
 grasp; then close, squeeze and lift again.
+
+Each stroke is solved free, as a single stroke is. The put-down is then planned from where the
+stroke left things: a grasp whose scene is the stroke's last knot lowered to the support (the
+item where the stroke left it, touched where its contacts ended, the gripper where it held
+it), whose lift ends on the stroke's load (:func:`~hashi_plan.ocp.grasp.build_grasp`'s
+``end_load``), played backwards (:func:`~hashi_plan.ocp.sequence.reverse_grasp`). A stroke that
+a put-down follows keeps its last knot inside that grasp's own friction and squeeze rows
+(:func:`~hashi_plan.ocp.roll.build_roll`'s ``put_down``).
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.roll import RollOptions, build_roll, held_state
+from hashi_plan.ocp.grasp import GraspOptions, scene_keywords
+from hashi_plan.ocp.motion import Segment
+from hashi_plan.ocp.roll import RollOptions, build_roll
 from hashi_plan.ocp.roll_solve import _check, _solve, assemble_roll
+from hashi_plan.ocp.scene import GRIPPER_DOWN, Scene, make_scene
 from hashi_plan.ocp.sequence import concatenate, reverse_grasp, transit
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
+
+#: Most the two contacts' heights may differ at a stroke's end for a put-down along the line
+#: through them, which is horizontal [m].
+LEVEL_TOLERANCE = 1e-7
 
 
 def plan_strokes(
@@ -34,57 +48,116 @@ def plan_strokes(
     options: RollOptions,
     first: tuple | None = None,
 ) -> Plan:
-    """Several strokes about the gripper's z axis, putting the item down and grasping it again
-    between them (the item stands on the support, so a turn about the vertical leaves it
-    standing).
-
-    Each stroke but the last ends exactly on the lift-end state of a grasp of the turned item
-    along the line its contacts ended on; the put-down is that grasp reversed, then the sticks
-    move freely to the next grasp's start, which grasps along the gripper's x axis again.
+    """``count`` strokes about the gripper's z axis, putting the item down and grasping it
+    again along the gripper's x axis between them (see the module docstring).
 
     Args:
-        first: the first stroke's free problem already solved, ``(problem, values, info)``
-            (:func:`~hashi_plan.ocp.roll_solve.plan_roll` probes it), so it is not solved twice.
+        first: the first stroke's problem, built with ``put_down=True``, already solved,
+            ``(problem, values, info)`` (:func:`~hashi_plan.ocp.roll_solve.plan_roll` probes
+            it), so it is not solved twice.
 
     Raises:
-        PlanningError: a stroke, a regrasp or a move between strokes is infeasible.
+        PlanningError: a stroke, a put-down, a regrasp or a move between strokes is
+            infeasible.
     """
     from hashi_plan.ocp.solve import plan_grasp
 
     stroke = angle / count
     pieces = []
     for j in range(count):
+        last = j == count - 1
         if j == 0 and first is not None:
-            free, values, info = first
+            problem, values, info = first
         else:
-            free = build_roll(robot, item, grasp, stroke, "z", options)
-            values, info = _solve(free, options)
-        if j == count - 1:
-            pieces.append(assemble_roll(robot, grasp, free, values, info))
-            break
-        end_plan = assemble_roll(robot, grasp, free, values, info)
-        r_w = Rotation.from_quat(end_plan.object_quaternion[-1], scalar_first=True).as_matrix()
-        yaw = float(np.arctan2(r_w[1, 0], r_w[0, 0]))
-        line = (
-            end_plan.sticks[1].contact_surface_point[-1]
-            - end_plan.sticks[0].contact_surface_point[-1]
-        )
-        line_yaw = float(np.arctan2(line[1], line[0]))
-        regrasp = plan_grasp(robot, item, replace(options.grasp, item_yaw=yaw, grasp_yaw=line_yaw))
-        last = held_state(robot, regrasp)
-        r_wg, base = free.start["r_wg"], free.start["base"]
-        end = {
-            "surface": [r_wg.T @ (s.contact_surface_point[-1] - base) for s in regrasp.sticks],
-            "force": last["force"],
-            "torsion": [float(s.contact_torsion[-1]) for s in regrasp.sticks],
-        }
-        problem = build_roll(robot, item, grasp, stroke, "z", options, end=end)
-        values, info = _solve(problem, options)
+            problem = build_roll(robot, item, grasp, stroke, "z", options, put_down=not last)
+            values, info = _solve(problem, options)
         rolled = assemble_roll(robot, grasp, problem, values, info)
-        place = reverse_grasp(regrasp)
-        following = plan_grasp(robot, item, replace(options.grasp, item_yaw=yaw, grasp_yaw=0.0))
-        pieces += [rolled, place, transit(robot, place, following, item)]
+        pieces.append(rolled)
+        if last:
+            break
+        put_down, regrasp = hand_over_scenes(robot, item, options.grasp, rolled)
+        held = plan_grasp(robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))
+        place = reverse_grasp(held)
+        following = plan_grasp(robot, item, options.grasp, scene=regrasp)
+        pieces += [place, transit(robot, place, following, item)]
         grasp = following
     plan = concatenate(pieces, "roll")
     _check(plan, info)
     return plan
+
+
+def end_load(rolled: Plan) -> tuple[float, float]:
+    """Contact 0's normal force [N] and torsion [N m] at ``rolled``'s last knot."""
+    stick = rolled.sticks[0]
+    return float(stick.contact_force[-1] @ stick.contact_normal[-1]), float(
+        stick.contact_torsion[-1]
+    )
+
+
+def hand_over_scenes(
+    robot: Robot, item: Item, options: GraspOptions, rolled: Plan
+) -> tuple[Scene, Scene]:
+    """The scenes of the put-down after the stroke ``rolled`` and of the grasp after it.
+
+    Both have the item resting straight below where the stroke's last knot holds it, and the
+    gripper straight below where it is then, by the same drop, so the arm moves only down and
+    up between strokes:
+
+    - the put-down's grasp line runs through the two contacts the stroke ended on (horizontal,
+      at their height, its offset from the centre as it is), so its contacts are those, and
+      its lift rises to the stroke's own height;
+    - the next grasp's runs along the gripper's x axis through the centre at the same
+      height, and lifts by ``options.lift``.
+
+    Raises:
+        PlanningError: the gripper is not upright, the item not standing, or the contacts not
+            level (so no horizontal grasp line runs through them).
+    """
+    base_quat = rolled.base_quaternion[-1]
+    r_wg = Rotation.from_quat(base_quat, scalar_first=True).as_matrix()
+    r_wi = Rotation.from_quat(rolled.object_quaternion[-1], scalar_first=True).as_matrix()
+    points = [s.contact_surface_point[-1] for s in rolled.sticks]
+    rise = points[1][2] - points[0][2]
+    if not np.allclose(r_wg, GRIPPER_DOWN, atol=1e-9) or abs(r_wi[2, 2] - 1.0) > 1e-9:
+        raise PlanningError(
+            "a put-down between strokes needs the gripper upright and the item standing",
+            limit="regrasp",
+        )
+    if abs(rise) > LEVEL_TOLERANCE:
+        raise PlanningError(
+            f"the stroke ended with its contacts {abs(rise) * 1e3:.4f} mm apart in height (at "
+            f"most {LEVEL_TOLERANCE * 1e3:g} mm): no horizontal grasp line puts it down",
+            limit="regrasp",
+        )
+    centre = rolled.object_position[-1]
+    yaw = float(np.arctan2(r_wi[1, 0], r_wi[0, 0]))
+    resting_z = options.support_height + item.support(r_wi.T @ np.array([0.0, 0.0, -1.0]))
+    lowered = centre[2] - resting_z  # how far the put-down lowers it
+    base = rolled.base_position[-1] - np.array([0.0, 0.0, lowered])
+    line_height = points[0][2] - lowered - options.support_height
+    line = points[1] - points[0]
+    line[2] = 0.0
+    line /= np.linalg.norm(line)
+    across = np.array([-line[1], line[0], 0.0])
+    offset = float((points[0] - centre) @ across)
+    centre_xy = (float(centre[0]), float(centre[1]))
+
+    def scene(grasp_yaw: float, line_offset: float, direction: np.ndarray, lift: float) -> Scene:
+        on_line = np.array([*centre_xy, options.support_height + line_height])
+        tcp = GRIPPER_DOWN.T @ (on_line + line_offset * direction - base)
+        return make_scene(
+            item,
+            **{**scene_keywords(robot, options), "tcp_in_gripper": tcp},
+            item_yaw=yaw,
+            grasp_yaw=grasp_yaw,
+            line_offset=line_offset,
+            line_height=line_height,
+            centre_xy=centre_xy,
+            dt=options.dt,
+            motion_dt=options.motion_dt,
+            segments=(Segment("translate", options.lift_time, displacement=(0.0, 0.0, lift)),),
+        )
+
+    put_down = scene(float(np.arctan2(line[1], line[0])), offset, across, lowered)
+    regrasp = scene(0.0, 0.0, np.array([0.0, 1.0, 0.0]), options.lift)
+    return put_down, regrasp
