@@ -1,6 +1,6 @@
 """Solve times of the roll problem, FATROP against IPOPT, and the reachable stroke.
 
-Run: ``python benchmarks/bench_roll.py [--repeats 5] [--item grape] [--angle 90]``.
+Run: ``python benchmarks/bench_roll.py [--repeats 5] [--items cooked_scallop grape] [--angle 90]``.
 
 For each solver the NLP is built once in the layout that solver takes (``build``: the CasADi
 Opti problem, :mod:`hashi_plan.ocp.roll_layout`; ``setup``: the solver function with the SX
@@ -48,11 +48,23 @@ def measure(robot, item, grasp, angle, axis, repeats, solver):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--item", default="grape")
+    parser.add_argument(
+        "--items",
+        nargs="+",
+        default=["cooked_scallop", "broccoli", "grape"],
+        help="items to roll (the cooked scallop rolls about z only; the grape's stroke "
+        "does not reach 90 degrees)",
+    )
     parser.add_argument("--angle", type=float, default=90.0, help="[deg]")
     args = parser.parse_args()
     robot = hashi_plan.load_robot()
-    item = load_item(args.item)
+    for name in args.items:
+        bench_item(robot, load_item(name), args)
+
+
+def bench_item(robot, item, args) -> None:
+    """Print the solve times of ``item``'s 30 degree and ``args.angle`` rolls about both axes,
+    and the reach of each."""
     grasp = plan_grasp(robot, item)
     stroke = RollOptions().duration
     print(f"roll of {item.name}, {stroke:g} s stroke, medians of {args.repeats}")

@@ -75,15 +75,23 @@ def test_the_clearance_function_keeps_off_the_round_side_and_frees_the_ends(name
 
 @pytest.fixture(scope="module")
 def rolls(paper_robot):
-    """Roll about each axis across the grasp, on an ellipsoid and a cylinder."""
-    cases = {("grape", "y"): 30.0, ("grape", "z"): 30.0, ("cooked_scallop", "z"): 30.0}
+    """Roll about each axis across the grasp, each on two items: an ellipsoid and a cylinder
+    (the sushi roll lies with its axis along y, the cooked scallop stands with its along z)."""
+    cases = {
+        ("grape", "y"): 30.0,
+        ("grape", "z"): 30.0,
+        ("sushi_roll", "y"): 30.0,
+        ("cooked_scallop", "z"): 30.0,
+    }
     return {
         key: plan_roll(paper_robot, load_item(key[0]), np.radians(deg), key[1])
         for key, deg in cases.items()
     }
 
 
-@pytest.mark.parametrize("key", [("grape", "y"), ("grape", "z"), ("cooked_scallop", "z")])
+@pytest.mark.parametrize(
+    "key", [("grape", "y"), ("grape", "z"), ("sushi_roll", "y"), ("cooked_scallop", "z")]
+)
 def test_roll_turns_the_item_as_asked_and_holds_in_mujoco(paper_robot, rolls, key):
     plan = rolls[key]
     assert check_plan(plan) == []

@@ -168,7 +168,7 @@ def _run_roll(args: argparse.Namespace) -> int:
     layout = (
         "the grasp, then the stroke; "
         if strokes == 1
-        else f"{strokes} strokes, the item put down and grasped again between them; the last "
+        else f"{strokes} strokes, the item put down and grasped again between them; the last: "
     )
     print(
         f"planned roll of {item.name} by {args.angle:g} deg about the gripper's {args.axis} "
