@@ -308,7 +308,7 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
         RollOptions(solver="fatrop"),
         put_down=True,
     )
-    assert ending.opti.ng == staged.opti.ng + 4  # a cone and a squeeze at each contact
+    assert ending.opti.ng == staged.opti.ng + 2  # a least squeeze at each contact
     for problem in (staged, ending):
         stats = _fatrop_structure(problem.opti)
         assert stats["nx"] == [20 + 2 * size] * len(states)

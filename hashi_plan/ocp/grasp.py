@@ -306,13 +306,13 @@ def build_grasp(
         options: problem options.
         elastic: add one slack per limit family (:data:`SLACK_FAMILIES`) so the problem is
             always feasible; what the slacks take is by how much each limit would have to give.
-        scene: the scene to grasp in, instead of the one ``options`` describe (a put-down
-            after a roll stroke grasps where the stroke left the item; its segments are the
-            lift alone).
-        end_load: contact 0's normal force [N] and torsion [N m] at the last knot, the state
-            another plan hands over (the item held still: Newton-Euler then fixes every other
-            force, so these two rows and no more make the end that state's).
             The slacks couple all stages, so elastic problems are for IPOPT.
+        scene: the scene to grasp in (item pose, contacts, arm motion), instead of the one
+            ``options`` describe; a put-down after a roll stroke grasps where the stroke left
+            the item (:mod:`hashi_plan.ocp.strokes`).
+        end_load: contact 0's normal force [N] and torsion [N m] at the last knot, where
+            another plan takes over (the item held still: Newton-Euler then fixes every other
+            force, so these two rows and no more make the end that plan's state).
 
     Raises:
         PlanningError: the grasp poses are out of reach, or the options are invalid.
@@ -322,7 +322,8 @@ def build_grasp(
         raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
     if options.friction_margin < 1.0:
         raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
-    scene = scene or build_scene(robot, item, options)
+    if scene is None:
+        scene = build_scene(robot, item, options)
     guess = initial_guess(robot, scene)
     g = robot.geometry
     fns = [stick_function(robot, 0), stick_function(robot, 1)]

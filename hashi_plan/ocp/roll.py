@@ -334,10 +334,10 @@ def build_roll(
             tangential = f - fn * normal
             opti.subject_to(fn >= options.min_normal_force)
             opti.subject_to(fn <= item.damage_force)
-            opti.subject_to(ca.sumsqr(tangential) <= (mu * fn) ** 2)
-            if last and put_down:
-                inscribed = mu * np.cos(np.pi / PYRAMID_FACES)
-                opti.subject_to(ca.sumsqr(tangential) <= (inscribed * fn) ** 2)
+            handed = last and put_down  # the put-down grasp's cone and least squeeze
+            cone = mu * np.cos(np.pi / PYRAMID_FACES) if handed else mu
+            opti.subject_to(ca.sumsqr(tangential) <= (cone * fn) ** 2)
+            if handed:
                 opti.subject_to(fn >= options.grasp.min_squeeze)
             opti.subject_to(knot.torsion[i] <= fn / options.friction_margin)
             opti.subject_to(-knot.torsion[i] <= fn / options.friction_margin)
