@@ -68,6 +68,16 @@ ELASTIC_WEIGHT = {
 }
 SENSOR_FORCE_LIMIT = 25.0  # [N] per axis (paper)
 SENSOR_TORQUE_LIMIT = 0.125  # [N m] per axis (paper)
+#: How far inside a sensor limit the planner keeps, relative to the larger of 1 and the limit:
+#: IPOPT relaxes every bound by 1e-8 of that (``bound_relax_factor``), and the plan's re-check
+#: (:func:`hashi_plan.plan.check.check_plan`) allows 1e-9 beyond a sensor limit. The medium
+#: shrimp's 90 degree roll ended 2.6e-9 N m over the torque limit without it, and was refused.
+LIMIT_MARGIN = 2e-8
+
+
+def planned_limit(limit: float) -> float:
+    """The bound the planner enforces for a sensor ``limit`` (:data:`LIMIT_MARGIN` inside)."""
+    return limit - LIMIT_MARGIN * max(1.0, abs(limit))
 
 
 @dataclass(frozen=True)
@@ -447,8 +457,8 @@ def build_grasp(
                 # Load limits. Untouched, the stick carries only its rod's weight (70 mN,
                 # 0.2 mN m at the sensor) and nothing loads the servos: these rows could not
                 # bind there, so they are left out.
-                force_limit = SENSOR_FORCE_LIMIT + slack["sensor force"]
-                torque_limit = SENSOR_TORQUE_LIMIT + slack["sensor torque"]
+                force_limit = planned_limit(SENSOR_FORCE_LIMIT) + slack["sensor force"]
+                torque_limit = planned_limit(SENSOR_TORQUE_LIMIT) + slack["sensor torque"]
                 servo_limit = horn_torque + slack["servo torque"]
                 opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
                 opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
