@@ -89,9 +89,8 @@ def plan_strokes(
 def end_load(rolled: Plan) -> tuple[float, float]:
     """Contact 0's normal force [N] and torsion [N m] at ``rolled``'s last knot."""
     stick = rolled.sticks[0]
-    return float(stick.contact_force[-1] @ stick.contact_normal[-1]), float(
-        stick.contact_torsion[-1]
-    )
+    squeeze = float(stick.contact_force[-1] @ stick.contact_normal[-1])
+    return squeeze, float(stick.contact_torsion[-1])
 
 
 def hand_over_scenes(
