@@ -147,9 +147,9 @@ def reachable_angle(
 #: make it indefinite, and FATROP corrects inertia stage by stage): the dual infeasibility
 #: stalls at 1e-7 to 1e-6 (and, on the strokes that once had to end on a regrasp's state, the
 #: primal one at 4e-8, metres of slip per knot and newtons) while the barrier parameter waits
-#: for it. The
-#: grape's 30 degree roll about y took 17 iterations to these tolerances and failed after 71
-#: at IPOPT's (1e-8, and 1e-10 on the rows), with the same objective to seven digits.
+#: for it. The grape's 30 degree roll about y took 17 iterations to these tolerances and
+#: failed after 71 at IPOPT's (1e-8, and 1e-10 on the rows), with the same objective to seven
+#: digits.
 ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7}
 #: IPOPT's options for the roll over :data:`~hashi_plan.ocp.nlp.IPOPT_OPTIONS`. The adaptive
 #: barrier update (its quality-function oracle) takes the strokes near their reach in half

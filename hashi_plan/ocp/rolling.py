@@ -83,11 +83,11 @@ class RollingSurface:
         ``k``: the superquadric :math:`(x_a^2 + x_b^2)/\rho^2 + (x_k / h_k)^{16}` of the
         bounding cylinder. It is the round side within 1.5 % of the radius over the middle
         80 % of the length, rounds the rims (a shaft may pass a few millimetres over a rim's
-        edge: over the last 5 %, up to a quarter of the radius) and holds a capsule whole; a
-        point beyond either end is outside whatever its distance from the axis, so a shaft
-        that rises above a flat item is not held off its round side (the radial test alone,
-        an endless cylinder, limited the cooked scallop's roll about z to 101 degrees, at a
-        shaft point 1.4 mm above its top).
+        edge: over the last 5 %, up to a quarter of the radius) and holds a capsule whole (the
+        potsticker to 5 um); a point beyond either end is outside whatever its distance from
+        the axis, so a shaft that rises above a flat item is not held off its round side (the
+        radial test alone, an endless cylinder, limited the cooked scallop's roll about z to
+        101 degrees, at a shaft point 1.4 mm above its top).
         """
         h = np.asarray(self.item.half_extents, dtype=float)
         if self.item.shape in ROUND:
