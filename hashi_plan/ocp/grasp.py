@@ -73,11 +73,9 @@ SENSOR_TORQUE_LIMIT = 0.125  # [N m] per axis (paper)
 #: (:func:`hashi_plan.plan.check.check_plan`) allows 1e-9 beyond a sensor limit. The medium
 #: shrimp's 90 degree roll ended 2.6e-9 N m over the torque limit without it, and was refused.
 LIMIT_MARGIN = 2e-8
-
-
-def planned_limit(limit: float) -> float:
-    """The bound the planner enforces for a sensor ``limit`` (:data:`LIMIT_MARGIN` inside)."""
-    return limit - LIMIT_MARGIN * max(1.0, abs(limit))
+#: The sensor bounds every planner (grasp, roll, flip) enforces: :data:`LIMIT_MARGIN` inside.
+SENSOR_FORCE_BOUND = SENSOR_FORCE_LIMIT - LIMIT_MARGIN * max(1.0, SENSOR_FORCE_LIMIT)
+SENSOR_TORQUE_BOUND = SENSOR_TORQUE_LIMIT - LIMIT_MARGIN * max(1.0, SENSOR_TORQUE_LIMIT)
 
 
 @dataclass(frozen=True)
@@ -457,8 +455,8 @@ def build_grasp(
                 # Load limits. Untouched, the stick carries only its rod's weight (70 mN,
                 # 0.2 mN m at the sensor) and nothing loads the servos: these rows could not
                 # bind there, so they are left out.
-                force_limit = planned_limit(SENSOR_FORCE_LIMIT) + slack["sensor force"]
-                torque_limit = planned_limit(SENSOR_TORQUE_LIMIT) + slack["sensor torque"]
+                force_limit = SENSOR_FORCE_BOUND + slack["sensor force"]
+                torque_limit = SENSOR_TORQUE_BOUND + slack["sensor torque"]
                 servo_limit = horn_torque + slack["servo torque"]
                 opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
                 opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))

@@ -55,11 +55,10 @@ from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.grasp import (
     PYRAMID_FACES,
-    SENSOR_FORCE_LIMIT,
-    SENSOR_TORQUE_LIMIT,
+    SENSOR_FORCE_BOUND,
+    SENSOR_TORQUE_BOUND,
     GraspOptions,
     joint_ranges,
-    planned_limit,
     usable_limits,
 )
 from hashi_plan.ocp.roll_layout import LAYOUTS, KnotView, RollVariables
@@ -326,10 +325,8 @@ def build_roll(
             opti.subject_to(opti.bounded(ranges["pitch"][0], theta[0], ranges["pitch"][1]))
             opti.subject_to(opti.bounded(ranges["yaw"][0], theta[1], ranges["yaw"][1]))
             opti.subject_to(margins >= 1e-8)
-            force_limit = planned_limit(SENSOR_FORCE_LIMIT)
-            torque_limit = planned_limit(SENSOR_TORQUE_LIMIT)
-            opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
-            opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
+            opti.subject_to(opti.bounded(-SENSOR_FORCE_BOUND, wrench[:3], SENSOR_FORCE_BOUND))
+            opti.subject_to(opti.bounded(-SENSOR_TORQUE_BOUND, wrench[3:], SENSOR_TORQUE_BOUND))
             opti.subject_to(opti.bounded(-usable["horn_torque"], torque, usable["horn_torque"]))
             opti.subject_to(
                 opti.bounded(-usable["platform_force"], pforce, usable["platform_force"])

@@ -141,9 +141,11 @@ def hand_over_scenes(
     offset = float((points[0] - centre) @ across)
     centre_xy = (float(centre[0]), float(centre[1]))
 
-    def scene(grasp_yaw: float, line_offset: float, direction: np.ndarray, lift: float) -> Scene:
+    def scene(grasp_yaw: float, line_offset: float, lift: float) -> Scene:
+        # where make_scene puts the grasp centre: on the line, line_offset across it
+        across_line = np.array([-np.sin(grasp_yaw), np.cos(grasp_yaw), 0.0])
         on_line = np.array([*centre_xy, options.support_height + line_height])
-        tcp = GRIPPER_DOWN.T @ (on_line + line_offset * direction - base)
+        tcp = GRIPPER_DOWN.T @ (on_line + line_offset * across_line - base)
         return make_scene(
             item,
             **{**scene_keywords(robot, options), "tcp_in_gripper": tcp},
@@ -157,6 +159,6 @@ def hand_over_scenes(
             segments=(Segment("translate", options.lift_time, displacement=(0.0, 0.0, lift)),),
         )
 
-    put_down = scene(float(np.arctan2(line[1], line[0])), offset, across, lowered)
-    regrasp = scene(0.0, 0.0, np.array([0.0, 1.0, 0.0]), options.lift)
+    put_down = scene(float(np.arctan2(line[1], line[0])), offset, lowered)
+    regrasp = scene(0.0, 0.0, options.lift)
     return put_down, regrasp
