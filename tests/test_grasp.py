@@ -196,6 +196,25 @@ def test_a_marginal_grasp_is_explained_by_the_elastic_problem(paper_robot):
     assert "over by" in str(err)
 
 
+def test_a_line_outside_the_friction_cones_is_refused_for_friction(paper_robot):
+    """The medium shrimp (an ellipsoid, 65 x 45 mm) turned 45 degrees off its narrow grasp:
+    the line along x meets its surface where the normal is tilted beyond the cone."""
+    item = load_item("shrimp_medium")
+    options = GraspOptions(item_yaw=np.radians(45.0))
+    with pytest.raises(PlanningError) as info:
+        plan_grasp(paper_robot, item, options)
+    err = info.value
+    # The ellipse x^2/a^2 + y^2/b^2 = 1, met by the line through its centre at 45 degrees to
+    # its axes: there the normal is along (cos/a^2, sin/b^2).
+    a, b = 0.5 * item.dimensions[0], 0.5 * item.dimensions[1]
+    normal = np.array([1.0 / a**2, 1.0 / b**2])
+    tilt = np.arccos(normal @ np.array([1.0, 1.0]) / np.sqrt(2.0) / np.linalg.norm(normal))
+    assert err.limit == "friction cone"
+    assert err.needed == pytest.approx(tilt, abs=1e-9)
+    assert err.allowed == pytest.approx(np.arctan(item.friction / options.friction_margin))
+    assert "slips" in str(err) and err.status is None  # refused before any solve
+
+
 def test_looser_margin_makes_the_marginal_grasp_feasible(paper_robot):
     plan = plan_grasp(paper_robot, load_item("raw_scallop"), GraspOptions(friction_margin=1.3))
     assert check_plan(plan) == []

@@ -99,6 +99,23 @@ def test_a_plan_without_squeeze_drops_the_item(paper_robot, grape):
     assert any("dropped" in reason for reason in result.reasons)
 
 
+@pytest.mark.parametrize(("counts_over", "passes"), [(0.25, True), (0.75, False)])
+def test_the_sensor_check_allows_half_a_count_beyond_a_limit(
+    paper_robot, grape, counts_over, passes
+):
+    """Move the plan's torque limit to just under the grape's simulated peak: a peak a quarter
+    of a 10-bit count over the limit passes, three quarters fails, naming the sensor."""
+    plan, result = grape
+    peak = float(np.max(result.peak_wrench[:, 3:]))
+    count = 2.0 / 2**10  # of the full range, -limit to +limit, relative to the limit
+    limits = dict(plan.limits, sensor_torque=peak / (1.0 + counts_over * count))
+    tight = verify_plan(paper_robot, dataclasses.replace(plan, limits=limits))
+    assert tight.passed is passes, tight.reasons
+    assert tight.wrench_allowed[1] == pytest.approx(limits["sensor_torque"] * (1.0 + count / 2))
+    if not passes:
+        assert any("sensor wrench" in reason for reason in tight.reasons)
+
+
 def test_verify_command_line(grape, tmp_path):
     plan, _ = grape
     path = plan.save(tmp_path / "grape.json")

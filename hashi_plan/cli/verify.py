@@ -31,6 +31,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         metavar="DEG",
         help="final orientation error allowed [deg] (default 20 for a flip, else 10)",
     )
+    verify.add_argument(
+        "--sensor-tolerance",
+        type=float,
+        default=0.5,
+        metavar="COUNTS",
+        help="filtered F/T reading allowed beyond a limit, in counts of the 10-bit sensor "
+        "(default 0.5: the least excess the sensor resolves)",
+    )
     add_profile_option(verify)
     verify.set_defaults(func=_run)
 
@@ -54,9 +62,11 @@ def _run(args: argparse.Namespace) -> int:
         orientation_tolerance=(
             None if args.orientation_tolerance is None else np.radians(args.orientation_tolerance)
         ),
+        sensor_tolerance=args.sensor_tolerance,
     )
     result = verify_plan(load_robot(args.profile), plan, options)
     force, torque = result.wrench_limits
+    force_allowed, torque_allowed = result.wrench_allowed
     print(
         f"{args.plan}: {'PASS' if result.passed else 'FAIL'} ({plan.item.get('name')}, "
         f"{plan.t[-1]:.2f} s simulated open-loop in MuJoCo)"
@@ -69,8 +79,9 @@ def _run(args: argparse.Namespace) -> int:
     for k in (0, 1):
         peak = result.peak_wrench[k]
         print(
-            f"  stick {k} peak sensor force {peak[:3].max():.3f} N (limit {force:g}), torque "
-            f"{peak[3:].max() * 1e3:.1f} mN m (limit {torque * 1e3:g})"
+            f"  stick {k} peak sensor force {peak[:3].max():.3f} N (limit {force:g}, "
+            f"allowed {force_allowed:.3f}), torque {peak[3:].max() * 1e3:.3f} mN m "
+            f"(limit {torque * 1e3:g}, allowed {torque_allowed * 1e3:.2f})"
         )
     for reason in result.reasons:
         print(f"  failed: {reason}")

@@ -1,8 +1,9 @@
 """Solve the grasp problem and turn the solution into a :class:`~hashi_plan.plan.Plan`.
 
-``plan_grasp`` is the thin wrapper a user calls. Before solving it checks the necessary
-condition that decides most infeasible grasps in closed form: the squeeze friction needs
-against the squeeze the sensor torque, sensor force and damage limits allow. After solving it
+``plan_grasp`` is the thin wrapper a user calls. Before solving it checks two necessary
+conditions that decide most infeasible grasps in closed form: that a squeeze along the grasp
+line lies in the friction cones, and the squeeze friction needs against the squeeze the sensor
+torque, sensor force and damage limits allow. After solving it
 re-checks the plan with :func:`hashi_plan.plan.check.check_plan`; a plan that violates a limit is
 never returned.
 """
@@ -57,6 +58,7 @@ def plan_grasp(
     """
     options = options or GraspOptions()
     problem = build_grasp(robot, item, options, scene=scene, end_load=end_load)
+    check_line_in_cones(problem.scene, options)
     check_squeeze_budget(robot, problem.scene, options)
     return solve_grasp(robot, problem, warm_start=warm_start)
 
@@ -245,7 +247,7 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
     try:
         solution = elastic.opti.solve()
     except RuntimeError:
-        return PlanningError(
+        return _off_normal_squeeze(problem, head, status) or PlanningError(
             head + "; even with every limit relaxed no motion was found", status=status
         )
     slack = {name: float(solution.value(var)) for name, var in elastic.slack.items()}
@@ -272,6 +274,85 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
         limit=name,
         needed=limits[name] + slack[name],
         allowed=limits[name],
+        status=status,
+    )
+
+
+def _line_tilts(scene: Scene) -> tuple[list[float], tuple[float, float], bool]:
+    """Each contact's angle between its normal and the push along the grasp line [rad], its
+    share of the weight by the lever rule [N], and whether both normals are horizontal."""
+    p0, p1 = (c.point for c in scene.contacts)
+    span = float(np.linalg.norm(p1 - p0))
+    line = (p1 - p0) / span
+    along = float((scene.com_in_gripper - p0) @ line)
+    weight = scene.item.mass * float(np.linalg.norm(GRAVITY))
+    angles = [
+        float(np.arccos(np.clip(contact.normal @ push, -1.0, 1.0)))
+        for contact, push in zip(scene.contacts, (line, -line), strict=True)
+    ]
+    level = all(abs(contact.normal @ GRAVITY) < 1e-9 for contact in scene.contacts)
+    return angles, (weight * (span - along) / span, weight * along / span), level
+
+
+def check_line_in_cones(scene: Scene, options: GraspOptions) -> None:
+    """Refuse in closed form a grasp line that leaves a contact's friction cone.
+
+    Once lifted, the base moves straight up, so the horizontal forces on the item cancel; with
+    both normals horizontal (an upright item, a horizontal line) the socks' torsion has no
+    vertical moment, so those forces lie along the line through the contacts. A squeeze along
+    it meets contact ``i``'s normal at ``alpha_i`` and its tangential part is at least
+    ``a sin alpha_i``, within the smooth cone ``(mu / s) a cos alpha_i`` (which holds the
+    planner's pyramid) only if ``tan alpha_i < mu / s``.
+
+    Raises:
+        PlanningError: ``limit="friction cone"``, ``needed`` the larger angle [rad],
+            ``allowed`` the cone's half angle [rad].
+    """
+    angles, _, level = _line_tilts(scene)
+    cone = float(np.arctan(scene.item.friction / options.friction_margin))
+    stick = int(np.argmax(angles))
+    if level and angles[stick] >= cone:
+        raise PlanningError(
+            f"no grasp of {scene.item.name} on this line: it meets the surface "
+            f"{np.degrees(angles[stick]):.1f} deg off the normal at stick {stick}'s contact, "
+            f"outside the friction cone ({np.degrees(cone):.1f} deg: friction "
+            f"{scene.item.friction:g} with margin {options.friction_margin:g}), so a squeeze "
+            "along it slips",
+            limit="friction cone",
+            needed=angles[stick],
+            allowed=cone,
+        )
+
+
+def _off_normal_squeeze(problem: GraspProblem, head: str, status: str) -> PlanningError | None:
+    """The squeeze friction needs on a line off the normals (inside the cones), to explain a
+    grasp that no relaxation of the elastic problem's limits (not friction) rescues.
+
+    As in :func:`check_line_in_cones`, the squeeze ``a`` lies along the line; with contact
+    ``i``'s share ``b_i`` of the weight its tangential part is ``sqrt(a^2 sin^2 alpha_i +
+    b_i^2)``, inside the cone only if ``a >= b_i / sqrt((mu/s)^2 cos^2 alpha_i - sin^2
+    alpha_i)`` (the shares by the lever rule, neglecting the socks' torsion).
+
+    Returns:
+        The error (``limit="friction cone"``, ``needed`` that squeeze [N]), or ``None`` if the
+        line lies within a degree of both normals or the normals are not horizontal.
+    """
+    options = problem.options
+    angles, shares, level = _line_tilts(problem.scene)
+    mu = problem.scene.item.friction / options.friction_margin
+    if not level or max(angles) < np.radians(1.0):
+        return None
+    needed = max(
+        share / np.sqrt((mu * np.cos(alpha)) ** 2 - np.sin(alpha) ** 2)
+        for share, alpha in zip(shares, angles, strict=True)
+    )
+    return PlanningError(
+        f"{head}; even with every limit relaxed no motion was found: the grasp line meets the "
+        f"surface up to {np.degrees(max(angles)):.1f} deg off its normals, so friction (a cone "
+        f"of {np.degrees(np.arctan(mu)):.1f} deg) holds the weight in the air only with at "
+        f"least {needed:.3g} N squeeze",
+        limit="friction cone",
+        needed=needed,
         status=status,
     )
 

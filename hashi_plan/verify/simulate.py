@@ -15,10 +15,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.errors import InputError
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.configuration import actuated_configuration, close_loops, joint_index
 from hashi_plan.robot.model import Robot
 from hashi_plan.verify.scene import ServoModel, VerificationScene
+
+#: Counts of the F/T sensor's converter over its full range, -limit to +limit per axis (10-bit;
+#: hardware-facts.md): one count is 48.8 mN of force and 0.244 mN m of torque.
+SENSOR_COUNTS = 2**10
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,10 @@ class VerifyOptions:
             for a flip, else 10 degrees.
         sensor_filter: window of the moving average applied to the simulated F/T readings before
             the limit check [s] (the contact solver's single-step spikes are not loads).
+        sensor_tolerance: how far a filtered reading may lie beyond a sensor limit and pass
+            [counts of the sensor's resolution, :data:`SENSOR_COUNTS` over the full range]. The
+            default, half a count, is the least excess the real sensor resolves: a plan that
+            rides a limit exactly reads a few uN m either side of it in the simulation.
         servo: the simulated servos and mechanism.
     """
 
@@ -46,6 +55,7 @@ class VerifyOptions:
     position_tolerance: float | None = None
     orientation_tolerance: float | None = None
     sensor_filter: float = 0.01
+    sensor_tolerance: float = 0.5
     servo: ServoModel = field(default_factory=ServoModel)
 
 
@@ -59,7 +69,9 @@ class Verification:
         position_error: final item position error [m].
         orientation_error: final item orientation error [rad].
         peak_wrench: per stick, the largest filtered |reading| per axis (force [N], torque [N m]).
-        wrench_limits: (force, torque) limits per axis.
+        wrench_limits: (force, torque) limits per axis [N, N m].
+        wrench_allowed: (force, torque) per axis the verdict allows: the limits plus
+            ``sensor_tolerance`` counts [N, N m].
         reasons: why it failed (empty when it passed).
         times: simulated times of the records [s]; item_positions: item positions then [m];
         wrenches: filtered sensor readings, ``(2, T, 6)``.
@@ -72,6 +84,7 @@ class Verification:
     orientation_error: float
     peak_wrench: NDArray[np.float64]
     wrench_limits: tuple[float, float]
+    wrench_allowed: tuple[float, float]
     reasons: tuple[str, ...]
     times: NDArray[np.float64]
     item_positions: NDArray[np.float64]
@@ -111,6 +124,10 @@ def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) 
     from hashi_plan.execute.stream import build_stream
 
     options = options or VerifyOptions()
+    if not (np.isfinite(options.sensor_tolerance) and options.sensor_tolerance >= 0.0):
+        raise InputError(
+            f"sensor_tolerance {options.sensor_tolerance!r} counts: must be finite and >= 0"
+        )
     flip = plan.kind == "flip"
     if options.position_tolerance is None:
         options = dataclasses.replace(options, position_tolerance=0.010 if flip else 0.005)
@@ -155,6 +172,9 @@ def _judge(plan, options, times, positions, readings, final_quaternion) -> Verif
     active = times >= 0
     peak = np.max(np.abs(wrenches[:, active, :]), axis=1)
     limits = (plan.limits["sensor_force"], plan.limits["sensor_torque"])
+    allowed = tuple(
+        limit * (1.0 + 2.0 * options.sensor_tolerance / SENSOR_COUNTS) for limit in limits
+    )
     reasons = []
     if dropped:
         first = float(times[np.argmax((distance > options.drop_distance) & (times >= 0))])
@@ -173,10 +193,12 @@ def _judge(plan, options, times, positions, readings, final_quaternion) -> Verif
             f"(tolerance {np.degrees(options.orientation_tolerance):g} deg)"
         )
     for k in (0, 1):
-        if np.any(peak[k, :3] > limits[0]) or np.any(peak[k, 3:] > limits[1]):
+        if np.any(peak[k, :3] > allowed[0]) or np.any(peak[k, 3:] > allowed[1]):
             reasons.append(
-                f"stick {k} sensor wrench {np.round(peak[k], 4).tolist()} beyond "
-                f"+-{limits[0]:g} N / +-{limits[1]:g} N m"
+                f"stick {k} sensor wrench {np.round(peak[k], 5).tolist()} beyond "
+                f"+-{limits[0]:g} N / +-{limits[1]:g} N m by more than "
+                f"{options.sensor_tolerance:g} counts of the sensor (allowed {allowed[0]:.5g} N / "
+                f"{allowed[1]:.5g} N m)"
             )
     return Verification(
         passed=not reasons,
@@ -185,6 +207,7 @@ def _judge(plan, options, times, positions, readings, final_quaternion) -> Verif
         orientation_error=orientation_error,
         peak_wrench=peak,
         wrench_limits=limits,
+        wrench_allowed=allowed,
         reasons=tuple(reasons),
         times=times,
         item_positions=positions,
