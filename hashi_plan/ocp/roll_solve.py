@@ -149,8 +149,12 @@ def reachable_angle(
 #: primal one at 4e-8, metres of slip per knot and newtons) while the barrier parameter waits
 #: for it. The grape's 30 degree roll about y took 17 iterations to these tolerances and
 #: failed after 71 at IPOPT's (1e-8, and 1e-10 on the rows), with the same objective to seven
-#: digits.
-ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7}
+#: digits. FATROP's barrier is monotone; started at mu = 1e-3, not 0.1 (the planner's initial
+#: guess is the grasp, well inside the rows), a stroke takes 1-5 fewer iterations: the
+#: broccoli's 90 degrees about z 7, not 11, the cooked scallop's 8, not 11, the grape's and
+#: broccoli's 30 degrees about y 14 and 16, not 16 and 21, with the same reach (the grape's 57
+#: degrees about z and 62 about y with FATROP).
+ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7, "mu_init": 1e-3}
 #: IPOPT's options for the roll over :data:`~hashi_plan.ocp.nlp.IPOPT_OPTIONS`. The adaptive
 #: barrier update (its quality-function oracle) takes the strokes near their reach in half
 #: the iterations of the monotone one, which spends tens of iterations at mu = 0.1 with the
