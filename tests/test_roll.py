@@ -269,6 +269,32 @@ def _staged_point(compact):
     return states, rates
 
 
+def test_the_socks_torsion_loads_the_sensors_the_roll_bounds(paper_robot):
+    """The torsion a sock applies to the item about its normal reaches the sensor as a pure
+    couple: at the initial guess, setting one contact's torsion to tau leaves the predicted
+    sensor force unchanged and moves the torque by tau along the normal, in the sensor frame
+    (|delta| = |tau|). (The roll once passed no torsion, and a plan 1.7 uN m over the torque
+    limit came back from the solver.)"""
+    from hashi_plan.ocp.roll import build_roll
+    from hashi_plan.ocp.solve import plan_grasp
+
+    item = load_item("grape")
+    grasp = plan_grasp(paper_robot, item)
+    problem = build_roll(paper_robot, item, grasp, np.radians(20.0), "z")
+    opti, k = problem.opti, 5
+    for i in (0, 1):
+        torsion = problem.torsion[k][i]  # tau / mu_t [N]
+        wrench = [
+            np.asarray(
+                opti.debug.value(problem.wrench[k][i], [*opti.initial(), torsion == t])
+            ).ravel()
+            for t in (0.0, 0.2)
+        ]
+        delta = wrench[1] - wrench[0]
+        np.testing.assert_allclose(delta[:3], 0.0, atol=1e-15)
+        assert np.linalg.norm(delta[3:]) == pytest.approx(0.2 * item.torsional_friction, rel=1e-12)
+
+
 @pytest.mark.parametrize(("name", "axis"), [("grape", "y"), ("cooked_scallop", "z")])
 def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
     """FATROP's staged layout (states, rates as controls, gap rows) against the compact one:

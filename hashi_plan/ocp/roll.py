@@ -118,7 +118,9 @@ class RollProblem:
     """The built roll NLP and handles to its variables (one entry per knot; ``theta`` holds
     the prescribed turn [rad] at each knot, ``angle`` the whole turn; ``torsion`` each
     contact's torsion over the item's torsional friction length, ``tau / mu_t`` [N];
-    ``variables`` the layout they are views of)."""
+    ``variables`` the layout they are views of; ``wrench`` each stick's predicted sensor
+    wrench, force [N] and torque [N m] in the sensor frame, the expressions the sensor limits
+    bound)."""
 
     opti: ca.Opti
     times: np.ndarray
@@ -133,6 +135,7 @@ class RollProblem:
     angle: float
     torsion: list
     variables: RollVariables
+    wrench: list
 
 
 def held_state(robot: Robot, grasp: Plan) -> dict:
@@ -250,7 +253,8 @@ def build_roll(
         for i in (0, 1):
             geometry = contact(knot, k, i)
             x = knot.x[3 * i : 3 * i + 3]
-            out = fns[i](x, rates[3 * i : 3 * i + 3], knot.force[i], 0, geometry[1], gravity)
+            tau = patch * knot.torsion[i]  # the sock's torsion loads the sensor and servos too
+            out = fns[i](x, rates[3 * i : 3 * i + 3], knot.force[i], tau, geometry[1], gravity)
             model.append((geometry, out))
         models.append(model)
 
@@ -402,6 +406,7 @@ def build_roll(
         final,
         [kn.torsion for kn in knots],
         layout,
+        [tuple(out[3] for _, out in model) for model in models],
     )
 
 
