@@ -3,9 +3,8 @@
 ``plan_grasp`` is the thin wrapper a user calls. Before solving it checks two necessary
 conditions that decide most infeasible grasps in closed form: that a squeeze along the grasp
 line lies in the friction cones, and the squeeze friction needs against the squeeze the sensor
-torque, sensor force and damage limits allow. After solving it
-re-checks the plan with :func:`hashi_plan.plan.check.check_plan`; a plan that violates a limit is
-never returned.
+torque, sensor force and damage limits allow. After solving it re-checks the plan with
+:func:`hashi_plan.plan.check.check_plan`; a plan that violates a limit is never returned.
 """
 
 from __future__ import annotations
@@ -290,7 +289,8 @@ def _line_tilts(scene: Scene) -> tuple[list[float], tuple[float, float], bool]:
         float(np.arccos(np.clip(contact.normal @ push, -1.0, 1.0)))
         for contact, push in zip(scene.contacts, (line, -line), strict=True)
     ]
-    level = all(abs(contact.normal @ GRAVITY) < 1e-9 for contact in scene.contacts)
+    down = scene.base(0.0).rotation.T @ GRAVITY / np.linalg.norm(GRAVITY)  # gripper frame
+    level = all(abs(contact.normal @ down) < 1e-9 for contact in scene.contacts)
     return angles, (weight * (span - along) / span, weight * along / span), level
 
 
