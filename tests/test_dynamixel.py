@@ -144,8 +144,14 @@ def test_ctrl_c_stops_the_stream_between_samples(paper_robot, stream, layout, on
 
 @pytest.mark.parametrize("method", ["endstop", "current"])
 def test_homing_finds_travel_zero_from_an_unhomed_start(paper_robot, stream, layout, method):
+    # By the switch the found point is off by the slow approach's speed times the host's poll
+    # latency. The emulator runs in wall-clock time, and on a loaded 2-core CI host beside
+    # another test worker a poll took 70-85 ms (21-25 ticks at the default drive's eighth), so
+    # the switch is approached at a fifth of the default drive and backs off a quarter of the
+    # default: 0.14 mm/s at the end, within 0.02 mm at latencies up to 140 ms.
+    slow = {"pwm": 60, "backoff": 0.25e-3, "timeout": 30.0} if method == "endstop" else {}
     with XC330Emulator(layout) as emulator:
-        homing = HomingOptions(method=method, endstop_port=emulator.endstop_port)
+        homing = HomingOptions(method=method, endstop_port=emulator.endstop_port, **slow)
         axes = [emulator.servos[i] for i in emulator.linear]
         assert all(a.get("present_position") < 4096 and not a.switch_closed for a in axes)
         options = dataclasses.replace(FAST, homing=homing)
