@@ -222,6 +222,18 @@ def grasp_centre_in_gripper(robot: Robot) -> np.ndarray:
     return np.array([0.0, 0.0, g.pivot_height + 0.012 + g.stick_length])
 
 
+def check_grasp_options(options: GraspOptions) -> None:
+    """Refuse a solver or friction margin the grasp problem cannot take.
+
+    Raises:
+        PlanningError: naming the value and the valid choices or bound.
+    """
+    if options.solver not in SOLVERS:
+        raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
+    if options.friction_margin < 1.0:
+        raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
+
+
 def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     """The grasp scene for ``item`` under ``options``."""
     tcp = grasp_centre_in_gripper(robot)
@@ -326,10 +338,7 @@ def build_grasp(
         PlanningError: the grasp poses are out of reach, or the options are invalid.
     """
     options = options or GraspOptions()
-    if options.solver not in SOLVERS:
-        raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
-    if options.friction_margin < 1.0:
-        raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
+    check_grasp_options(options)
     if scene is None:
         scene = build_scene(robot, item, options)
     guess = initial_guess(robot, scene)

@@ -28,6 +28,8 @@ from hashi_plan.ocp.grasp import (
     GraspOptions,
     GraspProblem,
     build_grasp,
+    build_scene,
+    check_grasp_options,
     usable_limits,
 )
 from hashi_plan.ocp.nlp import solver_status
@@ -56,9 +58,13 @@ def plan_grasp(
             by how much), or the solver failed (with its status).
     """
     options = options or GraspOptions()
+    check_grasp_options(options)
+    if scene is None:
+        scene = build_scene(robot, item, options)
+    # the closed-form refusals need the scene only, not the NLP (seconds to build)
+    check_line_in_cones(scene, options)
+    check_squeeze_budget(robot, scene, options)
     problem = build_grasp(robot, item, options, scene=scene, end_load=end_load)
-    check_line_in_cones(problem.scene, options)
-    check_squeeze_budget(robot, problem.scene, options)
     return solve_grasp(robot, problem, warm_start=warm_start)
 
 
