@@ -90,6 +90,34 @@ def test_each_fault_stops_the_stream_at_its_sample(
     assert all(torque[i] == 0 for i in stream.ids if i != servo or fault != "silent")
 
 
+def test_a_lost_status_packet_is_repeated_not_a_fault(paper_robot, stream, layout):
+    """A lost ping answer and a lost read-back answer mid-stream: with the default retries the
+    run completes and counts them; with none, the first loss (the first packet) stops set-up.
+    (The count is a lower bound: a host under load can lose a packet of its own.)"""
+    at = 30
+    with XC330Emulator(layout, homed=True) as emulator:
+        emulator.inject(1, "lose")  # the answer to the first ping
+        emulator.inject(3, "lose", after_sync_writes=at)
+        report = execute_stream(paper_robot, stream, emulator.port, FAST)
+        lost = {i for i, servo in emulator.servos.items() if "lose" in servo.faults}
+    assert FAST.retries > 0 and not lost
+    assert report.completed and report.fault is None and report.sent == len(stream.t)
+    assert report.repeated >= 2
+    no_retries = dataclasses.replace(FAST, retries=0)
+    with (
+        XC330Emulator(layout, homed=True) as emulator,
+        pytest.raises(BusError, match="servo 1 does not answer a ping"),
+    ):
+        emulator.inject(1, "lose")
+        execute_stream(paper_robot, stream, emulator.port, no_retries)
+
+
+def test_bus_retries_must_be_a_whole_number(paper_robot, stream):
+    for bad in (-1, 1.5, True):
+        with pytest.raises(InputError, match="retries must be a whole number"):
+            execute_stream(paper_robot, stream, "/dev/null", dataclasses.replace(FAST, retries=bad))
+
+
 def test_setup_checks_the_bus(paper_robot, stream, layout):
     wrong = dict(layout)
     wrong[5] = "XC330-T181"

@@ -90,6 +90,8 @@ def _run(args: argparse.Namespace) -> int:
         verdict_text = "done" if outcome["completed"] else "FAULT"
         print(f"  {verdict_text} ({time.perf_counter() - start:.1f} s)")
     print(f"  tracking error per servo {outcome['tracking_error']} ticks (ids {list(stream.ids)})")
+    if outcome.get("repeated"):
+        print(f"  {outcome['repeated']} bus transaction(s) repeated after a lost status packet")
     if outcome.get("peak_wrench") is not None:
         peak = np.asarray(outcome["peak_wrench"])
         print(
@@ -158,5 +160,6 @@ def _run_dynamixel(robot, stream, args):
         "fault_sample": report.fault_sample,
         "tracking_error": report.tracking_error.tolist(),
         "peak_wrench": None,
+        "repeated": report.repeated,
     }
     return outcome, {"present": report.present}

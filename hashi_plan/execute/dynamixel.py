@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan.errors import BusError, InputError
+from hashi_plan.execute.bus import Bus
 from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
 from hashi_plan.execute.protocol import ADDRESS, MODELS, OPERATING_MODES, signed
 from hashi_plan.execute.stream import ServoStream
@@ -52,6 +53,8 @@ class DynamixelOptions:
         check_bandwidth: refuse a stream whose cycle does not fit the bus at ``baud``.
         start_tolerance: how close every servo must be to the stream's first goal before
             streaming starts [tick].
+        retries: repetitions of a transaction whose status packet was lost before it counts
+            as a fault (:mod:`hashi_plan.execute.bus`; 0: the first loss stops the run).
         homing: how the linear axes are homed; required (there is no safe default: the
             endstop controller's port, the mechanical stop, or trusting the servos).
     """
@@ -63,6 +66,7 @@ class DynamixelOptions:
     real_time: bool = True
     check_bandwidth: bool = True
     start_tolerance: int = 4
+    retries: int = 2
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,8 @@ class ExecutionReport:
         tracking_error: largest |goal - present| seen per servo [tick].
         ids: servo IDs, column order.
         homing_offsets: homing offset written per linear servo ID [tick] (empty if not homed).
+        repeated: transactions repeated after a lost status packet (a measure of the bus's
+            health: 0 on a clean bus).
     """
 
     completed: bool
@@ -88,6 +94,7 @@ class ExecutionReport:
     tracking_error: NDArray[np.int64]
     ids: tuple[int, ...]
     homing_offsets: dict[int, int] = field(default_factory=dict)
+    repeated: int = 0
 
 
 def bus_rate_limit(baud: int) -> float:
@@ -138,21 +145,20 @@ def execute_stream(
             f"{bus_rate_limit(options.baud):.1f} Hz; raise the baud rate or lower the rate"
         )
     port, sdk = PortHandler(port_name), PacketHandler(2.0)
+    bus = Bus(port, sdk, COMM_SUCCESS, options.retries)
     if not port.openPort() or not port.setBaudRate(options.baud):
         raise BusError(f"cannot open {port_name} at {options.baud} baud")
     interrupt = _InterruptFlag()
     try:
         with interrupt:
-            _setup(robot, port, sdk, COMM_SUCCESS, options.homing.method)
+            _setup(robot, bus, options.homing.method)
             offsets = {}
             if options.homing.method != "none":
                 axes = [robot.servos.servo(stick, "linear") for stick in (0, 1)]
                 try:
-                    offsets = home_linear_axes(
-                        port, sdk, COMM_SUCCESS, axes, options.homing, interrupt.is_set
-                    )
+                    offsets = home_linear_axes(bus, axes, options.homing, interrupt.is_set)
                 except HomingInterrupted:
-                    return _stopped(robot, stream, port, sdk, options, "interrupted while homing")
+                    return _stopped(stream, bus, options, "interrupted while homing")
             writer = GroupSyncWrite(port, sdk, ADDRESS["profile_acceleration"], 12)
             reader = GroupSyncRead(
                 port,
@@ -162,13 +168,9 @@ def execute_stream(
             )
             for servo_id in stream.ids:
                 reader.addParam(servo_id)
-            if not _move_to_start(stream, port, sdk, COMM_SUCCESS, options, interrupt.is_set):
-                return _stopped(
-                    robot, stream, port, sdk, options, "interrupted moving to the start"
-                )
-            report = _stream(
-                stream, port, sdk, writer, reader, options, COMM_SUCCESS, interrupt.is_set, progress
-            )
+            if not _move_to_start(stream, bus, options, interrupt.is_set):
+                return _stopped(stream, bus, options, "interrupted moving to the start")
+            report = _stream(stream, bus, writer, reader, options, interrupt.is_set, progress)
             return dataclasses.replace(report, homing_offsets=offsets)
     finally:
         port.closePort()
@@ -195,10 +197,10 @@ class _InterruptFlag:
             signal.signal(signal.SIGINT, self._previous)
 
 
-def _stopped(robot, stream, port, sdk, options, fault: str) -> ExecutionReport:
+def _stopped(stream, bus: Bus, options, fault: str) -> ExecutionReport:
     if options.on_fault == "release":
         for servo_id in stream.ids:
-            sdk.write1ByteTxRx(port, servo_id, ADDRESS["torque_enable"], 0)
+            bus.try_write(servo_id, 1, ADDRESS["torque_enable"], 0)
     return ExecutionReport(
         completed=False,
         fault=fault,
@@ -207,18 +209,15 @@ def _stopped(robot, stream, port, sdk, options, fault: str) -> ExecutionReport:
         present=np.zeros((0, len(stream.ids)), dtype=np.int64),
         tracking_error=np.zeros(len(stream.ids), dtype=np.int64),
         ids=stream.ids,
+        repeated=bus.repeated,
     )
 
 
-def _setup(robot: Robot, port, sdk, ok: int, homing: str) -> None:
+def _setup(robot: Robot, bus: Bus, homing: str) -> None:
     for stick in (0, 1):
         for role in ROLES:
             servo = robot.servos.servo(stick, role)
-            number, result, error = sdk.ping(port, servo.id)
-            if result != ok or error:
-                raise BusError(
-                    f"servo {servo.id} ({servo.model}) does not answer: {sdk.getTxRxResult(result)}"
-                )
+            number = bus.ping(servo.id)
             expected = MODELS.get(servo.model, (None,))[0]
             if number != expected:
                 raise BusError(
@@ -226,45 +225,29 @@ def _setup(robot: Robot, port, sdk, ok: int, homing: str) -> None:
                 )
             if role == "linear" and homing != "none":
                 continue  # homing sets its modes and offset
-            steps = [
-                (1, ADDRESS["torque_enable"], 0),
-                (1, ADDRESS["operating_mode"], OPERATING_MODES[servo.mode]),
-            ]
-            steps.append((1, ADDRESS["torque_enable"], 1))
-            for size, address, value in steps:
-                write = sdk.write1ByteTxRx if size == 1 else sdk.write4ByteTxRx
-                result, error = write(port, servo.id, address, value)
-                if result != ok or error:
-                    raise BusError(
-                        f"servo {servo.id}: write of {value} at address {address} "
-                        f"refused ({sdk.getTxRxResult(result)}, error {error})"
-                    )
+            bus.write(servo.id, 1, ADDRESS["torque_enable"], 0)
+            bus.write(servo.id, 1, ADDRESS["operating_mode"], OPERATING_MODES[servo.mode])
+            bus.write(servo.id, 1, ADDRESS["torque_enable"], 1)
 
 
-def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float = 5.0) -> bool:
+def _move_to_start(stream, bus: Bus, options, interrupted, timeout: float = 5.0) -> bool:
     """Drive every servo to the stream's first goal at its rated speed and wait for it;
     ``False`` if interrupted (the servos then hold where they are)."""
+    doing = "commanding the start pose"
     for j, servo_id in enumerate(stream.ids):
-        for address, value in (
-            (ADDRESS["profile_velocity"], 0),
-            (ADDRESS["goal_position"], int(stream.goal[0, j])),
-        ):  # 0: no speed profile
-            result, error = sdk.write4ByteTxRx(port, servo_id, address, value)
-            if result != ok or error:
-                raise BusError(
-                    f"servo {servo_id}: cannot command the start pose "
-                    f"({sdk.getTxRxResult(result)}, error {error})"
-                )
+        bus.write(servo_id, 4, ADDRESS["profile_velocity"], 0, doing)  # 0: no speed profile
+        bus.write(servo_id, 4, ADDRESS["goal_position"], int(stream.goal[0, j]), doing)
     deadline = time.monotonic() + timeout
     while True:
         present = [
-            signed(sdk.read4ByteTxRx(port, i, ADDRESS["present_position"])[0]) for i in stream.ids
+            signed(bus.read(i, 4, ADDRESS["present_position"], "moving to the start"))
+            for i in stream.ids
         ]
         if np.all(np.abs(np.array(present) - stream.goal[0]) <= options.start_tolerance):
             return True
         if interrupted():
             for servo_id, now in zip(stream.ids, present, strict=True):
-                sdk.write4ByteTxRx(port, servo_id, ADDRESS["goal_position"], now & 0xFFFFFFFF)
+                bus.try_write(servo_id, 4, ADDRESS["goal_position"], now)
             return False
         if time.monotonic() > deadline:
             raise BusError(
@@ -274,9 +257,7 @@ def _move_to_start(stream, port, sdk, ok, options, interrupted, timeout: float =
         time.sleep(0.01)
 
 
-def _stream(
-    stream, port, sdk, writer, reader, options, ok, interrupted, progress
-) -> ExecutionReport:
+def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) -> ExecutionReport:
     ids = stream.ids
     present_log, worst = [], np.zeros(len(ids), dtype=np.int64)
     fault, fault_sample, sent = None, None, 0
@@ -300,15 +281,16 @@ def _stream(
                 )
             )
             writer.addParam(servo_id, list(data))
-        result = writer.txPacket()
-        if result != ok:
-            fault, fault_sample = f"sync write failed: {sdk.getTxRxResult(result)}", k
+        result = writer.txPacket()  # no status packet to lose: not repeated
+        if result != bus.ok:
+            fault, fault_sample = f"sync write failed: {bus.describe(result)}", k
             break
         sent += 1
-        result = reader.txRxPacket()
-        if result != ok:
+        result = bus.sync_read(reader)
+        if result != bus.ok:
             fault, fault_sample = (
-                f"no valid answer to the read-back: {sdk.getTxRxResult(result)}",
+                f"no valid answer to the read-back after {bus.retries + 1} tries: "
+                f"{bus.describe(result)}",
                 k,
             )
             break
@@ -341,7 +323,7 @@ def _stream(
             progress(k + 1, len(stream.t))
     if fault and options.on_fault == "release":
         for servo_id in ids:
-            sdk.write1ByteTxRx(port, servo_id, ADDRESS["torque_enable"], 0)
+            bus.try_write(servo_id, 1, ADDRESS["torque_enable"], 0)
     return ExecutionReport(
         completed=fault is None,
         fault=fault,
@@ -350,4 +332,5 @@ def _stream(
         present=np.array(present_log, dtype=np.int64).reshape(-1, len(ids)),
         tracking_error=worst,
         ids=ids,
+        repeated=bus.repeated,
     )

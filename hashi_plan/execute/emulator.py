@@ -8,8 +8,9 @@ instructions PING, READ, WRITE, SYNC READ and SYNC WRITE, status packets with er
 a control table with the XC330 addresses the project uses. The goal position is approached at
 the profile velocity (or the rated no-load speed when it is 0), first order in time.
 
-Faults to inject (:meth:`inject`): ``"silent"`` (a servo stops answering), ``"crc"`` (its
-answers carry a wrong CRC), ``"hardware"`` (hardware error status and the alert bit are set),
+Faults to inject (:meth:`inject`): ``"silent"`` (a servo stops answering), ``"lose"`` (its
+next status packet is lost, once, as noise on a real bus loses one), ``"crc"`` (its answers
+carry a wrong CRC), ``"hardware"`` (hardware error status and the alert bit are set),
 ``"stall"`` (the horn stops moving, so tracking error grows).
 
 The leadscrew axes (T181) power up unhomed, as the real ones do: their encoders read within one
@@ -59,7 +60,7 @@ from hashi_plan.execute.protocol import (
     word,
 )
 
-FAULTS = ("silent", "crc", "hardware", "stall")
+FAULTS = ("silent", "lose", "crc", "hardware", "stall")
 FREE_CURRENT = 0.05  # [A] moving unloaded: an assumption (standby is 17 mA)
 
 
@@ -278,6 +279,9 @@ class XC330Emulator:
 
     def _status(self, servo: EmulatedServo, error: int, data: bytes = b"") -> list[bytes]:
         if "silent" in servo.faults:
+            return []
+        if "lose" in servo.faults:
+            servo.faults.discard("lose")
             return []
         reply = bytearray(packet(servo.id, STATUS, bytes([error | servo.error_byte()]) + data))
         if "crc" in servo.faults:

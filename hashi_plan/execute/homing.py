@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass
 
 from hashi_plan.errors import BusError, InputError
+from hashi_plan.execute.bus import Bus
 from hashi_plan.execute.protocol import ADDRESS, OPERATING_MODES, PWM_LIMIT, signed
 from hashi_plan.robot.servos import Servo
 
@@ -109,12 +110,12 @@ class EndstopReader:
         self._serial.close()
 
 
-def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptions, interrupted):
+def home_linear_axes(bus: Bus, axes: list[Servo], options: HomingOptions, interrupted):
     """Home ``axes`` (the linear servos, stick order) together; return their homing offsets
     [tick] by servo ID.
 
     Args:
-        port, sdk, ok: the SDK's port and packet handlers and its ``COMM_SUCCESS``.
+        bus: the servo bus.
         axes: the linear servos, stick 0 first (switch ``i`` belongs to ``axes[i]``).
         options: the method and its settings (not ``"none"``).
         interrupted: a callable that returns ``True`` once Ctrl-C was pressed.
@@ -123,27 +124,30 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
         BusError: a refused write, no endstop answer, or an axis not found within the timeout.
         HomingInterrupted: Ctrl-C; the axes were stopped first.
     """
-    write = _writer(port, sdk, ok)
+
+    def write(servo_id: int, size: int, address: int, value: int) -> None:
+        bus.write(servo_id, size, address, value, "while homing")
+
     reader = None
     if options.method == "endstop":
         reader = EndstopReader(options.endstop_port, options.endstop_baud, len(axes))
     deadline = time.monotonic() + options.timeout
 
     def position(servo: Servo) -> int:
-        return signed(_read(port, sdk, ok, servo.id, 4, ADDRESS["present_position"]))
+        return signed(bus.read(servo.id, 4, ADDRESS["present_position"], "while homing"))
 
     def seek(pwm: int, until) -> dict[int, int]:
         """Drive every axis at ``pwm`` toward travel 0 (negative: away) until ``until(index,
         servo, states)``; stop each as it gets there and return its raw position."""
         for servo in axes:
-            write(servo.id, 2, ADDRESS["goal_pwm"], (-servo.sign * pwm) & 0xFFFF)
+            write(servo.id, 2, ADDRESS["goal_pwm"], -servo.sign * pwm)
         done: dict[int, int] = {}
         while len(done) < len(axes):
             if interrupted():
-                _stop(sdk, port, axes)
+                _stop(bus, axes)
                 raise HomingInterrupted
             if time.monotonic() > deadline:
-                _stop(sdk, port, axes)
+                _stop(bus, axes)
                 missing = [s.id for s in axes if s.id not in done]
                 raise BusError(
                     f"linear servo(s) {missing} did not reach the {_TARGET[options.method]} "
@@ -158,7 +162,7 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
         return done
 
     def at_stop(index, servo, states) -> bool:
-        current = signed(_read(port, sdk, ok, servo.id, 2, ADDRESS["present_current"]), 16)
+        current = signed(bus.read(servo.id, 2, ADDRESS["present_current"], "while homing"), 16)
         return abs(current) >= 1000.0 * options.current_threshold
 
     try:
@@ -181,7 +185,7 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
             )
             found = seek(max(1, options.pwm // 8), lambda i, servo, states: states[i])
     except BusError:
-        _stop(sdk, port, axes)  # a failed read or write must not leave an axis driving
+        _stop(bus, axes)  # a failed read or write must not leave an axis driving
         raise
     finally:
         if reader is not None:
@@ -193,36 +197,15 @@ def home_linear_axes(port, sdk, ok: int, axes: list[Servo], options: HomingOptio
             raw_zero += round(servo.sign * options.hard_stop_beyond_switch * servo.ticks_per_unit)
         offsets[servo.id] = servo.zero - raw_zero
         write(servo.id, 1, ADDRESS["torque_enable"], 0)
-        write(servo.id, 4, ADDRESS["homing_offset"], offsets[servo.id] & 0xFFFFFFFF)
+        write(servo.id, 4, ADDRESS["homing_offset"], offsets[servo.id])
         write(servo.id, 1, ADDRESS["operating_mode"], OPERATING_MODES["extended_position"])
         hold = found[servo.id] + offsets[servo.id]
-        write(servo.id, 4, ADDRESS["goal_position"], hold & 0xFFFFFFFF)
+        write(servo.id, 4, ADDRESS["goal_position"], hold)
         write(servo.id, 1, ADDRESS["torque_enable"], 1)
     return offsets
 
 
-def _writer(port, sdk, ok):
-    def write(servo_id: int, size: int, address: int, value: int) -> None:
-        call = {1: sdk.write1ByteTxRx, 2: sdk.write2ByteTxRx, 4: sdk.write4ByteTxRx}[size]
-        result, error = call(port, servo_id, address, value)
-        if result != ok or error:
-            raise BusError(
-                f"servo {servo_id}: write of {value} at address {address} refused while "
-                f"homing ({sdk.getTxRxResult(result)}, error {error})"
-            )
-
-    return write
-
-
-def _read(port, sdk, ok, servo_id: int, size: int, address: int) -> int:
-    call = {2: sdk.read2ByteTxRx, 4: sdk.read4ByteTxRx}[size]
-    value, result, _ = call(port, servo_id, address)
-    if result != ok:
-        raise BusError(f"servo {servo_id} did not answer while homing: {sdk.getTxRxResult(result)}")
-    return value
-
-
-def _stop(sdk, port, axes: list[Servo]) -> None:
-    """Best effort: no drive on any axis (a servo that does not answer is already lost)."""
+def _stop(bus: Bus, axes: list[Servo]) -> None:
+    """Best effort: no drive on any axis."""
     for servo in axes:
-        sdk.write2ByteTxRx(port, servo.id, ADDRESS["goal_pwm"], 0)
+        bus.try_write(servo.id, 2, ADDRESS["goal_pwm"], 0)
