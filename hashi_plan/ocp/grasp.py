@@ -326,7 +326,7 @@ def build_grasp(
         options: problem options.
         elastic: add one slack per limit family (:data:`SLACK_FAMILIES`) so the problem is
             always feasible; what the slacks take is by how much each limit would have to give.
-            The slacks couple all stages, so elastic problems are for IPOPT.
+            The slacks are copied knot to knot (banded), but elastic problems are for IPOPT.
         scene: the scene to grasp in (item pose, contacts, arm motion), instead of the one
             ``options`` describe; a put-down after a roll stroke grasps where the stroke left
             the item (:mod:`hashi_plan.ocp.strokes`).
@@ -380,13 +380,12 @@ def build_grasp(
         np.column_stack([np.cos(angles), np.sin(angles)]) / np.cos(np.pi / PYRAMID_FACES)
     )
     # Elastic mode (diagnosis): one non-negative slack per limit family, penalised heavily; the
-    # families whose slack stays positive are the limits that make the grasp impossible.
+    # families whose slack stays positive are the limits that make the grasp impossible. Each
+    # knot has its own copy, equal to the previous knot's: one variable shared by every knot
+    # would be a dense column of the constraint Jacobian, and on a put-down scene IPOPT then
+    # took 230 iterations of 190 ms (43 s); the copies keep the problem banded.
     slack = {name: 0.0 for name in SLACK_FAMILIES}
-    if elastic:
-        for name in SLACK_FAMILIES:
-            slack[name] = opti.variable()
-            opti.subject_to(slack[name] >= 0)
-            cost += ELASTIC_WEIGHT[name] * slack[name]
+    relax, copies = dict(slack), []
     n_knots = len(scene.times)
     # At the start nothing touches the item: the support carries its weight.
     resting = -item.mass * GRAVITY
@@ -396,6 +395,15 @@ def build_grasp(
         x = x_next
         xs.append(x)
         last = k == n_knots - 1
+        if elastic:
+            copies.append(opti.variable(len(SLACK_FAMILIES)))
+            relax = dict(zip(SLACK_FAMILIES, ca.vertsplit(copies[-1]), strict=True))
+            if k == 0:
+                opti.subject_to(copies[0] >= 0)
+                slack = relax
+                cost += sum(ELASTIC_WEIGHT[name] * value for name, value in slack.items())
+            else:
+                opti.subject_to(copies[-1] == copies[-2])
         u = None
         if not last:
             # FATROP's structure detection wants each stage's gap-closing rows first, then the
@@ -441,7 +449,7 @@ def build_grasp(
                 shaft = tip - dist * axis - ca.DM(scene.com_in_gripper)
                 reach = side * ca.dot(ca.DM(line), shaft)
                 needed = half_width[stick] + g.stick_radius - dent - bend * _bend_profile(dist, rod)
-                opti.subject_to(reach >= needed - slack["shaft clearance"])
+                opti.subject_to(reach >= needed - relax["shaft clearance"])
             if k == k_pre:
                 opti.subject_to(tip == ca.DM(contact.pre))
             fn = f_local[2]
@@ -457,16 +465,16 @@ def build_grasp(
                 opti.subject_to(fn >= (options.min_squeeze if k >= k_lift else 0.0))
                 opti.subject_to(pyramid @ f_local[:2] <= mu * fn)
                 opti.subject_to(opti.bounded(-mu_t * fn, tn, mu_t * fn))
-                opti.subject_to(fn <= item.damage_force + slack["damage force"])
+                opti.subject_to(fn <= item.damage_force + relax["damage force"])
             elif k > 0:  # knot 0 is fixed whole by the start constraint
                 opti.subject_to(ca.vertcat(f_local, tn) == 0)
             if k > k_touch:
                 # Load limits. Untouched, the stick carries only its rod's weight (70 mN,
                 # 0.2 mN m at the sensor) and nothing loads the servos: these rows could not
                 # bind there, so they are left out.
-                force_limit = SENSOR_FORCE_BOUND + slack["sensor force"]
-                torque_limit = SENSOR_TORQUE_BOUND + slack["sensor torque"]
-                servo_limit = horn_torque + slack["servo torque"]
+                force_limit = SENSOR_FORCE_BOUND + relax["sensor force"]
+                torque_limit = SENSOR_TORQUE_BOUND + relax["sensor torque"]
+                servo_limit = horn_torque + relax["servo torque"]
                 opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
                 opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
                 opti.subject_to(opti.bounded(-servo_limit, torque, servo_limit))

@@ -248,6 +248,10 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
         end_load=problem.end_load,
     )
     plugin, solver = solver_options(elastic.options)
+    # The monotone barrier update, not the adaptive one the grasps are tuned for: with it
+    # the elastic put-down of the cooked scallop's 90 degree stroke took 40 iterations
+    # (2.3 s) where the adaptive took 286 (9.5 s), to the same slacks.
+    solver = {**solver, "mu_strategy": "monotone", "bound_mult_init_method": "constant"}
     elastic.opti.solver("ipopt", plugin, solver)
     try:
         solution = elastic.opti.solve()
