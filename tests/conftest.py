@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 import hashi_plan
+
+# The two xdist workers (and the notebooks' kernels) share two cores, so each gets one BLAS
+# thread. Set here, before the workers start, it reaches them before they load OpenBLAS. With
+# its default two threads, IPOPT's linear algebra in a transport grasp used 3.5 s of CPU for
+# 1.8 s of wall time, the same wall time as one thread: the second thread only competes with
+# the other worker.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
 
 
 @pytest.fixture(scope="session", params=["paper", "as_built"])
