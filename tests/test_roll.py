@@ -170,6 +170,28 @@ def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot, rolls)
     plan_roll(paper_robot, grape, err.allowed, "y", grasp=grasp)
 
 
+def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_robot):
+    """The grape's 60 degrees about z lies near its reach. Unbounded, the optimum swung the item
+    around at 0.5 m/s, 49 mm a knot, and the grape dropped in MuJoCo. The tips' speeds, from
+    the closed-form kinematics of the planned joints (chord over knot spacing, which
+    underestimates the bounded tangent speed by second-order terms only), stay within the
+    bound, and the plan holds."""
+    from hashi_plan.ocp.roll import RollOptions
+
+    bound = RollOptions().max_tip_speed
+    plan = plan_roll(paper_robot, load_item("grape"), np.radians(60.0), "z")
+    assert check_plan(plan) == []
+    rolling = np.flatnonzero([p == "roll" for p in plan.phases])
+    dt = np.diff(plan.t[rolling])
+    fastest = 0.0
+    for index, stick in enumerate(plan.sticks):
+        tips = paper_robot.sticks[index].fk(stick.joints[rolling])
+        fastest = max(fastest, float(np.max(np.linalg.norm(np.diff(tips, axis=0), axis=1) / dt)))
+    assert 0.2 * bound < fastest <= 1.02 * bound
+    result = verify_plan(paper_robot, plan)
+    assert result.passed, result.reasons
+
+
 def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_robot):
     """180 degrees about z is beyond one stroke for the cooked scallop (about 143): several
     strokes, with a put-down and a regrasp between them, in one plan that verifies whole."""

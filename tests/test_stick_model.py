@@ -114,3 +114,19 @@ def test_servo_rates_match_finite_differences(case):
     ahead = _eval(fn, x + h * xdot)[4].ravel()
     back = _eval(fn, x - h * xdot)[4].ravel()
     np.testing.assert_allclose(rate, (ahead - back) / (2 * h), atol=1e-8)
+
+
+def test_tip_velocity_matches_finite_differences(case):
+    """The tip's velocity for a rate of every coordinate, platform included, against central
+    differences of the tip along it."""
+    robot, stick, fn, joints = case
+    rng = np.random.default_rng(8)
+    h = 1e-6
+    for q in joints[:6]:
+        x = tree_coordinates(robot, stick, q)
+        xdot = rng.normal(size=3) * np.array([0.01, 0.3, 0.3])  # [m/s, rad/s, rad/s]
+        velocity = _eval(fn, x, xdot=xdot)[12].ravel()
+        ahead = _eval(fn, x + h * xdot)[0].ravel()
+        back = _eval(fn, x - h * xdot)[0].ravel()
+        np.testing.assert_allclose(velocity, (ahead - back) / (2 * h), atol=1e-9)
+        assert np.linalg.norm(velocity) > 1e-3  # a motion, not a vanishing one

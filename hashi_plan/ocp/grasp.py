@@ -427,7 +427,7 @@ def build_grasp(
             kin = limits[stick]
             f_g = contact.force(f_local)
             rates = ca.DM.zeros(3) if last else u[STICK[stick]]
-            tip, _, _, wrench, theta, margins, rate, torque, pforce, axis, _, _ = fns[stick](
+            tip, _, _, wrench, theta, margins, rate, torque, pforce, axis, *_ = fns[stick](
                 xi, rates, f_g, tn, contact.normal, g_eff
             )
             tips.append(tip)

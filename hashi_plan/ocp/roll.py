@@ -92,6 +92,14 @@ class RollOptions:
         max_strokes: most strokes a turn about z beyond one stroke may take (put down and
             grasped again between strokes); 1 refuses such turns instead.
         max_iterations: solver iteration limit.
+        max_tip_speed: fastest a tip may move in the gripper frame [m/s]. The rows hold at
+            the knots only; between them the servo stream interpolates the joints linearly,
+            which takes a tip off its planned path by about d^2 / (8 rho) for a step d
+            (rho = 0.11 m measured). Unbounded, strokes near their reach carried the item
+            around at 0.5 m/s (49 mm steps, 2.7 mm off the path between knots, ten times the
+            squeeze's dent) and dropped it in MuJoCo; strokes that held moved the tips at
+            26-39 mm/s (the cooked scallop's 90 and 135 degrees). At 0.05 m/s and 0.1 s knots
+            a tip is 28 um off its path at most.
     """
 
     duration: float = 2.0
@@ -111,6 +119,7 @@ class RollOptions:
     solver: str = "ipopt"
     max_iterations: int = 300
     max_strokes: int = 4
+    max_tip_speed: float = 0.05
 
 
 @dataclass
@@ -320,6 +329,7 @@ def build_roll(
                 opti.subject_to(opti.bounded(-speed, stick_rates[3 * i], speed))
                 horn = usable["horn_speed"]
                 opti.subject_to(opti.bounded(-horn, servo_rate, horn))
+                opti.subject_to(ca.sumsqr(out[12]) <= options.max_tip_speed**2)
             if k == 0:
                 continue  # knot 0 is the grasp's last, fixed whole: its rows hold already
             opti.subject_to(tip == tip_cmd)
@@ -455,6 +465,8 @@ def check_roll_options(options: RollOptions) -> None:
         )
     if options.solver not in LAYOUTS:
         raise InputError(f"unknown roll solver {options.solver!r}; valid: {tuple(LAYOUTS)}")
+    if not (np.isfinite(options.max_tip_speed) and options.max_tip_speed > 0):
+        raise InputError(f"max_tip_speed must be positive, got {options.max_tip_speed!r} m/s")
 
 
 def check_roll_request(angle: float) -> None:

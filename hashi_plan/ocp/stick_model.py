@@ -97,6 +97,7 @@ def stick_function(robot: Robot, stick: int) -> ca.Function:
     big_theta = ca.jacobian(theta, x[1:])
     servo_torque = ca.solve(big_theta.T, generalised[1:])
     servo_rate = big_theta @ xdot[1:]
+    tip_velocity = ca.jacobian(tip.translation, x) @ xdot
 
     return ca.Function(
         f"stick{stick}",
@@ -114,6 +115,7 @@ def stick_function(robot: Robot, stick: int) -> ca.Function:
             axis_g,
             sensor.rotation,
             sensor.translation,
+            tip_velocity,
         ],
         ["x", "xdot", "f", "tau_n", "n", "g_eff"],
         [
@@ -129,6 +131,7 @@ def stick_function(robot: Robot, stick: int) -> ca.Function:
             "axis",
             "sensor_rotation",
             "sensor_origin",
+            "tip_velocity",
         ],
     )
 
