@@ -118,6 +118,30 @@ def test_bus_retries_must_be_a_whole_number(paper_robot, stream):
             execute_stream(paper_robot, stream, "/dev/null", dataclasses.replace(FAST, retries=bad))
 
 
+def test_bus_writes_round_trip_signed_values_and_refuse_what_does_not_fit(layout):
+    """Through the real SDK: a negative 2-byte drive reads back as written (two's
+    complement), and a value too wide for its address is refused before anything is sent."""
+    from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler
+
+    from hashi_plan.execute.bus import Bus
+    from hashi_plan.execute.protocol import ADDRESS, signed
+
+    with XC330Emulator(layout, homed=True) as emulator:
+        port = PortHandler(emulator.port)
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        bus = Bus(port, PacketHandler(2.0), COMM_SUCCESS, retries=2)
+        try:
+            bus.write(1, 2, ADDRESS["goal_pwm"], -300)
+            assert signed(bus.read(1, 2, ADDRESS["goal_pwm"]), 16) == -300
+            assert emulator.servos[1].get("goal_pwm") == -300
+            sent = emulator.packets
+            with pytest.raises(InputError, match="70000 does not fit the 2 bytes at address 100"):
+                bus.write(1, 2, ADDRESS["goal_pwm"], 70_000)
+            assert emulator.packets == sent
+        finally:
+            port.closePort()
+
+
 def test_setup_checks_the_bus(paper_robot, stream, layout):
     wrong = dict(layout)
     wrong[5] = "XC330-T181"

@@ -84,10 +84,17 @@ class Bus:
         """Write ``value`` (``size`` bytes: 1, 2 or 4, two's complement) at ``address``.
 
         Raises:
+            InputError: ``value`` does not fit in ``size`` bytes.
             BusError: no valid answer, or the servo refused it.
         """
         call = {1: self.sdk.write1ByteTxRx, 2: self.sdk.write2ByteTxRx, 4: self.sdk.write4ByteTxRx}
-        raw = value & ((1 << (8 * size)) - 1)
+        bits = 8 * size
+        if not -(1 << (bits - 1)) <= value < (1 << bits):
+            raise InputError(
+                f"servo {servo_id}: {value} does not fit the {size} bytes at address {address} "
+                f"(valid: {-(1 << (bits - 1))} to {(1 << bits) - 1})"
+            )
+        raw = value & ((1 << bits) - 1)
         result, error = self._repeat(lambda: call[size](self.port, servo_id, address, raw))
         if result != self.ok or error:
             raise BusError(
