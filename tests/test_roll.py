@@ -175,9 +175,9 @@ def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot, rolls)
 def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_robot):
     """The grape's 60 degrees about z lies near its reach. Unbounded, the optimum swung the item
     around at 0.5 m/s, 49 mm a knot, and the grape dropped in MuJoCo. The tips' speeds, from
-    the closed-form kinematics of the planned joints (chord over knot spacing, which
-    underestimates the bounded tangent speed by second-order terms only), stay within the
-    bound, and the plan holds."""
+    the closed-form kinematics of the planned joints (chord over knot spacing, which differs
+    from the bounded J xdot at the knot by second-order terms only, hence 2 % of allowance),
+    stay within the bound, and the plan holds."""
     from hashi_plan.ocp.roll import RollOptions
 
     bound = RollOptions().max_tip_speed
