@@ -97,7 +97,7 @@ def stick_function(robot: Robot, stick: int) -> ca.Function:
     big_theta = ca.jacobian(theta, x[1:])
     servo_torque = ca.solve(big_theta.T, generalised[1:])
     servo_rate = big_theta @ xdot[1:]
-    tip_velocity = ca.jacobian(tip.translation, x) @ xdot
+    tip_velocity = j_contact @ xdot  # n is an input: the contact's Jacobian is the tip's
 
     return ca.Function(
         f"stick{stick}",
