@@ -42,6 +42,18 @@ import numpy as np
 
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
+from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-exported)
+    FORCE,
+    NX,
+    PYRAMID_FACES,
+    STICK,
+    SUPPORT,
+    TORSION,
+    GraspContext,
+    KnotKind,
+    build_knot_rows,
+    knot_data,
+)
 from hashi_plan.ocp.motion import Segment, protocol_segments
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
@@ -49,7 +61,6 @@ from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
-PYRAMID_FACES = 8
 #: Limit families that the elastic (diagnostic) problem may relax, and the cost of relaxing
 #: each by one unit of its quantity (N or N m).
 SLACK_FAMILIES = (
@@ -148,18 +159,6 @@ class GraspOptions:
     )
     solver: str = "ipopt"
     max_iterations: int = 500
-
-
-#: Layout of the state at a knot: both sticks' (d, alpha, beta), each contact's force in its
-#: frame (t1, t2, n), each torsional moment, and the support force (world x, y, z). The controls
-#: are the rates of the same quantities. Forces are states so that every equality constraint
-#: of a stage involves states only: FATROP's structure detection reads an equality row that
-#: involves a control as the start of the next stage.
-STICK = (slice(0, 3), slice(3, 6))
-FORCE = (slice(6, 9), slice(9, 12))
-TORSION = (12, 13)
-SUPPORT = slice(14, 17)
-NX = 17
 
 
 @dataclass
@@ -343,53 +342,74 @@ def build_grasp(
         scene = build_scene(robot, item, options)
     guess = initial_guess(robot, scene)
     g = robot.geometry
-    fns = [stick_function(robot, 0), stick_function(robot, 1)]
-    limits = [robot.sticks[k] for k in (0, 1)]
     s = options.friction_margin
-    mu, mu_t, mu_s = item.friction / s, item.torsional_friction / s, item.support_friction / s
+    usable = usable_limits(robot, options)
+    k_rod = tip_bending_stiffness(g)
+    rod = g.stick_length + g.ft_sensor_offset  # cantilever length, sensor to tip
+    top = _item_top_above_contacts(scene)
+    # At the start nothing touches the item: the support carries its weight.
+    resting = -item.mass * GRAVITY
+    line = _grasp_line(scene)  # unit, gripper frame: from stick 0's contact to stick 1's
+    context = GraspContext(
+        stick_functions=(stick_function(robot, 0), stick_function(robot, 1)),
+        ranges=(joint_ranges(robot.sticks[0]), joint_ranges(robot.sticks[1])),
+        contacts=tuple(scene.contacts),
+        start=np.concatenate([guess[0], np.zeros(NX - 9), resting]),
+        resting=resting,
+        end_load=end_load,
+        line=line,
+        half_width=_extent_along_line(scene, line),
+        com_in_gripper=np.asarray(scene.com_in_gripper, float),
+        shaft_points=tuple(
+            (float(d), _bend_profile(float(d), rod))
+            for d in np.linspace(g.sock_radius, top + g.sock_radius, 3)
+        ),
+        mu=item.friction / s,
+        mu_t=item.torsional_friction / s,
+        mu_s=item.support_friction / s,
+        # series compliance of a contact [m/N]: the item's dent and the rod bending at the tip
+        compliance=1.0 / item.contact_stiffness + 1.0 / k_rod,
+        contact_stiffness=item.contact_stiffness,
+        rod_stiffness=k_rod,
+        lowest_tip=scene.support_height + g.sock_radius + options.support_clearance,
+        min_squeeze=options.min_squeeze,
+        damage_force=item.damage_force,
+        sensor_force_bound=SENSOR_FORCE_BOUND,
+        sensor_torque_bound=SENSOR_TORQUE_BOUND,
+        horn_torque=usable["horn_torque"],
+        horn_speed=usable["horn_speed"],
+        platform_force=usable["platform_force"],
+        platform_speed=usable["platform_speed"],
+        sock_radius=g.sock_radius,
+        stick_radius=g.stick_radius,
+        item_height=float(item.dimensions[2]),
+        mass=item.mass,
+        weights=options.weights,
+        slack_families=SLACK_FAMILIES,
+        elastic=elastic,
+    )
     inertia_g = (
         scene.item_rotation_in_gripper @ np.diag(item.inertia) @ scene.item_rotation_in_gripper.T
     )
-    w = options.weights
-    usable = usable_limits(robot, options)
-    horn_speed, horn_torque = usable["horn_speed"], usable["horn_torque"]
-    platform_speed, platform_force = usable["platform_speed"], usable["platform_force"]
-    # Series compliance of a contact [m/N]: the item's dent and the rod bending at the tip.
-    k_rod = tip_bending_stiffness(g)
-    rod = g.stick_length + g.ft_sensor_offset  # cantilever length, sensor to tip
-    compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
-    lowest_tip = scene.support_height + g.sock_radius + options.support_clearance
     times = scene.times
     # Quadrature weight of each knot's running cost: half of each adjacent interval.
     weight_dt = 0.5 * (np.diff(times, prepend=times[0]) + np.diff(times, append=times[-1]))
     k_touch = scene.index("squeeze")
     k_lift = scene.index("lift")
     k_pre = scene.index("close")
-    line = _grasp_line(scene)  # unit, gripper frame: from stick 0's contact to stick 1's
-    half_width = _extent_along_line(scene, line)
-    top = _item_top_above_contacts(scene)
 
     opti = ca.Opti()
     xs, us = [], []
     cost = 0
-    # Polyhedral friction cones: the regular 8-sided pyramid inscribed in the circular cone,
-    # |t . d_j| <= mu cos(pi/8) n. Linear, so it has no degenerate apex at n = 0 (unlike the
-    # squared second-order cone), and conservative by at most 1 - cos(pi/8) = 7.6 %.
-    angles = np.arange(PYRAMID_FACES) * 2 * np.pi / PYRAMID_FACES
-    pyramid = ca.DM(
-        np.column_stack([np.cos(angles), np.sin(angles)]) / np.cos(np.pi / PYRAMID_FACES)
-    )
     # Elastic mode (diagnosis): one non-negative slack per limit family, penalised heavily; the
     # families whose slack stays positive are the limits that make the grasp impossible. Each
     # knot has its own copy, equal to the previous knot's: one variable shared by every knot
     # would be a dense column of the constraint Jacobian, and on a put-down scene IPOPT then
     # took 230 iterations of 190 ms (43 s); the copies keep the problem banded.
-    slack = {name: 0.0 for name in SLACK_FAMILIES}
-    relax, copies = dict(slack), []
+    slack, copies = {}, []
+    relax = ca.DM.zeros(len(SLACK_FAMILIES))
     n_knots = len(scene.times)
-    # At the start nothing touches the item: the support carries its weight.
-    resting = -item.mass * GRAVITY
-    start = np.concatenate([guess[0], np.zeros(NX - 9), resting])
+    kinds: dict[KnotKind, object] = {}  # each kind of knot's rows, built once
     x_next = opti.variable(NX)
     for k in range(n_knots):
         x = x_next
@@ -397,14 +417,14 @@ def build_grasp(
         last = k == n_knots - 1
         if elastic:
             copies.append(opti.variable(len(SLACK_FAMILIES)))
-            relax = dict(zip(SLACK_FAMILIES, ca.vertsplit(copies[-1]), strict=True))
+            relax = copies[-1]
             if k == 0:
                 opti.subject_to(copies[0] >= 0)
-                slack = relax
-                cost += sum(ELASTIC_WEIGHT[name] * value for name, value in slack.items())
+                slack = dict(zip(SLACK_FAMILIES, ca.vertsplit(relax), strict=True))
+                cost += ca.dot(ca.DM([ELASTIC_WEIGHT[name] for name in SLACK_FAMILIES]), relax)
             else:
                 opti.subject_to(copies[-1] == copies[-2])
-        u = None
+        u, dt = ca.DM.zeros(NX), 0.0
         if not last:
             # FATROP's structure detection wants each stage's gap-closing rows first, then the
             # stage's path constraints (which may involve x_k and u_k).
@@ -413,108 +433,27 @@ def build_grasp(
             x_next = opti.variable(NX)
             opti.subject_to(x_next == x + dt * u)
             us.append(u)
-            cost += dt * (w["rate"] * ca.sumsqr(u[:6]) + w["force_rate"] * ca.sumsqr(u[6:]))
-        if k == 0:
-            opti.subject_to(x == start)
+        kind = KnotKind(
+            first=k == 0,
+            last=last,
+            pre=k == k_pre,
+            touch=k == k_touch,
+            pressing=k > k_touch,
+            lifted=k >= k_lift,
+            end_load=last and end_load is not None,
+        )
+        if kind not in kinds:
+            kinds[kind] = build_knot_rows(context, kind)
+        rows = kinds[kind]
         base = scene.base(scene.times[k])
-        r_wg = base.rotation
-        g_eff = r_wg.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
-        total_force, total_moment, tips = 0, 0, []
-        for stick in (0, 1):
-            xi = x[STICK[stick]]
-            f_local, tn = x[FORCE[stick]], x[TORSION[stick]]
-            contact = scene.contacts[stick]
-            kin = limits[stick]
-            f_g = contact.force(f_local)
-            rates = ca.DM.zeros(3) if last else u[STICK[stick]]
-            tip, _, _, wrench, theta, margins, rate, torque, pforce, axis, *_ = fns[stick](
-                xi, rates, f_g, tn, contact.normal, g_eff
-            )
-            tips.append(tip)
-            ranges = joint_ranges(kin)
-            opti.subject_to(opti.bounded(ranges["travel"][0], xi[0], ranges["travel"][1]))
-            opti.subject_to(opti.bounded(ranges["pitch"][0], theta[0], ranges["pitch"][1]))
-            opti.subject_to(opti.bounded(ranges["yaw"][0], theta[1], ranges["yaw"][1]))
-            opti.subject_to(margins >= 1e-8)
-            tip_z_world = base.position[2] + ca.DM(r_wg[2]).T @ tip
-            opti.subject_to(tip_z_world >= lowest_tip)
-            # The shaft above the sock stays outside the item's extent along the grasp axis,
-            # over the item's height; the item is dented by the sock's penetration n / k_item
-            # there, and the real rod is bent back from the commanded one by the cantilever
-            # profile of its tip deflection n / k_rod.
-            side = -1.0 if stick == 0 else 1.0
-            dent = f_local[2] / item.contact_stiffness
-            bend = f_local[2] / k_rod
-            for dist in np.linspace(g.sock_radius, top + g.sock_radius, 3):
-                shaft = tip - dist * axis - ca.DM(scene.com_in_gripper)
-                reach = side * ca.dot(ca.DM(line), shaft)
-                needed = half_width[stick] + g.stick_radius - dent - bend * _bend_profile(dist, rod)
-                opti.subject_to(reach >= needed - relax["shaft clearance"])
-            if k == k_pre:
-                opti.subject_to(tip == ca.DM(contact.pre))
-            fn = f_local[2]
-            if k == k_touch:
-                # Touching with no force yet; the cones below degenerate at f = 0, so the
-                # squeeze only starts at the next knot.
-                opti.subject_to(tip == ca.DM(contact.touch))
-                opti.subject_to(ca.vertcat(f_local, tn) == 0)
-            elif k > k_touch:
-                # The rigid-kinematics tip goes in by the item's dent plus the rod's bending.
-                pushed = ca.DM(contact.touch) + fn * compliance * ca.DM(contact.normal)
-                opti.subject_to(tip == pushed)
-                opti.subject_to(fn >= (options.min_squeeze if k >= k_lift else 0.0))
-                opti.subject_to(pyramid @ f_local[:2] <= mu * fn)
-                opti.subject_to(opti.bounded(-mu_t * fn, tn, mu_t * fn))
-                opti.subject_to(fn <= item.damage_force + relax["damage force"])
-            elif k > 0:  # knot 0 is fixed whole by the start constraint
-                opti.subject_to(ca.vertcat(f_local, tn) == 0)
-            if k > k_touch:
-                # Load limits. Untouched, the stick carries only its rod's weight (70 mN,
-                # 0.2 mN m at the sensor) and nothing loads the servos: these rows could not
-                # bind there, so they are left out.
-                force_limit = SENSOR_FORCE_BOUND + relax["sensor force"]
-                torque_limit = SENSOR_TORQUE_BOUND + relax["sensor torque"]
-                servo_limit = horn_torque + relax["servo torque"]
-                opti.subject_to(opti.bounded(-force_limit, wrench[:3], force_limit))
-                opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
-                opti.subject_to(opti.bounded(-servo_limit, torque, servo_limit))
-                opti.subject_to(opti.bounded(-platform_force, pforce, platform_force))
-            if not last:
-                opti.subject_to(opti.bounded(-horn_speed, rate, horn_speed))
-                opti.subject_to(opti.bounded(-platform_speed, rates[0], platform_speed))
-            total_force = total_force + f_g
-            # The force acts on the item where its surface is dented to: point + (n / k) normal.
-            lever = ca.DM(contact.point - scene.com_in_gripper) + dent * ca.DM(contact.normal)
-            total_moment = total_moment + ca.cross(lever, f_g) + tn * ca.DM(contact.normal)
-            tangential = f_local[0] ** 2 + f_local[1] ** 2
-            cost += weight_dt[k] * (
-                w["squeeze"] * fn**2 + w["torsion"] * tn**2 + w["tangential"] * tangential
-            )
-        opti.subject_to(ca.dot(ca.DM(line), tips[1] - tips[0]) >= 2 * g.sock_radius)
-        # ---- support and item Newton-Euler
-        fs = x[SUPPORT]
-        if k <= k_touch:
-            # Untouched, the item rests: the support carries its weight. (Newton-Euler would say
-            # the same with a moment row that reads 0 = 0, which solvers that need full-rank
-            # equality Jacobians, like FATROP, do not accept.)
-            if k > 0:
-                opti.subject_to(fs == resting)
-            continue
-        if k >= k_lift:
-            opti.subject_to(fs == 0)
-        else:
-            opti.subject_to(fs[2] >= 0)
-            opti.subject_to(pyramid @ fs[:2] <= mu_s * fs[2])
-        fs_g = ca.DM(r_wg.T) @ fs
-        below = r_wg.T @ np.array([0.0, 0.0, -0.5 * item.dimensions[2]])  # support point - COM
-        total_force = total_force + fs_g
-        total_moment = total_moment + ca.cross(ca.DM(below), fs_g)
-        opti.subject_to(total_force == ca.DM(-item.mass * g_eff))
-        omega, alpha = base.omega, base.alpha
-        euler = inertia_g @ alpha + np.cross(omega, inertia_g @ omega)
-        opti.subject_to(total_moment == ca.DM(euler))
-        if last and end_load is not None:
-            opti.subject_to(ca.vertcat(x[FORCE[0]][2], x[TORSION[0]]) == ca.DM(end_load))
+        g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
+        euler = inertia_g @ base.alpha + np.cross(base.omega, inertia_g @ base.omega)
+        data = knot_data(base.rotation, g_eff, euler, base.position[2], weight_dt[k], dt)
+        eq, ineq, knot_cost = rows.function(x, u, relax, data)
+        if rows.n_eq:
+            opti.subject_to(eq == 0)
+        opti.subject_to(opti.bounded(rows.lower, ineq, rows.upper))
+        cost += knot_cost
 
     opti.minimize(cost)
     for k in range(n_knots):
