@@ -30,6 +30,8 @@ the servo rates are :math:`\dot\theta = \Theta\, (\dot\alpha, \dot\beta)`.
 
 from __future__ import annotations
 
+import weakref
+
 import casadi as ca
 import numpy as np
 
@@ -51,8 +53,30 @@ def rod_mass(robot: Robot) -> tuple[float, float]:
     return float(mass), 0.5 * (g.stick_length - g.ft_sensor_offset)
 
 
+#: Each robot's two stick functions, built on first use: building one takes 50-60 ms (the
+#: Pinocchio translation and the loop closure's derivatives), and a multi-stroke roll builds
+#: some twenty problems on the same robot. Keyed by the robot object's id, with a weak
+#: reference that tells a live robot from a new one at a reused id.
+_FUNCTIONS: dict[int, tuple[weakref.ref, dict[int, ca.Function]]] = {}
+
+
 def stick_function(robot: Robot, stick: int) -> ca.Function:
-    """The symbolic model of ``stick`` (0 or 1); see the module docstring for the signature."""
+    """The symbolic model of ``stick`` (0 or 1); see the module docstring for the signature.
+
+    The function is built once per robot object and shared (CasADi functions are immutable).
+    """
+    key = id(robot)
+    entry = _FUNCTIONS.get(key)
+    if entry is None or entry[0]() is not robot:
+        entry = (weakref.ref(robot, lambda _: _FUNCTIONS.pop(key, None)), {})
+        _FUNCTIONS[key] = entry
+    functions = entry[1]
+    if stick not in functions:
+        functions[stick] = _build_stick_function(robot, stick)
+    return functions[stick]
+
+
+def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
     model = robot.pin_model
     g = robot.geometry
     kin = robot.sticks[stick]
