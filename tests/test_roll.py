@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -156,22 +154,6 @@ def test_refusals_name_the_reason(paper_robot):
         plan_roll(paper_robot, load_item("grape"), 0.5, "z", options=snopt)
 
 
-def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot, rolls):
-    """About y there is no regrasp (the item would not stand tilted): one stroke or a
-    refusal that states the stroke the limits allow."""
-    from hashi_plan.ocp.solve import plan_grasp
-
-    grape = load_item("grape")
-    grasp = plan_grasp(paper_robot, grape)
-    with pytest.raises(PlanningError, match="beyond one stroke") as info:
-        plan_roll(paper_robot, grape, np.radians(120.0), "y", grasp=grasp)
-    err = info.value
-    assert err.limit == "stroke" and err.needed == pytest.approx(np.radians(120.0))
-    # the stated stroke is reachable (30 deg planned above), and a little more is not
-    assert np.radians(30.0) <= err.allowed < np.radians(120.0)
-    plan_roll(paper_robot, grape, err.allowed, "y", grasp=grasp)
-
-
 def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_robot):
     """The grape's 60 degrees about z lies near its reach. Unbounded, the optimum swung the item
     around at 0.5 m/s, 49 mm a knot, and the grape dropped in MuJoCo. The tips' speeds, from
@@ -190,25 +172,6 @@ def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_r
         tips = paper_robot.sticks[index].fk(stick.joints[rolling])
         fastest = max(fastest, float(np.max(np.linalg.norm(np.diff(tips, axis=0), axis=1) / dt)))
     assert 0.2 * bound < fastest <= 1.02 * bound
-    result = verify_plan(paper_robot, plan)
-    assert result.passed, result.reasons
-
-
-def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_robot):
-    """180 degrees about z is beyond one stroke for the cooked scallop (about 143): several
-    strokes, with a put-down and a regrasp between them, in one plan that verifies whole."""
-    plan = plan_roll(paper_robot, load_item("cooked_scallop"), np.pi, "z")
-    assert check_plan(plan) == []
-    phases = list(plan.phases)
-    strokes = sum(1 for a, b in itertools.pairwise(phases) if a != "roll" and b == "roll")
-    assert strokes >= 2 and phases.count("release") > 0 and phases.count("transit") > 0
-    # between strokes the item stands on the support, carried by it alone
-    resting = np.array([p == "transit" for p in phases])
-    weight = plan.item["mass"] * 9.81
-    np.testing.assert_allclose(plan.support_force[resting, 2], weight, rtol=1e-9)
-    start = Rotation.from_quat(plan.object_quaternion[0], scalar_first=True)
-    end = Rotation.from_quat(plan.object_quaternion[-1], scalar_first=True)
-    assert np.degrees((end * start.inv()).magnitude()) == pytest.approx(180.0, abs=1e-6)
     result = verify_plan(paper_robot, plan)
     assert result.passed, result.reasons
 
@@ -232,44 +195,6 @@ def test_the_roll_problems_equalities_are_independent(paper_robot, name, axis):
     rows = np.asarray(jacobian(x0).full())[lower == upper]
     singular = np.linalg.svd(rows, compute_uv=False)
     assert singular[-1] > 1e-6 * singular[0]
-
-
-def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
-    """A stroke that a put-down follows and the grasp planned from its last knot are two
-    problems solved apart; the grasp's scene (the contacts the stroke ended on) and the
-    stroke's load of contact 0 alone make its lift end on the stroke's state: the same
-    joints, forces, torsions, item and gripper, Newton-Euler fixing the rest."""
-    from hashi_plan.ocp.roll import RollOptions, build_roll
-    from hashi_plan.ocp.roll_solve import _solve, assemble_roll
-    from hashi_plan.ocp.solve import plan_grasp
-    from hashi_plan.ocp.strokes import end_load, hand_over_scenes
-
-    item = load_item("cooked_scallop")
-    options = RollOptions()
-    grasp = plan_grasp(paper_robot, item, options.grasp)
-    problem = build_roll(paper_robot, item, grasp, np.radians(40.0), "z", put_down=True)
-    rolled = assemble_roll(paper_robot, grasp, problem, *_solve(problem, options))
-    put_down, regrasp = hand_over_scenes(paper_robot, item, options.grasp, rolled)
-    held = plan_grasp(paper_robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))
-    assert check_plan(held) == []
-    np.testing.assert_allclose(held.base_position[-1], rolled.base_position[-1], atol=1e-12)
-    np.testing.assert_allclose(held.object_position[-1], rolled.object_position[-1], atol=1e-12)
-    turn = Rotation.from_quat(held.object_quaternion[-1], scalar_first=True).inv() * (
-        Rotation.from_quat(rolled.object_quaternion[-1], scalar_first=True)
-    )
-    assert turn.magnitude() < 1e-12
-    for a, b in zip(held.sticks, rolled.sticks, strict=True):
-        np.testing.assert_allclose(
-            a.contact_surface_point[-1], b.contact_surface_point[-1], atol=1e-9
-        )
-        np.testing.assert_allclose(a.joints[-1], b.joints[-1], atol=1e-7)
-        np.testing.assert_allclose(a.contact_force[-1], b.contact_force[-1], atol=1e-7)
-        assert a.contact_torsion[-1] == pytest.approx(b.contact_torsion[-1], abs=1e-9)
-    # the next grasp starts where the put-down leaves the gripper and the item
-    reversed_start = held.base_position[0]
-    following = plan_grasp(paper_robot, item, options.grasp, scene=regrasp)
-    np.testing.assert_allclose(following.base_position[0], reversed_start, atol=1e-12)
-    np.testing.assert_allclose(following.object_position[0], held.object_position[0], atol=1e-12)
 
 
 def _staged_point(compact):

@@ -24,11 +24,19 @@ IPOPT_OPTIONS = {
 
 
 def solve_ipopt(
-    opti: ca.Opti, max_iterations: int, *, retry: bool = True, options: dict | None = None
+    opti: ca.Opti,
+    max_iterations: int,
+    *,
+    retry: bool = True,
+    options: dict | None = None,
+    reuse: bool = False,
 ) -> tuple[ca.OptiSol, dict]:
     """Solve ``opti`` with IPOPT (:data:`IPOPT_OPTIONS` and ``options`` over them); if that
     fails and ``retry``, once more without IPOPT's gradient-based scaling, from the same
-    initial guess.
+    initial guess. With ``reuse``, the first attempt keeps the solver ``opti`` has, set up
+    by an earlier call with the same options (a re-solve after ``set_value`` or
+    ``set_initial``: the setup, the SX expansion and its derivatives, is most of a roll's
+    solve).
 
     Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
     scaling with an error in the step computation or at the iteration limit, and solve
@@ -45,8 +53,9 @@ def solve_ipopt(
     start = time.perf_counter()
     statuses = []
     attempts = ({}, {"nlp_scaling_method": "none"}) if retry else ({},)
-    for extra in attempts:
-        opti.solver("ipopt", {"expand": True, "print_time": False}, {**base, **extra})
+    for attempt, extra in enumerate(attempts):
+        if not (reuse and attempt == 0):
+            opti.solver("ipopt", {"expand": True, "print_time": False}, {**base, **extra})
         try:
             solution = opti.solve()
             break
@@ -64,28 +73,34 @@ FATROP_OPTIONS = {"print_level": 0, "constr_viol_tol": 1e-10, "tol": 1e-8}
 
 
 def solve_nlp(
-    opti: ca.Opti, solver: str, max_iterations: int, *, fatrop: dict | None = None
+    opti: ca.Opti,
+    solver: str,
+    max_iterations: int,
+    *,
+    fatrop: dict | None = None,
+    reuse: bool = False,
 ) -> tuple[ca.OptiSol, dict]:
     """Solve ``opti`` with ``solver``: IPOPT as :func:`solve_ipopt` does, or FATROP
     (:data:`FATROP_OPTIONS` and ``fatrop`` over them), whose structure detection needs the
     problem laid out in stages, each stage's gap row first (the flip's and the staged roll's
-    are).
+    are). ``reuse`` keeps the solver an earlier call set up (see :func:`solve_ipopt`).
 
     Raises:
         PlanningError: the solver failed (with its status).
     """
     if solver == "ipopt":
-        return solve_ipopt(opti, max_iterations)
+        return solve_ipopt(opti, max_iterations, reuse=reuse)
     start = time.perf_counter()
-    opti.solver(
-        "fatrop",
-        {
-            "expand": True,
-            "structure_detection": "auto",
-            "print_time": False,
-            "fatrop": {**FATROP_OPTIONS, **(fatrop or {}), "max_iter": max_iterations},
-        },
-    )
+    if not reuse:
+        opti.solver(
+            "fatrop",
+            {
+                "expand": True,
+                "structure_detection": "auto",
+                "print_time": False,
+                "fatrop": {**FATROP_OPTIONS, **(fatrop or {}), "max_iter": max_iterations},
+            },
+        )
     try:
         solution = opti.solve()
     except RuntimeError as err:

@@ -129,7 +129,8 @@ class RollProblem:
     contact's torsion over the item's torsional friction length, ``tau / mu_t`` [N];
     ``variables`` the layout they are views of; ``wrench`` each stick's predicted sensor
     wrench, force [N] and torque [N m] in the sensor frame, the expressions the sensor limits
-    bound)."""
+    bound; ``angle_parameter`` the turn's ``Opti`` parameter when it is one, and then
+    ``angle`` and ``theta`` are expressions of it)."""
 
     opti: ca.Opti
     times: np.ndarray
@@ -145,6 +146,7 @@ class RollProblem:
     torsion: list
     variables: RollVariables
     wrench: list
+    angle_parameter: ca.MX | None = None
 
 
 def held_state(robot: Robot, grasp: Plan) -> dict:
@@ -193,6 +195,7 @@ def build_roll(
     options: RollOptions | None = None,
     *,
     put_down: bool = False,
+    variable_angle: bool = False,
 ) -> RollProblem:
     r"""Build the roll NLP (see the module docstring); nothing is solved.
 
@@ -203,6 +206,10 @@ def build_roll(
             roll, :mod:`hashi_plan.ocp.strokes`): there the force keeps inside that grasp's
             polyhedral cone (the smooth cone of :math:`\mu\cos(\pi/8)`, inscribed in it) and
             at least its ``min_squeeze``.
+        variable_angle: make the turn an ``Opti`` parameter (``angle_parameter``), set to
+            ``angle``: :func:`aim_roll` re-aims the built problem, and its solver, once set
+            up, solves every turn without being built again (:func:`reachable_angle`'s
+            bisection). The problem is the same as one built for that turn.
 
     Raises:
         InputError: an unknown axis or bad options.
@@ -231,6 +238,11 @@ def build_roll(
     layout = RollVariables(opti, n_knots, surface.size, dt, staged=staged)
     knots = [layout.knot(k) for k in range(n_knots)]
     final = float(angle)
+    parameter = None
+    if variable_angle:
+        parameter = opti.parameter()
+        opti.set_value(parameter, final)
+        final = parameter
     # the turn follows a minimum-jerk time law: smooth, at rest at both ends
     ramp, ramp_rate, ramp_spin = min_jerk(times)
     th = [final * float(r) for r in ramp]
@@ -417,7 +429,27 @@ def build_roll(
         [kn.torsion for kn in knots],
         layout,
         [tuple(out[3] for _, out in model) for model in models],
+        parameter,
     )
+
+
+def aim_roll(robot: Robot, problem: RollProblem, angle: float) -> None:
+    """Set the turn of a problem built with ``variable_angle`` to ``angle`` [rad], and its
+    initial guess to the one :func:`build_roll` makes for that turn.
+
+    Raises:
+        InputError: the problem's turn is fixed (built without ``variable_angle``).
+    """
+    if problem.angle_parameter is None:
+        raise InputError("this roll problem's turn is fixed; build it with variable_angle=True")
+    opti = problem.opti
+    opti.set_value(problem.angle_parameter, float(angle))
+    layout = problem.variables
+    knots = [layout.knot(k) for k in range(len(problem.times))]
+    _initial_guess(
+        robot, opti, problem.start, problem.surface, problem.axis, problem.times, angle, knots
+    )
+    layout.guess_controls()
 
 
 def _initial_guess(robot, opti, start, surface, a, times, angle, knots):

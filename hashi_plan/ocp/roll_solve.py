@@ -20,6 +20,7 @@ from hashi_plan.ocp.nlp import solve_ipopt, solve_nlp
 from hashi_plan.ocp.roll import (
     RollOptions,
     RollProblem,
+    aim_roll,
     build_roll,
     check_roll_options,
     check_roll_request,
@@ -130,15 +131,19 @@ def reachable_angle(
     options = options or RollOptions()
     low, high = 0.0, abs(beyond)
     sign = np.sign(beyond)
+    # one problem, its turn a parameter: built and set up once, re-aimed at every probe
+    problem = build_roll(robot, item, grasp, beyond, axis, options, variable_angle=True)
+    iterations = min(PROBE_ITERATIONS, options.max_iterations)
+    probes = 0
     while high - low > resolution:
         middle = 0.5 * (low + high)
+        aim_roll(robot, problem, sign * middle)
         try:
-            problem = build_roll(robot, item, grasp, sign * middle, axis, options)
-            iterations = min(PROBE_ITERATIONS, options.max_iterations)
-            _solve_roll(problem, options, iterations, retry=False)
+            _solve_roll(problem, options, iterations, retry=False, reuse=probes > 0)
             low = middle
         except PlanningError:
             high = middle
+        probes += 1
     return float(sign * low)
 
 
@@ -164,11 +169,19 @@ ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7, "mu_init": 1e-3}
 ROLL_IPOPT = {"mu_strategy": "adaptive"}
 
 
-def _solve_roll(problem: RollProblem, options: RollOptions, iterations: int, *, retry: bool):
-    """One solve of ``problem`` with ``options.solver`` (IPOPT's unscaled ``retry`` or not)."""
+def _solve_roll(
+    problem: RollProblem,
+    options: RollOptions,
+    iterations: int,
+    *,
+    retry: bool,
+    reuse: bool = False,
+):
+    """One solve of ``problem`` with ``options.solver`` (IPOPT's unscaled ``retry`` or not;
+    ``reuse``: the solver an earlier call with the same options set up)."""
     if options.solver == "ipopt":
-        return solve_ipopt(problem.opti, iterations, retry=retry, options=ROLL_IPOPT)
-    return solve_nlp(problem.opti, options.solver, iterations, fatrop=ROLL_FATROP)
+        return solve_ipopt(problem.opti, iterations, retry=retry, options=ROLL_IPOPT, reuse=reuse)
+    return solve_nlp(problem.opti, options.solver, iterations, fatrop=ROLL_FATROP, reuse=reuse)
 
 
 def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:

@@ -1,0 +1,107 @@
+"""Turns beyond one stroke: the reachable angle, several strokes with put-downs and regrasps."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.errors import InputError, PlanningError
+from hashi_plan.items import load_item
+from hashi_plan.ocp.roll import RollOptions, aim_roll, build_roll
+from hashi_plan.ocp.roll_solve import _solve_roll, plan_roll
+from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.plan.check import check_plan
+from hashi_plan.verify import verify_plan
+
+
+def test_a_re_aimed_roll_solves_as_one_built_for_its_turn(paper_robot):
+    """The reach's bisection builds and sets up one problem whose turn is a parameter and
+    re-aims it at every probe. Set up and solved at 50 degrees, then re-aimed at 30 and
+    solved by the same solver, it finds what the problem built for 30 degrees finds."""
+    grape = load_item("grape")
+    options = RollOptions()
+    grasp = plan_grasp(paper_robot, grape, options.grasp)
+    aimed = build_roll(paper_robot, grape, grasp, np.radians(50.0), "z", variable_angle=True)
+    _solve_roll(aimed, options, options.max_iterations, retry=False)
+    aim_roll(paper_robot, aimed, np.radians(30.0))
+    again, _ = _solve_roll(aimed, options, options.max_iterations, retry=False, reuse=True)
+    fixed = build_roll(paper_robot, grape, grasp, np.radians(30.0), "z")
+    built, _ = _solve_roll(fixed, options, options.max_iterations, retry=False)
+    for a, b in zip(aimed.x + aimed.centre, fixed.x + fixed.centre, strict=True):
+        np.testing.assert_allclose(again.value(a), built.value(b), atol=1e-7)
+    for k in (0, len(fixed.times) // 2, len(fixed.times) - 1):
+        assert float(again.value(aimed.theta[k])) == pytest.approx(fixed.theta[k], abs=1e-15)
+    with pytest.raises(InputError, match="turn is fixed"):
+        aim_roll(paper_robot, fixed, np.radians(40.0))
+
+
+def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot):
+    """About y there is no regrasp (the item would not stand tilted): one stroke or a
+    refusal that states the stroke the limits allow."""
+    grape = load_item("grape")
+    grasp = plan_grasp(paper_robot, grape)
+    with pytest.raises(PlanningError, match="beyond one stroke") as info:
+        plan_roll(paper_robot, grape, np.radians(120.0), "y", grasp=grasp)
+    err = info.value
+    assert err.limit == "stroke" and err.needed == pytest.approx(np.radians(120.0))
+    # the stated stroke is reachable (30 deg passes in test_roll), and a little more is not
+    assert np.radians(30.0) <= err.allowed < np.radians(120.0)
+    plan_roll(paper_robot, grape, err.allowed, "y", grasp=grasp)
+
+
+def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_robot):
+    """180 degrees about z is beyond one stroke for the cooked scallop (about 143): several
+    strokes, with a put-down and a regrasp between them, in one plan that verifies whole."""
+    plan = plan_roll(paper_robot, load_item("cooked_scallop"), np.pi, "z")
+    assert check_plan(plan) == []
+    phases = list(plan.phases)
+    strokes = sum(1 for a, b in itertools.pairwise(phases) if a != "roll" and b == "roll")
+    assert strokes >= 2 and phases.count("release") > 0 and phases.count("transit") > 0
+    # between strokes the item stands on the support, carried by it alone
+    resting = np.array([p == "transit" for p in phases])
+    weight = plan.item["mass"] * 9.81
+    np.testing.assert_allclose(plan.support_force[resting, 2], weight, rtol=1e-9)
+    start = Rotation.from_quat(plan.object_quaternion[0], scalar_first=True)
+    end = Rotation.from_quat(plan.object_quaternion[-1], scalar_first=True)
+    assert np.degrees((end * start.inv()).magnitude()) == pytest.approx(180.0, abs=1e-6)
+    result = verify_plan(paper_robot, plan)
+    assert result.passed, result.reasons
+
+
+def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
+    """A stroke that a put-down follows and the grasp planned from its last knot are two
+    problems solved apart; the grasp's scene (the contacts the stroke ended on) and the
+    stroke's load of contact 0 alone make its lift end on the stroke's state: the same
+    joints, forces, torsions, item and gripper, Newton-Euler fixing the rest."""
+    from hashi_plan.ocp.roll_solve import _solve, assemble_roll
+    from hashi_plan.ocp.strokes import end_load, hand_over_scenes
+
+    item = load_item("cooked_scallop")
+    options = RollOptions()
+    grasp = plan_grasp(paper_robot, item, options.grasp)
+    problem = build_roll(paper_robot, item, grasp, np.radians(40.0), "z", put_down=True)
+    rolled = assemble_roll(paper_robot, grasp, problem, *_solve(problem, options))
+    put_down, regrasp = hand_over_scenes(paper_robot, item, options.grasp, rolled)
+    held = plan_grasp(paper_robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))
+    assert check_plan(held) == []
+    np.testing.assert_allclose(held.base_position[-1], rolled.base_position[-1], atol=1e-12)
+    np.testing.assert_allclose(held.object_position[-1], rolled.object_position[-1], atol=1e-12)
+    turn = Rotation.from_quat(held.object_quaternion[-1], scalar_first=True).inv() * (
+        Rotation.from_quat(rolled.object_quaternion[-1], scalar_first=True)
+    )
+    assert turn.magnitude() < 1e-12
+    for a, b in zip(held.sticks, rolled.sticks, strict=True):
+        np.testing.assert_allclose(
+            a.contact_surface_point[-1], b.contact_surface_point[-1], atol=1e-9
+        )
+        np.testing.assert_allclose(a.joints[-1], b.joints[-1], atol=1e-7)
+        np.testing.assert_allclose(a.contact_force[-1], b.contact_force[-1], atol=1e-7)
+        assert a.contact_torsion[-1] == pytest.approx(b.contact_torsion[-1], abs=1e-9)
+    # the next grasp starts where the put-down leaves the gripper and the item
+    reversed_start = held.base_position[0]
+    following = plan_grasp(paper_robot, item, options.grasp, scene=regrasp)
+    np.testing.assert_allclose(following.base_position[0], reversed_start, atol=1e-12)
+    np.testing.assert_allclose(following.object_position[0], held.object_position[0], atol=1e-12)
