@@ -36,7 +36,7 @@ def solve_ipopt(
     initial guess. With ``reuse``, the first attempt keeps the solver ``opti`` has, set up
     by an earlier call with the same options (a re-solve after ``set_value`` or
     ``set_initial``: the setup, the SX expansion and its derivatives, is most of a roll's
-    solve).
+    solve). A retry sets up the unscaled solver, which a later ``reuse`` would then keep.
 
     Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
     scaling with an error in the step computation or at the iteration limit, and solve
