@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hashi_plan.ocp.rows import Rows
+
 #: Layout of the per-knot numbers (:func:`knot_data`): the gripper-to-world rotation
 #: (column-major), the apparent gravity in the gripper frame, the Euler term
 #: :math:`I\alpha + \omega\times I\omega`, the gripper's world height, the knot's quadrature
@@ -160,31 +162,6 @@ def knot_data(r_wg, g_eff, euler, base_z: float, weight: float, dt: float) -> np
     return data
 
 
-class _Rows:
-    """Rows collected on SX: equalities ``e == 0`` and inequalities ``lo <= e <= hi``."""
-
-    def __init__(self) -> None:
-        self.eq: list = []
-        self.ineq: list = []
-        self.lower: list[np.ndarray] = []
-        self.upper: list[np.ndarray] = []
-
-    def equal(self, expression, value=0.0) -> None:
-        self.eq.append(ca.vec(expression - value))
-
-    def within(self, lower, expression, upper) -> None:
-        e = ca.vec(expression)
-        self.ineq.append(e)
-        self.lower.append(np.broadcast_to(np.asarray(lower, float), e.shape[:1]).copy())
-        self.upper.append(np.broadcast_to(np.asarray(upper, float), e.shape[:1]).copy())
-
-    def at_least(self, expression, lower) -> None:
-        self.within(lower, expression, np.inf)
-
-    def at_most(self, expression, upper) -> None:
-        self.within(-np.inf, expression, upper)
-
-
 def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
     """The rows of a ``kind`` of knot in the grasp problem ``c`` describes."""
     x = ca.SX.sym("x", NX)
@@ -194,7 +171,7 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
     relax = dict(zip(c.slack_families, ca.vertsplit(relax_in), strict=True))
     r_wg = ca.reshape(data[DATA["r_wg"]], 3, 3)
     g_eff = data[DATA["g_eff"]]
-    rows = _Rows()
+    rows = Rows()
     w = c.weights
     cost = 0
     if not kind.last:
@@ -288,8 +265,7 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
         rows.equal(total_moment, data[DATA["euler"]])
         if kind.end_load:
             rows.equal(ca.vertcat(x[FORCE[0]][2], x[TORSION[0]]), ca.DM(c.end_load))
-    eq = ca.vertcat(*rows.eq) if rows.eq else ca.SX(0, 1)
-    ineq = ca.vertcat(*rows.ineq) if rows.ineq else ca.SX(0, 1)
+    eq, ineq, lower, upper = rows.stacked(ca.SX(0, 1))
     function = ca.Function(
         "grasp_knot",
         [x, u, relax_in, data],
@@ -297,6 +273,4 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
         ["x", "u", "relax", "data"],
         ["eq", "ineq", "cost"],
     )
-    lower = np.concatenate(rows.lower) if rows.lower else np.zeros(0)
-    upper = np.concatenate(rows.upper) if rows.upper else np.zeros(0)
     return KnotRows(function, lower, upper, eq.shape[0])

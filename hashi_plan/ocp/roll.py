@@ -63,6 +63,7 @@ from hashi_plan.ocp.grasp import (
 )
 from hashi_plan.ocp.roll_layout import LAYOUTS, KnotView, RollVariables
 from hashi_plan.ocp.rolling import RollingSurface, rolling_surface
+from hashi_plan.ocp.rows import Rows
 from hashi_plan.ocp.scene import GRAVITY
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.plan.schema import Plan
@@ -291,33 +292,35 @@ def build_roll(
         rod = fns[i](knot.x[3 * i : 3 * i + 3], zero, zero, 0, zero, zero)[10]
         return u, normal, centre, rod
 
-    def start_rows():
+    def start_rows(rows: Rows) -> None:
         """Start held as the grasp left it, at rest."""
         knot = knots[0]
-        rows = [knot.x == np.concatenate(start["x"]), knot.centre == start["centre"]]
+        rows.equal(knot.x, np.concatenate(start["x"]))
+        rows.equal(knot.centre, start["centre"])
         for i in (0, 1):
-            rows.append(knot.coords[i] == s0[i])
-            rows.append(knot.force[i] == start["force"][i])
-            rows.append(knot.torsion[i] == start["torsion"][i] / patch)
-        return [*rows, layout.start_displacement() == 0]
+            rows.equal(knot.coords[i], s0[i])
+            rows.equal(knot.force[i], start["force"][i])
+            rows.equal(knot.torsion[i], start["torsion"][i] / patch)
+        rows.equal(layout.start_displacement())
 
-    def end_rows():
+    def end_rows(rows: Rows) -> None:
         """End at rest: a row of the stage before the last, on the last knot as that stage
         writes it (the last stage has no controls, and FATROP takes no more equality rows in
         a stage than it has unknowns)."""
-        return [layout.end_displacement() == 0]
+        rows.equal(layout.end_displacement())
 
     # FATROP reads the rows stage by stage, so each is declared in its stage, the stage's gap
     # row first (both layouts alike: IPOPT's iterations are the same or within the round-off
     # scatter of a stroke near its reach: 106 against 112 for the cooked scallop's 90 degrees
-    # when its stroke reached 101)
+    # when its stroke reached 101); a stage's other rows are collected and declared together
+    # (:mod:`hashi_plan.ocp.rows`)
     cost = 0
+    rows = Rows()
     for k, knot in enumerate(knots):
         last = k == n_knots - 1
         layout.begin_stage(k)
         if k == 0:
-            for row in start_rows():
-                opti.subject_to(row)
+            start_rows(rows)
         stick_rates = knot_rates[k]
         total_force, total_moment, tips = 0, 0, []
         for i in (0, 1):
@@ -325,10 +328,10 @@ def build_roll(
             (_, normal, fn, point, dented, _), out = models[k][i]
             if surface.size == 3:
                 if k > 0:  # knot 0's coordinates are fixed: the row would repeat them
-                    opti.subject_to(surface.equalities(s) == 0)
+                    rows.equal(surface.equalities(s))
             else:
                 bounded, lo, hi = surface.bounds(s)
-                opti.subject_to(opti.bounded(lo[0], bounded, hi[0]))
+                rows.within(lo[0], bounded, hi[0])
             f = knot.force[i]
             tip_cmd = point - g.sock_radius * normal + fn * compliance * normal
             x = knot.x[3 * i : 3 * i + 3]
@@ -338,40 +341,37 @@ def build_roll(
             tips.append(tip)
             if not last:
                 speed = usable["platform_speed"]
-                opti.subject_to(opti.bounded(-speed, stick_rates[3 * i], speed))
+                rows.within(-speed, stick_rates[3 * i], speed)
                 horn = usable["horn_speed"]
-                opti.subject_to(opti.bounded(-horn, servo_rate, horn))
-                opti.subject_to(ca.sumsqr(out[12]) <= options.max_tip_speed**2)
+                rows.within(-horn, servo_rate, horn)
+                rows.at_most(ca.sumsqr(out[12]), options.max_tip_speed**2)
             if k == 0:
                 continue  # knot 0 is the grasp's last, fixed whole: its rows hold already
-            opti.subject_to(tip == tip_cmd)
+            rows.equal(tip, tip_cmd)
             kin = robot.sticks[i]
             ranges = joint_ranges(kin)
-            opti.subject_to(opti.bounded(ranges["travel"][0], x[0], ranges["travel"][1]))
-            opti.subject_to(opti.bounded(ranges["pitch"][0], theta[0], ranges["pitch"][1]))
-            opti.subject_to(opti.bounded(ranges["yaw"][0], theta[1], ranges["yaw"][1]))
-            opti.subject_to(margins >= 1e-8)
-            opti.subject_to(opti.bounded(-SENSOR_FORCE_BOUND, wrench[:3], SENSOR_FORCE_BOUND))
-            opti.subject_to(opti.bounded(-SENSOR_TORQUE_BOUND, wrench[3:], SENSOR_TORQUE_BOUND))
-            opti.subject_to(opti.bounded(-usable["horn_torque"], torque, usable["horn_torque"]))
-            opti.subject_to(
-                opti.bounded(-usable["platform_force"], pforce, usable["platform_force"])
-            )
+            rows.within(ranges["travel"][0], x[0], ranges["travel"][1])
+            rows.within(ranges["pitch"][0], theta[0], ranges["pitch"][1])
+            rows.within(ranges["yaw"][0], theta[1], ranges["yaw"][1])
+            rows.at_least(margins, 1e-8)
+            rows.within(-SENSOR_FORCE_BOUND, wrench[:3], SENSOR_FORCE_BOUND)
+            rows.within(-SENSOR_TORQUE_BOUND, wrench[3:], SENSOR_TORQUE_BOUND)
+            rows.within(-usable["horn_torque"], torque, usable["horn_torque"])
+            rows.within(-usable["platform_force"], pforce, usable["platform_force"])
             tangential = f - fn * normal
-            opti.subject_to(fn >= options.min_normal_force)
-            opti.subject_to(fn <= item.damage_force)
+            rows.within(options.min_normal_force, fn, item.damage_force)
             handed = last and put_down  # the put-down grasp's cone and least squeeze
             cone = mu * np.cos(np.pi / PYRAMID_FACES) if handed else mu
-            opti.subject_to(ca.sumsqr(tangential) <= (cone * fn) ** 2)
+            rows.at_most(ca.sumsqr(tangential) - (cone * fn) ** 2, 0.0)
             if handed:
-                opti.subject_to(fn >= options.grasp.min_squeeze)
-            opti.subject_to(knot.torsion[i] <= fn / options.friction_margin)
-            opti.subject_to(-knot.torsion[i] <= fn / options.friction_margin)
+                rows.at_least(fn, options.grasp.min_squeeze)
+            rows.at_most(knot.torsion[i] - fn / options.friction_margin, 0.0)
+            rows.at_most(-knot.torsion[i] - fn / options.friction_margin, 0.0)
             tau = patch * knot.torsion[i]
             # the shaft above the sock stays outside the item
             for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
                 shaft = rotations[k].T @ (tip - dist * axis_g - knot.centre)
-                opti.subject_to(surface.inside(shaft) >= 1.0)
+                rows.at_least(surface.inside(shaft), 1.0)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - knot.centre, f) + tau * normal
             cost += dt * (
@@ -381,12 +381,12 @@ def build_roll(
             )
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
         if k > 0:
-            opti.subject_to(ca.sumsqr(tips[1] - tips[0]) >= (2 * g.sock_radius) ** 2)
+            rows.at_least(ca.sumsqr(tips[1] - tips[0]), (2 * g.sock_radius) ** 2)
             inertia = rotations[k] @ ca.DM(np.diag(item.inertia)) @ rotations[k].T
             rate, spin = final * float(ramp_rate[k]), final * float(ramp_spin[k])  # exact
             euler = inertia @ (spin * a) + rate**2 * ca.cross(ca.DM(a), inertia @ a)
-            opti.subject_to(total_force == item.mass * (layout.acceleration(k) - gravity))
-            opti.subject_to(total_moment == euler)
+            rows.equal(total_force, item.mass * (layout.acceleration(k) - gravity))
+            rows.equal(total_moment, euler)
             cost += dt * w["centre"] * ca.sumsqr(knot.centre - start["centre"])
         if not last:
             # rolling without slip over the interval to the next knot (midpoint rule)
@@ -406,11 +406,11 @@ def build_roll(
                 t1 = t1 / ca.norm_2(t1)
                 t2 = ca.cross(nu, t1)
                 slip = on_item - on_sock
-                opti.subject_to(ca.dot(slip, t1) == 0)
-                opti.subject_to(ca.dot(slip, t2) == 0)
+                rows.equal(ca.dot(slip, t1))
+                rows.equal(ca.dot(slip, t2))
         if k == n_knots - 2:
-            for row in end_rows():
-                opti.subject_to(row)
+            end_rows(rows)
+        rows.declare(opti)  # before the next stage's gap row
     opti.minimize(cost)
     _initial_guess(robot, opti, start, surface, a, times, angle, knots)
     layout.guess_controls()
