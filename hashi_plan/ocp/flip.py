@@ -66,6 +66,7 @@ from hashi_plan.ocp.grasp import (
     joint_ranges,
     usable_limits,
 )
+from hashi_plan.ocp.rows import Rows
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
@@ -256,10 +257,14 @@ def build_flip(
     )
     # Stage order, as FATROP's structure detection reads it: the state, the rates to the next
     # state, the next state, the gap row, then the stage's own rows (states only in equalities).
+    # A stage's own rows are collected and declared together (:mod:`hashi_plan.ocp.rows`),
+    # before the next stage's gap row.
     states, rates_of = [], []
     x_next = opti.variable(NX)
     cost = 0
+    rows = Rows()
     for k in range(n_knots):
+        rows.declare(opti)  # stage k - 1's
         state = x_next
         states.append(state)
         if k < n_knots - 1:
@@ -269,7 +274,7 @@ def build_flip(
             rates_of.append(control)
             cost += w["force_rate"] * dts[k] * ca.sumsqr(control[6:12])
         if k == 0:
-            opti.subject_to(state == start_state)
+            rows.equal(state, start_state)
         dt = dts[min(k, n_knots - 2)]
         r_gi, p = track.rotation[k], track.centre[k]
         omega, gravity = track.angular_velocity[k], track.gravity[k]
@@ -289,50 +294,52 @@ def build_flip(
             )
             if k < n_knots - 1:
                 speed = usable["platform_speed"]
-                opti.subject_to(opti.bounded(-speed, rates[3 * i], speed))
+                rows.within(-speed, rates[3 * i], speed)
                 horn = usable["horn_speed"]
-                opti.subject_to(opti.bounded(-horn, servo_rate, horn))
+                rows.within(-horn, servo_rate, horn)
             tangential = f - fn * normal
             cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * ca.sumsqr(tangential))
             if k == 0:
                 continue
             dented = point + fn / item.contact_stiffness * normal
-            opti.subject_to(tip == point - g.sock_radius * normal + fn * compliance * normal)
+            rows.equal(tip, point - g.sock_radius * normal + fn * compliance * normal)
             kin = robot.sticks[i]
             ranges = joint_ranges(kin)
-            opti.subject_to(opti.bounded(ranges["travel"][0], x[0], ranges["travel"][1]))
-            opti.subject_to(opti.bounded(ranges["pitch"][0], theta[0], ranges["pitch"][1]))
-            opti.subject_to(opti.bounded(ranges["yaw"][0], theta[1], ranges["yaw"][1]))
-            opti.subject_to(margins >= 1e-8)
-            opti.subject_to(opti.bounded(-SENSOR_FORCE_BOUND, wrench[:3], SENSOR_FORCE_BOUND))
-            torque_limit = SENSOR_TORQUE_BOUND + relax["sensor torque"]
-            opti.subject_to(opti.bounded(-torque_limit, wrench[3:], torque_limit))
-            opti.subject_to(opti.bounded(-usable["horn_torque"], torque, usable["horn_torque"]))
-            opti.subject_to(
-                opti.bounded(-usable["platform_force"], pforce, usable["platform_force"])
-            )
+            rows.within(ranges["travel"][0], x[0], ranges["travel"][1])
+            rows.within(ranges["pitch"][0], theta[0], ranges["pitch"][1])
+            rows.within(ranges["yaw"][0], theta[1], ranges["yaw"][1])
+            rows.at_least(margins, 1e-8)
+            rows.within(-SENSOR_FORCE_BOUND, wrench[:3], SENSOR_FORCE_BOUND)
+            if elastic:
+                rows.at_most(wrench[3:] - relax["sensor torque"], SENSOR_TORQUE_BOUND)
+                rows.at_least(wrench[3:] + relax["sensor torque"], -SENSOR_TORQUE_BOUND)
+            else:
+                rows.within(-SENSOR_TORQUE_BOUND, wrench[3:], SENSOR_TORQUE_BOUND)
+            rows.within(-usable["horn_torque"], torque, usable["horn_torque"])
+            rows.within(-usable["platform_force"], pforce, usable["platform_force"])
             releasing = track.released and track.phases[k] == "release"
             if track.released and k == n_knots - 1:
                 # let go: no force and no moment (the cone rows would be 0 <= 0, degenerate)
-                opti.subject_to(f == 0)
-                opti.subject_to(tau == 0)
+                rows.equal(f)
+                rows.equal(tau)
             else:
-                opti.subject_to(fn >= (0.0 if releasing else options.min_normal_force))
-                opti.subject_to(fn <= item.damage_force + relax["damage force"])
+                rows.at_least(fn, 0.0 if releasing else options.min_normal_force)
+                rows.at_most(fn - relax["damage force"], item.damage_force)
                 grip = (mu + relax["sock friction"]) * fn
-                opti.subject_to(PYRAMID @ (_tangent_basis(normal).T @ f) <= grip)
+                rows.at_most(PYRAMID @ (_tangent_basis(normal).T @ f) - grip, 0.0)
                 spin = float(omega @ normal)
                 if abs(spin) > 1e-12:
-                    opti.subject_to(tau == -np.sign(spin) * mu_t * fn)
+                    rows.equal(tau, -np.sign(spin) * mu_t * fn)
                 else:
                     limit = mu_t / options.grasp.friction_margin * fn
-                    opti.subject_to(opti.bounded(-limit, tau, limit))
+                    rows.at_most(tau - limit, 0.0)
+                    rows.at_least(tau + limit, 0.0)
             world_z = track.base_position[k][2] + (track.base_rotation[k] @ tip)[2]
-            opti.subject_to(world_z >= support_height + clearance)
+            rows.at_least(world_z, support_height + clearance)
             for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
                 shaft = tip - dist * axis_g - p
                 outside = ca.dot(shaft, ca.DM(-normal))
-                opti.subject_to(outside >= extent - fn / item.contact_stiffness)
+                rows.at_least(outside + fn / item.contact_stiffness, extent)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - p, f) + tau * normal
         if k == 0:
@@ -340,29 +347,30 @@ def build_flip(
         support, lam = state[SUPPORT], state[WHERE]
         if np.all(np.isfinite(track.support[k])):
             a, b = (ca.DM(track.support[k][j]) for j in (0, 1))
-            opti.subject_to(opti.bounded(0.0, lam, 1.0))
+            rows.within(0.0, lam, 1.0)
             where = a + lam * (b - a)
             normal_force = ca.dot(support, ca.DM(up))
             tangential = support - normal_force * up
-            opti.subject_to(normal_force >= options.min_support_force)
+            rows.at_least(normal_force, options.min_support_force)
             reach = (mu_s + relax["support friction"]) * normal_force
-            opti.subject_to(PYRAMID @ (_tangent_basis(up).T @ support) <= reach)
+            rows.at_most(PYRAMID @ (_tangent_basis(up).T @ support) - reach, 0.0)
             total_moment = total_moment + ca.cross(where - p, support)
         else:
-            opti.subject_to(support == 0)
-            opti.subject_to(lam == 0.5)
+            rows.equal(support)
+            rows.equal(lam, 0.5)
         total_force = total_force + support
         if track.released and k == n_knots - 1:
             # Let go, at rest: the support carries the weight from below the centre. (Newton-
             # Euler would say so with moment rows that read 0 = 0, which FATROP, needing a
             # full-rank equality Jacobian, does not accept.)
-            opti.subject_to(support == -item.mass * gravity)
-            opti.subject_to(lam == _below(track.support[k], p, up))
+            rows.equal(support, -item.mass * gravity)
+            rows.equal(lam, _below(track.support[k], p, up))
             continue
         inertia = r_gi @ np.diag(item.inertia) @ r_gi.T
         euler = inertia @ track.angular_acceleration[k] + np.cross(omega, inertia @ omega)
-        opti.subject_to(total_force == item.mass * (track.acceleration[k] - gravity))
-        opti.subject_to(total_moment == euler)
+        rows.equal(total_force, item.mass * (track.acceleration[k] - gravity))
+        rows.equal(total_moment, euler)
+    rows.declare(opti)  # the last stage's
     opti.minimize(cost + sum(ELASTIC_WEIGHT[name] * value for name, value in slack.items()))
     _initial_guess(robot, item, opti, start, track, points, normals, states)
     return FlipProblem(
