@@ -66,6 +66,7 @@ from hashi_plan.ocp.grasp import (
     joint_ranges,
     usable_limits,
 )
+from hashi_plan.ocp.grasp_knot import friction_pyramid
 from hashi_plan.ocp.rows import Rows
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.geometry import tip_bending_stiffness
@@ -79,10 +80,7 @@ SOLVERS = ("ipopt", "fatrop")
 STRATEGIES = ("auto", "line", "regrasp")
 #: The regular 8-sided pyramid inscribed in the friction cone, as the grasp uses: linear, so
 #: it has no degenerate apex when a contact lets go (conservative by at most 7.6 %).
-PYRAMID = ca.DM(
-    np.column_stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)])
-    / np.cos(np.pi / 8)
-)
+PYRAMID = friction_pyramid()
 #: Layout of the state at a knot: both sticks' (d, alpha, beta), each contact's force (G),
 #: each torsional moment, the support force (G) and where on the touching face it acts. The
 #: controls are their rates; every equality row of a stage involves states only.

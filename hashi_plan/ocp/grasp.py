@@ -51,6 +51,7 @@ from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-expo
     TORSION,
     GraspContext,
     KnotKind,
+    KnotRows,
     build_knot_rows,
     knot_data,
 )
@@ -409,7 +410,7 @@ def build_grasp(
     slack, copies = {}, []
     relax = ca.DM.zeros(len(SLACK_FAMILIES))
     n_knots = len(scene.times)
-    kinds: dict[KnotKind, object] = {}  # each kind of knot's rows, built once
+    kinds: dict[KnotKind, KnotRows] = {}  # each kind of knot's rows, built once
     x_next = opti.variable(NX)
     for k in range(n_knots):
         x = x_next

@@ -3,10 +3,11 @@ r"""One knot of the grasp problem, built once per kind of knot as a CasADi ``Fun
 :func:`~hashi_plan.ocp.grasp.build_grasp` declares the same rows at every knot of a phase,
 only the gripper's motion changing from knot to knot. Declared one CasADi operation at a time
 on ``Opti``'s MX variables, those rows took most of the build (a Python-level CasADi
-operation costs 50-80 us, an ``Opti.subject_to`` 250-400 us: 1.5 s for the grape's 45
-knots). Here each kind of knot (:class:`KnotKind`: first, last, the end of the approach, the
-touch, pressing, lifted) is written once on SX symbols, knot ``k``'s motion entering as the
-numbers :func:`knot_data` packs; a knot is then one call of its kind's function, and two
+operation costs 50-80 us, an ``Opti.subject_to`` 250-400 us: 1.7 s for the grape's 45
+knots, 0.35 s so). Here each kind of knot (:class:`KnotKind`: first, last, the end of the
+approach, the touch, pressing, lifted) is written once on SX symbols, knot ``k``'s motion
+entering as the numbers :func:`knot_data` packs; a knot is then one call of its kind's
+function, and two
 ``subject_to`` (its equality rows, and its inequality rows with constant bounds). The SX
 expansion inlines every call with the knot's numbers, so the solver sees the same rows as
 if they had been written knot by knot.
