@@ -6,6 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import reachable_samples
+from scipy.spatial.transform import Rotation
 
 from hashi_plan.ocp.casadi_model import CasadiKinematics
 from hashi_plan.ocp.stick_model import rod_mass, stick_function, tree_coordinates
@@ -130,3 +131,19 @@ def test_tip_velocity_matches_finite_differences(case):
         back = _eval(fn, x - h * xdot)[0].ravel()
         np.testing.assert_allclose(velocity, (ahead - back) / (2 * h), atol=1e-9)
         assert np.linalg.norm(velocity) > 1e-3  # a motion, not a vanishing one
+
+
+def test_rod_angular_velocity_matches_finite_differences(case):
+    """The rod's angular velocity in G against the central difference of its rotation (the
+    sensor frame's, fixed to the rod): log(R(x + h xdot) R(x - h xdot)^T) / 2h."""
+    robot, stick, fn, joints = case
+    rng = np.random.default_rng(9)
+    h = 1e-6
+    for q in joints[:6]:
+        x = tree_coordinates(robot, stick, q)
+        xdot = rng.normal(size=3) * np.array([0.01, 0.3, 0.3])  # [m/s, rad/s, rad/s]
+        omega = _eval(fn, x, xdot=xdot)[13].ravel()
+        ahead = Rotation.from_matrix(np.asarray(_eval(fn, x + h * xdot)[10]))
+        back = Rotation.from_matrix(np.asarray(_eval(fn, x - h * xdot)[10]))
+        np.testing.assert_allclose(omega, (ahead * back.inv()).as_rotvec() / (2 * h), atol=1e-8)
+        assert np.linalg.norm(omega) > 1e-2

@@ -101,6 +101,17 @@ class RollOptions:
             squeeze's dent) and dropped it in MuJoCo; strokes that held moved the tips at
             26-39 mm/s (the cooked scallop's 90 and 135 degrees). At 0.05 m/s and 0.1 s knots
             a tip is 28 um off its path at most.
+        max_drill_rate: fastest the socks may spin together about the line through the
+            contacts, relative to the item [rad/s] (:func:`_common_spin`). Each sock's
+            torsional friction drags the item about its normal as the sock spins; rods swung
+            apart (a roll about z) drill the two contacts in opposite senses and the drags
+            cancel, but a common spin turns the item with the rods about the line, which no
+            point contact resists. Unbounded, the grape's 60 degrees about y turned both rods
+            10 degrees about that line (0.09 rad/s on average), and MuJoCo's grape followed
+            them and ended 11.4 degrees off the plan; bounded, that stroke is refused (reach
+            56 degrees) and 56 holds (0.9 degrees). 0.05 rad/s, at most 5.7 degrees over a
+            2 s stroke: at 0.03 the grape's 60 degrees about z plans to its sensor torque
+            limit and reads 3 % over in MuJoCo; at 0.05 it holds (4.4 degrees off).
     """
 
     duration: float = 2.0
@@ -121,6 +132,7 @@ class RollOptions:
     max_iterations: int = 300
     max_strokes: int = 4
     max_tip_speed: float = 0.05
+    max_drill_rate: float = 0.05
 
 
 @dataclass
@@ -380,6 +392,9 @@ def build_roll(
                 + w["torsion"] * knot.torsion[i] ** 2
             )
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
+        if not last:
+            common = _common_spin(models[k], a, final * float(ramp_rate[k]))
+            rows.within(-options.max_drill_rate, common, options.max_drill_rate)
         if k > 0:
             rows.at_least(ca.sumsqr(tips[1] - tips[0]), (2 * g.sock_radius) ** 2)
             inertia = rotations[k] @ ca.DM(np.diag(item.inertia)) @ rotations[k].T
@@ -431,6 +446,21 @@ def build_roll(
         [tuple(out[3] for _, out in model) for model in models],
         parameter,
     )
+
+
+def _common_spin(model, axis: np.ndarray, turn_rate):
+    """The socks' common spin about the line through the contacts, relative to the item
+    [rad/s]: half the difference of each sock's spin relative to the item about its inward
+    normal (the two normals point along that line, opposite ways); the item turns at
+    ``turn_rate`` about ``axis`` (G).
+
+    Each sock's torsional friction drags the item about its normal as the sock spins
+    relative to it. Spins in opposite senses (the rods swung apart, as a roll about z swings
+    them) drill both contacts and their drags cancel; a common spin turns the item with the
+    rods about the line, which no point contact resists."""
+    item_spin = turn_rate * ca.DM(axis)
+    drills = [ca.dot(out[13] - item_spin, geometry[1]) for geometry, out in model]
+    return 0.5 * (drills[0] - drills[1])
 
 
 def aim_roll(robot: Robot, problem: RollProblem, angle: float) -> None:
@@ -499,6 +529,8 @@ def check_roll_options(options: RollOptions) -> None:
         raise InputError(f"unknown roll solver {options.solver!r}; valid: {tuple(LAYOUTS)}")
     if not (np.isfinite(options.max_tip_speed) and options.max_tip_speed > 0):
         raise InputError(f"max_tip_speed must be positive, got {options.max_tip_speed!r} m/s")
+    if not (np.isfinite(options.max_drill_rate) and options.max_drill_rate > 0):
+        raise InputError(f"max_drill_rate must be positive, got {options.max_drill_rate!r} rad/s")
 
 
 def check_roll_request(angle: float) -> None:

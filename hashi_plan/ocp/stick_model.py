@@ -12,7 +12,7 @@ Inputs (gripper frame G, SI units):
 Outputs: the tip (sphere centre) and contact point :math:`p_c = p_{tip} + r_{sock} n`; the
 unit stick direction in the pivot frame; the sensor wrench; servo angles, margins, rates and
 torques; the platform force; the unit stick direction in G; the sensor frame's rotation and
-origin in G.
+origin in G; the tip's velocity and the rod's angular velocity in G.
 
 **Sensor wrench**: the load on the stick below the sensor, about the sensor origin, in the
 sensor frame S: :math:`F = -f + m_{rod} g_{eff}`,
@@ -122,6 +122,8 @@ def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
     servo_torque = ca.solve(big_theta.T, generalised[1:])
     servo_rate = big_theta @ xdot[1:]
     tip_velocity = j_contact @ xdot  # n is an input: the contact's Jacobian is the tip's
+    # the rod's (and sock's) angular velocity in G: the pivot's two axes at their rates
+    angular_velocity = omega_axes @ xdot
 
     return ca.Function(
         f"stick{stick}",
@@ -140,6 +142,7 @@ def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
             sensor.rotation,
             sensor.translation,
             tip_velocity,
+            angular_velocity,
         ],
         ["x", "xdot", "f", "tau_n", "n", "g_eff"],
         [
@@ -156,6 +159,7 @@ def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
             "sensor_rotation",
             "sensor_origin",
             "tip_velocity",
+            "angular_velocity",
         ],
     )
 
