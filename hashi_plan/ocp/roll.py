@@ -32,9 +32,14 @@ Constraints:
 - friction: the smooth cone :math:`\lVert f_t\rVert \le (\mu/s) f_n`, and
   :math:`f_{min} \le f_n \le` the damage force; each sock a soft finger, its moment
   :math:`\tau_i` about the normal in the static cone :math:`|\tau_i| \le (\mu_t/s) f_n` (the
-  item turns about ``a``, across the normals, so nothing spins against a sock). Without it the
-  moment balance about the line through the contacts would involve no force at all, a row
-  that is all but dependent, which costs IPOPT many regularised factorisations;
+  item turns about ``a``, across the normals). Without it the moment balance about the line
+  through the contacts would involve no force at all, a row that is all but dependent, which
+  costs IPOPT many regularised factorisations;
+- spin about the line through the contacts: the rods turn as they move, and a sock spinning
+  about its normal drags the item with it; the two drags cancel when the rods spin in opposite
+  senses, so their common spin relative to the item, :math:`\tfrac12[(\omega_0 - \dot\theta
+  a)\cdot\nu_0 - (\omega_1 - \dot\theta a)\cdot\nu_1]`, keeps within
+  ``max_drill_rate`` (``omega_i`` the rod's angular velocity);
 - every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
   platform travel, speed and force; the socks apart; the shafts outside the item.
 
