@@ -117,33 +117,28 @@ def test_servo_rates_match_finite_differences(case):
     np.testing.assert_allclose(rate, (ahead - back) / (2 * h), atol=1e-8)
 
 
-def test_tip_velocity_matches_finite_differences(case):
-    """The tip's velocity for a rate of every coordinate, platform included, against central
-    differences of the tip along it."""
+def test_tip_and_rod_velocities_match_finite_differences(case):
+    """For a rate of every coordinate, platform included: the tip's velocity against central
+    differences of the tip, and the rod's angular velocity in G against those of its rotation
+    (the sensor frame's, fixed to the rod), log(R(x + h xdot) R(x - h xdot)^T) / 2h."""
     robot, stick, fn, joints = case
     rng = np.random.default_rng(8)
     h = 1e-6
     for q in joints[:6]:
         x = tree_coordinates(robot, stick, q)
         xdot = rng.normal(size=3) * np.array([0.01, 0.3, 0.3])  # [m/s, rad/s, rad/s]
-        velocity = _eval(fn, x, xdot=xdot)[12].ravel()
-        ahead = _eval(fn, x + h * xdot)[0].ravel()
-        back = _eval(fn, x - h * xdot)[0].ravel()
-        np.testing.assert_allclose(velocity, (ahead - back) / (2 * h), atol=1e-9)
+        out, ahead, back = (
+            _eval(fn, x, xdot=xdot),
+            _eval(fn, x + h * xdot),
+            _eval(fn, x - h * xdot),
+        )
+        velocity = out[12].ravel()
+        np.testing.assert_allclose(velocity, (ahead[0] - back[0]).ravel() / (2 * h), atol=1e-9)
         assert np.linalg.norm(velocity) > 1e-3  # a motion, not a vanishing one
-
-
-def test_rod_angular_velocity_matches_finite_differences(case):
-    """The rod's angular velocity in G against the central difference of its rotation (the
-    sensor frame's, fixed to the rod): log(R(x + h xdot) R(x - h xdot)^T) / 2h."""
-    robot, stick, fn, joints = case
-    rng = np.random.default_rng(9)
-    h = 1e-6
-    for q in joints[:6]:
-        x = tree_coordinates(robot, stick, q)
-        xdot = rng.normal(size=3) * np.array([0.01, 0.3, 0.3])  # [m/s, rad/s, rad/s]
-        omega = _eval(fn, x, xdot=xdot)[13].ravel()
-        ahead = Rotation.from_matrix(np.asarray(_eval(fn, x + h * xdot)[10]))
-        back = Rotation.from_matrix(np.asarray(_eval(fn, x - h * xdot)[10]))
-        np.testing.assert_allclose(omega, (ahead * back.inv()).as_rotvec() / (2 * h), atol=1e-8)
+        omega = out[13].ravel()
+        turn = (
+            Rotation.from_matrix(np.asarray(ahead[10]))
+            * Rotation.from_matrix(np.asarray(back[10])).inv()
+        )
+        np.testing.assert_allclose(omega, turn.as_rotvec() / (2 * h), atol=1e-8)
         assert np.linalg.norm(omega) > 1e-2
