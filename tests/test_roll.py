@@ -149,8 +149,8 @@ def test_refusals_name_the_reason(paper_robot):
 
     with pytest.raises(InputError, match=r"max_tip_speed must be positive, got 0\.0 m/s"):
         plan_roll(paper_robot, load_item("grape"), 0.5, "z", options=RollOptions(max_tip_speed=0.0))
+    spinning = RollOptions(max_drill_rate=-0.1)
     with pytest.raises(InputError, match=r"max_drill_rate must be positive, got -0\.1 rad/s"):
-        spinning = RollOptions(max_drill_rate=-0.1)
         plan_roll(paper_robot, load_item("grape"), 0.5, "y", options=spinning)
     snopt = RollOptions(solver="snopt")  # refused before the grasp is planned
     with pytest.raises(InputError, match=r"unknown roll solver 'snopt'; valid: \('ipopt', 'fat"):

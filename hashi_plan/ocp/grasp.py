@@ -451,7 +451,7 @@ def build_grasp(
         euler = inertia_g @ base.alpha + np.cross(base.omega, inertia_g @ base.omega)
         data = knot_data(base.rotation, g_eff, euler, base.position[2], weight_dt[k], dt)
         eq, ineq, knot_cost = rows.function(x, u, relax, data)
-        if rows.n_eq:
+        if eq.shape[0]:
             opti.subject_to(eq == 0)
         opti.subject_to(opti.bounded(rows.lower, ineq, rows.upper))
         cost += knot_cost

@@ -150,7 +150,6 @@ class KnotRows:
     function: ca.Function
     lower: np.ndarray
     upper: np.ndarray
-    n_eq: int
 
 
 def knot_data(r_wg, g_eff, euler, base_z: float, weight: float, dt: float) -> np.ndarray:
@@ -198,8 +197,10 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
         rows.at_least(margins, 1e-8)
         tip_z_world = data[DATA_BASE_Z] + r_wg[2, :] @ tip
         rows.at_least(tip_z_world, c.lowest_tip)
-        # the shaft above the sock outside the item's extent along the grasp line, less the
-        # sock's dent and the rod's bending (see the grasp module)
+        # The shaft above the sock stays outside the item's extent along the grasp line, over
+        # the item's height; the item is dented by the sock's penetration n / k_item there,
+        # and the real rod is bent back from the commanded one by the cantilever profile of
+        # its tip deflection n / k_rod.
         side = -1.0 if stick == 0 else 1.0
         dent = f_local[2] / c.contact_stiffness
         bend = f_local[2] / c.rod_stiffness
@@ -211,9 +212,12 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
             rows.equal(tip, contact.pre)
         fn = f_local[2]
         if kind.touch:
+            # Touching with no force yet; the cones below degenerate at f = 0, so the squeeze
+            # only starts at the next knot.
             rows.equal(tip, contact.touch)
             rows.equal(ca.vertcat(f_local, tn))
         elif kind.pressing:
+            # The rigid-kinematics tip goes in by the item's dent plus the rod's bending.
             pushed = ca.DM(contact.touch) + fn * c.compliance * ca.DM(contact.normal)
             rows.equal(tip, pushed)
             rows.at_least(fn, c.min_squeeze if kind.lifted else 0.0)
@@ -224,7 +228,9 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
         elif not kind.first:  # knot 0 is fixed whole by the start rows
             rows.equal(ca.vertcat(f_local, tn))
         if kind.pressing:
-            # load limits (untouched, nothing could bind them; see the grasp module)
+            # Load limits. Untouched, the stick carries only its rod's weight (70 mN, 0.2 mN m
+            # at the sensor) and nothing loads the servos: these rows could not bind there, so
+            # they are left out.
             for value, bound, family in (
                 (wrench[:3], c.sensor_force_bound, "sensor force"),
                 (wrench[3:], c.sensor_torque_bound, "sensor torque"),
@@ -240,6 +246,7 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
             rows.within(-c.horn_speed, rate, c.horn_speed)
             rows.within(-c.platform_speed, rates[0], c.platform_speed)
         total_force = total_force + f_g
+        # The force acts on the item where its surface is dented to: point + (n / k) normal.
         lever = ca.DM(contact.point - c.com_in_gripper) + dent * ca.DM(contact.normal)
         total_moment = total_moment + ca.cross(lever, f_g) + tn * ca.DM(contact.normal)
         tangential = f_local[0] ** 2 + f_local[1] ** 2
@@ -249,7 +256,10 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
     rows.at_least(ca.dot(ca.DM(c.line), tips[1] - tips[0]), 2 * c.sock_radius)
     # support and item Newton-Euler
     fs = x[SUPPORT]
-    if not kind.pressing:  # untouched (or touching, no force yet): the support carries it
+    if not kind.pressing:
+        # Untouched (or touching, no force yet), the item rests: the support carries its
+        # weight. (Newton-Euler would say the same with a moment row that reads 0 = 0, which
+        # solvers that need full-rank equality Jacobians, like FATROP, do not accept.)
         if not kind.first:
             rows.equal(fs, c.resting)
     else:
@@ -274,4 +284,4 @@ def build_knot_rows(c: GraspContext, kind: KnotKind) -> KnotRows:
         ["x", "u", "relax", "data"],
         ["eq", "ineq", "cost"],
     )
-    return KnotRows(function, lower, upper, eq.shape[0])
+    return KnotRows(function, lower, upper)

@@ -397,13 +397,14 @@ def build_roll(
                 + w["torsion"] * knot.torsion[i] ** 2
             )
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
+        rate = final * float(ramp_rate[k])  # the item's turn rate about a, exact
         if not last:
-            common = _common_spin(models[k], a, final * float(ramp_rate[k]))
+            common = _common_spin(models[k], a, rate)
             rows.within(-options.max_drill_rate, common, options.max_drill_rate)
         if k > 0:
             rows.at_least(ca.sumsqr(tips[1] - tips[0]), (2 * g.sock_radius) ** 2)
             inertia = rotations[k] @ ca.DM(np.diag(item.inertia)) @ rotations[k].T
-            rate, spin = final * float(ramp_rate[k]), final * float(ramp_spin[k])  # exact
+            spin = final * float(ramp_spin[k])  # exact
             euler = inertia @ (spin * a) + rate**2 * ca.cross(ca.DM(a), inertia @ a)
             rows.equal(total_force, item.mass * (layout.acceleration(k) - gravity))
             rows.equal(total_moment, euler)

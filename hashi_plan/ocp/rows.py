@@ -19,6 +19,10 @@ class Rows:
     """Rows of one stage (or one kind of knot), SX or MX alike."""
 
     def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the rows collected so far."""
         self.eq: list = []
         self.ineq: list = []
         self.lower: list[np.ndarray] = []
@@ -60,4 +64,4 @@ class Rows:
             opti.subject_to(eq == 0)
         if ineq.shape[0]:
             opti.subject_to(opti.bounded(lower, ineq, upper))
-        self.__init__()
+        self.clear()
