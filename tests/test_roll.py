@@ -35,42 +35,6 @@ def test_rolling_surface_lies_on_the_item_with_its_normal(name, axis):
         np.testing.assert_allclose(surface.coordinates(u), s, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", ["cooked_scallop", "sushi_roll", "potsticker"])
-def test_the_clearance_function_keeps_off_the_round_side_and_frees_the_ends(name):
-    """The shaft rows' ``inside`` of a cylinder or capsule against the item's own geometry
-    (items.py), at seeded points around it: a point beyond either end or off the round side
-    is clear; over the middle 80 % of the length a clear point is off the side to 1.5 % of
-    the radius; a capsule is held whole (its surface 10 um in is inside)."""
-    item = load_item(name)
-    k = "xyz".index(item.axis)
-    surface = rolling_surface(item, np.eye(3)[k])
-    q = ca.SX.sym("q", 3)
-    inside = ca.Function("inside", [q], [surface.inside(q)])
-    h = np.asarray(item.half_extents)
-    rho = h[(k + 1) % 3]
-    rng = np.random.default_rng(11)
-    points = rng.uniform(-1.3, 1.3, size=(5000, 3)) * h
-    value = np.asarray(inside.map(len(points))(points.T)).ravel()
-    along = np.abs(points[:, k]) / h[k]
-    radial = np.linalg.norm(np.delete(points, k, axis=1), axis=1) / rho
-    assert (along >= 1).any() and (radial >= 1).any()
-    assert np.all(value[along >= 1] >= 1) and np.all(value[radial >= 1] >= 1)
-    clear_middle = (along <= 0.8) & (value >= 1)
-    assert clear_middle.any() and np.all(radial[clear_middle] >= 0.985)
-    assert ((along <= 0.8) & (radial <= 0.98) & (value < 1)).any()  # the side is held off
-    if item.shape == "capsule":
-        for d in rng.normal(size=(300, 3)):
-            d /= np.linalg.norm(d)
-            low, high = 0.0, float(np.linalg.norm(h))  # bisect for the surface along d
-            for _ in range(60):
-                middle = 0.5 * (low + high)
-                if item.contains(middle * d):
-                    low = middle
-                else:
-                    high = middle
-            assert float(inside((low - 1e-5) * d)) < 1.0
-
-
 @pytest.fixture(scope="module")
 def rolls(paper_robot):
     """Roll about each axis across the grasp, each on two items: an ellipsoid and a cylinder

@@ -39,7 +39,8 @@ Constraints at every knot after the first (socks touching with no force, fixed):
   :math:`\sum (c_i - p)\times f_i + \tau_i\nu_i + (q - p)\times F = I\alpha + \omega\times I\omega`;
 - every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
   platform travel, speed and force; tips above the support; each shaft (2 and 4 sock radii
-  above the tip) beyond the item's extent along the grasp line.
+  above the tip) clear of the item by its radius, less the dent and the rod's bending there
+  (the item's signed distance, or a lower bound of it for a round item).
 
 The contact points are fixed material points of the item and the normals lie along the line,
 so the item's turn is pure spin at each sock; the sticks' own small tilts (the squeeze changes
@@ -59,6 +60,7 @@ import numpy as np
 
 from hashi_plan.errors import LimitError
 from hashi_plan.items import Item
+from hashi_plan.ocp.clearance import item_gap
 from hashi_plan.ocp.grasp import (
     SENSOR_FORCE_BOUND,
     SENSOR_TORQUE_BOUND,
@@ -69,7 +71,7 @@ from hashi_plan.ocp.grasp import (
 from hashi_plan.ocp.grasp_knot import friction_pyramid
 from hashi_plan.ocp.rows import Rows
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
-from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 ENDS = ("place", "hold")
@@ -233,13 +235,14 @@ def build_flip(
     mu = item.friction / options.grasp.friction_margin
     mu_t = item.torsional_friction
     mu_s = item.support_friction / options.grasp.friction_margin
-    compliance = 1.0 / item.contact_stiffness + 1.0 / tip_bending_stiffness(g)
+    k_rod = tip_bending_stiffness(g)
+    compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
+    shaft_points = in_hand_shaft_points(g)
     w = options.weights
     n_knots = len(track.times)
     dts = np.diff(track.times)
     points = tuple(np.asarray(u, dtype=float) for u in start["surface"])
     normals = tuple(-item.normal_at(u) for u in points)  # inward, item frame
-    extent = item.support(np.abs(normals[0]))  # along the grasp line
     clearance = g.sock_radius + options.grasp.support_clearance
     support_height = options.grasp.support_height
 
@@ -334,10 +337,13 @@ def build_flip(
                     rows.at_least(tau + limit, 0.0)
             world_z = track.base_position[k][2] + (track.base_rotation[k] @ tip)[2]
             rows.at_least(world_z, support_height + clearance)
-            for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
-                shaft = tip - dist * axis_g - p
-                outside = ca.dot(shaft, ca.DM(-normal))
-                rows.at_least(outside + fn / item.contact_stiffness, extent)
+            # the shaft clears the item by its radius, less the grasp's allowances for the
+            # dent and the rod's bending (grasp_knot.py)
+            for dist, profile in shaft_points:
+                shaft = r_gi.T @ (tip - dist * axis_g - p)  # item frame
+                allowance = fn / item.contact_stiffness + fn / k_rod * profile
+                gap = item_gap(item, shaft)
+                rows.at_least(gap + allowance, g.stick_radius)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - p, f) + tau * normal
         if k == 0:

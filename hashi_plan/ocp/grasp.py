@@ -58,7 +58,7 @@ from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-expo
 from hashi_plan.ocp.motion import Segment, protocol_segments
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
-from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.geometry import rod_bend_profile, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
@@ -362,7 +362,7 @@ def build_grasp(
         half_width=_extent_along_line(scene, line),
         com_in_gripper=np.asarray(scene.com_in_gripper, float),
         shaft_points=tuple(
-            (float(d), _bend_profile(float(d), rod))
+            (float(d), rod_bend_profile(float(d), rod))
             for d in np.linspace(g.sock_radius, top + g.sock_radius, 3)
         ),
         mu=item.friction / s,
@@ -463,13 +463,6 @@ def build_grasp(
         opti.set_initial(xs[k][FORCE[1]][2], 0.1 if k > k_touch else 0.0)
         opti.set_initial(xs[k][SUPPORT], resting if k < k_lift else np.zeros(3))
     return GraspProblem(opti, scene, options, xs, us, guess, slack if elastic else {}, end_load)
-
-
-def _bend_profile(distance_from_tip: float, length: float) -> float:
-    """Cantilever deflection at ``distance_from_tip`` as a fraction of the tip's:
-    ``y(x) / y(L) = x^2 (3L - x) / (2 L^3)`` with ``x = L - distance`` from the clamp."""
-    x = length - distance_from_tip
-    return x * x * (3.0 * length - x) / (2.0 * length**3)
 
 
 def _grasp_line(scene: Scene) -> np.ndarray:

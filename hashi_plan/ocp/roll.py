@@ -41,7 +41,9 @@ Constraints:
   a)\cdot\nu_0 - (\omega_1 - \dot\theta a)\cdot\nu_1]`, keeps within
   ``max_drill_rate`` (``omega_i`` the rod's angular velocity);
 - every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
-  platform travel, speed and force; the socks apart; the shafts outside the item.
+  platform travel, speed and force; the socks apart; the shafts (2 and 4 sock radii above
+  the tip) clear of the item by their radius, less the dent and the rod's bending there
+  (:meth:`~hashi_plan.ocp.rolling.RollingSurface.clearance`).
 
 Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t \lVert f_t\rVert^2 + w_\tau
 (\tau/\mu_t)^2 + w_v \lVert\dot x\rVert^2 + w_c \lVert p - p_0\rVert^2]`: gentle, smooth,
@@ -72,7 +74,7 @@ from hashi_plan.ocp.rows import Rows
 from hashi_plan.ocp.scene import GRAVITY
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.plan.schema import Plan
-from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 AXES = {"y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
@@ -244,7 +246,9 @@ def build_roll(
     fns = [stick_function(robot, 0), stick_function(robot, 1)]
     usable = usable_limits(robot, options.grasp)
     mu = item.friction / options.friction_margin
-    compliance = 1.0 / item.contact_stiffness + 1.0 / tip_bending_stiffness(g)
+    k_rod = tip_bending_stiffness(g)
+    compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
+    shaft_points = in_hand_shaft_points(g)
     n_knots = round(options.duration / options.dt) + 1
     dt = options.duration / (n_knots - 1)
     times = np.arange(n_knots) * dt
@@ -385,10 +389,13 @@ def build_roll(
             rows.at_most(knot.torsion[i] - fn / options.friction_margin, 0.0)
             rows.at_most(-knot.torsion[i] - fn / options.friction_margin, 0.0)
             tau = patch * knot.torsion[i]
-            # the shaft above the sock stays outside the item
-            for dist in (2.0 * g.sock_radius, 4.0 * g.sock_radius):
+            # the shaft above the sock stays clear of the item by its radius, less the
+            # grasp's allowances (grasp_knot.py): the item dented by n / k_item, and the rod
+            # bent back from the commanded one by its cantilever profile of n / k_rod
+            for dist, profile in shaft_points:
                 shaft = rotations[k].T @ (tip - dist * axis_g - knot.centre)
-                rows.at_least(surface.inside(shaft), 1.0)
+                margin = g.stick_radius - fn / item.contact_stiffness - fn / k_rod * profile
+                rows.at_least(surface.clearance(shaft, margin), 0.0)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - knot.centre, f) + tau * normal
             cost += dt * (

@@ -22,11 +22,9 @@ import numpy as np
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import AXES, Item
+from hashi_plan.ocp.clearance import ROUND, item_gap
 
-ROUND = ("sphere", "ellipsoid")
 SIDED = ("cylinder", "capsule")
-#: Exponent of the length term in the clearance superquadric of cylinders and capsules.
-SIDE_EXPONENT = 16
 
 
 @dataclass(frozen=True)
@@ -75,25 +73,24 @@ class RollingSurface:
         k, (a, b), _ = self._axes()
         return np.array([np.arctan2(u[b], u[a]), u[k]])
 
-    def inside(self, point):
-        r"""A function of an item-frame point that is below 1 inside the item and 1 or more
-        outside it, smooth, for clearance rows (``>= 1``).
+    def clearance(self, point, margin=0.0):
+        r"""A function of an item-frame point ``p`` that is 0 or more where the ball of
+        radius ``margin`` [m] about it is clear of the item, for clearance rows (``>= 0``):
+        :math:`(d(p) - m) / \min h`, in the item's smallest half axes, with :math:`d` the
+        item's signed distance of :func:`~hashi_plan.ocp.clearance.item_gap` (exact for
+        cylinders and capsules, a lower bound for round items). ``margin`` may be a CasADi
+        expression (a shaft's radius less the dent and the rod's bending, which depend on the
+        contact force).
 
-        Round items: :math:`\sum_j (x_j / h_j)^2`, exact. Cylinders and capsules about axis
-        ``k``: the superquadric :math:`(x_a^2 + x_b^2)/\rho^2 + (x_k / h_k)^{16}` of the
-        bounding cylinder. It is the round side within 1.5 % of the radius over the middle
-        80 % of the length, rounds the rims (a shaft may pass a few millimetres over a rim's
-        edge: over the last 5 %, up to a quarter of the radius) and holds a capsule whole (the
-        potsticker to 5 um); a point beyond either end is outside whatever its distance from
-        the axis, so a shaft that rises above a flat item is not held off its round side (the
-        radial test alone, an endless cylinder, limited the cooked scallop's roll about z to
-        101 degrees, at a shaft point 1.4 mm above its top).
+        Exact distances replaced a superquadric of the bounding cylinder, which rounded the
+        rims (a shaft could pass a few millimetres over a rim's edge); they also solve in
+        fewer iterations (the cooked scallop's 90 and 135 degrees about z: 10 and 11, not 12
+        and 15). A point beyond either end is clear whatever its distance from the axis (an
+        endless cylinder limited the cooked scallop's roll about z to 101 degrees, at a shaft
+        point 1.4 mm above its top).
         """
         h = np.asarray(self.item.half_extents, dtype=float)
-        if self.item.shape in ROUND:
-            return ca.sumsqr(point / ca.DM(h))
-        k, (a, b), rho = self._axes()
-        return (point[a] ** 2 + point[b] ** 2) / rho**2 + (point[k] / h[k]) ** SIDE_EXPONENT
+        return (item_gap(self.item, point) - margin) / float(np.min(h))
 
     def _axes(self):
         k = AXES.index(self.item.axis)

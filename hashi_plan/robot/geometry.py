@@ -223,3 +223,27 @@ def tip_bending_stiffness(geometry: Geometry) -> float:
     inertia = math.pi * geometry.stick_radius**4 / 4.0
     length = geometry.stick_length + geometry.ft_sensor_offset
     return 3.0 * geometry.stick_youngs_modulus * inertia / length**3
+
+
+def rod_bend_profile(distance_from_tip: float, length: float) -> float:
+    """The rod's lateral deflection at ``distance_from_tip`` [m] as a fraction of the tip's,
+    for the cantilever of ``length`` [m] (``l_c + h_ft``) clamped in the F/T sensor under a
+    tip load: ``y(x) / y(L) = x^2 (3L - x) / (2 L^3)`` with ``x = L - distance`` from the
+    clamp."""
+    x = length - distance_from_tip
+    return x * x * (3.0 * length - x) / (2.0 * length**3)
+
+
+#: Where the roll's and the flip's rows keep the shaft clear of the item: points on the rod's
+#: axis this many sock radii above the tip centre (past the sock, where the rod is bare).
+SHAFT_HEIGHTS = (2.0, 4.0)
+
+
+def in_hand_shaft_points(geometry: Geometry) -> tuple[tuple[float, float], ...]:
+    """The in-hand shaft points: (distance above the tip centre [m], the rod's bending there
+    as a fraction of the tip's, :func:`rod_bend_profile`) for each of :data:`SHAFT_HEIGHTS`."""
+    length = geometry.stick_length + geometry.ft_sensor_offset
+    return tuple(
+        (h * geometry.sock_radius, rod_bend_profile(h * geometry.sock_radius, length))
+        for h in SHAFT_HEIGHTS
+    )

@@ -1,0 +1,72 @@
+"""How far a point lies outside an item, for the rows that keep the sticks' shafts clear of it
+(CasADi, item frame, metres).
+
+- :func:`item_gap`: the signed distance of a box, a cylinder or a capsule, exact, and a lower
+  bound of it for a sphere or an ellipsoid (the flip's shaft rows);
+- :func:`ellipsoid_gap`: that bound, also the round items' clearance in the roll
+  (:meth:`hashi_plan.ocp.rolling.RollingSurface.clearance`).
+
+Written by hand: CasADi has no distance functions for shapes, and Pinocchio's (HPP-FCL) are
+not CasADi expressions.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from hashi_plan.items import AXES, Item
+
+ROUND = ("sphere", "ellipsoid")
+_TINY = 1e-6  # [m]
+
+
+def ellipsoid_gap(point, half_axes: np.ndarray):
+    r"""A lower bound of the distance [m] from ``point`` to the ellipsoid of ``half_axes``
+    (centred at the origin, :math:`D = \mathrm{diag}(h)`), negative inside:
+
+    .. math:: \sigma(p) = \frac{(|D^{-1} p| - 1)\,|D^{-1} p|}{|D^{-2} p|},
+
+    the gap between ``p`` and the ellipsoid along the normal :math:`n \propto D^{-2} p` of the
+    scaled ellipsoid through ``p``: :math:`n \cdot p` less the ellipsoid's support
+    :math:`|D n|` in that direction. That plane separates ``p`` from the ellipsoid, so the
+    distance is at least :math:`\sigma`; exact for a sphere, and to first order in the gap off
+    any surface point (the medium shrimp's, 2 mm off its rim, reads 15 % short).
+    """
+    h = np.asarray(half_axes, dtype=float)
+    scaled = ca.norm_2(point / ca.DM(h))
+    return (scaled - 1.0) * scaled / ca.norm_2(point / ca.DM(h * h))
+
+
+def item_gap(item: Item, point):
+    """How far the item-frame ``point`` lies outside ``item`` [m], negative inside: the exact
+    signed distance of a box, a cylinder (both from the excess of the point's coordinates over
+    the half extents, the cylinder's radially and along its axis) and a capsule (the distance
+    to its axis segment less its radius), each C1 outside the item as every convex set's
+    distance is; for a sphere or an ellipsoid, the separating-plane lower bound
+    :func:`ellipsoid_gap`. The tangent plane of the contact alone would be exact only beside a
+    flat face: the potsticker's cap curves 8 mm away from it at 14 mm above the contact, and
+    a sashimi slice's end face stops 2.5 mm above it."""
+    h = np.asarray(item.half_extents, dtype=float)
+    if item.shape in ROUND:
+        return ellipsoid_gap(point, h)
+    if item.shape == "box":
+        excess = ca.fabs(point) - ca.DM(h)
+    else:
+        k = AXES.index(item.axis)
+        a, b = [j for j in range(3) if j != k]
+        rho = float(h[a])
+        if item.shape == "capsule":
+            on_axis = ca.fmin(ca.fmax(point[k], rho - h[k]), h[k] - rho)
+            return _length(point - on_axis * ca.DM(np.eye(3)[k])) - rho
+        radial = _length(ca.vertcat(point[a], point[b]))
+        excess = ca.vertcat(radial - rho, ca.fabs(point[k]) - h[k])
+    return _length(ca.fmax(excess, 0.0)) + ca.fmin(ca.mmax(excess), 0.0)
+
+
+def _length(vector):
+    """``|vector|`` [m], up to 1 um short (so a gap made of it, up to 2 um short, errs to the
+    safe side), with a
+    finite derivative at zero (a point on a face's plane, or on an axis), where the norm's is
+    0/0."""
+    return ca.sqrt(ca.sumsqr(vector) + _TINY**2) - _TINY

@@ -1,0 +1,122 @@
+"""The shaft rows' distances (hashi_plan/ocp/clearance.py) against independent truths: the
+item's support function and its surface found by bisection (items.py), and the exact
+point-to-ellipsoid distance."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize
+
+from hashi_plan.items import load_item
+from hashi_plan.ocp.clearance import ellipsoid_gap, item_gap
+
+_POINT = ca.SX.sym("p", 3)
+
+
+def _gap_function(item):
+    return ca.Function("gap", [_POINT], [item_gap(item, _POINT)])
+
+
+def _unit(rng, count):
+    d = rng.normal(size=(count, 3))
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def _dual_distance(item, point, directions, support) -> float:
+    """The distance of an outside point from a convex item as the largest ``u . p - h(u)``
+    over unit directions ``u`` (``h`` the item's support function): the best of the sampled
+    directions, refined by Nelder-Mead over the direction's angles."""
+    best = directions[np.argmax(directions @ point - support)]
+
+    def negative(angles):
+        u = np.array(
+            [np.cos(angles[0]) * np.cos(angles[1]), np.sin(angles[0]) * np.cos(angles[1]), 0.0]
+        )
+        u[2] = np.sin(angles[1])
+        return -(u @ point - item.support(u))
+
+    start = [np.arctan2(best[1], best[0]), np.arcsin(np.clip(best[2], -1.0, 1.0))]
+    found = minimize(
+        negative, start, method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14}
+    )
+    return -float(found.fun)
+
+
+@pytest.mark.parametrize("name", ["silicone_0040", "cooked_scallop", "sushi_roll", "potsticker"])
+def test_the_gap_of_a_box_cylinder_or_capsule_is_its_distance(name):
+    """At seeded points around the item, the gap is the distance computed from the item's
+    support function (items.py) alone (:func:`_dual_distance`), to the 2 um the gap's smoothed
+    norms may read short; it is no more than the distance to the nearest of 4 000 surface
+    points found by bisection on ``contains``; inside, it is negative."""
+    item = load_item(name)
+    gap = _gap_function(item)
+    rng = np.random.default_rng(3)
+    h = np.asarray(item.half_extents)
+    directions = _unit(rng, 4000)
+    support = np.array([item.support(u) for u in directions])
+    surface = np.array([item.surface_point(u)[0] for u in directions])
+    points = rng.uniform(-1.6, 1.6, size=(400, 3)) * h
+    inside = item.contains(points)
+    assert inside.any() and (~inside).any()
+    for p in points[~inside][:40]:
+        value = float(gap(p))
+        assert value == pytest.approx(_dual_distance(item, p, directions, support), abs=2e-6)
+        assert value <= float(np.min(np.linalg.norm(surface - p, axis=1))) + 1e-9
+    assert all(float(gap(p)) < 0.0 for p in points[inside])
+
+
+@pytest.mark.parametrize("name", ["silicone_0040", "cooked_scallop", "potsticker"])
+def test_the_gap_has_finite_derivatives_on_faces_and_axes(name):
+    """Points on a face's plane and on the item's axis, where a norm's derivative is 0/0: the
+    gap's gradient there is finite, and matches central differences off the kinks."""
+    item = load_item(name)
+    h = np.asarray(item.half_extents)
+    gradient = ca.Function("g", [_POINT], [ca.gradient(item_gap(item, _POINT), _POINT)])
+    gap = _gap_function(item)
+    for p in (np.array([0.0, 0.0, 2 * h[2]]), np.array([2 * h[0], 0.0, 0.0]), np.zeros(3)):
+        assert np.all(np.isfinite(np.asarray(gradient(p))))
+    p = 1.3 * h * np.array([0.9, 0.4, 1.1])  # outside, off every kink
+    step = 1e-7
+    numeric = [
+        (float(gap(p + step * e)) - float(gap(p - step * e))) / (2 * step) for e in np.eye(3)
+    ]
+    np.testing.assert_allclose(np.asarray(gradient(p)).ravel(), numeric, atol=1e-6)
+
+
+def _distance_to_ellipsoid(point: np.ndarray, half_axes: np.ndarray) -> float:
+    """Exact distance from an outside point to an ellipsoid: the nearest point is
+    ``h^2 p / (t + h^2)`` with ``t >= 0`` the root of ``sum (h p / (t + h^2))^2 = 1``."""
+    p, h2 = np.abs(point), half_axes**2
+    residual = lambda t: np.sum((half_axes * p / (t + h2)) ** 2) - 1.0  # noqa: E731
+    t = brentq(residual, 0.0, np.linalg.norm(p) * np.max(half_axes), xtol=1e-16)
+    return float(np.linalg.norm(p - h2 * p / (t + h2)))
+
+
+@pytest.mark.parametrize("name", ["grape", "shrimp_medium", "edamame"])
+def test_the_round_gap_is_a_lower_bound_of_the_distance(name):
+    """``ellipsoid_gap`` against the exact point-to-ellipsoid distance, at seeded points
+    outside the item: it never exceeds the distance, is the distance to first order along
+    each surface point's normal, is negative inside, and is a sphere's distance exactly."""
+    item = load_item(name)
+    h = np.asarray(item.half_extents)
+    gap = ca.Function("gap", [_POINT], [ellipsoid_gap(_POINT, h)])
+    rng = np.random.default_rng(17)
+    for d in _unit(rng, 400):
+        u = h * d / np.linalg.norm(d)  # a surface point
+        normal = item.normal_at(u)
+        for offset in (1e-4, 2e-3, 8e-3):
+            along = u + offset * normal  # its nearest surface point is u, at the offset
+            assert 0.0 < float(gap(along)) <= offset * (1 + 1e-9)
+        assert float(gap(u + 1e-6 * normal)) == pytest.approx(1e-6, rel=2e-3)
+        off = u * rng.uniform(1.01, 1.6)  # outside, not along a normal
+        assert 0.0 < float(gap(off)) <= _distance_to_ellipsoid(off, h) * (1 + 1e-9)
+    inside = h * _unit(rng, 50) * rng.uniform(0.0, 0.99, size=(50, 1))
+    assert all(float(gap(p)) < 0.0 for p in inside)
+    sphere = replace(item, shape="sphere", dimensions=(0.02,) * 3)
+    sphere_gap = _gap_function(sphere)
+    for p in rng.uniform(-0.05, 0.05, size=(50, 3)):
+        assert float(sphere_gap(p)) == pytest.approx(np.linalg.norm(p) - 0.01, abs=1e-15)
