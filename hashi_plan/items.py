@@ -151,6 +151,11 @@ class Item:
             return float(half_body * abs(w[k]) + radius * across)
         return float(half_body * abs(w[k]) + radius)
 
+    def distance(self, point: ArrayLike) -> float:
+        """Signed distance [m] of an item-frame ``point`` from the surface: positive outside,
+        negative inside (see :func:`signed_distance`)."""
+        return signed_distance(self.shape, self.half_extents, self.axis, point)
+
     def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Whether item-frame points ``(..., 3)`` [m] lie inside the item (surface counts)."""
         p = np.asarray(points, dtype=float)
@@ -168,6 +173,51 @@ class Item:
         half_body = h[k] - radius
         along = np.clip(p[..., k], -half_body, half_body)
         return r2 + (p[..., k] - along) ** 2 <= radius**2
+
+
+def signed_distance(shape: str, half_extents: ArrayLike, axis: str, point: ArrayLike) -> float:
+    """Signed distance [m] of an item-frame ``point`` from the surface of an item of ``shape``
+    (one of :data:`SHAPES`), ``half_extents`` [m] and symmetry ``axis``: positive outside,
+    negative inside, exact for every shape.
+
+    A box or a cylinder: from the excess ``e`` of the point's coordinates over the half
+    extents (the cylinder's radially and along its axis), ``|max(e, 0)| + min(max e, 0)``; a
+    capsule: the distance to its axis segment less its radius; an ellipsoid: ``|p - q|`` to
+    the nearest surface point ``q = h^2 p / (t + h^2)``, ``t > -min h^2`` the root of
+    ``sum (h p / (t + h^2))^2 = 1`` (by Brent's method; a point on the plane of the smallest
+    half axis is moved 1e-12 m off it, where that root may not give the nearest point).
+    """
+    from scipy.optimize import brentq  # only ellipsoids need it
+
+    p = np.asarray(point, dtype=float)
+    h = np.asarray(half_extents, dtype=float)
+    if shape == "sphere":
+        return float(np.linalg.norm(p) - h[0])
+    if shape == "ellipsoid":
+        smallest = int(np.argmin(h))
+        if abs(p[smallest]) < 1e-12:
+            p = p.copy()
+            p[smallest] = 1e-12
+        h2 = h * h
+        residual = lambda t: float(np.sum((h * p / (t + h2)) ** 2) - 1.0)  # noqa: E731
+        low = -h2[smallest] * (1.0 - 1e-15)
+        high = max(0.0, float(np.linalg.norm(p) * np.max(h)))
+        t = brentq(residual, low, high, xtol=1e-18, maxiter=500)
+        gap = float(np.linalg.norm(p - h2 * p / (t + h2)))
+        return gap if np.sum((p / h) ** 2) >= 1.0 else -gap
+    if shape == "box":
+        excess = np.abs(p) - h
+    else:
+        k = AXES.index(axis)
+        radius = float(h[(k + 1) % 3])
+        if shape == "capsule":
+            half_body = h[k] - radius
+            centre = np.zeros(3)
+            centre[k] = np.clip(p[k], -half_body, half_body)
+            return float(np.linalg.norm(p - centre) - radius)
+        radial = np.hypot(*np.delete(p, k))
+        excess = np.array([radial - radius, abs(p[k]) - h[k]])
+    return float(np.linalg.norm(np.maximum(excess, 0.0)) + min(float(np.max(excess)), 0.0))
 
 
 def uniform_inertia(

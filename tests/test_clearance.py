@@ -9,7 +9,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 import pytest
-from scipy.optimize import brentq, minimize
+from scipy.optimize import minimize
 
 from hashi_plan.items import load_item
 from hashi_plan.ocp.clearance import ellipsoid_gap, item_gap
@@ -87,18 +87,10 @@ def test_the_gap_has_finite_derivatives_on_faces_and_axes(name):
     np.testing.assert_allclose(np.asarray(gradient(p)).ravel(), numeric, atol=1e-6)
 
 
-def _distance_to_ellipsoid(point: np.ndarray, half_axes: np.ndarray) -> float:
-    """Exact distance from an outside point to an ellipsoid: the nearest point is
-    ``h^2 p / (t + h^2)`` with ``t >= 0`` the root of ``sum (h p / (t + h^2))^2 = 1``."""
-    p, h2 = np.abs(point), half_axes**2
-    residual = lambda t: np.sum((half_axes * p / (t + h2)) ** 2) - 1.0  # noqa: E731
-    t = brentq(residual, 0.0, np.linalg.norm(p) * np.max(half_axes), xtol=1e-16)
-    return float(np.linalg.norm(p - h2 * p / (t + h2)))
-
-
 @pytest.mark.parametrize("name", ["grape", "shrimp_medium", "edamame"])
 def test_the_round_gap_is_a_lower_bound_of_the_distance(name):
-    """``ellipsoid_gap`` against the exact point-to-ellipsoid distance, at seeded points
+    """``ellipsoid_gap`` against the exact point-to-ellipsoid distance (``Item.distance``,
+    itself tested below), at seeded points
     outside the item: it never exceeds the distance, is the distance to first order along
     each surface point's normal, is negative inside, and is a sphere's distance exactly."""
     item = load_item(name)
@@ -113,10 +105,53 @@ def test_the_round_gap_is_a_lower_bound_of_the_distance(name):
             assert 0.0 < float(gap(along)) <= offset * (1 + 1e-9)
         assert float(gap(u + 1e-6 * normal)) == pytest.approx(1e-6, rel=2e-3)
         off = u * rng.uniform(1.01, 1.6)  # outside, not along a normal
-        assert 0.0 < float(gap(off)) <= _distance_to_ellipsoid(off, h) * (1 + 1e-9)
+        assert 0.0 < float(gap(off)) <= item.distance(off) * (1 + 1e-9)
     inside = h * _unit(rng, 50) * rng.uniform(0.0, 0.99, size=(50, 1))
     assert all(float(gap(p)) < 0.0 for p in inside)
     sphere = replace(item, shape="sphere", dimensions=(0.02,) * 3)
     sphere_gap = _gap_function(sphere)
     for p in rng.uniform(-0.05, 0.05, size=(50, 3)):
         assert float(sphere_gap(p)) == pytest.approx(np.linalg.norm(p) - 0.01, abs=1e-15)
+
+
+def _surface_distance(half_axes: np.ndarray, point: np.ndarray, rng) -> float:
+    """The distance from ``point`` to the ellipsoid's surface by brute force: the least
+    ``|p - h * s(angles)|`` over the surface's angles, Nelder-Mead from 40 seeded starts."""
+
+    def distance(angles):
+        s = np.array(
+            [
+                np.cos(angles[0]) * np.cos(angles[1]),
+                np.sin(angles[0]) * np.cos(angles[1]),
+                np.sin(angles[1]),
+            ]
+        )
+        return float(np.linalg.norm(point - half_axes * s))
+
+    starts = rng.uniform([-np.pi, -np.pi / 2], [np.pi, np.pi / 2], size=(40, 2))
+    options = {"xatol": 1e-12, "fatol": 1e-15}
+    return min(minimize(distance, x0, method="Nelder-Mead", options=options).fun for x0 in starts)
+
+
+@pytest.mark.parametrize("name", ["grape", "shrimp_medium"])
+def test_item_distance_of_an_ellipsoid_is_the_distance_to_its_surface(name):
+    """``Item.distance`` (the plan checker's) against a brute-force search over the surface,
+    at seeded points inside and outside: equal in size, negative inside."""
+    item = load_item(name)
+    h = np.asarray(item.half_extents)
+    rng = np.random.default_rng(23)
+    for p in rng.uniform(-1.5, 1.5, size=(12, 3)) * h:
+        truth = _surface_distance(h, p, rng)
+        sign = 1.0 if not item.contains(p) else -1.0
+        assert item.distance(p) == pytest.approx(sign * truth, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["silicone_0040", "cooked_scallop", "sushi_roll", "potsticker"])
+def test_item_distance_is_the_twin_of_the_rows_gap(name):
+    """``Item.distance`` (NumPy, the plan checker's) and ``item_gap`` (CasADi, the rows') agree
+    at seeded points inside and outside, to the 2 um the rows' smoothed norms read short."""
+    item = load_item(name)
+    gap = _gap_function(item)
+    rng = np.random.default_rng(29)
+    for p in rng.uniform(-1.5, 1.5, size=(200, 3)) * np.asarray(item.half_extents):
+        assert float(gap(p)) == pytest.approx(item.distance(p), abs=2e-6)

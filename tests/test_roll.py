@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -126,7 +128,8 @@ def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_r
     around at 0.5 m/s, 49 mm a knot, and the grape dropped in MuJoCo. The tips' speeds, from
     the closed-form kinematics of the planned joints (chord over knot spacing, which differs
     from the bounded J xdot at the knot by second-order terms only, hence 2 % of allowance),
-    stay within the bound, and the plan holds."""
+    stay within the bound, and the plan holds. The plan check sees the common-spin and shaft
+    rows bind or break."""
     from hashi_plan.ocp.roll import RollOptions
 
     bound = RollOptions().max_tip_speed
@@ -141,6 +144,16 @@ def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_r
     assert 0.2 * bound < fastest <= 1.02 * bound
     result = verify_plan(paper_robot, plan)
     assert result.passed, result.reasons
+    # Near its reach the rods' common spin about the contact line rides its bound: the plan
+    # check, which rebuilds the row from the file's sensor and item rotations, passes it at
+    # the bound and refuses it under one 0.1 % lower; and a shaft 5 cm thick would cut the
+    # grape.
+    tighter = {**plan.limits, "max_drill_rate": 0.999 * plan.limits["max_drill_rate"]}
+    lines = check_plan(replace(plan, limits=tighter))
+    assert lines and all(line.startswith("rods' common spin") for line in lines)
+    thick = {**plan.geometry, "stick_radius": 0.05}
+    lines = check_plan(replace(plan, geometry=thick))
+    assert lines and all("shaft clearance" in line for line in lines)
 
 
 @pytest.mark.parametrize("name, axis", [("grape", "y"), ("cooked_scallop", "z")])

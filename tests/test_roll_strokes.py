@@ -50,31 +50,9 @@ def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot):
     # the stated stroke is reachable (30 deg passes in test_roll), and a little more is not
     assert np.radians(30.0) <= err.allowed < np.radians(120.0)
     plan = plan_roll(paper_robot, grape, err.allowed, "y", grasp=grasp)
-    # At its reach the stroke rides its limits; without the common-spin bound the grape's
-    # reach about y was 62 degrees, where the rods turned together about the contact line at
-    # 0.09 rad/s on average (and MuJoCo's grape with them). From the plan file's rod (sensor)
-    # and item rotations, knot to knot, the rods' common spin about that line keeps within it.
-    bound = RollOptions().max_drill_rate
-    assert np.max(np.abs(_common_spin_rates(plan))) <= 1.1 * bound + 1e-3
-
-
-def _common_spin_rates(plan) -> np.ndarray:
-    """The rods' mean spin about the line through the contacts, relative to the item, on each
-    interval of the roll [rad/s], from the plan's sensor and item quaternions."""
-    rolling = [k for k, phase in enumerate(plan.phases) if phase == "roll"]
-
-    def turn(quaternions, a, b):
-        start, end = (Rotation.from_quat(quaternions[j], scalar_first=True) for j in (a, b))
-        return (end * start.inv()).as_rotvec()
-
-    rates = []
-    for a, b in itertools.pairwise(rolling):
-        line = plan.sticks[1].contact_point[a] - plan.sticks[0].contact_point[a]
-        line /= np.linalg.norm(line)
-        item = turn(plan.object_quaternion, a, b)
-        spins = [(turn(s.sensor_quaternion, a, b) - item) @ line for s in plan.sticks]
-        rates.append(0.5 * (spins[0] + spins[1]) / (plan.t[b] - plan.t[a]))
-    return np.array(rates)
+    # the plan check re-derives every row from the file, the shaft clearance (what binds the
+    # grape about y, 50 degrees) and the rods' common spin (62 degrees without it) among them
+    assert check_plan(plan) == []
 
 
 def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_robot):
@@ -108,7 +86,8 @@ def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
     options = RollOptions()
     grasp = plan_grasp(paper_robot, item, options.grasp)
     problem = build_roll(paper_robot, item, grasp, np.radians(40.0), "z", put_down=True)
-    rolled = assemble_roll(paper_robot, grasp, problem, *_solve(problem, options))
+    values, info = _solve(problem, options)
+    rolled = assemble_roll(paper_robot, grasp, problem, values, info, options.max_drill_rate)
     put_down, regrasp = hand_over_scenes(paper_robot, item, options.grasp, rolled)
     held = plan_grasp(paper_robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))
     assert check_plan(held) == []

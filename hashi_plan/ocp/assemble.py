@@ -23,7 +23,7 @@ from hashi_plan.ocp.scene import GRAVITY, Scene
 from hashi_plan.ocp.stick_model import rod_mass
 from hashi_plan.ocp.stick_rows import stick_trajectory
 from hashi_plan.plan.schema import Plan
-from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.geometry import SHAFT_HEIGHTS, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 
@@ -158,6 +158,8 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         **usable_limits(robot, options),
         "support_height": scene.support_height,
         "support_clearance": options.support_clearance,
+        # the roll's and the flip's shaft points, above the tip centre on the rod's axis [m]
+        "shaft_heights": [h * robot.geometry.sock_radius for h in SHAFT_HEIGHTS],
         "gravity": GRAVITY.tolist(),
     }
 

@@ -37,9 +37,9 @@ Constraints:
   costs IPOPT many regularised factorisations;
 - spin about the line through the contacts: the rods turn as they move, and a sock spinning
   about its normal drags the item with it; the two drags cancel when the rods spin in opposite
-  senses, so their common spin relative to the item, :math:`\tfrac12[(\omega_0 - \dot\theta
-  a)\cdot\nu_0 - (\omega_1 - \dot\theta a)\cdot\nu_1]`, keeps within
-  ``max_drill_rate`` (``omega_i`` the rod's angular velocity);
+  senses, so their common spin relative to the item, :math:`\tfrac12[(w_0 - w)\cdot\nu_0 -
+  (w_1 - w)\cdot\nu_1]` over each interval, keeps within ``max_drill_rate`` (``w_i`` the
+  rod's turn over the interval, ``w`` the item's, as rates: ``_common_spin``);
 - every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
   platform travel, speed and force; the socks apart; the shafts (2 and 4 sock radii above
   the tip) clear of the item by their radius, less the dent and the rod's bending there
@@ -406,7 +406,10 @@ def build_roll(
         cost += dt * w["rate"] * ca.sumsqr(stick_rates)
         rate = final * float(ramp_rate[k])  # the item's turn rate about a, exact
         if not last:
-            common = _common_spin(models[k], a, rate)
+            ends = [next_geometry(k, i) for i in (0, 1)]  # (u, normal, centre, rod) at k + 1
+            rods = [(models[k][i][1][10], ends[i][3]) for i in (0, 1)]
+            normals = [(models[k][i][0][1], ends[i][1]) for i in (0, 1)]
+            common = _common_spin(rods, normals, (rotations[k], rotations[k + 1]), dt)
             rows.within(-options.max_drill_rate, common, options.max_drill_rate)
         if k > 0:
             rows.at_least(ca.sumsqr(tips[1] - tips[0]), (2 * g.sock_radius) ** 2)
@@ -422,7 +425,7 @@ def build_roll(
             for i in (0, 1):
                 (u0, nu0, _, _, _, o0), out = models[k][i]
                 s0_rod = out[10]
-                u1, nu1, o1, s1_rod = next_geometry(k, i)
+                u1, nu1, o1, s1_rod = ends[i]
                 nu = 0.5 * (nu0 + nu1)
                 v0 = s0_rod.T @ (g.sock_radius * nu0)  # contact from the sock centre, rod frame
                 v1 = s1_rod.T @ (g.sock_radius * nu1)
@@ -461,19 +464,44 @@ def build_roll(
     )
 
 
-def _common_spin(model, axis: np.ndarray, turn_rate):
-    """The socks' common spin about the line through the contacts, relative to the item
-    [rad/s]: half the difference of each sock's spin relative to the item about its inward
-    normal (the two normals point along that line, opposite ways); the item turns at
-    ``turn_rate`` about ``axis`` (G).
+def _common_spin(rods, normals, item, dt: float):
+    r"""The socks' common spin about the line through the contacts, relative to the item, over
+    one interval [rad/s]: half the difference of each sock's spin relative to the item about
+    its inward normal (the two normals point along that line, opposite ways),
+
+    .. math:: \tfrac12\,[(w_0 - w)\cdot\bar\nu_0 - (w_1 - w)\cdot\bar\nu_1],\qquad
+        w_i = \frac{\mathrm{vee}(R_i' R_i^T)}{\Delta t},\ w = \frac{\mathrm{vee}(Q' Q^T)}{\Delta t},
+
+    with :math:`R_i, R_i'` rod ``i``'s (sensor) rotations at the interval's ends, :math:`Q, Q'`
+    the item's, :math:`\mathrm{vee}` the axial vector of a matrix's skew part (:math:`\sin
+    \phi` times the axis of a turn by :math:`\phi`) and :math:`\bar\nu_i` the unit mean of the
+    normals at the ends. Every term is a rotation the plan file records, so its checker
+    recomputes the row exactly; the rods' rates at a knot against the item's exact rate there
+    (as first written) differ by the item's change of rate over the interval, which a
+    knot-to-knot check then read as 7-14 % over near a stroke's reach.
 
     Each sock's torsional friction drags the item about its normal as the sock spins
     relative to it. Spins in opposite senses (the rods swung apart, as a roll about z swings
     them) drill both contacts and their drags cancel; a common spin turns the item with the
-    rods about the line, which no point contact resists."""
-    item_spin = turn_rate * ca.DM(axis)
-    drills = [ca.dot(out[13] - item_spin, geometry[1]) for geometry, out in model]
+    rods about the line, which no point contact resists.
+
+    Args:
+        rods: per rod, its rotations (G) at the interval's start and end.
+        normals: per contact, its inward unit normals (G) at the interval's start and end.
+        item: the item's rotations (G) at the interval's start and end.
+        dt: the interval [s].
+    """
+    turn = _vee(item[1] @ item[0].T) / dt
+    drills = []
+    for (start, end), (nu0, nu1) in zip(rods, normals, strict=True):
+        nu = (nu0 + nu1) / ca.norm_2(nu0 + nu1)
+        drills.append(ca.dot(_vee(end @ start.T) / dt - turn, nu))
     return 0.5 * (drills[0] - drills[1])
+
+
+def _vee(m):
+    """The axial vector of the skew part of a 3x3 matrix."""
+    return 0.5 * ca.vertcat(m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1])
 
 
 def aim_roll(robot: Robot, problem: RollProblem, angle: float) -> None:

@@ -86,7 +86,7 @@ def plan_roll(
             allowed=abs(reach),
             status=err.status,
         ) from err
-    plan = assemble_roll(robot, grasp, problem, values, info)
+    plan = assemble_roll(robot, grasp, problem, values, info, options.max_drill_rate)
     _check(plan, info)
     return plan
 
@@ -208,8 +208,10 @@ def assemble_roll(
     problem: RollProblem,
     values: dict,
     info: dict,
+    max_drill_rate: float,
 ) -> Plan:
-    """The grasp plan followed by the roll, every quantity in the world frame."""
+    """The grasp plan followed by the roll, every quantity in the world frame; its limits
+    gain the stroke's ``max_drill_rate`` [rad/s] (:class:`~hashi_plan.ocp.roll.RollOptions`)."""
     start, a, surface = problem.start, problem.axis, problem.surface
     r_wg, b = start["r_wg"], start["base"]
     item = grasp.item
@@ -276,6 +278,7 @@ def assemble_roll(
         support_point=None,  # the default: the grasp's, and none carried while rolling
         base_acceleration=None,
         sticks=(sticks[0], sticks[1]),
+        limits={**grasp.limits, "max_drill_rate": max_drill_rate},
         solver={
             **{k: v for k, v in grasp.solver.items() if not k.startswith("nlp_")},
             "roll": info,

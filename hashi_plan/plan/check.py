@@ -19,7 +19,12 @@ stored trajectories (world frame):
   ``sum (p - c) x f + tau n = I_w alpha + omega x I_w omega``;
 - sensor wrench: recomputed from the contact force, the sensor pose and the rod's apparent
   weight (gravity minus the item's acceleration, as the planner models it), and within limits;
-- clearance: tip spheres above the support.
+- in-hand spin: while rolling, the rods' common spin about the line through the contacts,
+  relative to the item, within ``limits["max_drill_rate"]`` over every interval;
+- clearance: tip spheres above the support; while rolling or flipping, the rod's axis at
+  ``limits["shaft_heights"]`` above the tip at least the shaft's radius, less the dent and
+  the rod's bending there (``f_n / contact_stiffness + f_n / tip_stiffness`` times the
+  cantilever's profile), from the item (its exact signed distance).
 """
 
 from __future__ import annotations
@@ -28,9 +33,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import LimitError
+from hashi_plan.items import signed_distance
 from hashi_plan.kinematics.horn import Horn
 from hashi_plan.kinematics.stick import StickKinematics
 from hashi_plan.plan.schema import Plan
+from hashi_plan.robot.geometry import rod_bend_profile
 
 #: Tolerances of the re-check: positions [m], forces [N], torques [N m], and relative slack on
 #: rates and servo torques, which the file only gives through finite differences and the
@@ -86,10 +93,22 @@ def check_plan(plan: Plan) -> list[str]:
             k = int(np.unravel_index(np.argmax(excess), excess.shape)[0])
             out.append(f"{name} exceeded by {np.max(excess):.3g} at t = {plan.t[k]:.3f} s")
 
+    # the roll's and the flip's shaft rows (plans written before they were recorded: none)
+    heights = lim.get("shaft_heights")
+    in_hand = np.array([p in ("roll", "flip") for p in plan.phases])
+    r_wi = Rotation.from_quat(plan.object_quaternion, scalar_first=True).as_matrix()
+
+    def item_distance(point: np.ndarray) -> float:
+        return signed_distance(item["shape"], half_extents, item.get("axis", "z"), point)
+
+    half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
     strokes = np.array([p == "roll" for p in plan.phases])
     if np.any(strokes) and plan.base_acceleration is None:
         still = np.linalg.norm(plan.base_position[strokes] - plan.base_position[strokes][0], axis=1)
         report("base at rest while rolling", still, TOL["position"])
+
+    if np.any(strokes) and "max_drill_rate" in lim:
+        report("rods' common spin", _common_spin(plan) - lim["max_drill_rate"], 1e-6)
 
     total_force = plan.support_force.copy()
     c = plan.object_position
@@ -216,6 +235,20 @@ def check_plan(plan: Plan) -> list[str]:
         report(
             f"stick {index} sensor torque limit", np.abs(wrench[:, 3:]) - lim["sensor_torque"], 1e-9
         )
+        # in-hand shafts: the points above the tip on the rod's axis keep clear of the item
+        # by the shaft's radius, less the item's dent and the rod's bending there
+        if heights is not None:
+            for height in heights:
+                shaft = stick.tip - height * axis - c  # world, from the item's centre
+                shaft_item = np.einsum("kji,kj->ki", r_wi, shaft)
+                gap = np.array([item_distance(point) for point in shaft_item])
+                profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
+                allowance = fn / item["contact_stiffness"] + fn / geo["tip_stiffness"] * profile
+                report(
+                    f"stick {index} shaft clearance {height * 1e3:.0f} mm above the tip",
+                    np.where(in_hand & active, geo["stick_radius"] - allowance - gap, 0.0),
+                    TOL["position"],
+                )
         lowest = lim["support_height"] + geo["sock_radius"] + lim["support_clearance"]
         report(f"stick {index} support clearance", lowest - stick.tip[:, 2], 1e-9)
         total_force = total_force + f
@@ -248,3 +281,34 @@ def check_plan(plan: Plan) -> list[str]:
     )
     report("item moment balance", np.linalg.norm(total_moment - euler, axis=1), TOL["torque"])
     return out
+
+
+def _common_spin(plan: Plan) -> np.ndarray:
+    """The rods' common spin relative to the item over each interval that ends in a roll
+    knot, at the interval's start [rad/s]: half the difference of each rod's spin relative to
+    the item about its contact's mean inward normal, every turn the axial vector of the skew
+    part of the rotation from knot to knot, as the roll's row has it
+    (``hashi_plan.ocp.roll._common_spin``)."""
+    item = _rotations(plan.object_quaternion)
+    rods = [_rotations(s.sensor_quaternion) for s in plan.sticks]
+    spin = np.zeros(len(plan.t))
+    for b in range(1, len(plan.t)):
+        if plan.phases[b] != "roll":
+            continue
+        a, dt = b - 1, plan.t[b] - plan.t[b - 1]
+        turn = _vee(item[b] @ item[a].T) / dt
+        drills = []
+        for rod, stick in zip(rods, plan.sticks, strict=True):
+            normal = stick.contact_normal[a] + stick.contact_normal[b]
+            drills.append((_vee(rod[b] @ rod[a].T) / dt - turn) @ normal / np.linalg.norm(normal))
+        spin[a] = abs(0.5 * (drills[0] - drills[1]))
+    return spin
+
+
+def _rotations(quaternions_wxyz: np.ndarray) -> np.ndarray:
+    return Rotation.from_quat(quaternions_wxyz, scalar_first=True).as_matrix()
+
+
+def _vee(m: np.ndarray) -> np.ndarray:
+    """The axial vector of the skew part of a 3x3 matrix."""
+    return 0.5 * np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
