@@ -295,7 +295,10 @@ def test_fatrop_rolls_as_ipopt_does(paper_robot, rolls):
     plan = plan_roll(
         paper_robot, load_item("grape"), np.radians(30.0), "z", options=RollOptions(solver="fatrop")
     )
-    assert plan.solver["roll"]["name"] == "fatrop"
+    # the plan's solver record is the stroke's; the grasp's (IPOPT, the default) is kept apart
+    assert plan.solver["name"] == plan.solver["roll"]["name"] == "fatrop"
+    assert plan.solver["grasp"]["name"] == "ipopt"
+    assert plan.solver["iterations"] == plan.solver["roll"]["iterations"]
     assert check_plan(plan) == []
     rolling = np.array([p == "roll" for p in plan.phases])
     for mine, theirs in zip(plan.sticks, reference.sticks, strict=True):

@@ -279,9 +279,11 @@ def assemble_roll(
         base_acceleration=None,
         sticks=(sticks[0], sticks[1]),
         limits={**grasp.limits, "max_drill_rate": max_drill_rate},
+        # the stroke's record, as a flip's is its own; the grasp's under "grasp"
         solver={
-            **{k: v for k, v in grasp.solver.items() if not k.startswith("nlp_")},
+            **info,
             "roll": info,
+            "grasp": {k: v for k, v in grasp.solver.items() if not k.startswith("nlp_")},
         },
         options={
             **grasp.options,
