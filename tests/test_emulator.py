@@ -46,6 +46,17 @@ def _wait_for(condition, timeout: float = 5.0) -> bool:
     return False
 
 
+def _position(sdk, port, servo: int) -> int:
+    """The servo's present position, a read that must succeed: repeated (a read changes
+    nothing) when its status packet is late, as the emulator's thread can miss the SDK's
+    packet timeout on a loaded machine; a failed read's value is 0, not a position."""
+    for _ in range(5):
+        value, result, _ = sdk.read4ByteTxRx(port, servo, 132)
+        if result == COMM_SUCCESS:
+            return value
+    raise AssertionError(f"servo {servo}: its present position could not be read 5 times")
+
+
 def test_ping_read_write_and_motion(bus):
     _, port, sdk = bus
     for servo_id, model in LAYOUT.items():
@@ -93,11 +104,11 @@ def test_injected_faults_reach_the_sdk(bus):
     emulator.inject(2, "silent")
     assert sdk.read4ByteTxRx(port, 2, 132)[1] != COMM_SUCCESS
     emulator.inject(1, "stall")
-    start = sdk.read4ByteTxRx(port, 1, 132)[0]
+    start = _position(sdk, port, 1)
     sdk.write1ByteTxRx(port, 1, 64, 1)
     sdk.write4ByteTxRx(port, 1, 116, start + 500)
     time.sleep(0.1)
-    assert sdk.read4ByteTxRx(port, 1, 132)[0] == start  # stalled: no motion
+    assert _position(sdk, port, 1) == start  # stalled: no motion
     with pytest.raises(ValueError, match="valid"):
         emulator.inject(1, "smoke")
 
@@ -115,17 +126,17 @@ def test_pwm_drive_reaches_the_endstop_switch_then_the_stop(bus):
         return switch.readline() == b"1\n"  # one leadscrew on this bus
 
     assert not closed()
-    start = sdk.read4ByteTxRx(port, 1, 132)[0]
+    start = _position(sdk, port, 1)
     assert sdk.write1ByteTxRx(port, 1, 11, 16) == (COMM_SUCCESS, 0)  # PWM mode
     assert sdk.write1ByteTxRx(port, 1, 64, 1) == (COMM_SUCCESS, 0)
     assert sdk.write2ByteTxRx(port, 1, 100, 885) == (COMM_SUCCESS, 0)  # full drive
     assert _wait_for(closed)
     # rated 104 rev/min is 7100 ticks/s: the 1638 + 205 ticks to the stop take 0.26 s
     assert _wait_for(lambda: sdk.read2ByteTxRx(port, 1, 126)[0] >= 790)  # 0.80 A, in mA
-    stop = sdk.read4ByteTxRx(port, 1, 132)[0]
+    stop = _position(sdk, port, 1)
     assert stop - start == 1638 + 205
     time.sleep(0.05)
-    assert sdk.read4ByteTxRx(port, 1, 132)[0] == stop  # it goes no further
+    assert _position(sdk, port, 1) == stop  # it goes no further
     sdk.write2ByteTxRx(port, 1, 100, (-885) & 0xFFFF)  # and back, off the switch
     assert _wait_for(lambda: not closed())
     switch.close()
