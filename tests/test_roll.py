@@ -118,22 +118,27 @@ def test_refusals_name_the_reason(paper_robot):
     spinning = RollOptions(max_drill_rate=-0.1)
     with pytest.raises(InputError, match=r"max_drill_rate must be positive, got -0\.1 rad/s"):
         plan_roll(paper_robot, load_item("grape"), 0.5, "y", options=spinning)
+    for margin in (1.0, -0.01, float("nan")):
+        with pytest.raises(InputError, match=r"sensor_margin must lie in \[0, 1\)"):
+            plan_roll(
+                paper_robot, load_item("grape"), 0.5, "z", options=RollOptions(sensor_margin=margin)
+            )
     snopt = RollOptions(solver="snopt")  # refused before the grasp is planned
     with pytest.raises(InputError, match=r"unknown roll solver 'snopt'; valid: \('ipopt', 'fat"):
         plan_roll(paper_robot, load_item("grape"), 0.5, "z", options=snopt)
 
 
 def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_robot):
-    """The grape's 60 degrees about z lies near its reach. Unbounded, the optimum swung the item
-    around at 0.5 m/s, 49 mm a knot, and the grape dropped in MuJoCo. The tips' speeds, from
+    """The grape's 58 degrees about z lies near its reach (about 59). Unbounded, the optimum of
+    its 60 degrees (then within reach) swung the item around at 0.5 m/s, 49 mm a knot, and the
+    grape dropped in MuJoCo. The tips' speeds, from
     the closed-form kinematics of the planned joints (chord over knot spacing, which differs
     from the bounded J xdot at the knot by second-order terms only, hence 2 % of allowance),
-    stay within the bound, and the plan holds. The plan check sees the common-spin and shaft
-    rows bind or break."""
+    stay within the bound, and the plan holds."""
     from hashi_plan.ocp.roll import RollOptions
 
     bound = RollOptions().max_tip_speed
-    plan = plan_roll(paper_robot, load_item("grape"), np.radians(60.0), "z")
+    plan = plan_roll(paper_robot, load_item("grape"), np.radians(58.0), "z")
     assert check_plan(plan) == []
     rolling = np.flatnonzero([p == "roll" for p in plan.phases])
     dt = np.diff(plan.t[rolling])
@@ -144,11 +149,39 @@ def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_r
     assert 0.2 * bound < fastest <= 1.02 * bound
     result = verify_plan(paper_robot, plan)
     assert result.passed, result.reasons
-    # Near its reach the rods' common spin about the contact line rides its bound: the plan
-    # check, which rebuilds the row from the file's sensor and item rotations, passes it at
-    # the bound and refuses it under one 0.1 % lower; and a shaft 5 cm thick would cut the
-    # grape.
-    tighter = {**plan.limits, "max_drill_rate": 0.999 * plan.limits["max_drill_rate"]}
+
+
+def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot):
+    """The edamame's 54 degrees about z, near its reach, rides the bound on the rods' common
+    spin. From the plan file's sensor, item and normal records, the checker's spin is the
+    roll row's CasADi expression evaluated on the same rotations, interval by interval; the
+    check passes the plan at the bound and refuses it under one 0.1 % lower, naming that row
+    only; and a shaft 5 cm thick would cut the item, which the shaft rows' re-check names."""
+    from hashi_plan.ocp.roll import _common_spin
+    from hashi_plan.plan.check import common_spin
+
+    plan = plan_roll(paper_robot, load_item("edamame"), np.radians(54.0), "z")
+    spins = common_spin(plan)
+
+    def ends(quaternions, a):  # rotations at an interval's two ends
+        return tuple(
+            ca.DM(Rotation.from_quat(quaternions[k], scalar_first=True).as_matrix())
+            for k in (a, a + 1)
+        )
+
+    rolling = [b for b in range(1, plan.knots) if plan.phases[b] == "roll"]
+    for b in rolling:
+        a = b - 1
+        rods = [ends(s.sensor_quaternion, a) for s in plan.sticks]
+        normals = [(ca.DM(s.contact_normal[a]), ca.DM(s.contact_normal[b])) for s in plan.sticks]
+        row = float(
+            _common_spin(rods, normals, ends(plan.object_quaternion, a), plan.t[b] - plan.t[a])
+        )
+        assert spins[a] == pytest.approx(abs(row), abs=1e-12)
+    bound = plan.limits["max_drill_rate"]
+    assert max(spins) == pytest.approx(bound, rel=1e-6)
+    assert check_plan(plan) == []
+    tighter = {**plan.limits, "max_drill_rate": 0.999 * bound}
     lines = check_plan(replace(plan, limits=tighter))
     assert lines and all(line.startswith("rods' common spin") for line in lines)
     thick = {**plan.geometry, "stick_radius": 0.05}

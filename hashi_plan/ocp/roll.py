@@ -40,10 +40,10 @@ Constraints:
   senses, so their common spin relative to the item, :math:`\tfrac12[(w_0 - w)\cdot\nu_0 -
   (w_1 - w)\cdot\nu_1]` over each interval, keeps within ``max_drill_rate`` (``w_i`` the
   rod's turn over the interval, ``w`` the item's, as rates: ``_common_spin``);
-- every limit of the grasp: sensor force and torque per axis, servo ranges, speeds and torques,
-  platform travel, speed and force; the socks apart; the shafts (2 and 4 sock radii above
-  the tip) clear of the item by their radius, less the dent and the rod's bending there
-  (:meth:`~hashi_plan.ocp.rolling.RollingSurface.clearance`).
+- every limit of the grasp: sensor force and torque per axis (``sensor_margin`` inside), servo
+  ranges, speeds and torques, platform travel, speed and force; the socks apart; the shafts
+  (2 and 4 sock radii above the tip) clear of the item by their radius, less the dent and the
+  rod's bending there (:meth:`~hashi_plan.ocp.rolling.RollingSurface.clearance`).
 
 Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t \lVert f_t\rVert^2 + w_\tau
 (\tau/\mu_t)^2 + w_v \lVert\dot x\rVert^2 + w_c \lVert p - p_0\rVert^2]`: gentle, smooth,
@@ -119,6 +119,12 @@ class RollOptions:
             56 degrees) and 56 holds (0.9 degrees). 0.05 rad/s, at most 5.7 degrees over a
             2 s stroke: at 0.03 the grape's 60 degrees about z plans to its sensor torque
             limit and reads 3 % over in MuJoCo; at 0.05 it holds (4.4 degrees off).
+        sensor_margin: share of each sensor limit (force and torque, per axis) the stroke
+            keeps clear of. A stroke near its reach rides the torque limit for many knots,
+            and MuJoCo's filtered sensors, which see the dynamics the planner leaves out, read
+            above the planned wrench there: the cooked scallop's 154.5 degrees about z (reach
+            155.5), planned to the limit, read 2 % over it, and planned 2 % inside, 0.8 %
+            over; 4 % inside, it holds. Far from the reach the wrenches stay well inside.
     """
 
     duration: float = 2.0
@@ -140,6 +146,7 @@ class RollOptions:
     max_strokes: int = 4
     max_tip_speed: float = 0.05
     max_drill_rate: float = 0.05
+    sensor_margin: float = 0.04
 
 
 @dataclass
@@ -249,6 +256,8 @@ def build_roll(
     k_rod = tip_bending_stiffness(g)
     compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
     shaft_points = in_hand_shaft_points(g)
+    force_bound = (1.0 - options.sensor_margin) * SENSOR_FORCE_BOUND
+    torque_bound = (1.0 - options.sensor_margin) * SENSOR_TORQUE_BOUND
     n_knots = round(options.duration / options.dt) + 1
     dt = options.duration / (n_knots - 1)
     times = np.arange(n_knots) * dt
@@ -375,8 +384,8 @@ def build_roll(
             rows.within(ranges["pitch"][0], theta[0], ranges["pitch"][1])
             rows.within(ranges["yaw"][0], theta[1], ranges["yaw"][1])
             rows.at_least(margins, 1e-8)
-            rows.within(-SENSOR_FORCE_BOUND, wrench[:3], SENSOR_FORCE_BOUND)
-            rows.within(-SENSOR_TORQUE_BOUND, wrench[3:], SENSOR_TORQUE_BOUND)
+            rows.within(-force_bound, wrench[:3], force_bound)
+            rows.within(-torque_bound, wrench[3:], torque_bound)
             rows.within(-usable["horn_torque"], torque, usable["horn_torque"])
             rows.within(-usable["platform_force"], pforce, usable["platform_force"])
             tangential = f - fn * normal
@@ -572,6 +581,11 @@ def check_roll_options(options: RollOptions) -> None:
         raise InputError(f"max_tip_speed must be positive, got {options.max_tip_speed!r} m/s")
     if not (np.isfinite(options.max_drill_rate) and options.max_drill_rate > 0):
         raise InputError(f"max_drill_rate must be positive, got {options.max_drill_rate!r} rad/s")
+    if not (np.isfinite(options.sensor_margin) and 0.0 <= options.sensor_margin < 1.0):
+        raise InputError(
+            f"sensor_margin must lie in [0, 1) (a share of the sensor limits), got "
+            f"{options.sensor_margin!r}"
+        )
 
 
 def check_roll_request(angle: float) -> None:

@@ -108,7 +108,7 @@ def check_plan(plan: Plan) -> list[str]:
         report("base at rest while rolling", still, TOL["position"])
 
     if np.any(strokes) and "max_drill_rate" in lim:
-        report("rods' common spin", _common_spin(plan) - lim["max_drill_rate"], 1e-6)
+        report("rods' common spin", common_spin(plan) - lim["max_drill_rate"], 1e-6)
 
     total_force = plan.support_force.copy()
     c = plan.object_position
@@ -283,7 +283,7 @@ def check_plan(plan: Plan) -> list[str]:
     return out
 
 
-def _common_spin(plan: Plan) -> np.ndarray:
+def common_spin(plan: Plan) -> np.ndarray:
     """The rods' common spin relative to the item over each interval that ends in a roll
     knot, at the interval's start [rad/s]: half the difference of each rod's spin relative to
     the item about its contact's mean inward normal, every turn the axial vector of the skew
