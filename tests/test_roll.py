@@ -118,6 +118,8 @@ def test_refusals_name_the_reason(paper_robot):
     spinning = RollOptions(max_drill_rate=-0.1)
     with pytest.raises(InputError, match=r"max_drill_rate must be positive, got -0\.1 rad/s"):
         plan_roll(paper_robot, load_item("grape"), 0.5, "y", options=spinning)
+    with pytest.raises(InputError, match=r"max_turn_rate must be positive, got 0 rad/s"):
+        plan_roll(paper_robot, load_item("grape"), 0.5, "z", options=RollOptions(max_turn_rate=0))
     for margin in (1.0, -0.01, float("nan")):
         with pytest.raises(InputError, match=r"sensor_margin must lie in \[0, 1\)"):
             plan_roll(

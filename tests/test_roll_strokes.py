@@ -109,3 +109,22 @@ def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
     following = plan_grasp(paper_robot, item, options.grasp, scene=regrasp)
     np.testing.assert_allclose(following.base_position[0], reversed_start, atol=1e-12)
     np.testing.assert_allclose(following.object_position[0], held.object_position[0], atol=1e-12)
+
+
+def test_a_turn_faster_than_the_turn_rate_allows_is_refused_with_its_stroke(paper_robot):
+    """About y there is no regrasp, so a turn the turn-rate bound forbids in one stroke is
+    refused, with a stroke the bound and the limits allow; planned, that stroke's item turns
+    no faster than the bound (the plan's angular velocities)."""
+    from hashi_plan.ocp.roll import largest_stroke
+
+    grape = load_item("grape")
+    grasp = plan_grasp(paper_robot, grape)
+    options = RollOptions(max_turn_rate=0.4)
+    with pytest.raises(PlanningError, match=r"above max_turn_rate 0\.4 rad/s") as info:
+        plan_roll(paper_robot, grape, np.radians(30.0), "y", grasp=grasp, options=options)
+    allowed = info.value.allowed
+    assert largest_stroke(options) - np.radians(1.0) <= allowed <= largest_stroke(options)
+    plan = plan_roll(paper_robot, grape, allowed, "y", grasp=grasp, options=options)
+    rolling = np.array([p == "roll" for p in plan.phases])
+    fastest = np.max(np.linalg.norm(plan.object_angular_velocity[rolling], axis=1))
+    assert 0.95 * options.max_turn_rate < fastest <= options.max_turn_rate

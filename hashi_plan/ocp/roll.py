@@ -125,6 +125,12 @@ class RollOptions:
             above the planned wrench there: the cooked scallop's 154.5 degrees about z (reach
             155.5), planned to the limit, read 2 % over it, and planned 2 % inside, 0.8 %
             over; 4 % inside, it holds. Far from the reach the wrenches stay well inside.
+        max_turn_rate: fastest the item may turn [rad/s], the peak of the minimum-jerk law,
+            ``15/8 angle / duration``: a longer turn takes more strokes (about z) or is
+            refused (:func:`largest_stroke`). The cooked scallop's 157 degrees in one 2 s
+            stroke (2.6 rad/s) ended 10.5 degrees off the plan in MuJoCo (and 12.5 with the
+            common spin bounded to 0.02 rad/s), in 3 s 5.6; its 135 degrees (2.2 rad/s) end
+            4.2 off in 2 s and in 3 s alike.
     """
 
     duration: float = 2.0
@@ -147,6 +153,13 @@ class RollOptions:
     max_tip_speed: float = 0.05
     max_drill_rate: float = 0.05
     sensor_margin: float = 0.04
+    max_turn_rate: float = 2.3
+
+
+def largest_stroke(options: RollOptions) -> float:
+    """The largest turn [rad] one stroke of ``options.duration`` may take at
+    ``options.max_turn_rate`` (the minimum-jerk law peaks at 15/8 of the mean rate)."""
+    return options.max_turn_rate * options.duration * 8.0 / 15.0
 
 
 @dataclass
@@ -581,6 +594,8 @@ def check_roll_options(options: RollOptions) -> None:
         raise InputError(f"max_tip_speed must be positive, got {options.max_tip_speed!r} m/s")
     if not (np.isfinite(options.max_drill_rate) and options.max_drill_rate > 0):
         raise InputError(f"max_drill_rate must be positive, got {options.max_drill_rate!r} rad/s")
+    if not (np.isfinite(options.max_turn_rate) and options.max_turn_rate > 0):
+        raise InputError(f"max_turn_rate must be positive, got {options.max_turn_rate!r} rad/s")
     if not (np.isfinite(options.sensor_margin) and 0.0 <= options.sensor_margin < 1.0):
         raise InputError(
             f"sensor_margin must lie in [0, 1) (a share of the sensor limits), got "

@@ -24,6 +24,7 @@ from hashi_plan.ocp.roll import (
     build_roll,
     check_roll_options,
     check_roll_request,
+    largest_stroke,
     min_jerk,
 )
 from hashi_plan.ocp.stick_rows import extend, stick_trajectory
@@ -56,13 +57,21 @@ def plan_roll(
     check_roll_options(options)  # before the grasp is planned
     if grasp is None:
         grasp = plan_grasp(robot, item, options.grasp)
-    problem = build_roll(robot, item, grasp, angle, axis, options)
+    cap = largest_stroke(options)
     try:
+        if abs(angle) > cap:
+            raise PlanningError(
+                f"the item would turn at up to {15 / 8 * abs(angle) / options.duration:.2f} "
+                f"rad/s, above max_turn_rate {options.max_turn_rate:g} rad/s",
+                limit="turn rate",
+            )
+        problem = build_roll(robot, item, grasp, angle, axis, options)
         values, info = _solve(problem, options)
     except PlanningError as err:
         tried = []
         if axis == "z":
-            for count in range(2, options.max_strokes + 1):  # the fewest strokes that work
+            fewest = max(2, int(np.ceil(abs(angle) / cap)))
+            for count in range(fewest, options.max_strokes + 1):  # the fewest that work
                 try:
                     probe = build_roll(
                         robot, item, grasp, angle / count, axis, options, put_down=True
@@ -71,7 +80,8 @@ def plan_roll(
                     return plan_strokes(robot, item, angle, count, grasp, options, first)
                 except PlanningError as failed:
                     tried.append(f"{count} strokes: {failed}")
-        reach = reachable_angle(robot, item, grasp, axis, angle, options)
+        beyond = np.sign(angle) * min(abs(angle), cap)
+        reach = reachable_angle(robot, item, grasp, axis, beyond, options)
         raise PlanningError(
             f"a roll of {np.degrees(angle):.1f} deg about the gripper's {axis} axis is beyond "
             f"one stroke for {item.name}: the workspace and limits allow "
