@@ -97,11 +97,11 @@ def check_plan(plan: Plan) -> list[str]:
     heights = lim.get("shaft_heights")
     in_hand = np.array([p in ("roll", "flip") for p in plan.phases])
     r_wi = Rotation.from_quat(plan.object_quaternion, scalar_first=True).as_matrix()
+    half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
 
     def item_distance(point: np.ndarray) -> float:
         return signed_distance(item["shape"], half_extents, item.get("axis", "z"), point)
 
-    half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
     strokes = np.array([p == "roll" for p in plan.phases])
     if np.any(strokes) and plan.base_acceleration is None:
         still = np.linalg.norm(plan.base_position[strokes] - plan.base_position[strokes][0], axis=1)
@@ -237,18 +237,22 @@ def check_plan(plan: Plan) -> list[str]:
         )
         # in-hand shafts: the points above the tip on the rod's axis keep clear of the item
         # by the shaft's radius, less the item's dent and the rod's bending there
-        if heights is not None:
-            for height in heights:
-                shaft = stick.tip - height * axis - c  # world, from the item's centre
-                shaft_item = np.einsum("kji,kj->ki", r_wi, shaft)
-                gap = np.array([item_distance(point) for point in shaft_item])
-                profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
-                allowance = fn / item["contact_stiffness"] + fn / geo["tip_stiffness"] * profile
-                report(
-                    f"stick {index} shaft clearance {height * 1e3:.0f} mm above the tip",
-                    np.where(in_hand & active, geo["stick_radius"] - allowance - gap, 0.0),
-                    TOL["position"],
-                )
+        held = np.flatnonzero(in_hand & active)
+        for height in heights if heights is not None and held.size else ():
+            shaft = stick.tip[held] - height * axis[held] - c[held]  # world, from the centre
+            shaft_item = np.einsum("kji,kj->ki", r_wi[held], shaft)
+            gap = np.array([item_distance(point) for point in shaft_item])
+            profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
+            allowance = (
+                fn[held] / item["contact_stiffness"] + fn[held] / geo["tip_stiffness"] * profile
+            )
+            excess = np.zeros(len(plan.t))
+            excess[held] = geo["stick_radius"] - allowance - gap
+            report(
+                f"stick {index} shaft clearance {height * 1e3:.0f} mm above the tip",
+                excess,
+                TOL["position"],
+            )
         lowest = lim["support_height"] + geo["sock_radius"] + lim["support_clearance"]
         report(f"stick {index} support clearance", lowest - stick.tip[:, 2], 1e-9)
         total_force = total_force + f
