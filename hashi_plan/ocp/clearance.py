@@ -2,9 +2,12 @@
 (CasADi, item frame, metres).
 
 - :func:`item_gap`: the signed distance of a box, a cylinder or a capsule, exact, and a lower
-  bound of it for a sphere or an ellipsoid (the flip's shaft rows);
-- :func:`ellipsoid_gap`: that bound, also the round items' clearance in the roll
-  (:meth:`hashi_plan.ocp.rolling.RollingSurface.clearance`).
+  bound of it for a sphere or an ellipsoid, for the flip's shaft rows and, through
+  :meth:`hashi_plan.ocp.rolling.RollingSurface.clearance`, the roll's;
+- :func:`ellipsoid_gap`: that bound.
+
+Their NumPy twin, exact for every shape, is :func:`hashi_plan.items.signed_distance` (the plan
+checker's).
 
 Written by hand: CasADi has no distance functions for shapes, and Pinocchio's (HPP-FCL) are
 not CasADi expressions.
