@@ -4,7 +4,9 @@
 - :func:`item_gap`: the signed distance of a box, a cylinder or a capsule, exact, and a lower
   bound of it for a sphere or an ellipsoid, for the flip's shaft rows and, through
   :meth:`hashi_plan.ocp.rolling.RollingSurface.clearance`, the roll's;
-- :func:`ellipsoid_gap`: that bound.
+- :func:`ellipsoid_gap`: that bound;
+- :func:`shaft_allowance`: how much of a shaft's radius the item's dent and the rod's bending
+  take up.
 
 Their NumPy twin, exact for every shape, is :func:`hashi_plan.items.signed_distance` (the plan
 checker's).
@@ -67,9 +69,17 @@ def item_gap(item: Item, point):
     return _length(ca.fmax(excess, 0.0)) + ca.fmin(ca.mmax(excess), 0.0)
 
 
+def shaft_allowance(normal_force, contact_stiffness: float, rod_stiffness: float, profile: float):
+    """How much closer to the item than its radius a shaft point may come [m], as the grasp
+    allows (:mod:`hashi_plan.ocp.grasp_knot`): the item's dent under the contact's
+    ``normal_force`` [N], ``n / k_item``, and the rod's bending back from the commanded rod,
+    its tip deflection ``n / k_rod`` times the cantilever ``profile`` at that point
+    (:func:`hashi_plan.robot.geometry.rod_bend_profile`)."""
+    return normal_force / contact_stiffness + normal_force / rod_stiffness * profile
+
+
 def _length(vector):
     """``|vector|`` [m], up to 1 um short (so a gap made of it, up to 2 um short, errs to the
-    safe side), with a
-    finite derivative at zero (a point on a face's plane, or on an axis), where the norm's is
-    0/0."""
+    safe side), with a finite derivative at zero (a point on a face's plane, or on an axis),
+    where the norm's is 0/0."""
     return ca.sqrt(ca.sumsqr(vector) + _TINY**2) - _TINY

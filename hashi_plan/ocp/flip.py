@@ -60,7 +60,7 @@ import numpy as np
 
 from hashi_plan.errors import LimitError
 from hashi_plan.items import Item
-from hashi_plan.ocp.clearance import item_gap
+from hashi_plan.ocp.clearance import item_gap, shaft_allowance
 from hashi_plan.ocp.grasp import (
     SENSOR_FORCE_BOUND,
     SENSOR_TORQUE_BOUND,
@@ -338,12 +338,11 @@ def build_flip(
             world_z = track.base_position[k][2] + (track.base_rotation[k] @ tip)[2]
             rows.at_least(world_z, support_height + clearance)
             # the shaft clears the item by its radius, less the grasp's allowances for the
-            # dent and the rod's bending (grasp_knot.py)
+            # item's dent and the rod's bending
             for dist, profile in shaft_points:
                 shaft = r_gi.T @ (tip - dist * axis_g - p)  # item frame
-                allowance = fn / item.contact_stiffness + fn / k_rod * profile
-                gap = item_gap(item, shaft)
-                rows.at_least(gap + allowance, g.stick_radius)
+                allowance = shaft_allowance(fn, item.contact_stiffness, k_rod, profile)
+                rows.at_least(item_gap(item, shaft) + allowance, g.stick_radius)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - p, f) + tau * normal
         if k == 0:

@@ -58,7 +58,7 @@ from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-expo
 from hashi_plan.ocp.motion import Segment, protocol_segments
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
-from hashi_plan.robot.geometry import rod_bend_profile, tip_bending_stiffness
+from hashi_plan.robot.geometry import rod_bend_profile, rod_length, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
@@ -346,7 +346,7 @@ def build_grasp(
     s = options.friction_margin
     usable = usable_limits(robot, options)
     k_rod = tip_bending_stiffness(g)
-    rod = g.stick_length + g.ft_sensor_offset  # cantilever length, sensor to tip
+    rod = rod_length(g)
     top = _item_top_above_contacts(scene)
     # At the start nothing touches the item: the support carries its weight.
     resting = -item.mass * GRAVITY

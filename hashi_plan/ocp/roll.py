@@ -60,6 +60,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
+from hashi_plan.ocp.clearance import shaft_allowance
 from hashi_plan.ocp.grasp import (
     PYRAMID_FACES,
     SENSOR_FORCE_BOUND,
@@ -412,11 +413,11 @@ def build_roll(
             rows.at_most(-knot.torsion[i] - fn / options.friction_margin, 0.0)
             tau = patch * knot.torsion[i]
             # the shaft above the sock stays clear of the item by its radius, less the
-            # grasp's allowances (grasp_knot.py): the item dented by n / k_item, and the rod
-            # bent back from the commanded one by its cantilever profile of n / k_rod
+            # grasp's allowances for the item's dent and the rod's bending
             for dist, profile in shaft_points:
                 shaft = rotations[k].T @ (tip - dist * axis_g - knot.centre)
-                margin = g.stick_radius - fn / item.contact_stiffness - fn / k_rod * profile
+                allowance = shaft_allowance(fn, item.contact_stiffness, k_rod, profile)
+                margin = g.stick_radius - allowance
                 rows.at_least(surface.clearance(shaft, margin), 0.0)
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - knot.centre, f) + tau * normal

@@ -38,6 +38,7 @@ import numpy as np
 from hashi_plan.ocp.casadi_model import CasadiKinematics
 from hashi_plan.ocp.stick_casadi import servo_angles
 from hashi_plan.robot.configuration import joint_index
+from hashi_plan.robot.geometry import rod_length
 from hashi_plan.robot.model import Robot
 
 #: Tree coordinates of a stick, in the order of the optimiser's state.
@@ -48,7 +49,7 @@ def rod_mass(robot: Robot) -> tuple[float, float]:
     """Mass of the rod below the sensor [kg] and its centre's distance from the pivot along the
     stick axis toward the tip [m]."""
     g = robot.geometry
-    length = g.stick_length + g.ft_sensor_offset
+    length = rod_length(g)
     mass = g.masses["stick_density"] * np.pi * g.stick_radius**2 * length
     return float(mass), 0.5 * (g.stick_length - g.ft_sensor_offset)
 

@@ -217,12 +217,17 @@ def _side(path: Path, key: str, value: float) -> int:
     return int(value)
 
 
+def rod_length(geometry: Geometry) -> float:
+    """The rod's length as a cantilever [m], from its clamp in the F/T sensor to the tip:
+    ``l_c + h_ft``."""
+    return geometry.stick_length + geometry.ft_sensor_offset
+
+
 def tip_bending_stiffness(geometry: Geometry) -> float:
     """Lateral stiffness of the stick tip [N/m]: the rod as a cantilever clamped in the F/T
-    sensor, ``3 E I / L^3`` with ``I = pi r^4 / 4`` and ``L = l_c + h_ft``."""
+    sensor, ``3 E I / L^3`` with ``I = pi r^4 / 4`` and ``L`` the :func:`rod_length`."""
     inertia = math.pi * geometry.stick_radius**4 / 4.0
-    length = geometry.stick_length + geometry.ft_sensor_offset
-    return 3.0 * geometry.stick_youngs_modulus * inertia / length**3
+    return 3.0 * geometry.stick_youngs_modulus * inertia / rod_length(geometry) ** 3
 
 
 def rod_bend_profile(distance_from_tip: float, length: float) -> float:
@@ -242,7 +247,7 @@ SHAFT_HEIGHTS = (2.0, 4.0)
 def in_hand_shaft_points(geometry: Geometry) -> tuple[tuple[float, float], ...]:
     """The in-hand shaft points: (distance above the tip centre [m], the rod's bending there
     as a fraction of the tip's, :func:`rod_bend_profile`) for each of :data:`SHAFT_HEIGHTS`."""
-    length = geometry.stick_length + geometry.ft_sensor_offset
+    length = rod_length(geometry)
     return tuple(
         (h * geometry.sock_radius, rod_bend_profile(h * geometry.sock_radius, length))
         for h in SHAFT_HEIGHTS
