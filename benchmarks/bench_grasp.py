@@ -5,9 +5,13 @@ Run: ``python benchmarks/bench_grasp.py [--repeats 5] [--item grape] [--transpor
 For each solver the NLP is built once (``build``: the CasADi Opti problem; ``setup``: the solver
 function, with the SX expansion and its derivatives), then solved repeatedly:
 
-- cold: from the planner's initial guess (straight tip paths, small forces), no duals;
+- cold: from the planner's initial guess (straight tip paths, small forces), no duals, with
+  the first of :func:`hashi_plan.ocp.grasp_solvers.cold_attempts` (IPOPT: Mehrotra's
+  predictor-corrector);
+- fallback: the same with the attempt ``plan_grasp`` falls back on (IPOPT's line search and
+  safeguarded barrier update; FATROP has none);
 - warm: from the cold solution's primal and dual values, with the options
-  :func:`hashi_plan.ocp.solve.warm_solver_options` gives (a re-plan of the same problem);
+  :func:`hashi_plan.ocp.grasp_solvers.warm_solver_options` gives (a re-plan of the same problem);
 - changed: the same warm start for the item made 10 % heavier (a re-plan after a small change).
 
 Each solve's iteration count is printed after its time.
@@ -27,7 +31,7 @@ import numpy as np
 import hashi_plan
 from hashi_plan.items import load_item
 from hashi_plan.ocp.grasp import GraspOptions, build_grasp
-from hashi_plan.ocp.solve import solver_options, warm_solver_options
+from hashi_plan.ocp.grasp_solvers import cold_attempts, warm_solver_options
 
 TARGETS_MS = {"grasp": (60.0, 30.0), "transport": (200.0, 200.0)}  # (cold, warm)
 
@@ -54,12 +58,20 @@ def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float
     build = time.perf_counter() - start
     opti = problem.opti
     start = time.perf_counter()
-    cold_fn = _solver_function(problem, *solver_options(options), "cold")
+    attempts = cold_attempts(options)
+    cold_fn = _solver_function(problem, *attempts[0][1], "cold")
     setup = time.perf_counter() - start
     x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
     lam0 = np.zeros(opti.ng)
     cold, (x_sol, lam_sol) = _median_time(lambda: cold_fn(x0, lam0), repeats)
     cold_iterations = cold_fn.stats()["iter_count"]
+    solves = [("cold", cold_fn)]
+    fallback = (float("nan"), 0)
+    if len(attempts) > 1:
+        fallback_fn = _solver_function(problem, *attempts[1][1], "fallback")
+        elapsed, _ = _median_time(lambda: fallback_fn(x0, lam0), repeats)
+        fallback = (elapsed, fallback_fn.stats()["iter_count"])
+        solves.append(("fallback", fallback_fn))
     warm_fn = _solver_function(problem, *warm_solver_options(options), "warm")
     warm, _ = _median_time(lambda: warm_fn(x_sol, lam_sol), repeats)
     warm_iterations = warm_fn.stats()["iter_count"]
@@ -68,7 +80,7 @@ def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float
         build_grasp(robot, heavier, options), *warm_solver_options(options), "changed"
     )
     changed, _ = _median_time(lambda: changed_fn(x_sol, lam_sol), repeats)
-    for name, fn in (("cold", cold_fn), ("warm", warm_fn), ("changed", changed_fn)):
+    for name, fn in (*solves, ("warm", warm_fn), ("changed", changed_fn)):
         if not fn.stats()["success"]:  # a failed solve's time is no figure
             status = fn.stats()["return_status"]
             raise RuntimeError(f"the {name} solve failed with {options.solver}: {status}")
@@ -79,6 +91,7 @@ def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float
         "build": build,
         "setup": setup,
         "cold": (cold, cold_iterations),
+        "fallback": fallback,
         "warm": (warm, warm_iterations),
         "changed": (changed, changed_fn.stats()["iter_count"]),
     }
@@ -98,15 +111,15 @@ def main() -> None:
     print(f"grasp problem solve times, item {item.name!r}, median of {args.repeats} [ms]")
     print(
         f"{'case':<10} {'solver':<7} {'knots':>5} {'vars':>6} {'cons':>6} {'build':>7} "
-        f"{'setup':>7} {'cold':>10} {'warm':>10} {'changed':>10}   target cold/warm"
+        f"{'setup':>7} {'cold':>10} {'fallback':>10} {'warm':>10} {'changed':>10}   "
+        "target cold/warm"
     )
     for name, options in cases:
         for solver in ("fatrop", "ipopt"):
             m = measure(robot, item, dataclasses.replace(options, solver=solver), args.repeats)
             cold_t, warm_t = TARGETS_MS[name]
-            solves = " ".join(
-                f"{m[key][0] * 1e3:>6.1f} ({m[key][1]:>2})" for key in ("cold", "warm", "changed")
-            )
+            keys = ("cold", "fallback", "warm", "changed")
+            solves = " ".join(f"{m[key][0] * 1e3:>6.1f} ({m[key][1]:>2})" for key in keys)
             print(
                 f"{name:<10} {solver:<7} {m['knots']:>5} {m['nx']:>6} {m['ng']:>6} "
                 f"{m['build'] * 1e3:>7.0f} {m['setup'] * 1e3:>7.0f} {solves}   "

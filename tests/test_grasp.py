@@ -172,6 +172,31 @@ def test_a_failed_warm_start_is_solved_cold(grape_plans, paper_robot):
         solve_grasp(paper_robot, problem, warm_start=dataclasses.replace(plan, solver=broken))
 
 
+def test_a_failed_predictor_corrector_falls_back_to_the_line_search(
+    grape_plans, paper_robot, monkeypatch
+):
+    """Cold, IPOPT tries Mehrotra's predictor-corrector first; held to 3 iterations (it needs
+    about 12) it fails, and the safeguarded solve from the planner's guess reaches the same
+    optimum: two algorithms, one plan."""
+    from hashi_plan.ocp import grasp_solvers
+
+    first = grape_plans["ipopt"]
+    assert first.solver["start"] == "cold"
+    monkeypatch.setattr(grasp_solvers, "PREDICTOR_CORRECTOR_ITERATIONS", 3)
+    problem = build_grasp(paper_robot, load_item("grape"), GraspOptions())
+    retried = solve_grasp(paper_robot, problem)
+    assert retried.solver["start"] == (
+        f"cold failed (Maximum_Iterations_Exceeded), then {grasp_solvers.SAFEGUARDED}"
+    )
+    assert check_plan(retried) == []
+    for stick in (0, 1):
+        np.testing.assert_allclose(
+            retried.sticks[stick].contact_force[_lifted(first)],
+            first.sticks[stick].contact_force[_lifted(first)],
+            atol=1e-5,
+        )
+
+
 @pytest.mark.parametrize("name", ["tuna_nigiri", "frozen_scallop"])
 def test_heavy_or_slippery_items_are_refused_by_the_sensor_torque(paper_robot, name):
     """The paper's two N/N items: friction needs more squeeze than the sensor torque allows."""

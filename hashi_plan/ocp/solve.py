@@ -32,6 +32,7 @@ from hashi_plan.ocp.grasp import (
     check_grasp_options,
     usable_limits,
 )
+from hashi_plan.ocp.grasp_solvers import cold_attempts, solver_options, warm_solver_options
 from hashi_plan.ocp.nlp import solver_status
 from hashi_plan.ocp.scene import GRAVITY, Scene
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
@@ -68,91 +69,6 @@ def plan_grasp(
     return solve_grasp(robot, problem, warm_start=warm_start)
 
 
-def solver_options(options: GraspOptions) -> tuple[dict, dict]:
-    """CasADi plugin options and solver options for ``options.solver``."""
-    if options.solver == "fatrop":
-        return (
-            {
-                "expand": True,
-                "structure_detection": "auto",
-                "print_time": False,
-                "fatrop": {
-                    "print_level": 0,
-                    "max_iter": options.max_iterations,
-                    "constr_viol_tol": 1e-10,
-                    "tol": 1e-8,
-                },
-            },
-            {},
-        )
-    return (
-        # simple bounds on variables go to IPOPT as bounds, not constraint rows
-        {"expand": True, "print_time": False, "detect_simple_bounds": True},
-        {
-            "print_level": 0,
-            "sb": "yes",
-            "max_iter": options.max_iterations,
-            "constr_viol_tol": 1e-10,
-            "tol": 1e-8,
-            # IPOPT's adaptive barrier update (its quality-function oracle) with bound
-            # multipliers started at mu: 15-19 iterations cold on the grape, sushi roll,
-            # cooked scallop, salmon sashimi, small shrimp, potsticker and a silicone block,
-            # where the monotone update takes 21-23, to objectives lower by 2e-7
-            "mu_strategy": "adaptive",
-            "bound_mult_init_method": "mu-based",
-        },
-    )
-
-
-#: Where a start from a previous solution puts the barrier parameter, and how far it lets
-#: the seed sit from its bounds. The seed is (near) optimal: a barrier of 1e-6 and IPOPT's
-#: default slack pushes (1e-3) move it back into the interior and re-trace the path to
-#: 1e-9. From the grape's own solution IPOPT took 8 iterations so (1 with these), and from
-#: it for a grape 10 % heavier 8 (2); likewise for the sushi roll, cooked scallop, salmon sashimi,
-#: small shrimp, broccoli, edamame and potsticker. FATROP, which has no warm-start switch,
-#: takes 38 from the grape's own solution with its defaults (as many as cold), 2 with these,
-#: and 6 for the heavier grape.
-WARM_BARRIER = 1e-9
-
-
-def warm_solver_options(options: GraspOptions) -> tuple[dict, dict]:
-    """:func:`solver_options` for a start from a previous solution's primal and dual values.
-
-    IPOPT uses supplied duals only with ``warm_start_init_point``; both solvers start at the
-    barrier parameter :data:`WARM_BARRIER` and keep the seed where it is (bound pushes and
-    fractions of the same size). A seed far from the new optimum may fail this way:
-    :func:`solve_grasp` then solves cold.
-    """
-    plugin, solver = solver_options(options)
-    if options.solver == "fatrop":
-        fatrop = {**plugin["fatrop"], "mu_init": WARM_BARRIER, "bound_push": WARM_BARRIER}
-        return {**plugin, "fatrop": fatrop}, solver
-    tight = {
-        f"warm_start_{name}": WARM_BARRIER
-        for name in (
-            "bound_push",
-            "bound_frac",
-            "slack_bound_push",
-            "slack_bound_frac",
-            "mult_bound_push",
-        )
-    }
-    # MUMPS's analysis (its fill-reducing ordering) runs once per solve: in a solve of one or
-    # two iterations it dominates, and AMD computes its ordering fastest. The transport's warm
-    # solve took 205 ms with MUMPS's own choice of ordering and takes 86 ms with AMD; over a
-    # cold solve's twenty factorisations AMD's larger fill costs more than its analysis saves
-    # (1.23 s against 1.43 s), so cold solves keep MUMPS's choice.
-    return plugin, {
-        **solver,
-        "warm_start_init_point": "yes",
-        # at the seed's barrier: an adaptive update would first raise it (2 iterations, not 1)
-        "mu_strategy": "monotone",
-        "mu_init": WARM_BARRIER,
-        **tight,
-        "mumps_pivot_order": 0,
-    }
-
-
 def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None = None) -> Plan:
     """Solve a built grasp problem and assemble the plan.
 
@@ -170,18 +86,18 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
     from hashi_plan.plan.check import check_plan
 
     opti = problem.opti
-    attempts = [("cold", solver_options(problem.options))]
+    # The planner's own guess, for a retry from it when an attempt fails.
+    guess = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
+    attempts = cold_attempts(problem.options)
     if warm_start is not None:
-        # The planner's own guess, for a cold solve if the warm one fails.
-        guess = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
         if _seed(robot, problem, warm_start):
             attempts.insert(0, ("solution", warm_solver_options(problem.options)))
-        else:
-            attempts = [("states", attempts[0][1])]
+        else:  # the previous plan's states stand in for the guess in the first attempt
+            attempts[0] = ("states", attempts[0][1])
     start = time.perf_counter()
-    seed, failed = attempts[0][0], []
-    for _, (plugin, solver) in attempts:
-        if failed:  # the warm solve failed: start again from the planner's guess, no duals
+    failed = []  # (label, solver status) of each failed attempt
+    for label, (plugin, solver) in attempts:
+        if failed:  # start again from the planner's guess, no duals
             opti.set_initial(opti.x, guess)
             opti.set_initial(opti.lam_g, np.zeros(opti.ng))
         opti.solver(problem.options.solver, plugin, solver)
@@ -189,9 +105,9 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
             solution = opti.solve()
             break
         except RuntimeError:
-            failed.append(solver_status(opti))
+            failed.append((label, solver_status(opti)))
     else:
-        raise diagnose(robot, problem, failed[-1])
+        raise diagnose(robot, problem, failed[-1][1])
     stats = solution.stats()
     status = str(stats.get("return_status", "success"))
     iterations = int(stats.get("iter_count", -1))
@@ -203,8 +119,9 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
         "iterations": iterations,
         "solve_time_s": elapsed,
         # How the solve started: "cold", or from a previous plan's "solution" (NLP vectors)
-        # or "states"; after a failed warm solve, its status and the cold retry.
-        "start": f"{seed} failed ({failed[0]}), then cold" if failed else seed,
+        # or "states"; after failed attempts, each with its status, then the one that solved.
+        "start": "".join(f"{name} failed ({why}), " for name, why in failed)
+        + (f"then {label}" if failed else label),
         # The raw NLP vectors, so that a later solve of the same problem can warm start.
         "nlp_x": np.asarray(solution.value(opti.x)).ravel().tolist(),
         "nlp_lam_g": np.asarray(solution.value(opti.lam_g)).ravel().tolist(),
