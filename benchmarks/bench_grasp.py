@@ -36,13 +36,18 @@ from hashi_plan.ocp.grasp_solvers import cold_attempts, warm_solver_options
 TARGETS_MS = {"grasp": (60.0, 30.0), "transport": (200.0, 200.0)}  # (cold, warm)
 
 
-def _median_time(fn, repeats: int) -> tuple[float, object]:
+def _timed(fn, args, repeats: int, label: str) -> tuple[tuple[float, int], object]:
+    """Median wall time of ``fn(*args)`` over ``repeats`` [s] and its iteration count, and
+    its output; a failed solve's time is no figure, so a failure raises."""
     times, out = [], None
     for _ in range(repeats):
         start = time.perf_counter()
-        out = fn()
+        out = fn(*args)
         times.append(time.perf_counter() - start)
-    return statistics.median(times), out
+    stats = fn.stats()
+    if not stats["success"]:
+        raise RuntimeError(f"the {label} solve failed: {stats['return_status']}")
+    return (statistics.median(times), stats["iter_count"]), out
 
 
 def _solver_function(problem, plugin: dict, solver: dict, name: str):
@@ -52,7 +57,7 @@ def _solver_function(problem, plugin: dict, solver: dict, name: str):
     return opti.to_function(name, [opti.x, opti.lam_g], [opti.x, opti.lam_g])
 
 
-def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float]:
+def measure(robot, item, options: GraspOptions, repeats: int) -> dict:
     start = time.perf_counter()
     problem = build_grasp(robot, item, options)
     build = time.perf_counter() - start
@@ -62,39 +67,22 @@ def measure(robot, item, options: GraspOptions, repeats: int) -> dict[str, float
     cold_fn = _solver_function(problem, *attempts[0][1], "cold")
     setup = time.perf_counter() - start
     x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
-    lam0 = np.zeros(opti.ng)
-    cold, (x_sol, lam_sol) = _median_time(lambda: cold_fn(x0, lam0), repeats)
-    cold_iterations = cold_fn.stats()["iter_count"]
-    solves = [("cold", cold_fn)]
-    fallback = (float("nan"), 0)
+    cold_start = (x0, np.zeros(opti.ng))
+    figures = {"knots": len(problem.scene.times), "nx": opti.nx, "ng": opti.ng}
+    figures["build"], figures["setup"] = build, setup
+    figures["cold"], solution = _timed(cold_fn, cold_start, repeats, "cold")
+    figures["fallback"] = (float("nan"), 0)
     if len(attempts) > 1:
         fallback_fn = _solver_function(problem, *attempts[1][1], "fallback")
-        elapsed, _ = _median_time(lambda: fallback_fn(x0, lam0), repeats)
-        fallback = (elapsed, fallback_fn.stats()["iter_count"])
-        solves.append(("fallback", fallback_fn))
+        figures["fallback"], _ = _timed(fallback_fn, cold_start, repeats, "fallback")
     warm_fn = _solver_function(problem, *warm_solver_options(options), "warm")
-    warm, _ = _median_time(lambda: warm_fn(x_sol, lam_sol), repeats)
-    warm_iterations = warm_fn.stats()["iter_count"]
+    figures["warm"], _ = _timed(warm_fn, solution, repeats, "warm")
     heavier = dataclasses.replace(item, mass=1.1 * item.mass)
     changed_fn = _solver_function(
         build_grasp(robot, heavier, options), *warm_solver_options(options), "changed"
     )
-    changed, _ = _median_time(lambda: changed_fn(x_sol, lam_sol), repeats)
-    for name, fn in (*solves, ("warm", warm_fn), ("changed", changed_fn)):
-        if not fn.stats()["success"]:  # a failed solve's time is no figure
-            status = fn.stats()["return_status"]
-            raise RuntimeError(f"the {name} solve failed with {options.solver}: {status}")
-    return {
-        "knots": len(problem.scene.times),
-        "nx": opti.nx,
-        "ng": opti.ng,
-        "build": build,
-        "setup": setup,
-        "cold": (cold, cold_iterations),
-        "fallback": fallback,
-        "warm": (warm, warm_iterations),
-        "changed": (changed, changed_fn.stats()["iter_count"]),
-    }
+    figures["changed"], _ = _timed(changed_fn, solution, repeats, "changed")
+    return figures
 
 
 def main() -> None:
@@ -116,7 +104,8 @@ def main() -> None:
     )
     for name, options in cases:
         for solver in ("fatrop", "ipopt"):
-            m = measure(robot, item, dataclasses.replace(options, solver=solver), args.repeats)
+            solver_options = dataclasses.replace(options, solver=solver)
+            m = measure(robot, item, solver_options, args.repeats)
             cold_t, warm_t = TARGETS_MS[name]
             keys = ("cold", "fallback", "warm", "changed")
             solves = " ".join(f"{m[key][0] * 1e3:>6.1f} ({m[key][1]:>2})" for key in keys)
