@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -112,6 +113,44 @@ def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
     with pytest.raises(PlanFileError, match="schema"):
         tampered.write_text(json.dumps({"schema": "other/1"}))
         load_plan(tampered)
+
+
+def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
+    """The file records where the grasp keeps its shafts out of the item; the re-check finds
+    a shaft thicker than the gap there, by the excess thickness, through the grasp's phases."""
+    from hashi_plan.ocp.scene import PHASES
+    from hashi_plan.ocp.sequence import REVERSED
+    from hashi_plan.plan.check import GRASP_PHASES
+
+    assert set(GRASP_PHASES) == set(PHASES) | set(REVERSED.values())
+    plan = grape_plans["ipopt"]
+    heights = plan.limits["grasp_shaft_heights"]
+    assert heights[0] == pytest.approx(plan.geometry["sock_radius"]) and heights[-1] > heights[0]
+
+    def excess(radius):  # {(stick, height [mm]): excess [m]} of the shafts the check flags
+        thick = dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": radius})
+        found = {}
+        for line in check_plan(thick):
+            m = re.fullmatch(
+                r"stick (\d) shaft clearance ([\d.]+) mm above the tip exceeded "
+                r"by ([-\d.e]+) at t = [\d.]+ s",
+                line,
+            )
+            assert m, line  # nothing but shafts is flagged
+            found[int(m[1]), m[2]] = float(m[3])
+        return found
+
+    # a 15 mm shaft beside the 18 mm grape: every point on both sticks
+    assert set(excess(0.015)) == {(k, f"{h * 1e3:.1f}") for k in (0, 1) for h in heights}
+    # the excess grows with the radius one for one
+    lower, upper = excess(0.005), excess(0.006)
+    assert lower and set(lower) == set(upper)
+    for key in lower:
+        assert upper[key] - lower[key] == pytest.approx(1e-3, abs=1e-9)
+    # a plan written before the heights were recorded is not held to them
+    limits = {k: v for k, v in plan.limits.items() if k != "grasp_shaft_heights"}
+    thick = dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": 0.015})
+    assert check_plan(dataclasses.replace(thick, limits=limits)) == []
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "fatrop"])

@@ -17,6 +17,7 @@ from hashi_plan.ocp.grasp import (
     SUPPORT,
     TORSION,
     GraspOptions,
+    grasp_shaft_heights,
     usable_limits,
 )
 from hashi_plan.ocp.scene import GRAVITY, Scene
@@ -160,6 +161,8 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         "support_clearance": options.support_clearance,
         # the roll's and the flip's shaft points, above the tip centre on the rod's axis [m]
         "shaft_heights": [h * robot.geometry.sock_radius for h in SHAFT_HEIGHTS],
+        # the grasp's (and its reversal's), likewise [m]
+        "grasp_shaft_heights": list(grasp_shaft_heights(robot, scene)),
         "gravity": GRAVITY.tolist(),
     }
 

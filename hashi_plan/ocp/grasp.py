@@ -347,7 +347,7 @@ def build_grasp(
     usable = usable_limits(robot, options)
     k_rod = tip_bending_stiffness(g)
     rod = rod_length(g)
-    top = _item_top_above_contacts(scene)
+    shaft_heights = grasp_shaft_heights(robot, scene)
     # At the start nothing touches the item: the support carries its weight.
     resting = -item.mass * GRAVITY
     line = _grasp_line(scene)  # unit, gripper frame: from stick 0's contact to stick 1's
@@ -361,10 +361,7 @@ def build_grasp(
         line=line,
         half_width=_extent_along_line(scene, line),
         com_in_gripper=np.asarray(scene.com_in_gripper, float),
-        shaft_points=tuple(
-            (float(d), rod_bend_profile(float(d), rod))
-            for d in np.linspace(g.sock_radius, top + g.sock_radius, 3)
-        ),
+        shaft_points=tuple((d, rod_bend_profile(d, rod)) for d in shaft_heights),
         mu=item.friction / s,
         mu_t=item.torsional_friction / s,
         mu_s=item.support_friction / s,
@@ -477,6 +474,15 @@ def _extent_along_line(scene: Scene, line: np.ndarray) -> tuple[float, float]:
     (``+line``) [m]."""
     r_ig = scene.item_rotation_in_gripper.T
     return (scene.item.support(r_ig @ -line), scene.item.support(r_ig @ line))
+
+
+def grasp_shaft_heights(robot: Robot, scene: Scene) -> tuple[float, ...]:
+    """Where the grasp keeps the shafts outside the item [m above the tip centre, on the rod's
+    axis]: three points from the sock's top to the item's top (above the grasp line) plus a
+    sock radius."""
+    r = robot.geometry.sock_radius
+    top = _item_top_above_contacts(scene)
+    return tuple(float(d) for d in np.linspace(r, top + r, 3))
 
 
 def _item_top_above_contacts(scene: Scene) -> float:

@@ -21,10 +21,13 @@ stored trajectories (world frame):
   weight (gravity minus the item's acceleration, as the planner models it), and within limits;
 - in-hand spin: while rolling, the rods' common spin about the line through the contacts,
   relative to the item, within ``limits["max_drill_rate"]`` over every interval;
-- clearance: tip spheres above the support; while rolling or flipping, the rod's axis at
-  ``limits["shaft_heights"]`` above the tip at least the shaft's radius, less the dent and
-  the rod's bending there (``f_n / contact_stiffness + f_n / tip_stiffness`` times the
-  cantilever's profile), from the item (its exact signed distance).
+- clearance: tip spheres above the support; the rod's axis at ``limits["shaft_heights"]``
+  above the tip while rolling or flipping (with a contact), and at
+  ``limits["grasp_shaft_heights"]`` through a grasp and its reversal, at least the shaft's
+  radius, less the dent and the rod's bending there (``f_n / contact_stiffness + f_n /
+  tip_stiffness`` times the cantilever's profile), from the item (its exact signed distance).
+  The grasp's own rows keep those points beyond a plane along the grasp line, which implies
+  this.
 """
 
 from __future__ import annotations
@@ -38,6 +41,13 @@ from hashi_plan.kinematics.horn import Horn
 from hashi_plan.kinematics.stick import StickKinematics
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.geometry import rod_bend_profile
+
+#: The grasp's phases and those of a grasp played backwards, where the grasp's shaft points
+#: (``limits["grasp_shaft_heights"]``) apply.
+GRASP_PHASES = (
+    *("approach", "close", "squeeze", "lift", "transport"),
+    *("lower", "release", "open", "retreat"),
+)
 
 #: Tolerances of the re-check: positions [m], forces [N], torques [N m], and relative slack on
 #: rates and servo torques, which the file only gives through finite differences and the
@@ -93,9 +103,15 @@ def check_plan(plan: Plan) -> list[str]:
             k = int(np.unravel_index(np.argmax(excess), excess.shape)[0])
             out.append(f"{name} exceeded by {np.max(excess):.3g} at t = {plan.t[k]:.3f} s")
 
-    # the roll's and the flip's shaft rows (plans written before they were recorded: none)
-    heights = lim.get("shaft_heights")
+    # The shaft points and where they apply: the roll's and the flip's while a contact holds
+    # the item, the grasp's (and its reversal's) at every knot. Plans written before a set was
+    # recorded have none of it.
     in_hand = np.array([p in ("roll", "flip") for p in plan.phases])
+    grasping = np.array([p in GRASP_PHASES for p in plan.phases])
+    shaft_sets = [
+        (lim.get("shaft_heights") or (), in_hand, True),
+        (lim.get("grasp_shaft_heights") or (), grasping, False),
+    ]
     r_wi = Rotation.from_quat(plan.object_quaternion, scalar_first=True).as_matrix()
     half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
 
@@ -235,24 +251,24 @@ def check_plan(plan: Plan) -> list[str]:
         report(
             f"stick {index} sensor torque limit", np.abs(wrench[:, 3:]) - lim["sensor_torque"], 1e-9
         )
-        # in-hand shafts: the points above the tip on the rod's axis keep clear of the item
-        # by the shaft's radius, less the item's dent and the rod's bending there
-        held = np.flatnonzero(in_hand & active)
-        for height in heights if heights is not None and held.size else ():
-            shaft = stick.tip[held] - height * axis[held] - c[held]  # world, from the centre
-            shaft_item = np.einsum("kji,kj->ki", r_wi[held], shaft)
-            gap = np.array([item_distance(point) for point in shaft_item])
-            profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
-            allowance = (
-                fn[held] / item["contact_stiffness"] + fn[held] / geo["tip_stiffness"] * profile
-            )
-            excess = np.zeros(len(plan.t))
-            excess[held] = geo["stick_radius"] - allowance - gap
-            report(
-                f"stick {index} shaft clearance {height * 1e3:.0f} mm above the tip",
-                excess,
-                TOL["position"],
-            )
+        # shafts: the points above the tip on the rod's axis keep clear of the item by the
+        # shaft's radius, less the item's dent and the rod's bending there
+        for heights, phases, touching in shaft_sets:
+            at = np.flatnonzero(phases & active if touching else phases)
+            for height in heights if at.size else ():
+                shaft = stick.tip[at] - height * axis[at] - c[at]  # world, from the centre
+                shaft_item = np.einsum("kji,kj->ki", r_wi[at], shaft)
+                gap = np.array([item_distance(point) for point in shaft_item])
+                profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
+                dent = fn[at] / item["contact_stiffness"]
+                allowance = dent + fn[at] / geo["tip_stiffness"] * profile
+                excess = np.zeros(len(plan.t))
+                excess[at] = geo["stick_radius"] - allowance - gap
+                report(
+                    f"stick {index} shaft clearance {height * 1e3:.1f} mm above the tip",
+                    excess,
+                    TOL["position"],
+                )
         lowest = lim["support_height"] + geo["sock_radius"] + lim["support_clearance"]
         report(f"stick {index} support clearance", lowest - stick.tip[:, 2], 1e-9)
         total_force = total_force + f
