@@ -75,8 +75,9 @@ def _play(args: argparse.Namespace) -> int:
     if args.html or args.png:
         return 0
     vis = play(frames, force_scale=scale)  # meshcat prints the URL
-    print(f"playing {len(frames.t)} frames at {frames.fps:g} fps; Ctrl-C stops", flush=True)
     try:
+        # inside the try: a Ctrl-C sent as soon as this line is read must land in it
+        print(f"playing {len(frames.t)} frames at {frames.fps:g} fps; Ctrl-C stops", flush=True)
         # short sleeps, not signal.pause(): a Ctrl-C that lands just before pause() is
         # entered is handled only at the next signal, and pause() would wait on
         while True:
