@@ -8,6 +8,7 @@ import re
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
@@ -136,7 +137,9 @@ def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
                 r"by ([-\d.e]+) at t = [\d.]+ s",
                 line,
             )
-            assert m, line  # nothing but shafts is flagged
+            if line.startswith("rods apart"):  # a 15 mm rod is thicker than the gap, too
+                continue
+            assert m, line  # nothing else is flagged
             found[int(m[1]), m[2]] = float(m[3])
         return found
 
@@ -150,7 +153,51 @@ def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
     # a plan written before the heights were recorded is not held to them
     limits = {k: v for k, v in plan.limits.items() if k != "grasp_shaft_heights"}
     thick = dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": 0.015})
-    assert check_plan(dataclasses.replace(thick, limits=limits)) == []
+    assert not any(
+        "shaft" in line for line in check_plan(dataclasses.replace(thick, limits=limits))
+    )
+
+
+def test_the_sticks_apart_and_the_platform_force_are_rechecked(grape_plans, paper_robot):
+    """The rods' least distance (here sampled along both) and the leadscrew's load (here the
+    contact force along a finite-difference travel direction) bound what the re-check lets
+    through, to within the sampling."""
+    plan = grape_plans["ipopt"]
+    s0, s1 = plan.sticks
+    along = np.linspace(0.0, 1.0, 201)[:, None]  # sensor (0) to tip (1)
+    rods = np.inf
+    for k in range(plan.knots):
+        rod0 = s0.sensor_origin[k] + along * (s0.tip[k] - s0.sensor_origin[k])
+        rod1 = s1.sensor_origin[k] + along * (s1.tip[k] - s1.sensor_origin[k])
+        rods = min(rods, np.min(np.linalg.norm(rod0[:, None] - rod1[None], axis=2)))
+
+    def flagged(plan, what):
+        return [line for line in check_plan(plan) if line.startswith(what)]
+
+    def rod_radius(r):
+        return dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": r})
+
+    assert flagged(rod_radius(0.5 * rods + 1e-4), "rods apart")
+    assert not flagged(rod_radius(0.5 * rods - 1e-4), "rods apart")
+    # the platform's load: the contact force along the tip's motion per metre of travel
+    loads = []
+    for stick, trajectory in enumerate(plan.sticks):
+        kin = paper_robot.sticks[stick]
+        step = np.array([1e-6, 0.0, 0.0])
+        travel_in_mount = (
+            kin.fk(trajectory.joints + step) - kin.fk(trajectory.joints - step)
+        ) / 2e-6
+        r_wg = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
+        r_gm = np.asarray(plan.geometry["sticks"][stick]["pivot_in_gripper"])[:3, :3]
+        travel = np.einsum("kij,jl,kl->ki", r_wg, r_gm, travel_in_mount)
+        loads.append(np.max(np.abs(np.einsum("ki,ki->k", trajectory.contact_force, travel))))
+    assert min(loads) > 0.01  # the sticks carry the grape's weight up the leadscrews
+    for stick, load in enumerate(loads):
+        limits = {**plan.limits, "platform_force": load}
+        tight = dataclasses.replace(plan, limits={**limits, "platform_force": load - 1e-4})
+        loose = dataclasses.replace(plan, limits={**limits, "platform_force": load + 1e-4})
+        assert flagged(tight, f"stick {stick} platform force")
+        assert not flagged(loose, f"stick {stick} platform force")
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "fatrop"])

@@ -6,8 +6,8 @@ stored trajectories (world frame):
 
 - kinematics: ``FK(joints)`` mapped through ``pivot_in_gripper`` and the base pose is ``tip``;
   ticks are the rounded joint values and lie within the tick limits;
-- joint ranges, servo and platform speeds (finite differences), servo torques
-  (``tau = J^T (-f)`` through the closed-form Jacobian);
+- joint ranges, servo and platform speeds (finite differences), servo torques and the
+  platform's force (``tau = J^T (-f)`` through the closed-form Jacobian);
 - contact: inactive contacts carry no force; on active ones the commanded tip, bent back by the
   rod (``f_n / tip_stiffness``), touches the contact point, which is the surface point dented
   by ``f_n / contact_stiffness``; friction cones with margin; damage force;
@@ -21,6 +21,8 @@ stored trajectories (world frame):
   weight (gravity minus the item's acceleration, as the planner models it), and within limits;
 - in-hand spin: while rolling, the rods' common spin about the line through the contacts,
   relative to the item, within ``limits["max_drill_rate"]`` over every interval;
+- the sticks apart: the socks' spheres, and the rods (from the sensor to the tip) by twice
+  their radius;
 - clearance: tip spheres above the support; the rod's axis at ``limits["shaft_heights"]``
   above the tip while rolling or flipping (with a contact), and at
   ``limits["grasp_shaft_heights"]`` through a grasp and its reversal, at least the shaft's
@@ -112,7 +114,7 @@ def check_plan(plan: Plan) -> list[str]:
         (lim.get("shaft_heights") or (), in_hand, True),
         (lim.get("grasp_shaft_heights") or (), grasping, False),
     ]
-    r_wi = Rotation.from_quat(plan.object_quaternion, scalar_first=True).as_matrix()
+    r_wi = _rotations(plan.object_quaternion)  # item to world, per knot
     half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
 
     def item_distance(point: np.ndarray) -> float:
@@ -181,6 +183,13 @@ def check_plan(plan: Plan) -> list[str]:
             f"stick {index} servo torque",
             np.abs(torque[:, 1:]) - lim["horn_torque"] * (1 + TOL["servo_torque"]),
             0.0,
+        )
+        # the leadscrew's load: the contact force along the platform's travel (exact: the
+        # torsion has no part in it)
+        report(
+            f"stick {index} platform force",
+            np.abs(torque[:, 0]) - lim["platform_force"],
+            TOL["force"],
         )
         # contact
         f, n = stick.contact_force, stick.contact_normal
@@ -275,6 +284,15 @@ def check_plan(plan: Plan) -> list[str]:
         total_moment = (
             total_moment + np.cross(stick.contact_point - c, f) + stick.contact_torsion[:, None] * n
         )
+    # the sticks apart: the socks (spheres) and the rods below the sensors (cylinders)
+    s0, s1 = plan.sticks
+    report(
+        "socks apart",
+        2 * geo["sock_radius"] - np.linalg.norm(s1.tip - s0.tip, axis=1),
+        TOL["position"],
+    )
+    rods = segment_distance(s0.sensor_origin, s0.tip, s1.sensor_origin, s1.tip)
+    report("rods apart", 2 * geo["stick_radius"] - rods, TOL["position"])
     # support
     fs = plan.support_force
     lifted = np.array([p in ("lift", "transport", "roll") for p in plan.phases])
@@ -293,7 +311,6 @@ def check_plan(plan: Plan) -> list[str]:
         np.linalg.norm(total_force + item["mass"] * g_eff, axis=1),
         TOL["force"],
     )
-    r_wi = Rotation.from_quat(plan.object_quaternion, scalar_first=True).as_matrix()
     inertia_w = np.einsum("kij,j,klj->kil", r_wi, np.asarray(item["inertia"]), r_wi)
     w, a = plan.object_angular_velocity, plan.object_angular_acceleration
     euler = np.einsum("kij,kj->ki", inertia_w, a) + np.cross(
@@ -332,3 +349,25 @@ def _rotations(quaternions_wxyz: np.ndarray) -> np.ndarray:
 def _vee(m: np.ndarray) -> np.ndarray:
     """The axial vector of the skew part of a 3x3 matrix."""
     return 0.5 * np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+
+
+def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Least distance between the segments ``p0``-``p1`` and ``q0``-``q1``, row by row
+    ``(K, 3) -> (K,)`` [m]; neither segment may be a point.
+
+    The closest points ``p0 + s (p1 - p0)`` and ``q0 + t (q1 - q0)``: ``s`` minimises the
+    distance between the lines, clamped to the segment; ``t`` is then the closest point to
+    it on the other, and where that leaves [0, 1] it is clamped and ``s`` found again.
+    Written out because neither NumPy nor SciPy has it.
+    """
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e = np.einsum("ki,ki->k", d1, d1), np.einsum("ki,ki->k", d2, d2)
+    b, c, f = (np.einsum("ki,ki->k", *pair) for pair in ((d1, d2), (d1, r), (d2, r)))
+    denom = a * e - b * b
+    parallel = denom <= 1e-12 * a * e
+    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
+    t = (b * s + f) / e
+    s = np.where(t < 0, np.clip(-c / a, 0, 1), np.where(t > 1, np.clip((b - c) / a, 0, 1), s))
+    t = np.clip(t, 0, 1)
+    gap = p0 + s[:, None] * d1 - (q0 + t[:, None] * d2)
+    return np.linalg.norm(gap, axis=1)
