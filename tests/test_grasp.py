@@ -200,6 +200,22 @@ def test_the_sticks_apart_and_the_platform_force_are_rechecked(grape_plans, pape
         assert not flagged(loose, f"stick {stick} platform force")
 
 
+def test_the_least_squeeze_is_rechecked_while_the_item_is_held_up(grape_plans):
+    """Off the support each sock presses with at least the recorded least squeeze (the grape
+    needs more for friction); a least squeeze in the file above what the plan presses is
+    reported, one below it is not."""
+    plan = grape_plans["ipopt"]
+    up = np.array([p in ("lift", "transport") for p in plan.phases])
+    least = min(
+        np.min(np.einsum("ki,ki->k", s.contact_force, s.contact_normal)[up]) for s in plan.sticks
+    )
+    assert least >= plan.limits["min_squeeze"] == GraspOptions().min_squeeze
+    for squeeze, reported in ((least + 1e-4, True), (least - 1e-4, False)):
+        limits = {**plan.limits, "min_squeeze": squeeze}
+        lines = check_plan(dataclasses.replace(plan, limits=limits))
+        assert any("least squeeze off the support" in line for line in lines) == reported
+
+
 @pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
 def test_warm_start_from_a_previous_plan_converges_faster(grape_plans, paper_robot, solver):
     plan = grape_plans[solver]

@@ -159,6 +159,8 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         **usable_limits(robot, options),
         "support_height": scene.support_height,
         "support_clearance": options.support_clearance,
+        # the least normal force at each contact while the item is off the support [N]
+        "min_squeeze": options.min_squeeze,
         # the roll's and the flip's shaft points, above the tip centre on the rod's axis [m]
         "shaft_heights": [h * robot.geometry.sock_radius for h in SHAFT_HEIGHTS],
         # the grasp's (and its reversal's), likewise [m]
