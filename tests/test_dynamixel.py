@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import _thread
+import contextlib
 import dataclasses
 import threading
 import time
@@ -163,27 +164,37 @@ def test_a_stream_faster_than_the_bus_is_refused(paper_robot, stream):
         execute_stream(paper_robot, stream, "/dev/null", DynamixelOptions(baud=1_000_000))
 
 
-def _after(condition, action, timeout: float = 20.0) -> threading.Thread:
-    """Run ``action`` in a thread as soon as ``condition()`` holds."""
+@contextlib.contextmanager
+def _interrupt_when(condition, timeout: float = 20.0):
+    """While the block runs, interrupt this (main) thread as Ctrl-C does as soon as
+    ``condition()`` holds; never after the block (a test that fails inside it must not
+    interrupt the tests after it)."""
+    done = threading.Event()
 
     def watch():
         deadline = time.monotonic() + timeout
-        while not condition() and time.monotonic() < deadline:
+        while not done.is_set() and time.monotonic() < deadline:
+            if condition():
+                _thread.interrupt_main()
+                return
             time.sleep(0.001)
-        action()
 
     thread = threading.Thread(target=watch, daemon=True)
     thread.start()
-    return thread
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
 
 
 @pytest.mark.parametrize("on_fault", ["hold", "release"])
 def test_ctrl_c_stops_the_stream_between_samples(paper_robot, stream, layout, on_fault):
     """A real SIGINT to this (main) thread, as Ctrl-C sends, while streaming."""
     with XC330Emulator(layout, homed=True) as emulator:
-        _after(lambda: emulator.sync_writes >= 15, _thread.interrupt_main)
         options = dataclasses.replace(FAST, on_fault=on_fault)
-        report = execute_stream(paper_robot, stream, emulator.port, options)
+        with _interrupt_when(lambda: emulator.sync_writes >= 15):
+            report = execute_stream(paper_robot, stream, emulator.port, options)
         time.sleep(0.05)  # anything still in flight would arrive now
         writes = emulator.sync_writes
         goals = [emulator.servos[i].get("goal_position") for i in stream.ids]
@@ -236,11 +247,10 @@ def test_homing_that_finds_nothing_times_out_and_stops_the_axes(paper_robot, str
 def test_ctrl_c_while_homing_stops_the_axes(paper_robot, stream, layout):
     with XC330Emulator(layout) as emulator:
         emulator.inject(1, "stall")  # keeps homing going until the interrupt
-        _after(lambda: emulator.servos[4].get("operating_mode") == 16, _thread.interrupt_main)
         homing = HomingOptions(endstop_port=emulator.endstop_port)
-        report = execute_stream(
-            paper_robot, stream, emulator.port, dataclasses.replace(FAST, homing=homing)
-        )
+        options = dataclasses.replace(FAST, homing=homing)
+        with _interrupt_when(lambda: emulator.servos[4].get("operating_mode") == 16):
+            report = execute_stream(paper_robot, stream, emulator.port, options)
         pwm = [emulator.servos[i].get("goal_pwm") for i in emulator.linear]
         writes = emulator.sync_writes
     assert report.fault == "interrupted while homing" and report.sent == writes == 0

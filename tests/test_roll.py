@@ -188,7 +188,11 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
     assert lines and all(line.startswith("rods' common spin") for line in lines)
     thick = {**plan.geometry, "stick_radius": 0.05}
     lines = check_plan(replace(plan, geometry=thick))
-    assert lines and all("shaft clearance" in line for line in lines)
+    # the roll's own shaft points, 2 and 4 sock radii above the tip, are named (and rods
+    # 10 cm thick do not fit side by side either); nothing else is
+    rolling_shafts = [f"{h * 1e3:.1f} mm above the tip" for h in plan.limits["shaft_heights"]]
+    assert all(any(h in line for line in lines) for h in rolling_shafts)
+    assert all("shaft clearance" in line or line.startswith("rods apart") for line in lines)
 
 
 @pytest.mark.parametrize("name, axis", [("grape", "y"), ("cooked_scallop", "z")])
