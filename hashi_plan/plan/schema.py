@@ -33,7 +33,9 @@ Top-level keys (arrays have K rows, one per time point):
 - ``limits``: every value the planner enforced; ``solver``: ``name``, ``status``,
   ``iterations``, ``solve_time_s`` (wall time of the solve, CasADi's setup of the solver,
   about a second, included; ``benchmarks/`` time solves apart from it), and for a grasp
-  ``start`` (``cold``, or seeded from a previous plan's ``solution`` or ``states``) and the
+  ``start`` (``cold``, or seeded from a previous plan's ``solution`` or ``states``; after
+  failed attempts, each with its status, then the one that solved, e.g. ``cold failed
+  (Maximum_Iterations_Exceeded), then cold (line search)``) and the
   NLP vectors ``nlp_x``, ``nlp_lam_g`` a later warm start takes; for a roll, the (last)
   stroke's, repeated under ``roll``, with the grasp's under ``grasp``; for a flip, the flip's,
   repeated under ``flip``; ``options``: the planner options.
