@@ -46,15 +46,24 @@ def _wait_for(condition, timeout: float = 5.0) -> bool:
     return False
 
 
-def _position(sdk, port, servo: int) -> int:
-    """The servo's present position, a read that must succeed: repeated (a read changes
-    nothing) when its status packet is late, as the emulator's thread can miss the SDK's
-    packet timeout on a loaded machine; a failed read's value is 0, not a position."""
+def _must(call, *args) -> tuple:
+    """``call(*args)``, an SDK transaction that must succeed, repeated (a read or a write of a
+    value changes nothing the second time) while its status packet is lost, as the emulator's
+    thread can miss the SDK's packet timeout on a loaded machine; the SDK's last answer."""
     for _ in range(5):
-        value, result, _ = sdk.read4ByteTxRx(port, servo, 132)
-        if result == COMM_SUCCESS:
-            return value
-    raise AssertionError(f"servo {servo}: its present position could not be read 5 times")
+        answer = call(*args)
+        if answer[-2] == COMM_SUCCESS:  # reads answer (value, result, error)
+            break
+    return answer
+
+
+def _position(sdk, port, servo: int) -> int:
+    """The servo's present position, a read that must succeed (a failed read's value is 0,
+    not a position)."""
+    value, result, _ = _must(sdk.read4ByteTxRx, port, servo, 132)
+    if result != COMM_SUCCESS:
+        raise AssertionError(f"servo {servo}: its present position could not be read 5 times")
+    return value
 
 
 def test_ping_read_write_and_motion(bus):
@@ -64,28 +73,28 @@ def test_ping_read_write_and_motion(bus):
         assert result == COMM_SUCCESS and error == 0
         assert number == {"XC330-T181": 1210, "XC330-T288": 1220}[model]
     assert sdk.ping(port, 9)[1] != COMM_SUCCESS  # nobody at ID 9
-    assert sdk.write1ByteTxRx(port, 2, 11, 3) == (COMM_SUCCESS, 0)  # position mode
-    assert sdk.write1ByteTxRx(port, 2, 64, 1) == (COMM_SUCCESS, 0)  # torque on
-    assert sdk.write1ByteTxRx(port, 2, 11, 4)[1] != 0  # EEPROM is locked with torque on
-    assert sdk.write4ByteTxRx(port, 2, 112, 10) == (COMM_SUCCESS, 0)  # 2.29 rev/min
-    assert sdk.write4ByteTxRx(port, 2, 116, 2148) == (COMM_SUCCESS, 0)
+    assert _must(sdk.write1ByteTxRx, port, 2, 11, 3) == (COMM_SUCCESS, 0)  # position mode
+    assert _must(sdk.write1ByteTxRx, port, 2, 64, 1) == (COMM_SUCCESS, 0)  # torque on
+    assert _must(sdk.write1ByteTxRx, port, 2, 11, 4)[1] != 0  # EEPROM is locked with torque on
+    assert _must(sdk.write4ByteTxRx, port, 2, 112, 10) == (COMM_SUCCESS, 0)  # 2.29 rev/min
+    assert _must(sdk.write4ByteTxRx, port, 2, 116, 2148) == (COMM_SUCCESS, 0)
     # 2.29 rev/min is 156 ticks/s: the 100 ticks take 0.64 s, so the horn is on its way
     time.sleep(0.05)
-    midway, result, _ = sdk.read4ByteTxRx(port, 2, 132)
+    midway, result, _ = _must(sdk.read4ByteTxRx, port, 2, 132)
     assert result == COMM_SUCCESS and 2048 < midway < 2148
-    assert _wait_for(lambda: sdk.read4ByteTxRx(port, 2, 132)[0] == 2148)
-    assert sdk.write4ByteTxRx(port, 2, 132, 0)[1] != 0  # present position is read-only
+    assert _wait_for(lambda: _must(sdk.read4ByteTxRx, port, 2, 132)[0] == 2148)
+    assert _must(sdk.write4ByteTxRx, port, 2, 132, 0)[1] != 0  # present position is read-only
 
 
 def test_sync_write_and_sync_read(bus):
     _, port, sdk = bus
     for servo_id in (2, 3):
-        sdk.write1ByteTxRx(port, servo_id, 64, 1)
+        _must(sdk.write1ByteTxRx, port, servo_id, 64, 1)
     writer = GroupSyncWrite(port, sdk, 116, 4)
     for servo_id, goal in ((2, 2000), (3, 2100)):
         assert writer.addParam(servo_id, list(goal.to_bytes(4, "little")))
     assert writer.txPacket() == COMM_SUCCESS
-    assert _wait_for(lambda: sdk.read4ByteTxRx(port, 3, 132)[0] == 2100)
+    assert _wait_for(lambda: _must(sdk.read4ByteTxRx, port, 3, 132)[0] == 2100)
     reader = GroupSyncRead(port, sdk, 132, 4)
     for servo_id in (2, 3):
         reader.addParam(servo_id)
@@ -96,17 +105,17 @@ def test_sync_write_and_sync_read(bus):
 def test_injected_faults_reach_the_sdk(bus):
     emulator, port, sdk = bus
     emulator.inject(1, "hardware")
-    _, result, error = sdk.read1ByteTxRx(port, 1, 70)
+    _, result, error = _must(sdk.read1ByteTxRx, port, 1, 70)
     assert result == COMM_SUCCESS and error & 0x80  # alert bit in the status packet
-    assert sdk.read1ByteTxRx(port, 1, 70)[0] != 0  # hardware error status set
+    assert _must(sdk.read1ByteTxRx, port, 1, 70)[0] != 0  # hardware error status set
     emulator.inject(3, "crc")
     assert sdk.read4ByteTxRx(port, 3, 132)[1] != COMM_SUCCESS
     emulator.inject(2, "silent")
     assert sdk.read4ByteTxRx(port, 2, 132)[1] != COMM_SUCCESS
     emulator.inject(1, "stall")
     start = _position(sdk, port, 1)
-    sdk.write1ByteTxRx(port, 1, 64, 1)
-    sdk.write4ByteTxRx(port, 1, 116, start + 500)
+    _must(sdk.write1ByteTxRx, port, 1, 64, 1)
+    _must(sdk.write4ByteTxRx, port, 1, 116, start + 500)
     time.sleep(0.1)
     assert _position(sdk, port, 1) == start  # stalled: no motion
     with pytest.raises(ValueError, match="valid"):
@@ -127,16 +136,16 @@ def test_pwm_drive_reaches_the_endstop_switch_then_the_stop(bus):
 
     assert not closed()
     start = _position(sdk, port, 1)
-    assert sdk.write1ByteTxRx(port, 1, 11, 16) == (COMM_SUCCESS, 0)  # PWM mode
-    assert sdk.write1ByteTxRx(port, 1, 64, 1) == (COMM_SUCCESS, 0)
-    assert sdk.write2ByteTxRx(port, 1, 100, 885) == (COMM_SUCCESS, 0)  # full drive
+    assert _must(sdk.write1ByteTxRx, port, 1, 11, 16) == (COMM_SUCCESS, 0)  # PWM mode
+    assert _must(sdk.write1ByteTxRx, port, 1, 64, 1) == (COMM_SUCCESS, 0)
+    assert _must(sdk.write2ByteTxRx, port, 1, 100, 885) == (COMM_SUCCESS, 0)  # full drive
     assert _wait_for(closed)
     # rated 104 rev/min is 7100 ticks/s: the 1638 + 205 ticks to the stop take 0.26 s
-    assert _wait_for(lambda: sdk.read2ByteTxRx(port, 1, 126)[0] >= 790)  # 0.80 A, in mA
+    assert _wait_for(lambda: _must(sdk.read2ByteTxRx, port, 1, 126)[0] >= 790)  # 0.80 A, in mA
     stop = _position(sdk, port, 1)
     assert stop - start == 1638 + 205
     time.sleep(0.05)
     assert _position(sdk, port, 1) == stop  # it goes no further
-    sdk.write2ByteTxRx(port, 1, 100, (-885) & 0xFFFF)  # and back, off the switch
+    _must(sdk.write2ByteTxRx, port, 1, 100, (-885) & 0xFFFF)  # and back, off the switch
     assert _wait_for(lambda: not closed())
     switch.close()
