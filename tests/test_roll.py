@@ -186,6 +186,16 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
     tighter = {**plan.limits, "max_drill_rate": 0.999 * bound}
     lines = check_plan(replace(plan, limits=tighter))
     assert lines and all(line.startswith("rods' common spin") for line in lines)
+    # the least normal force while rolling, from the file's forces and normals
+    rolling_knots = np.array([p == "roll" for p in plan.phases])
+    least = min(
+        np.min(np.einsum("ki,ki->k", s.contact_force, s.contact_normal)[rolling_knots])
+        for s in plan.sticks
+    )
+    assert least >= plan.limits["min_normal_force"] - 1e-9
+    for force, reported in ((least + 1e-4, True), (least - 1e-4, False)):
+        lines = check_plan(replace(plan, limits={**plan.limits, "min_normal_force": force}))
+        assert any("least normal force while rolling" in line for line in lines) == reported
     thick = {**plan.geometry, "stick_radius": 0.05}
     lines = check_plan(replace(plan, geometry=thick))
     # the roll's own shaft points, 2 and 4 sock radii above the tip, are named (and rods

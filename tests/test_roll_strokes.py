@@ -87,7 +87,7 @@ def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
     grasp = plan_grasp(paper_robot, item, options.grasp)
     problem = build_roll(paper_robot, item, grasp, np.radians(40.0), "z", put_down=True)
     values, info = _solve(problem, options)
-    rolled = assemble_roll(paper_robot, grasp, problem, values, info, options.max_drill_rate)
+    rolled = assemble_roll(paper_robot, grasp, problem, values, info, options)
     put_down, regrasp = hand_over_scenes(paper_robot, item, options.grasp, rolled)
     held = plan_grasp(paper_robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))
     assert check_plan(held) == []

@@ -96,7 +96,7 @@ def plan_roll(
             allowed=abs(reach),
             status=err.status,
         ) from err
-    plan = assemble_roll(robot, grasp, problem, values, info, options.max_drill_rate)
+    plan = assemble_roll(robot, grasp, problem, values, info, options)
     _check(plan, info)
     return plan
 
@@ -218,10 +218,11 @@ def assemble_roll(
     problem: RollProblem,
     values: dict,
     info: dict,
-    max_drill_rate: float,
+    options: RollOptions,
 ) -> Plan:
     """The grasp plan followed by the roll, every quantity in the world frame; its limits
-    gain the stroke's ``max_drill_rate`` [rad/s] (:class:`~hashi_plan.ocp.roll.RollOptions`)."""
+    gain the stroke's ``max_drill_rate`` [rad/s] and ``min_normal_force`` [N]
+    (:class:`~hashi_plan.ocp.roll.RollOptions`)."""
     start, a, surface = problem.start, problem.axis, problem.surface
     r_wg, b = start["r_wg"], start["base"]
     item = grasp.item
@@ -288,7 +289,11 @@ def assemble_roll(
         support_point=None,  # the default: the grasp's, and none carried while rolling
         base_acceleration=None,
         sticks=(sticks[0], sticks[1]),
-        limits={**grasp.limits, "max_drill_rate": max_drill_rate},
+        limits={
+            **grasp.limits,
+            "max_drill_rate": options.max_drill_rate,
+            "min_normal_force": options.min_normal_force,
+        },
         # the stroke's record, as a flip's is its own; the grasp's under "grasp"
         solver={
             **info,

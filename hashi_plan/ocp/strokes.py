@@ -71,7 +71,7 @@ def plan_strokes(
         else:
             problem = build_roll(robot, item, grasp, stroke, "z", options, put_down=not last)
             values, info = _solve(problem, options)
-        rolled = assemble_roll(robot, grasp, problem, values, info, options.max_drill_rate)
+        rolled = assemble_roll(robot, grasp, problem, values, info, options)
         pieces.append(rolled)
         if last:
             break
