@@ -143,6 +143,22 @@ def test_the_flip_file_round_trips_and_the_checker_catches_a_wrong_torsion(flips
     assert any("moment balance" in v for v in broken)
 
 
+def test_the_least_normal_force_while_turning_is_rechecked(flips):
+    """The sushi roll turns over pressed at its least normal force (it binds: the socks'
+    torsion drags against the spin), which the file records and the re-check holds."""
+    plan = flips["place"]
+    turning = np.array([p == "flip" for p in plan.phases])
+    least = min(
+        np.min(np.einsum("ki,ki->k", s.contact_force, s.contact_normal)[turning & s.contact_active])
+        for s in plan.sticks
+    )
+    assert least == pytest.approx(plan.limits["min_normal_force"], abs=1e-6)
+    for force, reported in ((least + 1e-4, True), (least - 1e-4, False)):
+        limits = {**plan.limits, "min_normal_force": force}
+        lines = check_plan(dataclasses.replace(plan, limits=limits))
+        assert any("least normal force in hand" in line for line in lines) == reported
+
+
 def test_fatrop_and_ipopt_find_the_same_flip(paper_robot, flips):
     """Two solvers on one problem (laid out in stages for FATROP): the same optimum, to the
     solvers' tolerances (the least-determined forces are the last millinewtons of the release,

@@ -195,7 +195,7 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
     assert least >= plan.limits["min_normal_force"] - 1e-9
     for force, reported in ((least + 1e-4, True), (least - 1e-4, False)):
         lines = check_plan(replace(plan, limits={**plan.limits, "min_normal_force": force}))
-        assert any("least normal force while rolling" in line for line in lines) == reported
+        assert any("least normal force in hand" in line for line in lines) == reported
     thick = {**plan.geometry, "stick_radius": 0.05}
     lines = check_plan(replace(plan, geometry=thick))
     # the roll's own shaft points, 2 and 4 sock radii above the tip, are named (and rods

@@ -267,7 +267,10 @@ def assemble_flip(
         sticks=(sticks[0], sticks[1]),
         geometry=plan_geometry(robot),
         item=_item_dict(item),
-        limits=plan_limits(robot, setup.scene, options.grasp),
+        limits={
+            **plan_limits(robot, setup.scene, options.grasp),
+            "min_normal_force": options.min_normal_force,
+        },
         solver={"flip": info, **info},
         options={
             "grasp": asdict(options.grasp),

@@ -9,8 +9,8 @@ stored trajectories (world frame):
 - joint ranges, servo and platform speeds (finite differences), servo torques and the
   platform's force (``tau = J^T (-f)`` through the closed-form Jacobian);
 - contact: inactive contacts carry no force; while a grasp holds the item up each active one
-  presses with at least ``limits["min_squeeze"]``, and while rolling with at least
-  ``limits["min_normal_force"]``; on active ones the commanded tip, bent back by the rod
+  presses with at least ``limits["min_squeeze"]``, and while rolling or turning over with at
+  least ``limits["min_normal_force"]``; on active ones the commanded tip, bent back by the rod
   (``f_n / tip_stiffness``), touches the contact point, which is the surface point dented by
   ``f_n / contact_stiffness``; friction cones with margin; damage force;
 - torsion: within the static soft-finger cone, or, where a flip spins the item against the
@@ -122,8 +122,8 @@ def check_plan(plan: Plan) -> list[str]:
     def item_distance(point: np.ndarray) -> float:
         return signed_distance(item["shape"], half_extents, item.get("axis", "z"), point)
 
-    # where a grasp holds the item up: its least squeeze applies (a roll records its own
-    # least normal force; a flip's is not recorded)
+    # where a grasp holds the item up: its least squeeze applies (a roll and a flip record
+    # their own least normal force)
     held_up = np.array([p in ("lift", "transport", "lower") for p in plan.phases])
     strokes = np.array([p == "roll" for p in plan.phases])
     if np.any(strokes) and plan.base_acceleration is None:
@@ -227,10 +227,10 @@ def check_plan(plan: Plan) -> list[str]:
                 np.where(held_up & active, lim["min_squeeze"] - fn, 0.0),
                 TOL["force"],
             )
-        if "min_normal_force" in lim:  # likewise, the roll's
+        if "min_normal_force" in lim:  # likewise, the roll's or the flip's
             report(
-                f"stick {index} least normal force while rolling",
-                np.where(strokes & active, lim["min_normal_force"] - fn, 0.0),
+                f"stick {index} least normal force in hand",
+                np.where((strokes | flipping) & active, lim["min_normal_force"] - fn, 0.0),
                 TOL["force"],
             )
         report(f"stick {index} friction cone", np.where(active, ft - mu * fn, 0.0), TOL["force"])
