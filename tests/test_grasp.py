@@ -132,13 +132,13 @@ def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
         thick = dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": radius})
         found = {}
         for line in check_plan(thick):
+            if line.startswith("rods apart"):  # a 15 mm rod is thicker than the gap, too
+                continue
             m = re.fullmatch(
                 r"stick (\d) shaft clearance ([\d.]+) mm above the tip exceeded "
                 r"by ([-\d.e]+) at t = [\d.]+ s",
                 line,
             )
-            if line.startswith("rods apart"):  # a 15 mm rod is thicker than the gap, too
-                continue
             assert m, line  # nothing else is flagged
             found[int(m[1]), m[2]] = float(m[3])
         return found
@@ -193,9 +193,8 @@ def test_the_sticks_apart_and_the_platform_force_are_rechecked(grape_plans, pape
         loads.append(np.max(np.abs(np.einsum("ki,ki->k", trajectory.contact_force, travel))))
     assert min(loads) > 0.01  # the sticks carry the grape's weight up the leadscrews
     for stick, load in enumerate(loads):
-        limits = {**plan.limits, "platform_force": load}
-        tight = dataclasses.replace(plan, limits={**limits, "platform_force": load - 1e-4})
-        loose = dataclasses.replace(plan, limits={**limits, "platform_force": load + 1e-4})
+        tight = dataclasses.replace(plan, limits={**plan.limits, "platform_force": load - 1e-4})
+        loose = dataclasses.replace(plan, limits={**plan.limits, "platform_force": load + 1e-4})
         assert flagged(tight, f"stick {stick} platform force")
         assert not flagged(loose, f"stick {stick} platform force")
 
