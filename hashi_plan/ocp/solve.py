@@ -86,10 +86,12 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
     from hashi_plan.plan.check import check_plan
 
     opti = problem.opti
-    # The planner's own guess, for a retry from it when an attempt fails.
-    guess = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
     attempts = cold_attempts(problem.options)
+    # The planner's own guess, for a retry from it after a seeded attempt fails (a failed
+    # solve leaves the initial values as they were, so without a seed nothing need be kept).
+    guess = None
     if warm_start is not None:
+        guess = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
         if _seed(robot, problem, warm_start):
             attempts.insert(0, ("solution", warm_solver_options(problem.options)))
         else:  # the previous plan's states stand in for the guess in the first attempt
@@ -97,7 +99,7 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
     start = time.perf_counter()
     failed = []  # (label, solver status) of each failed attempt
     for label, (plugin, solver) in attempts:
-        if failed:  # start again from the planner's guess, no duals
+        if failed and guess is not None:  # start again from the planner's guess, no duals
             opti.set_initial(opti.x, guess)
             opti.set_initial(opti.lam_g, np.zeros(opti.ng))
         opti.solver(problem.options.solver, plugin, solver)
