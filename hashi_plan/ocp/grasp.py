@@ -43,13 +43,17 @@ import numpy as np
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-exported)
+    DATA_DT,
     FORCE,
+    N_DATA,
     NX,
+    PARAMETERS,
     PYRAMID_FACES,
+    SHAFT_POINTS,
     STICK,
     SUPPORT,
     TORSION,
-    GraspContext,
+    WEIGHTS,
     KnotKind,
     KnotRows,
     build_knot_rows,
@@ -57,6 +61,7 @@ from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-expo
 )
 from hashi_plan.ocp.motion import Segment, protocol_segments
 from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
+from hashi_plan.ocp.setup import SetUpNlp
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.geometry import rod_bend_profile, rod_length, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
@@ -162,29 +167,103 @@ class GraspOptions:
     max_iterations: int = 500
 
 
-@dataclass
-class GraspProblem:
-    """The built (unsolved) grasp NLP: a CasADi ``Opti`` and handles to its variables.
+@dataclass(frozen=True)
+class GraspStructure:
+    """What fixes a grasp problem's expressions: which rows each knot has, and whether the
+    problem is the elastic diagnosis. Two grasps of one structure differ in parameters only
+    (:data:`~hashi_plan.ocp.grasp_knot.PARAMETERS`, and each knot's motion and interval), so
+    one built problem serves both.
 
     Attributes:
-        opti: the problem; inspect ``opti.debug`` or call ``opti.solve()``.
+        kinds: each knot's :class:`~hashi_plan.ocp.grasp_knot.KnotKind`.
+        elastic: one slack per limit family (:data:`SLACK_FAMILIES`).
+    """
+
+    kinds: tuple[KnotKind, ...]
+    elastic: bool
+
+
+@dataclass
+class GraspTemplate:
+    """A grasp problem built for one :class:`GraspStructure`, every number a parameter.
+
+    Attributes:
+        structure: what it was built for.
+        opti: the problem: variables, constraints and objective, the numbers as the
+            parameters ``p`` (:data:`~hashi_plan.ocp.grasp_knot.PARAMETERS`) and ``data``
+            (``(N_DATA, K)``: each knot's motion and interval, :func:`knot_data`).
+        p, data: the two parameters, MX.
+        x: the state at each knot, ``(NX,)`` MX; u: the rates on each interval.
+        slack: the elastic problem's slack variable per limit family (empty otherwise).
+        x_index: where each knot's state lies in ``opti.x``, ``(K, NX)``.
+        slack_index: where knot 0's slacks lie in ``opti.x`` (empty unless elastic).
+        nlp: the problem's NLP with its solvers, each set up once (:class:`SetUpNlp`).
+    """
+
+    structure: GraspStructure
+    opti: ca.Opti
+    p: ca.MX
+    data: ca.MX
+    x: list
+    u: list
+    slack: dict
+    x_index: np.ndarray
+    slack_index: np.ndarray
+    nlp: SetUpNlp
+
+    def parameter_vector(self, p: np.ndarray, data: np.ndarray) -> np.ndarray:
+        """``opti.p``'s values for the parameter values ``p`` and the knot data ``data``."""
+        return np.concatenate([p, np.asarray(data, dtype=float).ravel(order="F")])
+
+
+@dataclass
+class GraspProblem:
+    """One grasp to solve: a built :class:`GraspTemplate` and the numbers of this grasp.
+
+    Attributes:
+        template: the problem of this grasp's structure (shared by every grasp of it).
         scene: the fixed geometry and timeline.
         options: the options it was built with.
-        x: the state at each knot, ``(NX,)`` MX (layout: :data:`STICK`, :data:`FORCE`, ...).
-        u: the state rates on each interval, ``(NX,)`` MX.
+        parameters: ``opti.p``'s values (:meth:`GraspTemplate.parameter_vector`).
+        x0: the planner's initial guess of ``opti.x``.
         x_guess: initial guess of the stick states, ``(K, 6)``.
-        slack: the elastic problem's slack variable per limit family (empty otherwise).
         end_load: the last knot's pinned load of contact 0, if any (:func:`build_grasp`).
     """
 
-    opti: ca.Opti
+    template: GraspTemplate
     scene: Scene
     options: GraspOptions
-    x: list
-    u: list
+    parameters: np.ndarray
+    x0: np.ndarray
     x_guess: np.ndarray
-    slack: dict = field(default_factory=dict)
     end_load: tuple[float, float] | None = None
+
+    @property
+    def opti(self) -> ca.Opti:
+        """The template's ``Opti`` (its parameter values set by :meth:`apply`)."""
+        return self.template.opti
+
+    @property
+    def x(self) -> list:
+        """The state at each knot, ``(NX,)`` MX."""
+        return self.template.x
+
+    @property
+    def slack(self) -> dict:
+        """The elastic problem's slack variable per limit family (empty otherwise)."""
+        return self.template.slack
+
+    def apply(self) -> ca.Opti:
+        """Set this grasp's parameter values and initial guess on the template's ``Opti``,
+        for solving or inspecting it through ``Opti`` itself; returns it."""
+        opti = self.opti
+        opti.set_value(opti.p, self.parameters)
+        opti.set_initial(opti.x, self.x0)
+        return opti
+
+    def states(self, x: np.ndarray) -> np.ndarray:
+        """Each knot's state ``(K, NX)`` in an ``opti.x`` vector."""
+        return np.asarray(x)[self.template.x_index]
 
 
 def usable_limits(robot: Robot, options: GraspOptions) -> dict[str, float]:
@@ -317,6 +396,7 @@ def build_grasp(
     elastic: bool = False,
     scene: Scene | None = None,
     end_load: tuple[float, float] | None = None,
+    templates: dict | None = None,
 ) -> GraspProblem:
     """Build the grasp NLP (see the module docstring); nothing is solved.
 
@@ -333,6 +413,9 @@ def build_grasp(
         end_load: contact 0's normal force [N] and torsion [N m] at the last knot, where
             another plan takes over (the item held still: Newton-Euler then fixes every other
             force, so these two rows and no more make the end that plan's state).
+        templates: built problems of this robot by :class:`GraspStructure`, to take this
+            grasp's from and to keep a newly built one in (a :class:`~hashi_plan.planner.
+            Planner`'s); ``None`` builds a fresh one.
 
     Raises:
         PlanningError: the grasp poses are out of reach, or the options are invalid.
@@ -342,7 +425,54 @@ def build_grasp(
     if scene is None:
         scene = build_scene(robot, item, options)
     guess = initial_guess(robot, scene)
-    g = robot.geometry
+    structure = grasp_structure(scene, elastic=elastic, end_load=end_load is not None)
+    template = None if templates is None else templates.get(structure)
+    if template is None:
+        template = build_grasp_template(robot, structure)
+        if templates is not None:
+            templates[structure] = template
+    p = PARAMETERS.pack(grasp_parameters(robot, scene, options, guess, end_load))
+    parameters = template.parameter_vector(p, grasp_knot_data(scene))
+    x0 = np.zeros(template.nlp.nx)
+    k_touch, k_lift = scene.index("squeeze"), scene.index("lift")
+    states = np.zeros((len(scene.times), NX))
+    states[:, :6] = guess
+    after_touch = np.arange(len(scene.times)) > k_touch
+    states[after_touch, FORCE[0].stop - 1] = 0.1
+    states[after_touch, FORCE[1].stop - 1] = 0.1
+    states[:k_lift, SUPPORT] = -item.mass * GRAVITY
+    x0[template.x_index] = states
+    return GraspProblem(template, scene, options, parameters, x0, guess, end_load)
+
+
+def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStructure:
+    """The structure of a grasp in ``scene``: each knot's kind of rows."""
+    n_knots = len(scene.times)
+    k_pre, k_touch, k_lift = scene.index("close"), scene.index("squeeze"), scene.index("lift")
+    kinds = tuple(
+        KnotKind(
+            first=k == 0,
+            last=k == n_knots - 1,
+            pre=k == k_pre,
+            touch=k == k_touch,
+            pressing=k > k_touch,
+            lifted=k >= k_lift,
+            end_load=k == n_knots - 1 and end_load,
+        )
+        for k in range(n_knots)
+    )
+    return GraspStructure(kinds, elastic)
+
+
+def grasp_parameters(
+    robot: Robot,
+    scene: Scene,
+    options: GraspOptions,
+    guess: np.ndarray,
+    end_load: tuple[float, float] | None,
+) -> dict:
+    """The values of :data:`~hashi_plan.ocp.grasp_knot.PARAMETERS` for a grasp in ``scene``."""
+    item, g = scene.item, robot.geometry
     s = options.friction_margin
     usable = usable_limits(robot, options)
     k_rod = tip_bending_stiffness(g)
@@ -351,52 +481,73 @@ def build_grasp(
     # At the start nothing touches the item: the support carries its weight.
     resting = -item.mass * GRAVITY
     line = _grasp_line(scene)  # unit, gripper frame: from stick 0's contact to stick 1's
-    context = GraspContext(
-        stick_functions=(stick_function(robot, 0), stick_function(robot, 1)),
-        ranges=(joint_ranges(robot.sticks[0]), joint_ranges(robot.sticks[1])),
-        contacts=tuple(scene.contacts),
-        start=np.concatenate([guess[0], np.zeros(NX - 9), resting]),
-        resting=resting,
-        end_load=end_load,
-        line=line,
-        half_width=_extent_along_line(scene, line),
-        com_in_gripper=np.asarray(scene.com_in_gripper, float),
-        shaft_points=tuple((d, rod_bend_profile(d, rod)) for d in shaft_heights),
-        mu=item.friction / s,
-        mu_t=item.torsional_friction / s,
-        mu_s=item.support_friction / s,
+    values = {
+        "start": np.concatenate([guess[0], np.zeros(NX - 9), resting]),
+        "resting": resting,
+        "end_load": (0.0, 0.0) if end_load is None else end_load,
+        "line": line,
+        "half_width": _extent_along_line(scene, line),
+        "com": scene.com_in_gripper,
+        "shaft_distance": shaft_heights,
+        "shaft_profile": [rod_bend_profile(d, rod) for d in shaft_heights],
+        "mu": item.friction / s,
+        "mu_t": item.torsional_friction / s,
+        "mu_s": item.support_friction / s,
         # series compliance of a contact [m/N]: the item's dent and the rod bending at the tip
-        compliance=1.0 / item.contact_stiffness + 1.0 / k_rod,
-        contact_stiffness=item.contact_stiffness,
-        rod_stiffness=k_rod,
-        lowest_tip=scene.support_height + g.sock_radius + options.support_clearance,
-        min_squeeze=options.min_squeeze,
-        damage_force=item.damage_force,
-        sensor_force_bound=SENSOR_FORCE_BOUND,
-        sensor_torque_bound=SENSOR_TORQUE_BOUND,
-        horn_torque=usable["horn_torque"],
-        horn_speed=usable["horn_speed"],
-        platform_force=usable["platform_force"],
-        platform_speed=usable["platform_speed"],
-        sock_radius=g.sock_radius,
-        stick_radius=g.stick_radius,
-        item_height=float(item.dimensions[2]),
-        mass=item.mass,
-        weights=options.weights,
-        slack_families=SLACK_FAMILIES,
-        elastic=elastic,
-    )
+        "compliance": 1.0 / item.contact_stiffness + 1.0 / k_rod,
+        "contact_stiffness": item.contact_stiffness,
+        "rod_stiffness": k_rod,
+        "lowest_tip": scene.support_height + g.sock_radius + options.support_clearance,
+        "min_squeeze": options.min_squeeze,
+        "damage_force": item.damage_force,
+        "sensor_force_bound": SENSOR_FORCE_BOUND,
+        "sensor_torque_bound": SENSOR_TORQUE_BOUND,
+        "sock_radius": g.sock_radius,
+        "stick_radius": g.stick_radius,
+        "item_height": float(item.dimensions[2]),
+        "mass": item.mass,
+        **usable,
+        **{f"w_{name}": options.weights[name] for name in WEIGHTS},
+    }
+    for stick, contact in enumerate(scene.contacts):
+        values[f"point{stick}"] = contact.point
+        values[f"basis{stick}"] = np.column_stack([*contact.tangents, contact.normal])
+        values[f"touch{stick}"] = contact.touch
+        values[f"pre{stick}"] = contact.pre
+    return values
+
+
+def grasp_knot_data(scene: Scene) -> np.ndarray:
+    """Each knot's motion and interval ``(N_DATA, K)`` (:func:`knot_data`)."""
     inertia_g = (
-        scene.item_rotation_in_gripper @ np.diag(item.inertia) @ scene.item_rotation_in_gripper.T
+        scene.item_rotation_in_gripper
+        @ np.diag(scene.item.inertia)
+        @ scene.item_rotation_in_gripper.T
     )
     times = scene.times
     # Quadrature weight of each knot's running cost: half of each adjacent interval.
     weight_dt = 0.5 * (np.diff(times, prepend=times[0]) + np.diff(times, append=times[-1]))
-    k_touch = scene.index("squeeze")
-    k_lift = scene.index("lift")
-    k_pre = scene.index("close")
+    intervals = np.append(np.diff(times), 0.0)
+    columns = []
+    for k, t in enumerate(times):
+        base = scene.base(t)
+        g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
+        euler = inertia_g @ base.alpha + np.cross(base.omega, inertia_g @ base.omega)
+        columns.append(
+            knot_data(base.rotation, g_eff, euler, base.position[2], weight_dt[k], intervals[k])
+        )
+    return np.column_stack(columns)
 
+
+def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTemplate:
+    """Build the grasp problem of one structure for ``robot``, its numbers parameters."""
+    elastic = structure.elastic
+    stick_functions = (stick_function(robot, 0), stick_function(robot, 1))
+    ranges = (joint_ranges(robot.sticks[0]), joint_ranges(robot.sticks[1]))
+    n_knots = len(structure.kinds)
     opti = ca.Opti()
+    p = opti.parameter(PARAMETERS.size)
+    data = opti.parameter(N_DATA, n_knots)
     xs, us = [], []
     cost = 0
     # Elastic mode (diagnosis): one non-negative slack per limit family, penalised heavily; the
@@ -406,13 +557,12 @@ def build_grasp(
     # took 230 iterations of 190 ms (43 s); the copies keep the problem banded.
     slack, copies = {}, []
     relax = ca.DM.zeros(len(SLACK_FAMILIES))
-    n_knots = len(scene.times)
     kinds: dict[KnotKind, KnotRows] = {}  # each kind of knot's rows, built once
+    equality: list[bool] = []  # whether each row of opti.g is an equality, in order
     x_next = opti.variable(NX)
-    for k in range(n_knots):
+    for k, kind in enumerate(structure.kinds):
         x = x_next
         xs.append(x)
-        last = k == n_knots - 1
         if elastic:
             copies.append(opti.variable(len(SLACK_FAMILIES)))
             relax = copies[-1]
@@ -422,44 +572,44 @@ def build_grasp(
                 cost += ca.dot(ca.DM([ELASTIC_WEIGHT[name] for name in SLACK_FAMILIES]), relax)
             else:
                 opti.subject_to(copies[-1] == copies[-2])
-        u, dt = ca.DM.zeros(NX), 0.0
-        if not last:
+            equality += [k > 0] * len(SLACK_FAMILIES)
+        u = ca.DM.zeros(NX)
+        if not kind.last:
             # FATROP's structure detection wants each stage's gap-closing rows first, then the
             # stage's path constraints (which may involve x_k and u_k).
-            dt = scene.times[k + 1] - scene.times[k]
             u = opti.variable(NX)
             x_next = opti.variable(NX)
-            opti.subject_to(x_next == x + dt * u)
+            opti.subject_to(x_next == x + data[DATA_DT, k] * u)
+            equality += [True] * NX
             us.append(u)
-        kind = KnotKind(
-            first=k == 0,
-            last=last,
-            pre=k == k_pre,
-            touch=k == k_touch,
-            pressing=k > k_touch,
-            lifted=k >= k_lift,
-            end_load=last and end_load is not None,
-        )
         if kind not in kinds:
-            kinds[kind] = build_knot_rows(context, kind)
+            kinds[kind] = build_knot_rows(
+                stick_functions, ranges, kind, SLACK_FAMILIES, elastic=elastic
+            )
         rows = kinds[kind]
-        base = scene.base(scene.times[k])
-        g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
-        euler = inertia_g @ base.alpha + np.cross(base.omega, inertia_g @ base.omega)
-        data = knot_data(base.rotation, g_eff, euler, base.position[2], weight_dt[k], dt)
-        eq, ineq, knot_cost = rows.function(x, u, relax, data)
+        eq, ineq, knot_cost = rows.function(x, u, relax, data[:, k], p)
+        lower, upper = rows.bounds(p)
         if eq.shape[0]:
             opti.subject_to(eq == 0)
-        opti.subject_to(opti.bounded(rows.lower, ineq, rows.upper))
+        opti.subject_to(opti.bounded(lower, ineq, upper))
+        equality += [True] * eq.shape[0] + [False] * ineq.shape[0]
         cost += knot_cost
-
     opti.minimize(cost)
-    for k in range(n_knots):
-        opti.set_initial(xs[k][:6], guess[k])
-        opti.set_initial(xs[k][FORCE[0]][2], 0.1 if k > k_touch else 0.0)
-        opti.set_initial(xs[k][FORCE[1]][2], 0.1 if k > k_touch else 0.0)
-        opti.set_initial(xs[k][SUPPORT], resting if k < k_lift else np.zeros(3))
-    return GraspProblem(opti, scene, options, xs, us, guess, slack if elastic else {}, end_load)
+    # Where each variable lies in opti.x: evaluate the variables at opti.x = 0, 1, 2, ...
+    where = ca.Function("where", [opti.x], [ca.horzcat(*xs), copies[0] if elastic else ca.MX()])
+    x_index, slack_index = where(np.arange(opti.nx))
+    return GraspTemplate(
+        structure=structure,
+        opti=opti,
+        p=p,
+        data=data,
+        x=xs,
+        u=us,
+        slack=slack,
+        x_index=np.asarray(x_index, dtype=int).T,
+        slack_index=np.asarray(slack_index, dtype=int).ravel(),
+        nlp=SetUpNlp(opti, equality),
+    )
 
 
 def _grasp_line(scene: Scene) -> np.ndarray:
@@ -482,7 +632,7 @@ def grasp_shaft_heights(robot: Robot, scene: Scene) -> tuple[float, ...]:
     sock radius."""
     r = robot.geometry.sock_radius
     top = _item_top_above_contacts(scene)
-    return tuple(float(d) for d in np.linspace(r, top + r, 3))
+    return tuple(float(d) for d in np.linspace(r, top + r, SHAFT_POINTS))
 
 
 def _item_top_above_contacts(scene: Scene) -> float:

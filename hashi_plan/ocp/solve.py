@@ -22,6 +22,7 @@ from hashi_plan.ocp.grasp import (
     NX,
     SENSOR_FORCE_LIMIT,
     SENSOR_TORQUE_LIMIT,
+    SLACK_FAMILIES,
     STICK,
     SUPPORT,
     TORSION,
@@ -33,8 +34,8 @@ from hashi_plan.ocp.grasp import (
     usable_limits,
 )
 from hashi_plan.ocp.grasp_solvers import cold_attempts, solver_options, warm_solver_options
-from hashi_plan.ocp.nlp import solver_status
 from hashi_plan.ocp.scene import GRAVITY, Scene
+from hashi_plan.ocp.setup import built_problems
 from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
@@ -52,7 +53,9 @@ def plan_grasp(
     """Plan a force-limited grasp, lift and (optionally) transport of ``item``.
 
     ``scene`` and ``end_load`` are :func:`~hashi_plan.ocp.grasp.build_grasp`'s: a grasp in a
-    given scene, ending on a given load (a put-down after a roll stroke).
+    given scene, ending on a given load (a put-down after a roll stroke). The problem is built
+    once per structure for ``robot`` and kept (:func:`~hashi_plan.ocp.setup.built_problems`):
+    the same as :meth:`hashi_plan.planner.Planner.grasp`.
 
     Raises:
         PlanningError: no grasp satisfies the limits (the message names the binding limit and
@@ -62,14 +65,21 @@ def plan_grasp(
     check_grasp_options(options)
     if scene is None:
         scene = build_scene(robot, item, options)
-    # the closed-form refusals need the scene only, not the NLP (seconds to build)
+    # the closed-form refusals need the scene only, not the NLP
     check_line_in_cones(scene, options)
     check_squeeze_budget(robot, scene, options)
-    problem = build_grasp(robot, item, options, scene=scene, end_load=end_load)
-    return solve_grasp(robot, problem, warm_start=warm_start)
+    templates = built_problems(robot)
+    problem = build_grasp(robot, item, options, scene=scene, end_load=end_load, templates=templates)
+    return solve_grasp(robot, problem, warm_start=warm_start, templates=templates)
 
 
-def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None = None) -> Plan:
+def solve_grasp(
+    robot: Robot,
+    problem: GraspProblem,
+    *,
+    warm_start: Plan | None = None,
+    templates: dict | None = None,
+) -> Plan:
     """Solve a built grasp problem and assemble the plan.
 
     Args:
@@ -79,61 +89,59 @@ def solve_grasp(robot: Robot, problem: GraspProblem, *, warm_start: Plan | None 
             problem of the same size (a plan of this planner does), they seed the solver's
             primal and dual values (:func:`warm_solver_options`), and should that solve fail,
             the problem is solved cold; otherwise its trajectories seed the states.
+        templates: built problems to take a failed grasp's elastic diagnosis from and keep
+            it in (:func:`~hashi_plan.ocp.grasp.build_grasp`'s).
 
     Raises:
         PlanningError: the solver failed or returned a plan that violates a limit.
     """
     from hashi_plan.plan.check import check_plan
 
-    opti = problem.opti
     attempts = cold_attempts(problem.options)
-    # The planner's own guess, for a retry from it after a seeded attempt fails (a failed
-    # solve leaves the initial values as they were, so without a seed nothing need be kept).
-    guess = None
+    seed, duals = problem.x0, None
     if warm_start is not None:
-        guess = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
-        if _seed(robot, problem, warm_start):
+        seed, duals = _seed(robot, problem, warm_start)
+        if duals is not None:
             attempts.insert(0, ("solution", warm_solver_options(problem.options)))
         else:  # the previous plan's states stand in for the guess in the first attempt
             attempts[0] = ("states", attempts[0][1])
     start = time.perf_counter()
     failed = []  # (label, solver status) of each failed attempt
-    for label, (plugin, solver) in attempts:
-        if failed and guess is not None:  # start again from the planner's guess, no duals
-            opti.set_initial(opti.x, guess)
-            opti.set_initial(opti.lam_g, np.zeros(opti.ng))
-        opti.solver(problem.options.solver, plugin, solver)
-        try:
-            solution = opti.solve()
+    for attempt, (label, (plugin, solver)) in enumerate(attempts):
+        # a seed serves the first attempt; after a failure, start again from the planner's
+        # guess with no duals
+        result = problem.template.nlp.solve(
+            problem.options.solver,
+            plugin,
+            solver,
+            x0=seed if attempt == 0 else problem.x0,
+            p=problem.parameters,
+            lam_g0=duals if attempt == 0 else None,
+        )
+        if result.success:
             break
-        except RuntimeError:
-            failed.append((label, solver_status(opti)))
+        failed.append((label, result.status))
     else:
-        raise diagnose(robot, problem, failed[-1][1])
-    stats = solution.stats()
-    status = str(stats.get("return_status", "success"))
-    iterations = int(stats.get("iter_count", -1))
-    elapsed = time.perf_counter() - start
-    states = np.array([np.asarray(solution.value(x)).ravel() for x in problem.x])
+        raise diagnose(robot, problem, failed[-1][1], templates=templates)
     info = {
         "name": problem.options.solver,
-        "status": status,
-        "iterations": iterations,
-        "solve_time_s": elapsed,
+        "status": result.status,
+        "iterations": result.iterations,
+        "solve_time_s": time.perf_counter() - start,
         # How the solve started: "cold", or from a previous plan's "solution" (NLP vectors)
         # or "states"; after failed attempts, each with its status, then the one that solved.
         "start": "".join(f"{name} failed ({why}), " for name, why in failed)
         + (f"then {label}" if failed else label),
         # The raw NLP vectors, so that a later solve of the same problem can warm start.
-        "nlp_x": np.asarray(solution.value(opti.x)).ravel().tolist(),
-        "nlp_lam_g": np.asarray(solution.value(opti.lam_g)).ravel().tolist(),
+        "nlp_x": result.x.tolist(),
+        "nlp_lam_g": result.lam_g.tolist(),
     }
-    plan = assemble_plan(robot, problem.scene, problem.options, states, info)
+    plan = assemble_plan(robot, problem.scene, problem.options, problem.states(result.x), info)
     violations = check_plan(plan)
     if violations:
         raise PlanningError(
             "the solver returned a plan that violates limits: " + "; ".join(violations[:5]),
-            status=status,
+            status=result.status,
         )
     return plan
 
@@ -147,8 +155,16 @@ UNITS = {
 }
 
 
-def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
+def diagnose(
+    robot: Robot, problem: GraspProblem, status: str, *, templates: dict | None = None
+) -> PlanningError:
     """Explain a failed grasp: solve the elastic problem and name the limit that must give.
+
+    Args:
+        robot, problem: the failed grasp.
+        status: the solver's status.
+        templates: built problems to take the elastic problem from and keep it in
+            (:func:`~hashi_plan.ocp.grasp.build_grasp`'s).
 
     Returns:
         The :class:`PlanningError` to raise: the binding limit family, what the best grasp
@@ -165,20 +181,22 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
         elastic=True,
         scene=problem.scene,
         end_load=problem.end_load,
+        templates=templates,
     )
     plugin, solver = solver_options(elastic.options)
     # The monotone barrier update, not the adaptive one the grasps are tuned for: with it
     # the elastic put-down of the cooked scallop's 90 degree stroke took 40 iterations
     # (2.3 s) where the adaptive took 286 (9.5 s), to the same slacks.
     solver = {**solver, "mu_strategy": "monotone", "bound_mult_init_method": "constant"}
-    elastic.opti.solver("ipopt", plugin, solver)
-    try:
-        solution = elastic.opti.solve()
-    except RuntimeError:
+    result = elastic.template.nlp.solve(
+        "ipopt", plugin, solver, x0=elastic.x0, p=elastic.parameters
+    )
+    if not result.success:
         return _off_normal_squeeze(problem, head, status) or PlanningError(
             head + "; even with every limit relaxed no motion was found", status=status
         )
-    slack = {name: float(solution.value(var)) for name, var in elastic.slack.items()}
+    relaxed = result.x[elastic.template.slack_index]
+    slack = {name: float(v) for name, v in zip(SLACK_FAMILIES, relaxed, strict=True)}
     limits = {
         "sensor force": SENSOR_FORCE_LIMIT,
         "sensor torque": SENSOR_TORQUE_LIMIT,
@@ -187,7 +205,8 @@ def diagnose(robot: Robot, problem: GraspProblem, status: str) -> PlanningError:
         "shaft clearance": robot.geometry.stick_radius,
     }
     name = max(slack, key=lambda k: slack[k] / limits[k])
-    squeeze = max(float(solution.value(x[FORCE[i]][2])) for x in elastic.x for i in (0, 1))
+    states = elastic.states(result.x)
+    squeeze = float(max(states[:, FORCE[0]][:, 2].max(), states[:, FORCE[1]][:, 2].max()))
     if slack[name] / limits[name] < 1e-6:
         return PlanningError(
             head + "; a relaxed problem needs no relaxation, so the failure is "
@@ -286,12 +305,15 @@ def _off_normal_squeeze(problem: GraspProblem, head: str, status: str) -> Planni
     )
 
 
-def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> bool:
-    """Seed the solver from a previous plan; returns whether primal and dual values were exact
-    NLP vectors of the same problem (otherwise the states are rebuilt from the trajectories)."""
-    if plan.knots != len(problem.x):
-        raise PlanningError(f"warm start has {plan.knots} knots, the problem {len(problem.x)}")
-    opti = problem.opti
+def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> tuple[np.ndarray, np.ndarray | None]:
+    """A start for the solver from a previous plan: its exact NLP vectors ``(x, lam_g)`` when
+    it carries them for a problem of the same size, else ``(x, None)`` with the states rebuilt
+    from its trajectories."""
+    if plan.knots != len(problem.scene.times):
+        raise PlanningError(
+            f"warm start has {plan.knots} knots, the problem {len(problem.scene.times)}"
+        )
+    nlp = problem.template.nlp
     nlp_x, nlp_lam = plan.solver.get("nlp_x"), plan.solver.get("nlp_lam_g")
     for name, values in (("nlp_x", nlp_x), ("nlp_lam_g", nlp_lam)):
         bad = 0 if values is None else int(np.sum(~np.isfinite(np.asarray(values, dtype=float))))
@@ -299,26 +321,24 @@ def _seed(robot: Robot, problem: GraspProblem, plan: Plan) -> bool:
             raise InputError(f"warm start's solver.{name} has {bad} non-finite values")
     if (
         nlp_x is not None
-        and len(nlp_x) == opti.nx
+        and len(nlp_x) == nlp.nx
         and nlp_lam is not None
-        and len(nlp_lam) == opti.ng
+        and len(nlp_lam) == nlp.ng
     ):
-        opti.set_initial(opti.x, np.asarray(nlp_x))
-        opti.set_initial(opti.lam_g, np.asarray(nlp_lam))
-        return True
-    for k, x in enumerate(problem.x):
-        guess = np.zeros(NX)
+        return np.asarray(nlp_x, dtype=float), np.asarray(nlp_lam, dtype=float)
+    states = np.zeros((plan.knots, NX))
+    for k in range(plan.knots):
+        r_wg = Rotation.from_quat(plan.base_quaternion[k], scalar_first=True).as_matrix()
         for stick in (0, 1):
-            guess[STICK[stick]] = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])
-            r_cg = np.column_stack(
-                [*problem.scene.contacts[stick].tangents, problem.scene.contacts[stick].normal]
-            )
-            r_wg = Rotation.from_quat(plan.base_quaternion[k], scalar_first=True).as_matrix()
-            guess[FORCE[stick]] = r_cg.T @ r_wg.T @ plan.sticks[stick].contact_force[k]
-            guess[TORSION[stick]] = plan.sticks[stick].contact_torsion[k]
-        guess[SUPPORT] = plan.support_force[k]
-        problem.opti.set_initial(x, guess)
-    return False
+            contact = problem.scene.contacts[stick]
+            r_cg = np.column_stack([*contact.tangents, contact.normal])
+            states[k, STICK[stick]] = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])
+            states[k, FORCE[stick]] = r_cg.T @ r_wg.T @ plan.sticks[stick].contact_force[k]
+            states[k, TORSION[stick]] = plan.sticks[stick].contact_torsion[k]
+        states[k, SUPPORT] = plan.support_force[k]
+    x = problem.x0.copy()
+    x[problem.template.x_index] = states
+    return x, None
 
 
 def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> None:

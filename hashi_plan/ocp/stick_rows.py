@@ -41,38 +41,40 @@ def stick_trajectory(
             :math:`f_n / k`.
         active: whether the stick touches, ``(K,)``.
     """
-    fn = stick_function(robot, stick)
     x, force, normal, surface = (np.asarray(a, dtype=float) for a in (x, force, normal, surface))
     torsion, gravity = np.asarray(torsion, dtype=float), np.asarray(gravity, dtype=float)
     base_position = np.asarray(base_position, dtype=float)
     base_rotation = np.asarray(base_rotation, dtype=float)
-    rows: dict[str, list] = {key: [] for key in ("joints", "tip", "origin", "quat", "wrench")}
-    for k in range(len(x)):
-        out = fn(x[k], np.zeros(3), force[k], torsion[k], normal[k], gravity[k])
-        tip, wrench, angles, origin = (np.asarray(out[j]).ravel() for j in (0, 3, 4, 11))
-        rows["joints"].append([x[k, 0], *angles])
-        rows["tip"].append(tip)
-        rows["origin"].append(origin)
-        sensor = Rotation.from_matrix(base_rotation[k] @ np.asarray(out[10]))
-        rows["quat"].append(sensor.as_quat(scalar_first=True))
-        rows["wrench"].append(wrench)
+    count = len(x)
+    # every knot in one call of the stick model mapped over the knots (columns)
+    out = stick_function(robot, stick).map(count)(
+        x=x.T,
+        xdot=np.zeros((3, count)),
+        f=force.T,
+        tau_n=torsion[None, :],
+        n=normal.T,
+        g_eff=gravity.T,
+    )
+    column = lambda name: np.asarray(out[name]).T  # noqa: E731  (K, rows)
+    sensor_in_gripper = np.asarray(out["sensor_rotation"]).reshape(3, count, 3).transpose(1, 0, 2)
+    sensor = Rotation.from_matrix(base_rotation @ sensor_in_gripper)
+    joints = np.column_stack([x[:, 0], column("theta")])
     world = lambda v: base_position + np.einsum("kij,kj->ki", base_rotation, v)  # noqa: E731
     turn = lambda v: np.einsum("kij,kj->ki", base_rotation, v)  # noqa: E731
     pressed = np.einsum("ki,ki->k", force, normal) / contact_stiffness
-    joints = np.array(rows["joints"])
     return StickTrajectory(
         joints=joints,
         ticks=robot.joints_to_ticks(stick, joints),
-        tip=world(np.array(rows["tip"])),
+        tip=world(column("tip")),
         contact_active=np.asarray(active, dtype=bool),
         contact_point=world(surface + pressed[:, None] * normal),
         contact_surface_point=world(surface),
         contact_normal=turn(normal),
         contact_force=turn(force),
         contact_torsion=torsion.copy(),
-        sensor_origin=world(np.array(rows["origin"])),
-        sensor_quaternion=np.array(rows["quat"]),
-        sensor_wrench=np.array(rows["wrench"]),
+        sensor_origin=world(column("sensor_origin")),
+        sensor_quaternion=sensor.as_quat(scalar_first=True),
+        sensor_wrench=column("wrench"),
     )
 
 

@@ -1,0 +1,135 @@
+"""An ``Opti`` problem's NLP set up once per solver configuration and solved many times.
+
+``Opti.solver`` followed by ``Opti.solve`` expands the problem to SX and generates its
+derivatives (the setup) every time a solver is chosen: 0.6 s for a grasp of 45 knots, against
+0.1 s for IPOPT's iterations. A :class:`SetUpNlp` takes the problem's expressions once
+(``x``, ``p``, ``f``, ``g`` and the bounds, which may depend on the parameters only) and keeps
+one CasADi ``nlpsol`` per solver configuration, built on first use; a solve is then one call
+with the numbers of that call: initial guess, parameters, bounds, multipliers.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import weakref
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass(frozen=True)
+class NlpResult:
+    """One solve of a :class:`SetUpNlp`.
+
+    Attributes:
+        x: the primal solution ``(nx,)``.
+        lam_g: the constraint multipliers ``(ng,)``.
+        objective: the objective's value.
+        success: whether the solver reports success.
+        status: the solver's return status.
+        iterations: the solver's iteration count.
+        solve_time_s: the call's wall time [s] (with any setup it triggered).
+    """
+
+    x: np.ndarray
+    lam_g: np.ndarray
+    objective: float
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+
+
+class SetUpNlp:
+    """The NLP of an ``Opti`` problem, with its solvers set up once each.
+
+    Args:
+        opti: the built problem; its constraint bounds may depend on its parameters, never on
+            its variables. It is not modified; later ``subject_to`` calls are not seen.
+        equality: which rows of ``opti.g`` are equalities, as ``Opti`` tells its solvers
+            (FATROP's structure detection needs it).
+    """
+
+    def __init__(self, opti: ca.Opti, equality: list[bool]) -> None:
+        self.nx, self.ng, self.np = opti.nx, opti.ng, opti.np
+        if len(equality) != self.ng:
+            raise ValueError(f"{len(equality)} equality flags for {self.ng} constraint rows")
+        self._equality = [bool(e) for e in equality]
+        self._nlp = {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}
+        self._bounds = ca.Function("bounds", [opti.p], [opti.lbg, opti.ubg])
+        self._solvers: dict[str, ca.Function] = {}
+
+    def bounds(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The constraint bounds ``(lbg, ubg)`` at the parameters ``p``."""
+        lower, upper = self._bounds(p)
+        return np.asarray(lower).ravel(), np.asarray(upper).ravel()
+
+    def solver(self, name: str, plugin: dict, options: dict) -> ca.Function:
+        """The ``nlpsol`` of one configuration (as ``Opti.solver(name, plugin, options)``
+        takes it), set up on first use and kept."""
+        key = json.dumps([name, plugin, options], sort_keys=True, default=str)
+        if key not in self._solvers:
+            merged = {
+                **plugin,
+                "equality": self._equality,
+                name: {**plugin.get(name, {}), **options},
+            }
+            self._solvers[key] = ca.nlpsol("nlp", name, self._nlp, merged)
+        return self._solvers[key]
+
+    def is_set_up(self, name: str, plugin: dict, options: dict) -> bool:
+        """Whether :meth:`solver` has set up this configuration already."""
+        return json.dumps([name, plugin, options], sort_keys=True, default=str) in self._solvers
+
+    def solve(
+        self,
+        name: str,
+        plugin: dict,
+        options: dict,
+        *,
+        x0: np.ndarray,
+        p: np.ndarray,
+        lam_g0: np.ndarray | None = None,
+    ) -> NlpResult:
+        """Solve once from ``x0`` (and ``lam_g0``, if given) at the parameters ``p``.
+
+        A Ctrl-C during the iterations ends them with IPOPT's ``User_Requested_Stop``;
+        that is raised as the ``KeyboardInterrupt`` it was, not returned as a failure.
+        """
+        start = time.perf_counter()
+        solver = self.solver(name, plugin, options)
+        lbg, ubg = self.bounds(p)
+        arguments = {"x0": x0, "p": p, "lbg": lbg, "ubg": ubg}
+        if lam_g0 is not None:
+            arguments["lam_g0"] = lam_g0
+        out = solver(**arguments)
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        if status == "User_Requested_Stop":
+            raise KeyboardInterrupt
+        return NlpResult(
+            x=np.asarray(out["x"]).ravel(),
+            lam_g=np.asarray(out["lam_g"]).ravel(),
+            objective=float(out["f"]),
+            success=bool(stats.get("success", False)),
+            status=status,
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time_s=time.perf_counter() - start,
+        )
+
+
+#: The built problems of each live robot object, by id (:func:`built_problems`).
+_BUILT: dict[int, dict] = {}
+
+
+def built_problems(robot: object) -> dict:
+    """The problems built for ``robot`` so far, by structure: one dict per robot object, kept
+    while the object lives, shared by every planner of it and by the module-level ``plan_*``
+    functions. Like the solvers in it, not for two threads at once."""
+    key = id(robot)
+    if key not in _BUILT:
+        _BUILT[key] = {}
+        weakref.finalize(robot, _BUILT.pop, key, None)
+    return _BUILT[key]

@@ -1,0 +1,126 @@
+"""The persistent planner: problems built once per structure, solved many times.
+
+A grasp's optimal control problem has the same variables and rows for every item, pose and
+limit as long as its timeline is the same (which knots approach, touch, press, lift): only
+numbers change. A :class:`Planner` keeps each problem it builds, keyed by that structure
+(:class:`~hashi_plan.ocp.grasp.GraspStructure`), with the item's and the scene's numbers as
+CasADi parameters and each solver configuration set up once, so that a second grasp of the
+same structure costs its solve, not the build and the solver's setup (the SX expansion and
+its derivatives, most of a first call).
+
+The built problems belong to the robot object (:func:`~hashi_plan.ocp.setup.built_problems`):
+every planner of one robot, and the module-level ``plan_grasp``, share them. They and their
+solvers are not safe to use from two threads at once: give each thread its own robot
+(``load_robot()``) and planner. In a pool of processes give each worker its own; a planner
+pickles as its robot's profile and folder, and unpickles with nothing built (the first call of
+each structure then builds anew in that process).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hashi_plan.errors import InputError
+from hashi_plan.items import Item, load_item
+from hashi_plan.ocp.flip import FlipOptions
+from hashi_plan.ocp.flip_solve import plan_flip
+from hashi_plan.ocp.grasp import GraspOptions
+from hashi_plan.ocp.roll import RollOptions
+from hashi_plan.ocp.roll_solve import plan_roll
+from hashi_plan.ocp.scene import Scene
+from hashi_plan.ocp.setup import built_problems
+from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.plan.schema import Plan
+from hashi_plan.robot.model import Robot, load_robot
+
+
+class Planner:
+    """Plans for one robot, keeping what it builds.
+
+    Args:
+        robot: the robot to plan for; ``None`` loads the default profile.
+
+    Attributes:
+        robot: the robot.
+    """
+
+    def __init__(self, robot: Robot | None = None) -> None:
+        self.robot = load_robot() if robot is None else robot
+
+    def __reduce__(self):
+        # the robot's models and the built problems hold CasADi and C++ objects that do not
+        # pickle: a planner travels as what rebuilds its robot
+        folder = self.robot.urdf_path.parent
+        return (_rebuild, (self.robot.profile, str(folder)))
+
+    @property
+    def built(self) -> int:
+        """How many problems this planner has built and keeps (for tests and benchmarks)."""
+        return len(built_problems(self.robot))
+
+    def grasp(
+        self,
+        item: Item | str,
+        options: GraspOptions | None = None,
+        *,
+        warm_start: Plan | None = None,
+        scene: Scene | None = None,
+        end_load: tuple[float, float] | None = None,
+    ) -> Plan:
+        """Plan a force-limited grasp, lift and (optionally) transport of ``item``.
+
+        Args:
+            item: the item, or the name of a shipped one (:func:`~hashi_plan.items.load_item`).
+            options: the grasp's options (:class:`~hashi_plan.ocp.grasp.GraspOptions`).
+            warm_start: a previous plan with the same knots to start from
+                (:func:`~hashi_plan.ocp.solve.solve_grasp`).
+            scene, end_load: a grasp in a given scene, ending on a given load
+                (:func:`~hashi_plan.ocp.grasp.build_grasp`).
+
+        Raises:
+            PlanningError: no grasp satisfies the limits (the message names the binding limit
+                and by how much), or the solver failed (with its status).
+        """
+        return plan_grasp(
+            self.robot,
+            _item(item),
+            options,
+            warm_start=warm_start,
+            scene=scene,
+            end_load=end_load,
+        )
+
+    def roll(
+        self,
+        item: Item | str,
+        angle: float,
+        axis: str,
+        options: RollOptions | None = None,
+        *,
+        grasp: Plan | None = None,
+    ) -> Plan:
+        """Grasp, lift and roll ``item`` by ``angle`` [rad] about the gripper's ``axis``
+        (``"y"`` or ``"z"``), or roll it from ``grasp``
+        (:func:`~hashi_plan.ocp.roll_solve.plan_roll`). Its grasps use this planner's built
+        problems; the roll strokes are still built per call."""
+        return plan_roll(self.robot, _item(item), angle, axis, grasp=grasp, options=options)
+
+    def flip(self, item: Item | str, options: FlipOptions | None = None) -> Plan:
+        """Grasp, turn over and release or lift ``item``
+        (:func:`~hashi_plan.ocp.flip_solve.plan_flip`); built per call for now."""
+        return plan_flip(self.robot, _item(item), options)
+
+
+def _rebuild(profile: str, folder: str) -> Planner:
+    return Planner(load_robot(profile, robot_dir=Path(folder)))
+
+
+def _item(item: Item | str) -> Item:
+    if isinstance(item, Item):
+        return item
+    if isinstance(item, str):
+        return load_item(item)
+    raise InputError(f"item must be an Item or an item's name, got {type(item).__name__}")
+
+
+__all__ = ["Planner"]
