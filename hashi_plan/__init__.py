@@ -1,8 +1,32 @@
 """hashi-plan: optimisation-based in-hand manipulation planning for the HASHI chopstick gripper."""
 
-__version__ = "0.1.0"
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 from hashi_plan.errors import HashiPlanError, LimitError
-from hashi_plan.robot.model import Robot, load_robot
 
-__all__ = ["HashiPlanError", "LimitError", "Robot", "__version__", "load_robot"]
+__version__ = "0.1.0"
+
+if TYPE_CHECKING:
+    from hashi_plan.planner import Planner
+    from hashi_plan.robot.model import Robot, load_robot
+
+#: What ``hashi_plan.X`` loads on first use, and from where: the robot's models, SciPy and
+#: CasADi take most of a second to import, which ``hashi-plan --help`` should not wait for.
+_LAZY = {
+    "Robot": "hashi_plan.robot.model",
+    "load_robot": "hashi_plan.robot.model",
+    "Planner": "hashi_plan.planner",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'hashi_plan' has no attribute {name!r}")
+
+
+__all__ = ["HashiPlanError", "LimitError", "Planner", "Robot", "__version__", "load_robot"]

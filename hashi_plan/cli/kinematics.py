@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hashi_plan.kinematics import POINT_NAMES
-from hashi_plan.robot.model import Robot, load_robot
+from hashi_plan.kinematics.stick import POINT_NAMES
+
+if TYPE_CHECKING:
+    from hashi_plan.robot.model import Robot
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -52,6 +55,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_ik(args: argparse.Namespace) -> int:
+    from hashi_plan.robot.model import load_robot  # heavy: only in the command that runs
+
     robot = load_robot(args.profile)
     tip = np.array([args.x, args.y, args.z])
     joints = robot.sticks[args.stick].ik(tip)
@@ -60,6 +65,8 @@ def _run_ik(args: argparse.Namespace) -> int:
 
 
 def _run_fk(args: argparse.Namespace) -> int:
+    from hashi_plan.robot.model import load_robot  # heavy: only in the command that runs
+
     robot = load_robot(args.profile)
     joints = np.array([args.travel, args.pitch, args.yaw])
     robot.sticks[args.stick].fk(joints)  # validates limits before anything is printed
@@ -119,6 +126,8 @@ def _report(robot: Robot, stick: int, joints: np.ndarray, as_json: bool) -> None
 
 
 def _run_demo(args: argparse.Namespace) -> int:
+    from hashi_plan.robot.model import load_robot  # heavy: only in the command that runs
+
     robot = load_robot(args.profile)
     lc = robot.geometry.stick_length
     targets = [

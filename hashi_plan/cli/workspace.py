@@ -6,9 +6,6 @@ import argparse
 import json
 from dataclasses import asdict
 
-from hashi_plan.kinematics.workspace import PAPER_TABLE_II, analyse_workspace
-from hashi_plan.robot.model import load_robot
-
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     from hashi_plan.cli import add_profile_option
@@ -43,6 +40,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    # heavy (SciPy, the robot's models): imported by the command that runs, not by --help
+    from hashi_plan.kinematics.workspace import PAPER_TABLE_II, analyse_workspace
+    from hashi_plan.robot.model import load_robot
+
     robot = load_robot(args.profile)
     report = analyse_workspace(
         robot,

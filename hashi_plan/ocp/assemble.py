@@ -34,50 +34,53 @@ def assemble_plan(
     """Build the plan from the solved states ``(K, NX)``: every quantity in the world frame."""
     times = scene.times
     k_touch, item = scene.index("squeeze"), scene.item
-    bases = [scene.base(t) for t in times]
-    r_wi = [b.rotation @ scene.item_rotation_in_gripper for b in bases]
+    bases = scene.knot_bases
+    # the gripper at every knot, stacked: rotation (K, 3, 3) and the rest (K, 3)
+    rotation = np.array([b.rotation for b in bases])
+    position = np.array([b.position for b in bases])
+    velocity = np.array([b.velocity for b in bases])
+    omega, alpha = np.array([b.omega for b in bases]), np.array([b.alpha for b in bases])
+    com_g = scene.com_in_gripper
+    # BaseState.point_acceleration at every knot: a + R (alpha x r + omega x (omega x r))
+    com_acceleration = np.array([b.acceleration for b in bases]) + np.einsum(
+        "kij,kj->ki", rotation, np.cross(alpha, com_g) + np.cross(omega, np.cross(omega, com_g))
+    )
+    # the item's apparent gravity in the gripper frame: R^T (g - a_com)
+    gravity = np.einsum("kji,kj->ki", rotation, GRAVITY - com_acceleration)
     count = len(times)
     sticks = []
     for stick in (0, 1):
         contact = scene.contacts[stick]
+        basis = np.column_stack([*contact.tangents, contact.normal])
         sticks.append(
             stick_trajectory(
                 robot,
                 stick,
                 x=states[:, STICK[stick]],
-                force=[contact.force(states[k, FORCE[stick]]) for k in range(count)],
+                force=states[:, FORCE[stick]] @ basis.T,
                 torsion=states[:, TORSION[stick]],
                 normal=np.tile(contact.normal, (count, 1)),
                 surface=np.tile(contact.point, (count, 1)),
-                gravity=[
-                    b.rotation.T @ (GRAVITY - b.point_acceleration(scene.com_in_gripper))
-                    for b in bases
-                ],
-                base_position=[b.position for b in bases],
-                base_rotation=[b.rotation for b in bases],
+                gravity=gravity,
+                base_position=position,
+                base_rotation=rotation,
                 contact_stiffness=item.contact_stiffness,
                 active=np.arange(count) >= k_touch,  # touching from k_touch on
             )
         )
-    com = np.array([b.position + b.rotation @ scene.com_in_gripper for b in bases])
+    r_wi = rotation @ scene.item_rotation_in_gripper
     return Plan(
         kind="grasp",
         t=times.copy(),
         phases=scene.phases,
-        base_position=np.array([b.position for b in bases]),
-        base_quaternion=np.array(
-            [Rotation.from_matrix(b.rotation).as_quat(scalar_first=True) for b in bases]
-        ),
-        object_position=com,
-        object_quaternion=np.array(
-            [Rotation.from_matrix(r).as_quat(scalar_first=True) for r in r_wi]
-        ),
-        object_velocity=np.array(
-            [b.velocity + b.rotation @ np.cross(b.omega, scene.com_in_gripper) for b in bases]
-        ),
-        object_acceleration=np.array([b.point_acceleration(scene.com_in_gripper) for b in bases]),
-        object_angular_velocity=np.array([b.rotation @ b.omega for b in bases]),
-        object_angular_acceleration=np.array([b.rotation @ b.alpha for b in bases]),
+        base_position=position,
+        base_quaternion=Rotation.from_matrix(rotation).as_quat(scalar_first=True),
+        object_position=position + rotation @ com_g,
+        object_quaternion=Rotation.from_matrix(r_wi).as_quat(scalar_first=True),
+        object_velocity=velocity + np.einsum("kij,kj->ki", rotation, np.cross(omega, com_g)),
+        object_acceleration=com_acceleration,
+        object_angular_velocity=np.einsum("kij,kj->ki", rotation, omega),
+        object_angular_acceleration=np.einsum("kij,kj->ki", rotation, alpha),
         support_force=states[:, SUPPORT].copy(),
         sticks=(sticks[0], sticks[1]),
         geometry=plan_geometry(robot),

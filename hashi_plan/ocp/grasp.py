@@ -529,8 +529,7 @@ def grasp_knot_data(scene: Scene) -> np.ndarray:
     weight_dt = 0.5 * (np.diff(times, prepend=times[0]) + np.diff(times, append=times[-1]))
     intervals = np.append(np.diff(times), 0.0)
     columns = []
-    for k, t in enumerate(times):
-        base = scene.base(t)
+    for k, base in enumerate(scene.knot_bases):
         g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
         euler = inertia_g @ base.alpha + np.cross(base.omega, inertia_g @ base.omega)
         columns.append(

@@ -15,6 +15,7 @@ and the sock's torsional friction (soft finger) carries what moments transport a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -93,6 +94,12 @@ class Scene:
     def base(self, t: float) -> BaseState:
         """Gripper state at time ``t`` [s]."""
         return self.motion.sample(t - self.motion_start)
+
+    @cached_property
+    def knot_bases(self) -> tuple[BaseState, ...]:
+        """The gripper's state at each knot (:meth:`base` at :attr:`times`), sampled once:
+        the rows' data, the closed-form refusals and the plan's assembly all read it."""
+        return tuple(self.base(t) for t in self.times)
 
     def index(self, phase: str) -> int:
         """First knot of a phase."""

@@ -358,10 +358,9 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
     mu = item.friction / options.friction_margin
     axis = scene.contacts[1].normal
     needed, when = 0.0, 0.0
-    for k, t in enumerate(scene.times):
+    for k, (t, base) in enumerate(zip(scene.times, scene.knot_bases, strict=True)):
         if k < scene.index("lift"):
             continue
-        base = scene.base(t)
         load = (
             -item.mass * base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
         )

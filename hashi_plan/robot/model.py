@@ -4,6 +4,7 @@ Pinocchio and MuJoCo models of the same URDF with its loop closures."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -40,7 +41,8 @@ class Robot:
         pin_model: Pinocchio model of the kinematic tree.
         pin_constraints: the loop closures as ``pin.RigidConstraintModel`` (CONTACT_3D,
             LOCAL_WORLD_ALIGNED), in the order of ``loops``.
-        mj_model: MuJoCo model compiled from the same URDF, loops as site ``connect`` equalities.
+        mj_model: MuJoCo model compiled from the same URDF, loops as site ``connect`` equalities
+            (compiled on first use: the closed-form kinematics need no MuJoCo).
     """
 
     geometry: Geometry
@@ -50,7 +52,11 @@ class Robot:
     loops: tuple[LoopClosure, ...]
     pin_model: pin.Model
     pin_constraints: tuple[pin.RigidConstraintModel, ...]
-    mj_model: mujoco.MjModel
+
+    @cached_property
+    def mj_model(self) -> mujoco.MjModel:
+        """MuJoCo model compiled from the same URDF, loops as site ``connect`` equalities."""
+        return build_mujoco_model(self.urdf_path, self.loops)
 
     @property
     def profile(self) -> str:
@@ -130,7 +136,6 @@ def load_robot(profile: str | None = None, *, robot_dir: str | Path | None = Non
         loops=loops,
         pin_model=model,
         pin_constraints=constraints,
-        mj_model=build_mujoco_model(path, loops),
     )
 
 
