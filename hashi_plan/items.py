@@ -175,49 +175,67 @@ class Item:
         return r2 + (p[..., k] - along) ** 2 <= radius**2
 
 
-def signed_distance(shape: str, half_extents: ArrayLike, axis: str, point: ArrayLike) -> float:
-    """Signed distance [m] of an item-frame ``point`` from the surface of an item of ``shape``
-    (one of :data:`SHAPES`), ``half_extents`` [m] and symmetry ``axis``: positive outside,
-    negative inside, exact for every shape.
+def signed_distance(shape: str, half_extents: ArrayLike, axis: str, point: ArrayLike):
+    """Signed distance [m] of item-frame points ``(..., 3)`` from the surface of an item of
+    ``shape`` (one of :data:`SHAPES`), ``half_extents`` [m] and symmetry ``axis``: positive
+    outside, negative inside, exact for every shape; a float for one point, else ``(...)``.
 
     A box or a cylinder: from the excess ``e`` of the point's coordinates over the half
     extents (the cylinder's radially and along its axis), ``|max(e, 0)| + min(max e, 0)``; a
     capsule: the distance to its axis segment less its radius; an ellipsoid: ``|p - q|`` to
     the nearest surface point ``q = h^2 p / (t + h^2)``, ``t > -min h^2`` the root of
-    ``sum (h p / (t + h^2))^2 = 1`` (by Brent's method; a point on the plane of the smallest
-    half axis is moved 1e-12 m off it, where that root may not give the nearest point).
+    ``sum (h p / (t + h^2))^2 = 1``. The left side falls strictly with ``t`` there, so the
+    root is bracketed and bisected, every point at once, to the bracket's round-off (NumPy
+    and SciPy have no vectorised bracketing root finder; SciPy's ``brentq`` takes one at a
+    time). A point on the plane of the smallest half axis is moved 1e-12 m off it, where that
+    root may not give the nearest point.
     """
-    from scipy.optimize import brentq  # only ellipsoids need it
-
-    p = np.asarray(point, dtype=float)
+    p = np.array(point, dtype=float)
     h = np.asarray(half_extents, dtype=float)
     if shape == "sphere":
-        return float(np.linalg.norm(p) - h[0])
-    if shape == "ellipsoid":
-        smallest = int(np.argmin(h))
-        if abs(p[smallest]) < 1e-12:
-            p = p.copy()
-            p[smallest] = 1e-12
-        h2 = h * h
-        residual = lambda t: float(np.sum((h * p / (t + h2)) ** 2) - 1.0)  # noqa: E731
-        low = -h2[smallest] * (1.0 - 1e-15)
-        high = max(0.0, float(np.linalg.norm(p) * np.max(h)))
-        t = brentq(residual, low, high, xtol=1e-18, maxiter=500)
-        gap = float(np.linalg.norm(p - h2 * p / (t + h2)))
-        return gap if np.sum((p / h) ** 2) >= 1.0 else -gap
-    if shape == "box":
-        excess = np.abs(p) - h
+        distance = np.linalg.norm(p, axis=-1) - h[0]
+    elif shape == "ellipsoid":
+        distance = _ellipsoid_distance(p, h)
+    elif shape == "box":
+        distance = _excess_distance(np.abs(p) - h)
     else:
         k = AXES.index(axis)
         radius = float(h[(k + 1) % 3])
+        radial = np.hypot(*np.delete(p, k, axis=-1).T).T
         if shape == "capsule":
             half_body = h[k] - radius
-            centre = np.zeros(3)
-            centre[k] = np.clip(p[k], -half_body, half_body)
-            return float(np.linalg.norm(p - centre) - radius)
-        radial = np.hypot(*np.delete(p, k))
-        excess = np.array([radial - radius, abs(p[k]) - h[k]])
-    return float(np.linalg.norm(np.maximum(excess, 0.0)) + min(float(np.max(excess)), 0.0))
+            beyond = np.abs(p[..., k]) - np.minimum(np.abs(p[..., k]), half_body)
+            distance = np.hypot(radial, beyond) - radius
+        else:
+            excess = np.stack([radial - radius, np.abs(p[..., k]) - h[k]], axis=-1)
+            distance = _excess_distance(excess)
+    return float(distance) if np.ndim(distance) == 0 else distance
+
+
+def _excess_distance(excess: np.ndarray) -> np.ndarray:
+    """A box's (or a cylinder's) signed distance from the excess over its half extents."""
+    outside = np.linalg.norm(np.maximum(excess, 0.0), axis=-1)
+    return outside + np.minimum(np.max(excess, axis=-1), 0.0)
+
+
+def _ellipsoid_distance(p: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """An ellipsoid's signed distance of points ``(..., 3)`` (see :func:`signed_distance`)."""
+    smallest = int(np.argmin(h))
+    off_plane = p[..., smallest]
+    p[..., smallest] = np.where(np.abs(off_plane) < 1e-12, 1e-12, off_plane)
+    h2 = h * h
+    low = np.full(p.shape[:-1], -h2[smallest] * (1.0 - 1e-15))
+    high = np.maximum(0.0, np.linalg.norm(p, axis=-1) * np.max(h))
+    # 200 halvings reach the bracket's round-off from any start (2^-200 of ~1e-2 m^2)
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if np.all((middle == low) | (middle == high)):  # no float left between them
+            break
+        above = np.sum((h * p / (middle[..., None] + h2)) ** 2, axis=-1) > 1.0
+        low, high = np.where(above, middle, low), np.where(above, high, middle)
+    t = 0.5 * (low + high)
+    gap = np.linalg.norm(p - h2 * p / (t[..., None] + h2), axis=-1)
+    return np.where(np.sum((p / h) ** 2, axis=-1) >= 1.0, gap, -gap)
 
 
 def uniform_inertia(

@@ -119,7 +119,7 @@ def check_plan(plan: Plan) -> list[str]:
     r_wi = _rotations(plan.object_quaternion)  # item to world, per knot
     half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
 
-    def item_distance(point: np.ndarray) -> float:
+    def item_distance(point: np.ndarray) -> np.ndarray:
         return signed_distance(item["shape"], half_extents, item.get("axis", "z"), point)
 
     # where a grasp holds the item up: its least squeeze applies (a roll and a flip record
@@ -284,7 +284,7 @@ def check_plan(plan: Plan) -> list[str]:
             for height in heights if at.size else ():
                 shaft = stick.tip[at] - height * axis[at] - c[at]  # world, from the centre
                 shaft_item = np.einsum("kji,kj->ki", r_wi[at], shaft)
-                gap = np.array([item_distance(point) for point in shaft_item])
+                gap = item_distance(shaft_item)
                 profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
                 dent = fn[at] / item["contact_stiffness"]
                 allowance = dent + fn[at] / geo["tip_stiffness"] * profile
