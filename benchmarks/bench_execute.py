@@ -22,7 +22,7 @@ from hashi_plan.execute import XC330Emulator, build_stream
 from hashi_plan.execute.sim import execute_stream_sim
 from hashi_plan.ik import solve_mink_ik, trajectory_ik
 from hashi_plan.items import load_item
-from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.primitives.grasp.solve import plan_grasp
 
 
 def median(fn, repeats):

@@ -5,12 +5,12 @@ Run: ``python benchmarks/bench_flip.py [--repeats 5] [--item sushi_roll]``
 
 For each ending (``place``: released on the support; ``hold``: lifted by the arm) and each
 stroke of the flip's strategy (one, or two with a regrasp) the stroke is
-laid out once (:func:`hashi_plan.ocp.flip_setup.flip_setup`), the NLP built
-(:func:`hashi_plan.ocp.flip.build_flip`), the solver set up (the SX expansion and its
+laid out once (:func:`hashi_plan.primitives.flip.setup.flip_setup`), the NLP built
+(:func:`hashi_plan.primitives.flip.problem.build_flip`), the solver set up (the SX expansion and its
 derivatives), then solved repeatedly from the planner's initial guess, by each solver. The
-issue's target is 1 s. ``plan_flip`` is the whole :func:`~hashi_plan.ocp.flip_solve.plan_flip`
-call, once: layout, build, solver setup, solve, assembly, the approach and retreat moves and
-the independent re-check.
+issue's target is 1 s. ``plan_flip`` is the whole
+:func:`~hashi_plan.primitives.flip.solve.plan_flip` call, once: layout, build, solver setup, solve,
+assembly, the approach and retreat moves and the independent re-check.
 
 Figures are medians over the repeats, wall clock on this machine.
 """
@@ -25,10 +25,10 @@ from _timing import median_solve  # benchmarks/ is on sys.path when a script in 
 import hashi_plan
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.flip import FlipOptions, build_flip
-from hashi_plan.ocp.flip_regrasp import Stroke, regrasp_strokes
-from hashi_plan.ocp.flip_setup import flip_setup
-from hashi_plan.ocp.flip_solve import plan_flip
+from hashi_plan.primitives.flip.problem import FlipOptions, build_flip
+from hashi_plan.primitives.flip.regrasp import Stroke, regrasp_strokes
+from hashi_plan.primitives.flip.setup import flip_setup
+from hashi_plan.primitives.flip.solve import plan_flip
 
 
 def main() -> None:

@@ -6,12 +6,13 @@ For each solver the NLP is built once (``build``: the CasADi Opti problem; ``set
 function, with the SX expansion and its derivatives), then solved repeatedly:
 
 - cold: from the planner's initial guess (straight tip paths, small forces), no duals, with
-  the first of :func:`hashi_plan.ocp.grasp_solvers.cold_attempts` (IPOPT: Mehrotra's
+  the first of :func:`hashi_plan.primitives.grasp.solvers.cold_attempts` (IPOPT: Mehrotra's
   predictor-corrector);
 - fallback: the same with the attempt ``plan_grasp`` falls back on (IPOPT's line search and
   safeguarded barrier update; FATROP has none);
 - warm: from the cold solution's primal and dual values, with the options
-  :func:`hashi_plan.ocp.grasp_solvers.warm_solver_options` gives (a re-plan of the same problem);
+  :func:`hashi_plan.primitives.grasp.solvers.warm_solver_options` gives (a re-plan of the same
+  problem);
 - changed: the same warm start for the item made 10 % heavier (a re-plan after a small change).
 
 Each solve's iteration count is printed after its time.
@@ -30,8 +31,8 @@ import numpy as np
 
 import hashi_plan
 from hashi_plan.items import load_item
-from hashi_plan.ocp.grasp import GraspOptions, build_grasp
-from hashi_plan.ocp.grasp_solvers import cold_attempts, warm_solver_options
+from hashi_plan.primitives.grasp.problem import GraspOptions, build_grasp
+from hashi_plan.primitives.grasp.solvers import cold_attempts, warm_solver_options
 
 TARGETS_MS = {"grasp": (60.0, 30.0), "transport": (200.0, 200.0)}  # (cold, warm)
 

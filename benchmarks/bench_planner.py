@@ -30,9 +30,9 @@ import time
 import numpy as np
 
 from hashi_plan.items import load_item
-from hashi_plan.ocp.grasp import GraspOptions, build_grasp
-from hashi_plan.ocp.solve import solve_grasp
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.grasp.problem import GraspOptions, build_grasp
+from hashi_plan.primitives.grasp.solve import solve_grasp
 
 ITEMS = ("grape", "sushi_roll", "cooked_scallop", "salmon_sashimi", "broccoli")
 TRANSPORT_ITEMS = ("grape", "sushi_roll", "salmon_sashimi")

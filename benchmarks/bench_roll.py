@@ -3,9 +3,9 @@
 Run: ``python benchmarks/bench_roll.py [--repeats 5] [--items cooked_scallop grape] [--angle 90]``.
 
 For each solver the NLP is built once in the layout that solver takes (``build``: the CasADi
-Opti problem, :mod:`hashi_plan.ocp.roll_layout`; ``setup``: the solver function with the SX
+Opti problem, :mod:`hashi_plan.primitives.roll.layout`; ``setup``: the solver function with the SX
 expansion and its derivatives), then solved repeatedly from the planner's initial guess with
-``plan_roll``'s options (FATROP's :data:`~hashi_plan.ocp.roll_solve.ROLL_FATROP`). The
+``plan_roll``'s options (FATROP's :data:`~hashi_plan.primitives.roll.solve.ROLL_FATROP`). The
 issue's target is 100 ms for a 90 degree roll; a turn beyond one stroke is reported with the
 stroke the limits allow (bisection with IPOPT, to 1 degree).
 
@@ -23,10 +23,10 @@ from _timing import median_solve  # benchmarks/ is on sys.path when a script in 
 import hashi_plan
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.nlp import FATROP_OPTIONS, IPOPT_OPTIONS
-from hashi_plan.ocp.roll import RollOptions, build_roll
-from hashi_plan.ocp.roll_solve import ROLL_FATROP, ROLL_IPOPT, reachable_angle
-from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.primitives.core.nlp import FATROP_OPTIONS, IPOPT_OPTIONS
+from hashi_plan.primitives.grasp.solve import plan_grasp
+from hashi_plan.primitives.roll.problem import RollOptions, build_roll
+from hashi_plan.primitives.roll.solve import ROLL_FATROP, ROLL_IPOPT, reachable_angle
 
 
 def measure(robot, item, grasp, angle, axis, repeats, solver):

@@ -3,17 +3,17 @@
 A grasp's optimal control problem has the same variables and rows for every item, pose and
 limit as long as its timeline is the same (which knots approach, touch, press, lift): only
 numbers change. A :class:`Planner` keeps each problem it builds, keyed by that structure
-(:class:`~hashi_plan.ocp.grasp.GraspStructure`), with the item's and the scene's numbers as
-CasADi parameters and each solver configuration set up once, so that a second grasp of the
-same structure costs its solve, not the build and the solver's setup (the SX expansion and
+(:class:`~hashi_plan.primitives.grasp.problem.GraspStructure`), with the item's and the scene's
+numbers as CasADi parameters and each solver configuration set up once, so that a second grasp of
+the same structure costs its solve, not the build and the solver's setup (the SX expansion and
 its derivatives, most of a first call).
 
-The built problems belong to the robot object (:func:`~hashi_plan.ocp.setup.built_problems`):
-every planner of one robot, and the module-level ``plan_grasp``, share them. They and their
-solvers are not safe to use from two threads at once: give each thread its own robot
-(``load_robot()``) and planner. In a pool of processes give each worker its own; a planner
-pickles as its robot's profile and folder, and unpickles with nothing built (the first call of
-each structure then builds anew in that process).
+The built problems belong to the robot object
+(:func:`~hashi_plan.primitives.core.setup.built_problems`): every planner of one robot, and the
+module-level ``plan_grasp``, share them. They and their solvers are not safe to use from two threads
+at once: give each thread its own robot (``load_robot()``) and planner. In a pool of processes give
+each worker its own; a planner pickles as its robot's profile and folder, and unpickles with nothing
+built (the first call of each structure then builds anew in that process).
 """
 
 from __future__ import annotations
@@ -22,15 +22,15 @@ from pathlib import Path
 
 from hashi_plan.errors import InputError
 from hashi_plan.items import Item, load_item
-from hashi_plan.ocp.flip import FlipOptions
-from hashi_plan.ocp.flip_solve import plan_flip
-from hashi_plan.ocp.grasp import GraspOptions
-from hashi_plan.ocp.roll import RollOptions
-from hashi_plan.ocp.roll_solve import plan_roll
-from hashi_plan.ocp.scene import Scene
-from hashi_plan.ocp.setup import built_problems
-from hashi_plan.ocp.solve import plan_grasp
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.scene import Scene
+from hashi_plan.primitives.core.setup import built_problems
+from hashi_plan.primitives.flip.problem import FlipOptions
+from hashi_plan.primitives.flip.solve import plan_flip
+from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.solve import plan_grasp
+from hashi_plan.primitives.roll.problem import RollOptions
+from hashi_plan.primitives.roll.solve import plan_roll
 from hashi_plan.robot.model import Robot, load_robot
 
 
@@ -71,11 +71,12 @@ class Planner:
 
         Args:
             item: the item, or the name of a shipped one (:func:`~hashi_plan.items.load_item`).
-            options: the grasp's options (:class:`~hashi_plan.ocp.grasp.GraspOptions`).
+            options: the grasp's options
+                (:class:`~hashi_plan.primitives.grasp.problem.GraspOptions`).
             warm_start: a previous plan with the same knots to start from
-                (:func:`~hashi_plan.ocp.solve.solve_grasp`).
+                (:func:`~hashi_plan.primitives.grasp.solve.solve_grasp`).
             scene, end_load: a grasp in a given scene, ending on a given load
-                (:func:`~hashi_plan.ocp.grasp.build_grasp`).
+                (:func:`~hashi_plan.primitives.grasp.problem.build_grasp`).
 
         Raises:
             PlanningError: no grasp satisfies the limits (the message names the binding limit
@@ -101,13 +102,13 @@ class Planner:
     ) -> Plan:
         """Grasp, lift and roll ``item`` by ``angle`` [rad] about the gripper's ``axis``
         (``"y"`` or ``"z"``), or roll it from ``grasp``
-        (:func:`~hashi_plan.ocp.roll_solve.plan_roll`). Its grasps use this planner's built
+        (:func:`~hashi_plan.primitives.roll.solve.plan_roll`). Its grasps use this planner's built
         problems; the roll strokes are still built per call."""
         return plan_roll(self.robot, _item(item), angle, axis, grasp=grasp, options=options)
 
     def flip(self, item: Item | str, options: FlipOptions | None = None) -> Plan:
         """Grasp, turn over and release or lift ``item``
-        (:func:`~hashi_plan.ocp.flip_solve.plan_flip`); built per call for now."""
+        (:func:`~hashi_plan.primitives.flip.solve.plan_flip`); built per call for now."""
         return plan_flip(self.robot, _item(item), options)
 
 

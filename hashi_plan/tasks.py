@@ -28,7 +28,7 @@ from hashi_plan._data import data_dir
 from hashi_plan._toml import quantity, read_toml
 from hashi_plan.errors import ConfigError
 from hashi_plan.items import Item, load_item
-from hashi_plan.ocp.grasp import GraspOptions
+from hashi_plan.primitives.grasp.problem import GraspOptions
 
 SCHEMA = "hashi-task/1"
 KINDS = ("grasp",)

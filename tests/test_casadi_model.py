@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 from conftest import reachable_samples
 
-from hashi_plan.ocp.casadi_model import CasadiKinematics
-from hashi_plan.ocp.stick_casadi import servo_angles
+from hashi_plan.primitives.core.casadi_model import CasadiKinematics
+from hashi_plan.primitives.core.stick_casadi import servo_angles
 
 
 def test_every_frame_matches_pinocchio_at_random_configurations(robot):

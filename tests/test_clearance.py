@@ -1,5 +1,5 @@
-"""The shaft rows' distances (hashi_plan/ocp/clearance.py) against independent truths: the
-item's support function and its surface found by bisection (items.py), and the exact
+"""The shaft rows' distances (hashi_plan/primitives/core/clearance.py) against independent truths:
+the item's support function and its surface found by bisection (items.py), and the exact
 point-to-ellipsoid distance."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 from scipy.optimize import minimize
 
 from hashi_plan.items import load_item
-from hashi_plan.ocp.clearance import ellipsoid_gap, item_gap
+from hashi_plan.primitives.core.clearance import ellipsoid_gap, item_gap
 
 _POINT = ca.SX.sym("p", 3)
 

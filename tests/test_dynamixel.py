@@ -21,7 +21,7 @@ from hashi_plan.execute.dynamixel import (
 )
 from hashi_plan.execute.homing import HomingOptions
 from hashi_plan.items import load_item
-from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.primitives.grasp.solve import plan_grasp
 
 # The XC330 runs up to 4 Mbps; 57 600 is too slow for 100 Hz. The emulator starts homed here,
 # so that these tests are about streaming; homing has its own tests below.

@@ -11,11 +11,11 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.flip import FlipOptions
-from hashi_plan.ocp.flip_solve import plan_flip
-from hashi_plan.ocp.tumble import tumble_path
 from hashi_plan.plan import load_plan
 from hashi_plan.plan.check import check_plan
+from hashi_plan.primitives.flip.problem import FlipOptions
+from hashi_plan.primitives.flip.solve import plan_flip
+from hashi_plan.primitives.flip.tumble import tumble_path
 from hashi_plan.verify import verify_plan
 
 YAW_90 = Rotation.from_euler("z", 90, degrees=True).as_matrix()

@@ -9,13 +9,13 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.flip import FlipOptions
-from hashi_plan.ocp.flip_regrasp import line_height, second_line
-from hashi_plan.ocp.flip_setup import flip_setup
-from hashi_plan.ocp.flip_solve import plan_flip
-from hashi_plan.ocp.grasp import GraspOptions
-from hashi_plan.ocp.sequence import free_motion
 from hashi_plan.plan.check import check_plan
+from hashi_plan.primitives.core.sequence import free_motion
+from hashi_plan.primitives.flip.problem import FlipOptions
+from hashi_plan.primitives.flip.regrasp import line_height, second_line
+from hashi_plan.primitives.flip.setup import flip_setup
+from hashi_plan.primitives.flip.solve import plan_flip
+from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.verify import verify_plan
 
 

@@ -12,10 +12,10 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.grasp import GraspOptions, build_grasp
-from hashi_plan.ocp.solve import plan_grasp, solve_grasp
 from hashi_plan.plan import PlanFileError, load_plan
 from hashi_plan.plan.check import check_plan
+from hashi_plan.primitives.grasp.problem import GraspOptions, build_grasp
+from hashi_plan.primitives.grasp.solve import plan_grasp, solve_grasp
 
 G = 9.81
 
@@ -119,9 +119,9 @@ def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
 def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
     """The file records where the grasp keeps its shafts out of the item; the re-check finds
     a shaft thicker than the gap there, by the excess thickness, through the grasp's phases."""
-    from hashi_plan.ocp.scene import PHASES
-    from hashi_plan.ocp.sequence import REVERSED
     from hashi_plan.plan.check import GRASP_PHASES
+    from hashi_plan.primitives.core.scene import PHASES
+    from hashi_plan.primitives.core.sequence import REVERSED
 
     assert set(GRASP_PHASES) == set(PHASES) | set(REVERSED.values())
     plan = grape_plans["ipopt"]
@@ -279,7 +279,7 @@ def test_a_failed_predictor_corrector_falls_back_to_the_line_search(
     """Cold, IPOPT tries Mehrotra's predictor-corrector first; held to 3 iterations (it needs
     about 12) it fails, and the safeguarded solve from the planner's guess reaches the same
     optimum: two algorithms, one plan."""
-    from hashi_plan.ocp import grasp_solvers
+    from hashi_plan.primitives.grasp import solvers as grasp_solvers
 
     first = grape_plans["ipopt"]
     assert first.solver["start"] == "cold"

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, LimitError
 from hashi_plan.ik import IKConvergenceError, solve_mink_ik, trajectory_ik
 from hashi_plan.items import load_item
-from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.primitives.grasp.solve import plan_grasp
 
 
 @pytest.fixture(scope="module")

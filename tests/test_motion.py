@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError
-from hashi_plan.ocp.motion import BaseMotion, Segment, protocol_segments
+from hashi_plan.primitives.core.motion import BaseMotion, Segment, protocol_segments
 
 PIVOT = (0.0, 0.0, 0.23)
 

@@ -16,13 +16,18 @@ import pytest
 import hashi_plan
 from hashi_plan.errors import InputError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.grasp import GraspOptions, build_grasp, build_scene, grasp_structure
-from hashi_plan.ocp.grasp_solvers import cold_attempts
-from hashi_plan.ocp.parameters import ParameterLayout
-from hashi_plan.ocp.rows import Rows
-from hashi_plan.ocp.setup import built_problems
-from hashi_plan.ocp.solve import solve_grasp
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.core.parameters import ParameterLayout
+from hashi_plan.primitives.core.rows import Rows
+from hashi_plan.primitives.core.setup import built_problems
+from hashi_plan.primitives.grasp.problem import (
+    GraspOptions,
+    build_grasp,
+    build_scene,
+    grasp_structure,
+)
+from hashi_plan.primitives.grasp.solve import solve_grasp
+from hashi_plan.primitives.grasp.solvers import cold_attempts
 
 
 def _lifted_forces(plan) -> np.ndarray:

@@ -11,9 +11,9 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.roll_solve import plan_roll
-from hashi_plan.ocp.rolling import rolling_surface
 from hashi_plan.plan.check import check_plan
+from hashi_plan.primitives.roll.solve import plan_roll
+from hashi_plan.primitives.roll.surface import rolling_surface
 from hashi_plan.verify import verify_plan
 
 
@@ -111,7 +111,7 @@ def test_refusals_name_the_reason(paper_robot):
         plan_roll(paper_robot, load_item("grape"), 0.5, "x")
     with pytest.raises(InputError, match="finite non-zero"):
         plan_roll(paper_robot, load_item("grape"), float("nan"), "z")
-    from hashi_plan.ocp.roll import RollOptions
+    from hashi_plan.primitives.roll.problem import RollOptions
 
     with pytest.raises(InputError, match=r"max_tip_speed must be positive, got 0\.0 m/s"):
         plan_roll(paper_robot, load_item("grape"), 0.5, "z", options=RollOptions(max_tip_speed=0.0))
@@ -137,7 +137,7 @@ def test_a_stroke_near_its_reach_keeps_the_tips_slow_and_holds_in_mujoco(paper_r
     the closed-form kinematics of the planned joints (chord over knot spacing, which differs
     from the bounded J xdot at the knot by second-order terms only, hence 2 % of allowance),
     stay within the bound, and the plan holds."""
-    from hashi_plan.ocp.roll import RollOptions
+    from hashi_plan.primitives.roll.problem import RollOptions
 
     bound = RollOptions().max_tip_speed
     plan = plan_roll(paper_robot, load_item("grape"), np.radians(58.0), "z")
@@ -159,8 +159,8 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
     roll row's CasADi expression evaluated on the same rotations, interval by interval; the
     check passes the plan at the bound and refuses it under one 0.1 % lower, naming that row
     only; and a shaft 5 cm thick would cut the item, which the shaft rows' re-check names."""
-    from hashi_plan.ocp.roll import _common_spin
     from hashi_plan.plan.check import common_spin
+    from hashi_plan.primitives.roll.problem import _common_spin
 
     plan = plan_roll(paper_robot, load_item("edamame"), np.radians(54.0), "z")
     spins = common_spin(plan)
@@ -211,8 +211,8 @@ def test_the_roll_problems_equalities_are_independent(paper_robot, name, axis):
     about the line through two point contacts involves no force unless the socks carry
     torsion, and knot 0's fixed surface coordinates would repeat their surface's row. At the
     initial guess the equality Jacobian has full row rank (SVD)."""
-    from hashi_plan.ocp.roll import build_roll
-    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.primitives.grasp.solve import plan_grasp
+    from hashi_plan.primitives.roll.problem import build_roll
 
     item = load_item(name)
     grasp = plan_grasp(paper_robot, item)
@@ -253,8 +253,8 @@ def test_the_socks_torsion_loads_the_sensors_the_roll_bounds(paper_robot):
     sensor force unchanged and moves the torque by tau along the normal, in the sensor frame
     (|delta| = |tau|). (The roll once passed no torsion, and a plan 1.7 uN m over the torque
     limit came back from the solver.)"""
-    from hashi_plan.ocp.roll import build_roll
-    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.primitives.grasp.solve import plan_grasp
+    from hashi_plan.primitives.roll.problem import build_roll
 
     item = load_item("grape")
     grasp = plan_grasp(paper_robot, item)
@@ -279,10 +279,10 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
     IPOPT's solution of the compact problem, written as states and rates, meets every row of
     the staged problem (its gap rows exactly) at the same objective; and each stage has the
     state and control sizes FATROP's structure detection must find."""
-    from hashi_plan.ocp.nlp import solve_ipopt
-    from hashi_plan.ocp.roll import RollOptions, build_roll
-    from hashi_plan.ocp.roll_solve import ROLL_IPOPT
-    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.primitives.core.nlp import solve_ipopt
+    from hashi_plan.primitives.grasp.solve import plan_grasp
+    from hashi_plan.primitives.roll.problem import RollOptions, build_roll
+    from hashi_plan.primitives.roll.solve import ROLL_IPOPT
 
     item = load_item(name)
     grasp = plan_grasp(paper_robot, item)
@@ -338,7 +338,7 @@ def _fatrop_structure(opti):
 def test_fatrop_rolls_as_ipopt_does(paper_robot, rolls):
     """The grape's 30 degree roll about z with FATROP on the staged layout: a plan that meets
     every limit, at IPOPT's optimum (FATROP's tolerance is 1e-6, IPOPT's 1e-8)."""
-    from hashi_plan.ocp.roll import RollOptions
+    from hashi_plan.primitives.roll.problem import RollOptions
 
     reference = rolls[("grape", "z")]
     plan = plan_roll(

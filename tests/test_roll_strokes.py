@@ -10,10 +10,10 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.ocp.roll import RollOptions, aim_roll, build_roll
-from hashi_plan.ocp.roll_solve import _solve_roll, plan_roll
-from hashi_plan.ocp.solve import plan_grasp
 from hashi_plan.plan.check import check_plan
+from hashi_plan.primitives.grasp.solve import plan_grasp
+from hashi_plan.primitives.roll.problem import RollOptions, aim_roll, build_roll
+from hashi_plan.primitives.roll.solve import _solve_roll, plan_roll
 from hashi_plan.verify import verify_plan
 
 
@@ -79,8 +79,8 @@ def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
     problems solved apart; the grasp's scene (the contacts the stroke ended on) and the
     stroke's load of contact 0 alone make its lift end on the stroke's state: the same
     joints, forces, torsions, item and gripper, Newton-Euler fixing the rest."""
-    from hashi_plan.ocp.roll_solve import _solve, assemble_roll
-    from hashi_plan.ocp.strokes import end_load, hand_over_scenes
+    from hashi_plan.primitives.roll.solve import _solve, assemble_roll
+    from hashi_plan.primitives.roll.strokes import end_load, hand_over_scenes
 
     item = load_item("cooked_scallop")
     options = RollOptions()
@@ -115,7 +115,7 @@ def test_a_turn_faster_than_the_turn_rate_allows_is_refused_with_its_stroke(pape
     """About y there is no regrasp, so a turn the turn-rate bound forbids in one stroke is
     refused, with a stroke the bound and the limits allow; planned, that stroke's item turns
     no faster than the bound (the plan's angular velocities)."""
-    from hashi_plan.ocp.roll import largest_stroke
+    from hashi_plan.primitives.roll.problem import largest_stroke
 
     grape = load_item("grape")
     grasp = plan_grasp(paper_robot, grape)

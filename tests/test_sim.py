@@ -37,7 +37,7 @@ def test_the_simulated_arm_passes_the_knots_with_no_jump_in_velocity(paper_robot
 
     from hashi_plan.execute.sim import arm_path
     from hashi_plan.items import load_item
-    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.primitives.grasp.solve import plan_grasp
 
     plan = plan_grasp(paper_robot, load_item("grape"))
     phase = np.linspace(0.0, np.pi, plan.knots) ** 1.5  # unevenly: the speed changes

@@ -8,8 +8,8 @@ import pytest
 from conftest import reachable_samples
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.ocp.casadi_model import CasadiKinematics
-from hashi_plan.ocp.stick_model import rod_mass, stick_function, tree_coordinates
+from hashi_plan.primitives.core.casadi_model import CasadiKinematics
+from hashi_plan.primitives.core.stick_model import rod_mass, stick_function, tree_coordinates
 from hashi_plan.robot.configuration import joint_index
 
 G = np.array([0.0, 0.0, 9.81])  # apparent gravity in the gripper frame (z down the sticks)

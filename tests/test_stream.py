@@ -14,7 +14,7 @@ from hashi_plan.errors import TickLimitError
 from hashi_plan.execute import StreamLimitError, build_stream
 from hashi_plan.execute.stream import VELOCITY_UNIT
 from hashi_plan.items import load_item
-from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.primitives.grasp.solve import plan_grasp
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from hashi_plan.cli import main
 from hashi_plan.errors import ConfigError
 from hashi_plan.execute.log import load_log
 from hashi_plan.items import load_item
-from hashi_plan.ocp.solve import plan_grasp
+from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.viz.frames import frames_from_log, frames_from_plan
 from hashi_plan.viz.playback import load_frames
 from hashi_plan.viz.screenshot import find_chromium

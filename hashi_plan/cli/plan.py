@@ -110,9 +110,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def _run_grasp(args: argparse.Namespace) -> int:
     from hashi_plan.items import load_item
-    from hashi_plan.ocp.grasp import GraspOptions
-    from hashi_plan.ocp.solve import plan_grasp
     from hashi_plan.plan import load_plan
+    from hashi_plan.primitives.grasp.problem import GraspOptions
+    from hashi_plan.primitives.grasp.solve import plan_grasp
     from hashi_plan.robot.model import load_robot
     from hashi_plan.tasks import load_task
 
@@ -154,9 +154,9 @@ def _run_grasp(args: argparse.Namespace) -> int:
 
 def _run_roll(args: argparse.Namespace) -> int:
     from hashi_plan.items import load_item
-    from hashi_plan.ocp.roll import RollOptions
-    from hashi_plan.ocp.roll_solve import plan_roll
     from hashi_plan.plan import load_plan
+    from hashi_plan.primitives.roll.problem import RollOptions
+    from hashi_plan.primitives.roll.solve import plan_roll
     from hashi_plan.robot.model import load_robot
 
     robot, item = load_robot(args.profile), load_item(args.item)
@@ -182,8 +182,8 @@ def _run_roll(args: argparse.Namespace) -> int:
 
 def _run_flip(args: argparse.Namespace) -> int:
     from hashi_plan.items import load_item
-    from hashi_plan.ocp.flip import FlipOptions
-    from hashi_plan.ocp.flip_solve import plan_flip
+    from hashi_plan.primitives.flip.problem import FlipOptions
+    from hashi_plan.primitives.flip.solve import plan_flip
     from hashi_plan.robot.model import load_robot
 
     robot, item = load_robot(args.profile), load_item(args.item)

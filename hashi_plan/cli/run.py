@@ -47,7 +47,7 @@ def _run(args: argparse.Namespace) -> int:
     from hashi_plan.errors import InputError
     from hashi_plan.execute import build_stream
     from hashi_plan.execute.log import ExecutionLog
-    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.primitives.grasp.solve import plan_grasp
     from hashi_plan.robot.model import load_robot
     from hashi_plan.tasks import load_task
     from hashi_plan.verify import VerifyOptions, verify_plan

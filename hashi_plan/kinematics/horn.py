@@ -108,8 +108,8 @@ class Horn:
             ux, uy, uz: components of the unit stick direction (arrays, or CasADi symbols).
             branch: root to take; defaults to :attr:`branch`.
             ops: namespace with ``sqrt``, ``maximum`` and ``arctan2``: ``numpy`` (default) or
-                :data:`hashi_plan.ocp.stick_casadi.CASADI_OPS` to build the same expression in
-                CasADi. One implementation serves both, so the two cannot drift apart.
+                :data:`hashi_plan.primitives.core.stick_casadi.CASADI_OPS` to build the same
+                expression in CasADi. One implementation serves both, so the two cannot drift apart.
 
         Returns:
             ``(theta, margin)``: the angle [rad] and :math:`\\lVert g\\rVert^2 - c^2` [m^2]. Where

@@ -250,7 +250,7 @@ def _add_spring(body, name: str, axis: np.ndarray, stiffness: float) -> None:
 def _touch_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> tuple[np.ndarray, np.ndarray]:
     """At the first touching knot: the tip frame's rotation in the gripper frame, and the
     plan's contact normal in the tip frame."""
-    from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
+    from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
 
     k = int(np.argmax(plan.sticks[stick].contact_active))
     x = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])

@@ -7,8 +7,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.ocp.stick_model import stick_function
 from hashi_plan.plan.schema import StickTrajectory
+from hashi_plan.primitives.core.stick_model import stick_function
 from hashi_plan.robot.model import Robot
 
 

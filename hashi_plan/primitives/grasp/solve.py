@@ -16,12 +16,14 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.assemble import assemble_plan
-from hashi_plan.ocp.grasp import (
+from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.scene import GRAVITY, Scene
+from hashi_plan.primitives.core.setup import built_problems
+from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
+from hashi_plan.primitives.grasp.assemble import assemble_plan
+from hashi_plan.primitives.grasp.problem import (
     FORCE,
     NX,
-    SENSOR_FORCE_LIMIT,
-    SENSOR_TORQUE_LIMIT,
     SLACK_FAMILIES,
     STICK,
     SUPPORT,
@@ -31,13 +33,9 @@ from hashi_plan.ocp.grasp import (
     build_grasp,
     build_scene,
     check_grasp_options,
-    usable_limits,
 )
-from hashi_plan.ocp.grasp_solvers import cold_attempts, solver_options, warm_solver_options
-from hashi_plan.ocp.scene import GRAVITY, Scene
-from hashi_plan.ocp.setup import built_problems
-from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
-from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.grasp.solvers import cold_attempts, solver_options, warm_solver_options
+from hashi_plan.robot.limits import SENSOR_FORCE_LIMIT, SENSOR_TORQUE_LIMIT, usable_limits
 from hashi_plan.robot.model import Robot
 
 
@@ -52,10 +50,11 @@ def plan_grasp(
 ) -> Plan:
     """Plan a force-limited grasp, lift and (optionally) transport of ``item``.
 
-    ``scene`` and ``end_load`` are :func:`~hashi_plan.ocp.grasp.build_grasp`'s: a grasp in a
-    given scene, ending on a given load (a put-down after a roll stroke). The problem is built
-    once per structure for ``robot`` and kept (:func:`~hashi_plan.ocp.setup.built_problems`):
-    the same as :meth:`hashi_plan.planner.Planner.grasp`.
+    ``scene`` and ``end_load`` are :func:`~hashi_plan.primitives.grasp.problem.build_grasp`'s: a
+    grasp in a given scene, ending on a given load (a put-down after a roll stroke). The problem is
+    built once per structure for ``robot`` and kept
+    (:func:`~hashi_plan.primitives.core.setup.built_problems`): the same as
+    :meth:`hashi_plan.planner.Planner.grasp`.
 
     Raises:
         PlanningError: no grasp satisfies the limits (the message names the binding limit and
@@ -84,13 +83,13 @@ def solve_grasp(
 
     Args:
         robot: the robot the problem was built for.
-        problem: from :func:`~hashi_plan.ocp.grasp.build_grasp`.
+        problem: from :func:`~hashi_plan.primitives.grasp.problem.build_grasp`.
         warm_start: a previous plan with the same knots. When it carries the NLP vectors of a
             problem of the same size (a plan of this planner does), they seed the solver's
             primal and dual values (:func:`warm_solver_options`), and should that solve fail,
             the problem is solved cold; otherwise its trajectories seed the states.
         templates: built problems to take a failed grasp's elastic diagnosis from and keep
-            it in (:func:`~hashi_plan.ocp.grasp.build_grasp`'s).
+            it in (:func:`~hashi_plan.primitives.grasp.problem.build_grasp`'s).
 
     Raises:
         PlanningError: the solver failed or returned a plan that violates a limit.
@@ -164,7 +163,7 @@ def diagnose(
         robot, problem: the failed grasp.
         status: the solver's status.
         templates: built problems to take the elastic problem from and keep it in
-            (:func:`~hashi_plan.ocp.grasp.build_grasp`'s).
+            (:func:`~hashi_plan.primitives.grasp.problem.build_grasp`'s).
 
     Returns:
         The :class:`PlanningError` to raise: the binding limit family, what the best grasp

@@ -3,7 +3,7 @@ again between them.
 
 A turn about the gripper's z axis (vertical, the gripper upright) leaves an item standing on
 the support, so it can be set down between strokes and grasped afresh; about y it would be
-tilted, so there is no regrasp (:func:`~hashi_plan.ocp.roll_solve.plan_roll` refuses such
+tilted, so there is no regrasp (:func:`~hashi_plan.primitives.roll.solve.plan_roll` refuses such
 turns with the reachable stroke). The contact-mode sequence of each stroke but the last:
 both sticks rolling the item in the air; lowered with the contacts fixed; the support taking
 the weight as the squeeze is released; no contact as the sticks open and move to the next
@@ -12,10 +12,11 @@ grasp; then close, squeeze and lift again.
 Each stroke is solved free, as a single stroke is. The put-down is then planned from where the
 stroke left things: a grasp whose scene is the stroke's last knot lowered to the support (the
 item where the stroke left it, touched where its contacts ended, the gripper where it held
-it), whose lift ends on the stroke's load (:func:`~hashi_plan.ocp.grasp.build_grasp`'s
-``end_load``), played backwards (:func:`~hashi_plan.ocp.sequence.reverse_grasp`). A stroke that
-a put-down follows keeps its last knot inside that grasp's own friction and squeeze rows
-(:func:`~hashi_plan.ocp.roll.build_roll`'s ``put_down``).
+it), whose lift ends on the stroke's load
+(:func:`~hashi_plan.primitives.grasp.problem.build_grasp`'s ``end_load``), played backwards
+(:func:`~hashi_plan.primitives.core.sequence.reverse_grasp`). A stroke that a put-down follows keeps
+its last knot inside that grasp's own friction and squeeze rows
+(:func:`~hashi_plan.primitives.roll.problem.build_roll`'s ``put_down``).
 """
 
 from __future__ import annotations
@@ -25,13 +26,13 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.grasp import GraspOptions, scene_keywords
-from hashi_plan.ocp.motion import Segment
-from hashi_plan.ocp.roll import RollOptions, build_roll
-from hashi_plan.ocp.roll_solve import _check, _solve, assemble_roll
-from hashi_plan.ocp.scene import GRIPPER_DOWN, Scene, make_scene
-from hashi_plan.ocp.sequence import concatenate, reverse_grasp, transit
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.motion import Segment
+from hashi_plan.primitives.core.scene import GRIPPER_DOWN, Scene, make_scene
+from hashi_plan.primitives.core.sequence import concatenate, reverse_grasp, transit
+from hashi_plan.primitives.grasp.problem import GraspOptions, scene_keywords
+from hashi_plan.primitives.roll.problem import RollOptions, build_roll
+from hashi_plan.primitives.roll.solve import _check, _solve, assemble_roll
 from hashi_plan.robot.model import Robot
 
 #: Most the two contacts' heights may differ at a stroke's end for a put-down along the line
@@ -53,14 +54,14 @@ def plan_strokes(
 
     Args:
         first: the first stroke's problem, built with ``put_down=True``, already solved,
-            ``(problem, values, info)`` (:func:`~hashi_plan.ocp.roll_solve.plan_roll` probes
+            ``(problem, values, info)`` (:func:`~hashi_plan.primitives.roll.solve.plan_roll` probes
             it), so it is not solved twice.
 
     Raises:
         PlanningError: a stroke, a put-down, a regrasp or a move between strokes is
             infeasible.
     """
-    from hashi_plan.ocp.solve import plan_grasp
+    from hashi_plan.primitives.grasp.solve import plan_grasp
 
     stroke = angle / count
     pieces = []

@@ -1,14 +1,14 @@
 r"""The flip problem: the forces and stick motions that turn a pinched item over on the support.
 
-One stroke of a flip (:func:`hashi_plan.ocp.flip_solve.plan_flip` plans one, or two with a
+One stroke of a flip (:func:`hashi_plan.primitives.flip.solve.plan_flip` plans one, or two with a
 regrasp between them): the item is pinched on a line along the gripper's x axis whose contact
 normals lie along it (the ends of a round item's axis, the flat end faces of a box), and
 turned about that line (180 degrees, or a quarter turn per stroke) while its lowest point
 stays on the support: it rolls (a round profile) or pivots edge over edge (a cornered
-one), as :mod:`hashi_plan.ocp.tumble` lays out exactly. The arm carries the gripper along with
-the line (:mod:`hashi_plan.ocp.flip_setup`), so the sticks squeeze, push the line around and
-brake it once the centre has passed over the support point, with little motion of their own.
-Contact modes, in order: both socks sticking in translation and *spinning* about their normals
+one), as :mod:`hashi_plan.primitives.flip.tumble` lays out exactly. The arm carries the gripper
+along with the line (:mod:`hashi_plan.primitives.flip.setup`), so the sticks squeeze, push the line
+around and brake it once the centre has passed over the support point, with little motion of their
+own. Contact modes, in order: both socks sticking in translation and *spinning* about their normals
 (the item turns about the line through the two contacts, so each sock slides in torsion), the
 support sticking (rolling or pivoting); then, to leave it, the squeeze released and the socks
 backed off; or, to hold it, the support unloaded and the item lifted by the arm.
@@ -60,23 +60,23 @@ import numpy as np
 
 from hashi_plan.errors import LimitError
 from hashi_plan.items import Item
-from hashi_plan.ocp.clearance import item_gap, shaft_allowance
-from hashi_plan.ocp.grasp import (
+from hashi_plan.primitives.core.clearance import item_gap, shaft_allowance
+from hashi_plan.primitives.core.contact import friction_pyramid
+from hashi_plan.primitives.core.rows import Rows
+from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
+from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
+from hashi_plan.robot.limits import (
     SENSOR_FORCE_BOUND,
     SENSOR_TORQUE_BOUND,
-    GraspOptions,
     joint_ranges,
     usable_limits,
 )
-from hashi_plan.ocp.grasp_knot import friction_pyramid
-from hashi_plan.ocp.rows import Rows
-from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
-from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 ENDS = ("place", "hold")
 SOLVERS = ("ipopt", "fatrop")
-#: How a flip is made (:mod:`hashi_plan.ocp.flip_solve` describes each): ``"line"`` turns the
+#: How a flip is made (:mod:`hashi_plan.primitives.flip.solve` describes each): ``"line"`` turns the
 #: item over about one grasp line, ``"regrasp"`` by two quarter turns with a regrasp while it
 #: stands on its side, ``"auto"`` the first unless the item is too thin for it.
 STRATEGIES = ("auto", "line", "regrasp")
@@ -164,7 +164,7 @@ class FlipOptions:
 @dataclass(frozen=True)
 class FlipTrack:
     """The item's prescribed motion in the gripper frame G at K knots (see
-    :func:`hashi_plan.ocp.flip_solve.flip_track`).
+    :func:`hashi_plan.primitives.flip.solve.flip_track`).
 
     Attributes:
         times [s]; phases: phase name per knot.
@@ -222,7 +222,7 @@ def build_flip(
 
     Args:
         start: the state the flip starts from, gripper frame: socks touching with no force
-            (:attr:`hashi_plan.ocp.flip_setup.FlipSetup.start`).
+            (:attr:`hashi_plan.primitives.flip.setup.FlipSetup.start`).
         track: the item's motion, whose first knot is ``start``.
         elastic: the diagnostic problem: each family of :data:`SLACK_FAMILIES` may be exceeded
             by a slack (one per family, over the whole flip) at a cost of
@@ -258,8 +258,8 @@ def build_flip(
     )
     # Stage order, as FATROP's structure detection reads it: the state, the rates to the next
     # state, the next state, the gap row, then the stage's own rows (states only in equalities).
-    # A stage's own rows are collected and declared together (:mod:`hashi_plan.ocp.rows`),
-    # before the next stage's gap row.
+    # A stage's own rows are collected and declared together
+    # (:mod:`hashi_plan.primitives.core.rows`), before the next stage's gap row.
     states, rates_of = [], []
     x_next = opti.variable(NX)
     cost = 0

@@ -1,6 +1,6 @@
 """Everything fixed about a flip before optimisation: where the item lies and where it is
 pinched, the state the squeeze starts from, and the item's and the arm's motion
-(:class:`~hashi_plan.ocp.flip.FlipTrack`); and the refusals that need no solver."""
+(:class:`~hashi_plan.primitives.flip.problem.FlipTrack`); and the refusals that need no solver."""
 
 from __future__ import annotations
 
@@ -11,12 +11,12 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.flip import ENDS, SOLVERS, STRATEGIES, FlipOptions, FlipTrack
-from hashi_plan.ocp.grasp import scene_keywords
-from hashi_plan.ocp.roll import min_jerk
-from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
-from hashi_plan.ocp.stick_model import tree_coordinates
-from hashi_plan.ocp.tumble import TumblePath, X, check_flip_axis, tumble_path
+from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
+from hashi_plan.primitives.core.stick_model import tree_coordinates
+from hashi_plan.primitives.flip.problem import ENDS, SOLVERS, STRATEGIES, FlipOptions, FlipTrack
+from hashi_plan.primitives.flip.tumble import TumblePath, X, check_flip_axis, tumble_path
+from hashi_plan.primitives.grasp.problem import scene_keywords
+from hashi_plan.primitives.roll.problem import min_jerk
 from hashi_plan.robot.model import Robot
 
 

@@ -42,13 +42,16 @@ import numpy as np
 
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-exported)
+from hashi_plan.primitives.core.motion import Segment, protocol_segments
+from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
+from hashi_plan.primitives.core.setup import SetUpNlp
+from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
+from hashi_plan.primitives.grasp.knot import (  # noqa: F401 (the state layout, re-exported)
     DATA_DT,
     FORCE,
     N_DATA,
     NX,
     PARAMETERS,
-    PYRAMID_FACES,
     SHAFT_POINTS,
     STICK,
     SUPPORT,
@@ -59,11 +62,13 @@ from hashi_plan.ocp.grasp_knot import (  # noqa: F401 (the state layout, re-expo
     build_knot_rows,
     knot_data,
 )
-from hashi_plan.ocp.motion import Segment, protocol_segments
-from hashi_plan.ocp.scene import GRAVITY, Scene, default_item_yaw, make_scene
-from hashi_plan.ocp.setup import SetUpNlp
-from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.geometry import rod_bend_profile, rod_length, tip_bending_stiffness
+from hashi_plan.robot.limits import (
+    SENSOR_FORCE_BOUND,
+    SENSOR_TORQUE_BOUND,
+    joint_ranges,
+    usable_limits,
+)
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
@@ -83,16 +88,6 @@ ELASTIC_WEIGHT = {
     "servo torque": 1e4,
     "shaft clearance": 1e6,
 }
-SENSOR_FORCE_LIMIT = 25.0  # [N] per axis (paper)
-SENSOR_TORQUE_LIMIT = 0.125  # [N m] per axis (paper)
-#: How far inside a sensor limit the planner keeps, relative to the larger of 1 and the limit:
-#: IPOPT relaxes every bound by 1e-8 of that (``bound_relax_factor``), and the plan's re-check
-#: (:func:`hashi_plan.plan.check.check_plan`) allows 1e-9 beyond a sensor limit. The medium
-#: shrimp's 90 degree roll ended 2.6e-9 N m over the torque limit without it, and was refused.
-LIMIT_MARGIN = 2e-8
-#: The sensor bounds every planner (grasp, roll, flip) enforces: :data:`LIMIT_MARGIN` inside.
-SENSOR_FORCE_BOUND = SENSOR_FORCE_LIMIT - LIMIT_MARGIN * max(1.0, SENSOR_FORCE_LIMIT)
-SENSOR_TORQUE_BOUND = SENSOR_TORQUE_LIMIT - LIMIT_MARGIN * max(1.0, SENSOR_TORQUE_LIMIT)
 
 
 @dataclass(frozen=True)
@@ -171,11 +166,11 @@ class GraspOptions:
 class GraspStructure:
     """What fixes a grasp problem's expressions: which rows each knot has, and whether the
     problem is the elastic diagnosis. Two grasps of one structure differ in parameters only
-    (:data:`~hashi_plan.ocp.grasp_knot.PARAMETERS`, and each knot's motion and interval), so
+    (:data:`~hashi_plan.primitives.grasp.knot.PARAMETERS`, and each knot's motion and interval), so
     one built problem serves both.
 
     Attributes:
-        kinds: each knot's :class:`~hashi_plan.ocp.grasp_knot.KnotKind`.
+        kinds: each knot's :class:`~hashi_plan.primitives.grasp.knot.KnotKind`.
         elastic: one slack per limit family (:data:`SLACK_FAMILIES`).
     """
 
@@ -190,7 +185,7 @@ class GraspTemplate:
     Attributes:
         structure: what it was built for.
         opti: the problem: variables, constraints and objective, the numbers as the
-            parameters ``p`` (:data:`~hashi_plan.ocp.grasp_knot.PARAMETERS`) and ``data``
+            parameters ``p`` (:data:`~hashi_plan.primitives.grasp.knot.PARAMETERS`) and ``data``
             (``(N_DATA, K)``: each knot's motion and interval, :func:`knot_data`).
         p, data: the two parameters, MX.
         x: the state at each knot, ``(NX,)`` MX; u: the rates on each interval.
@@ -266,34 +261,6 @@ class GraspProblem:
         return np.asarray(x)[self.template.x_index]
 
 
-def usable_limits(robot: Robot, options: GraspOptions) -> dict[str, float]:
-    """The servo and leadscrew limits the planner enforces: the ratings times the margins."""
-    g = robot.geometry
-    return {
-        "horn_speed": options.servo_speed_margin * g.horn_servo_speed,
-        "horn_torque": options.servo_torque_margin * g.horn_servo_torque,
-        "platform_speed": options.platform_margin * g.platform_speed,
-        "platform_force": options.platform_margin * g.platform_force,
-    }
-
-
-#: How far inside each servo and travel range the planner keeps [rad, m]: IPOPT relaxes
-#: constraint bounds by 1e-8 (``bound_relax_factor``), and the kinematics refuse joints a hair
-#: beyond a range.
-RANGE_MARGIN = 1e-7
-
-
-def joint_ranges(kin) -> dict[str, tuple[float, float]]:
-    """A stick's platform travel [m] and pitch and yaw servo ranges [rad] as the planner
-    enforces them, :data:`RANGE_MARGIN` inside the hardware's."""
-    inside = lambda lo, hi: (lo + RANGE_MARGIN, hi - RANGE_MARGIN)  # noqa: E731
-    return {
-        "travel": inside(*kin.travel_limits),
-        "pitch": inside(*kin.pitch.limits),
-        "yaw": inside(*kin.yaw.limits),
-    }
-
-
 def grasp_centre_in_gripper(robot: Robot) -> np.ndarray:
     """Where the grasp centre sits in the gripper frame [m]: between the tips of upright
     sticks at 12 mm of platform travel (a third of it, room to squeeze and to lift)."""
@@ -343,9 +310,9 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
 
 
 def scene_keywords(robot: Robot, options: GraspOptions) -> dict:
-    """What :func:`~hashi_plan.ocp.scene.make_scene` takes from the robot and the grasp's
-    options alike for every problem that starts with a grasp (the grasp, the flip): the sock,
-    the grasp centre, the support and the approach."""
+    """What :func:`~hashi_plan.primitives.core.scene.make_scene` takes from the robot and the
+    grasp's options alike for every problem that starts with a grasp (the grasp, the flip): the
+    sock, the grasp centre, the support and the approach."""
     return {
         "sock_radius": robot.geometry.sock_radius,
         "tcp_in_gripper": grasp_centre_in_gripper(robot),
@@ -409,7 +376,7 @@ def build_grasp(
             The slacks are copied knot to knot (banded), but elastic problems are for IPOPT.
         scene: the scene to grasp in (item pose, contacts, arm motion), instead of the one
             ``options`` describe; a put-down after a roll stroke grasps where the stroke left
-            the item (:mod:`hashi_plan.ocp.strokes`).
+            the item (:mod:`hashi_plan.primitives.roll.strokes`).
         end_load: contact 0's normal force [N] and torsion [N m] at the last knot, where
             another plan takes over (the item held still: Newton-Euler then fixes every other
             force, so these two rows and no more make the end that plan's state).
@@ -471,7 +438,8 @@ def grasp_parameters(
     guess: np.ndarray,
     end_load: tuple[float, float] | None,
 ) -> dict:
-    """The values of :data:`~hashi_plan.ocp.grasp_knot.PARAMETERS` for a grasp in ``scene``."""
+    """The values of :data:`~hashi_plan.primitives.grasp.knot.PARAMETERS` for a grasp in
+    ``scene``."""
     item, g = scene.item, robot.geometry
     s = options.friction_margin
     usable = usable_limits(robot, options)

@@ -4,7 +4,7 @@
 ``Opti.subject_to`` costs 250-750 us a call from Python, whatever the size of the row, and a
 roll stroke made some 950 calls (0.8 s of a 2.4 s build). The builders collect a stage's rows
 here and declare them in two calls (:meth:`Rows.declare`), or make them the outputs of one
-SX function per kind of knot (:mod:`hashi_plan.ocp.grasp_knot`). The rows are the same; only
+SX function per kind of knot (:mod:`hashi_plan.primitives.grasp.knot`). The rows are the same; only
 their order inside a stage changes (equalities first), which FATROP's structure detection
 allows: it needs each stage's gap rows declared before the stage's other rows.
 """

@@ -22,7 +22,7 @@ import numpy as np
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import AXES, Item
-from hashi_plan.ocp.clearance import ROUND, item_gap
+from hashi_plan.primitives.core.clearance import ROUND, item_gap
 
 SIDED = ("cylinder", "capsule")
 
@@ -77,7 +77,7 @@ class RollingSurface:
         r"""A function of an item-frame point ``p`` that is 0 or more where the ball of
         radius ``margin`` [m] about it is clear of the item, for clearance rows (``>= 0``):
         :math:`(d(p) - m) / \min h`, in the item's smallest half axes, with :math:`d` the
-        item's signed distance of :func:`~hashi_plan.ocp.clearance.item_gap` (exact for
+        item's signed distance of :func:`~hashi_plan.primitives.core.clearance.item_gap` (exact for
         cylinders and capsules, a lower bound for round items). ``margin`` may be a CasADi
         expression (a shaft's radius less the dent and the rod's bending, which depend on the
         contact force).

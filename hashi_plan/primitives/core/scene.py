@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.motion import BaseMotion, BaseState, Segment
+from hashi_plan.primitives.core.motion import BaseMotion, BaseState, Segment
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 GRIPPER_DOWN = np.diag([1.0, -1.0, -1.0])

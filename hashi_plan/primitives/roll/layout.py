@@ -1,7 +1,7 @@
 r"""The roll problem's decision variables, laid out as each solver needs them.
 
 Both layouts hold the same unknowns and give the same expressions of them, so
-:func:`hashi_plan.ocp.roll.build_roll` writes its rows once:
+:func:`hashi_plan.primitives.roll.problem.build_roll` writes its rows once:
 
 - **compact** (IPOPT): per knot k the stick states :math:`x_k` (6), the item's centre
   :math:`p_k`, each contact's surface coordinates :math:`s_{i,k}`, force :math:`f_{i,k}` and

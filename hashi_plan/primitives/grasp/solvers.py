@@ -1,6 +1,6 @@
 """The grasp problem's solver settings: cold starts, their fallback, and warm starts.
 
-:func:`~hashi_plan.ocp.solve.solve_grasp` tries :func:`cold_attempts` in order from the
+:func:`~hashi_plan.primitives.grasp.solve.solve_grasp` tries :func:`cold_attempts` in order from the
 planner's own guess, and :func:`warm_solver_options` first when a previous plan's primal and
 dual values seed it. Each returns CasADi plugin options and solver options, as
 ``Opti.solver`` takes them.
@@ -8,7 +8,7 @@ dual values seed it. Each returns CasADi plugin options and solver options, as
 
 from __future__ import annotations
 
-from hashi_plan.ocp.grasp import GraspOptions
+from hashi_plan.primitives.grasp.problem import GraspOptions
 
 
 def solver_options(options: GraspOptions) -> tuple[dict, dict]:
@@ -104,7 +104,7 @@ def warm_solver_options(options: GraspOptions) -> tuple[dict, dict]:
     IPOPT uses supplied duals only with ``warm_start_init_point``; both solvers start at their
     barrier parameter in :data:`WARM_BARRIER` and keep the seed where it is (bound pushes and
     fractions of the same size). A seed far from the new optimum may fail this way:
-    :func:`~hashi_plan.ocp.solve.solve_grasp` then solves cold.
+    :func:`~hashi_plan.primitives.grasp.solve.solve_grasp` then solves cold.
     """
     plugin, solver = solver_options(options)
     if options.solver == "fatrop":

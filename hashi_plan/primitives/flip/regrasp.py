@@ -2,7 +2,7 @@ r"""A flip in two quarter turns, regrasped while the item stands on its side.
 
 An item thinner than two socks' clearance cannot be pinched on one line on both of its faces:
 a line low enough to pinch it lying one way up ends, once it is upside down, with the socks on
-the support (:func:`~hashi_plan.ocp.flip_setup.check_geometry` refuses it). But it can be
+the support (:func:`~hashi_plan.primitives.flip.setup.check_geometry` refuses it). But it can be
 turned a quarter turn about one line, until it stands on its side, let go there, and turned
 the rest of the way about another.
 
@@ -36,11 +36,11 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.flip import FlipOptions
-from hashi_plan.ocp.scene import GRAVITY
-from hashi_plan.ocp.sequence import free_motion
-from hashi_plan.ocp.tumble import X, depth, tumble_path
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.scene import GRAVITY
+from hashi_plan.primitives.core.sequence import free_motion
+from hashi_plan.primitives.flip.problem import FlipOptions
+from hashi_plan.primitives.flip.tumble import X, depth, tumble_path
 from hashi_plan.robot.model import Robot
 
 QUARTER = 0.5 * np.pi
@@ -49,7 +49,7 @@ QUARTER = 0.5 * np.pi
 @dataclass(frozen=True)
 class Stroke:
     """One quarter turn of a regrasp flip: its options, and where the item rests and is
-    pinched (the keywords of :func:`~hashi_plan.ocp.flip_setup.flip_setup`)."""
+    pinched (the keywords of :func:`~hashi_plan.primitives.flip.setup.flip_setup`)."""
 
     options: FlipOptions
     pose: dict
@@ -131,7 +131,7 @@ def regrasp_flip(robot: Robot, item: Item, options: FlipOptions) -> tuple[list[P
         PlanningError: as :func:`regrasp_strokes`, or a stroke or the move between them is
             infeasible (the stroke's reason, prefixed by which).
     """
-    from hashi_plan.ocp.flip_solve import flip_stroke
+    from hashi_plan.primitives.flip.solve import flip_stroke
 
     pieces, infos = [], []
     strokes = regrasp_strokes(robot, item, options)

@@ -8,8 +8,8 @@ along the sticks) or ``G z`` (they move in opposite horizontal directions).
 
 Decision variables at knot k: the stick states :math:`x_k` and their rates, the item's
 centre :math:`p_k`, each contact's surface coordinates :math:`s_{i,k}` on the item
-(:mod:`hashi_plan.ocp.rolling`: exact for spheres, ellipsoids, cylinders and capsules), and
-each contact force :math:`f_{i,k}` (on the item, G).
+(:mod:`hashi_plan.primitives.roll.surface`: exact for spheres, ellipsoids, cylinders and capsules),
+and each contact force :math:`f_{i,k}` (on the item, G).
 
 The item turns about ``a`` by :math:`\theta(t) = \Theta\,(10\tau^3 - 15\tau^4 + 6\tau^5)`,
 :math:`\tau = t/T` (minimum jerk: at rest at both ends), so its orientation is
@@ -43,7 +43,7 @@ Constraints:
 - every limit of the grasp: sensor force and torque per axis (``sensor_margin`` inside), servo
   ranges, speeds and torques, platform travel, speed and force; the socks apart; the shafts
   (2 and 4 sock radii above the tip) clear of the item by their radius, less the dent and the
-  rod's bending there (:meth:`~hashi_plan.ocp.rolling.RollingSurface.clearance`).
+  rod's bending there (:meth:`~hashi_plan.primitives.roll.surface.RollingSurface.clearance`).
 
 Objective: :math:`\sum_k \Delta t\,[w_n f_n^2 + w_t \lVert f_t\rVert^2 + w_\tau
 (\tau/\mu_t)^2 + w_v \lVert\dot x\rVert^2 + w_c \lVert p - p_0\rVert^2]`: gentle, smooth,
@@ -60,22 +60,22 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.clearance import shaft_allowance
-from hashi_plan.ocp.grasp import (
-    PYRAMID_FACES,
+from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.clearance import shaft_allowance
+from hashi_plan.primitives.core.contact import PYRAMID_FACES
+from hashi_plan.primitives.core.rows import Rows
+from hashi_plan.primitives.core.scene import GRAVITY
+from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
+from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.roll.layout import LAYOUTS, KnotView, RollVariables
+from hashi_plan.primitives.roll.surface import RollingSurface, rolling_surface
+from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
+from hashi_plan.robot.limits import (
     SENSOR_FORCE_BOUND,
     SENSOR_TORQUE_BOUND,
-    GraspOptions,
     joint_ranges,
     usable_limits,
 )
-from hashi_plan.ocp.roll_layout import LAYOUTS, KnotView, RollVariables
-from hashi_plan.ocp.rolling import RollingSurface, rolling_surface
-from hashi_plan.ocp.rows import Rows
-from hashi_plan.ocp.scene import GRAVITY
-from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
-from hashi_plan.plan.schema import Plan
-from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 AXES = {"y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
@@ -97,7 +97,7 @@ class RollOptions:
             was held.
         grasp: options of the grasp computed when none is given.
         solver: ``"ipopt"`` or ``"fatrop"``; each gets the variables in the layout it needs
-            (:mod:`hashi_plan.ocp.roll_layout`), the rows are the same.
+            (:mod:`hashi_plan.primitives.roll.layout`), the rows are the same.
         max_strokes: most strokes a turn about z beyond one stroke may take (put down and
             grasped again between strokes); 1 refuses such turns instead.
         max_iterations: solver iteration limit.
@@ -244,8 +244,8 @@ def build_roll(
         angle: the turn [rad].
         axis: ``"y"`` or ``"z"`` of the gripper frame.
         put_down: a grasp takes the last knot over to put the item down (a multi-stroke
-            roll, :mod:`hashi_plan.ocp.strokes`): there the force keeps inside that grasp's
-            polyhedral cone (the smooth cone of :math:`\mu\cos(\pi/8)`, inscribed in it) and
+            roll, :mod:`hashi_plan.primitives.roll.strokes`): there the force keeps inside that
+            grasp's polyhedral cone (the smooth cone of :math:`\mu\cos(\pi/8)`, inscribed in it) and
             at least its ``min_squeeze``.
         variable_angle: make the turn an ``Opti`` parameter (``angle_parameter``), set to
             ``angle``: :func:`aim_roll` re-aims the built problem, and its solver, once set
@@ -357,7 +357,7 @@ def build_roll(
     # row first (both layouts alike: IPOPT's iterations are the same or within the round-off
     # scatter of a stroke near its reach: 106 against 112 for the cooked scallop's 90 degrees
     # when its stroke reached 101); a stage's other rows are collected and declared together
-    # (:mod:`hashi_plan.ocp.rows`)
+    # (:mod:`hashi_plan.primitives.core.rows`)
     cost = 0
     rows = Rows()
     for k, knot in enumerate(knots):

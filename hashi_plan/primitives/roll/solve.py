@@ -16,8 +16,10 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.nlp import solve_ipopt, solve_nlp
-from hashi_plan.ocp.roll import (
+from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.nlp import solve_ipopt, solve_nlp
+from hashi_plan.primitives.core.plan_rows import extend, stick_trajectory
+from hashi_plan.primitives.roll.problem import (
     RollOptions,
     RollProblem,
     aim_roll,
@@ -27,8 +29,6 @@ from hashi_plan.ocp.roll import (
     largest_stroke,
     min_jerk,
 )
-from hashi_plan.ocp.stick_rows import extend, stick_trajectory
-from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 
 
@@ -42,15 +42,15 @@ def plan_roll(
     options: RollOptions | None = None,
 ) -> Plan:
     """Grasp ``item`` (or take ``grasp``) and roll it by ``angle`` [rad] about ``axis``
-    (``"y"`` or ``"z"`` of the gripper frame); see :mod:`hashi_plan.ocp.roll`.
+    (``"y"`` or ``"z"`` of the gripper frame); see :mod:`hashi_plan.primitives.roll.problem`.
 
     Raises:
         InputError: a bad angle, axis or option.
         PlanningError: the item cannot roll so (its shape), the grasp fails, or the turn is
             beyond one stroke (the message states the reachable angle).
     """
-    from hashi_plan.ocp.solve import plan_grasp
-    from hashi_plan.ocp.strokes import plan_strokes
+    from hashi_plan.primitives.grasp.solve import plan_grasp
+    from hashi_plan.primitives.roll.strokes import plan_strokes
 
     options = options or RollOptions()
     check_roll_request(angle)
@@ -157,8 +157,8 @@ def reachable_angle(
     return float(sign * low)
 
 
-#: FATROP's options for the roll over :data:`~hashi_plan.ocp.nlp.FATROP_OPTIONS`. Near the
-#: optimum FATROP regularises the roll's Hessian heavily (its bilinear rolling and moment rows
+#: FATROP's options for the roll over :data:`~hashi_plan.primitives.core.nlp.FATROP_OPTIONS`. Near
+#: the optimum FATROP regularises the roll's Hessian heavily (its bilinear rolling and moment rows
 #: make it indefinite, and FATROP corrects inertia stage by stage): the dual infeasibility
 #: stalls at 1e-7 to 1e-6 (and, on the strokes that once had to end on a regrasp's state, the
 #: primal one at 4e-8, metres of slip per knot and newtons) while the barrier parameter waits
@@ -170,8 +170,8 @@ def reachable_angle(
 #: broccoli's 30 degrees about y 14 and 16, not 16 and 21, with the same reach (the grape's 57
 #: degrees about z and 62 about y with FATROP).
 ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7, "mu_init": 1e-3}
-#: IPOPT's options for the roll over :data:`~hashi_plan.ocp.nlp.IPOPT_OPTIONS`. The adaptive
-#: barrier update (its quality-function oracle) takes the strokes near their reach in half
+#: IPOPT's options for the roll over :data:`~hashi_plan.primitives.core.nlp.IPOPT_OPTIONS`. The
+#: adaptive barrier update (its quality-function oracle) takes the strokes near their reach in half
 #: the iterations of the monotone one, which spends tens of iterations at mu = 0.1 with the
 #: multipliers of the tip and rolling rows growing to 1e14 (the grape's 70 degrees about z:
 #: 145 iterations, not 374; the cooked scallop's 90 degrees when its stroke reached 101: 56,
@@ -195,7 +195,7 @@ def _solve_roll(
 
 
 def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
-    """Solve (:func:`hashi_plan.ocp.nlp.solve_nlp`) and read the variables out."""
+    """Solve (:func:`hashi_plan.primitives.core.nlp.solve_nlp`) and read the variables out."""
     solution, info = _solve_roll(problem, options, options.max_iterations, retry=True)
     value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
     patch = problem.surface.item.torsional_friction  # the torsions are tau / mu_t
@@ -222,7 +222,7 @@ def assemble_roll(
 ) -> Plan:
     """The grasp plan followed by the roll, every quantity in the world frame; its limits
     gain the stroke's ``max_drill_rate`` [rad/s] and ``min_normal_force`` [N]
-    (:class:`~hashi_plan.ocp.roll.RollOptions`)."""
+    (:class:`~hashi_plan.primitives.roll.problem.RollOptions`)."""
     start, a, surface = problem.start, problem.axis, problem.surface
     r_wg, b = start["r_wg"], start["base"]
     item = grasp.item

@@ -16,9 +16,9 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.scene import GRAVITY
-from hashi_plan.ocp.stick_model import stick_function, tree_coordinates
 from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.primitives.core.scene import GRAVITY
+from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.model import Robot
 
 #: Fastest the arm carries the gripper between two grasps [m/s] (the paper's transport speed).

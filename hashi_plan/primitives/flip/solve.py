@@ -2,17 +2,17 @@
 
 Strategies a flip can take, and which are planned (``FlipOptions.strategy``):
 
-- **turn it on the support about one grasp line** (``"line"``; :mod:`hashi_plan.ocp.flip`):
-  pinch the item on a line along the gripper's x axis and turn it 180 degrees about that line
-  while it rolls or pivots on the support (:mod:`hashi_plan.ocp.tumble`); the arm carries the
-  gripper along with the line, so the sticks only squeeze. A round profile (a cylinder pinched
-  by its ends, a sphere) rolls, pinched on its axis. A cornered one (a slice, a box) pivots
-  over one edge until it stands on its end, then over the next: pushed at its centre it would
-  slide before it tipped, so the line is set off toward the end that rises, and lifts it.
-  Contact modes: approach, close, squeeze (item resting); turn (socks sticking and spinning
-  about their normals, the support sticking at a moving point or edge); then release and back
-  off (place), or unload the support and lift with the arm (hold).
-- **two quarter turns with a regrasp** (``"regrasp"``; :mod:`hashi_plan.ocp.flip_regrasp`):
+- **turn it on the support about one grasp line** (``"line"``;
+  :mod:`hashi_plan.primitives.flip.problem`): pinch the item on a line along the gripper's x axis
+  and turn it 180 degrees about that line while it rolls or pivots on the support
+  (:mod:`hashi_plan.primitives.flip.tumble`); the arm carries the gripper along with the line, so
+  the sticks only squeeze. A round profile (a cylinder pinched by its ends, a sphere) rolls, pinched
+  on its axis. A cornered one (a slice, a box) pivots over one edge until it stands on its end, then
+  over the next: pushed at its centre it would slide before it tipped, so the line is set off toward
+  the end that rises, and lifts it. Contact modes: approach, close, squeeze (item resting); turn
+  (socks sticking and spinning about their normals, the support sticking at a moving point or edge);
+  then release and back off (place), or unload the support and lift with the arm (hold).
+- **two quarter turns with a regrasp** (``"regrasp"``; :mod:`hashi_plan.primitives.flip.regrasp`):
   for a flat-faced item too thin to be pinched on one line over both of its faces (a slice of
   sashimi): a quarter turn about one line until it stands on its side, let go, the gripper
   moved across its thickness, and a quarter turn about a second line. Contact modes: those of
@@ -47,14 +47,14 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
-from hashi_plan.ocp.assemble import _item_dict, plan_geometry, plan_limits
-from hashi_plan.ocp.flip import FlipOptions, FlipProblem, build_flip
-from hashi_plan.ocp.flip_setup import FlipSetup, check_options, contact_joints, flip_setup
-from hashi_plan.ocp.grasp import SENSOR_TORQUE_LIMIT
-from hashi_plan.ocp.nlp import solve_ipopt, solve_nlp
-from hashi_plan.ocp.sequence import concatenate, free_motion
-from hashi_plan.ocp.stick_rows import stick_trajectory
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.nlp import solve_ipopt, solve_nlp
+from hashi_plan.primitives.core.plan_rows import stick_trajectory
+from hashi_plan.primitives.core.sequence import concatenate, free_motion
+from hashi_plan.primitives.flip.problem import FlipOptions, FlipProblem, build_flip
+from hashi_plan.primitives.flip.setup import FlipSetup, check_options, contact_joints, flip_setup
+from hashi_plan.primitives.grasp.assemble import _item_dict, plan_geometry, plan_limits
+from hashi_plan.robot.limits import SENSOR_TORQUE_LIMIT
 from hashi_plan.robot.model import Robot
 
 
@@ -68,8 +68,8 @@ def plan_flip(robot: Robot, item: Item, options: FlipOptions | None = None) -> P
             reach, or no flip satisfies the limits (the message names the binding limit and by
             how much).
     """
-    from hashi_plan.ocp.flip_regrasp import regrasp_flip
     from hashi_plan.plan.check import check_plan
+    from hashi_plan.primitives.flip.regrasp import regrasp_flip
 
     options = options or FlipOptions()
     check_options(options)
@@ -130,7 +130,7 @@ def flip_stroke(
 
     Args:
         pose: where and how the item rests and is pinched, passed to
-            :func:`~hashi_plan.ocp.flip_setup.flip_setup` (``tilt``, ``line_height``,
+            :func:`~hashi_plan.primitives.flip.setup.flip_setup` (``tilt``, ``line_height``,
             ``centre_xy``).
 
     Returns:

@@ -3,7 +3,7 @@
 
 - :func:`item_gap`: the signed distance of a box, a cylinder or a capsule, exact, and a lower
   bound of it for a sphere or an ellipsoid, for the flip's shaft rows and, through
-  :meth:`hashi_plan.ocp.rolling.RollingSurface.clearance`, the roll's;
+  :meth:`hashi_plan.primitives.roll.surface.RollingSurface.clearance`, the roll's;
 - :func:`ellipsoid_gap`: that bound;
 - :func:`shaft_allowance`: how much of a shaft's radius the item's dent and the rod's bending
   take up.
@@ -71,7 +71,7 @@ def item_gap(item: Item, point):
 
 def shaft_allowance(normal_force, contact_stiffness: float, rod_stiffness: float, profile: float):
     """How much closer to the item than its radius a shaft point may come [m], as the grasp
-    allows (:mod:`hashi_plan.ocp.grasp_knot`): the item's dent under the contact's
+    allows (:mod:`hashi_plan.primitives.grasp.knot`): the item's dent under the contact's
     ``normal_force`` [N], ``n / k_item``, and the rod's bending back from the commanded rod,
     its tip deflection ``n / k_rod`` times the cantilever ``profile`` at that point
     (:func:`hashi_plan.robot.geometry.rod_bend_profile`)."""

@@ -1,8 +1,8 @@
 r"""One knot of the grasp problem, built once per kind of knot as a CasADi ``Function``.
 
-:func:`~hashi_plan.ocp.grasp.build_grasp_template` declares the same rows at every knot of a
-phase, only the gripper's motion changing from knot to knot. Declared one CasADi operation at
-a time on ``Opti``'s MX variables, those rows took most of the build (a Python-level CasADi
+:func:`~hashi_plan.primitives.grasp.problem.build_grasp_template` declares the same rows at every
+knot of a phase, only the gripper's motion changing from knot to knot. Declared one CasADi operation
+at a time on ``Opti``'s MX variables, those rows took most of the build (a Python-level CasADi
 operation costs 50-80 us, an ``Opti.subject_to`` 250-400 us: 1.7 s for the grape's 45
 knots, 0.35 s so). Here each kind of knot (:class:`KnotKind`: first, last, the end of the
 approach, the touch, pressing, lifted) is written once on SX symbols; a knot is then one call
@@ -16,7 +16,7 @@ its structure (:class:`hashi_plan.planner.Planner`). The solutions are those of 
 with the numbers in them: over the grape, sushi roll, cooked scallop, salmon sashimi, small
 shrimp, broccoli, potsticker and edamame, the same iterations and states within 3e-9.
 
-The rows themselves are the grasp's, documented in :mod:`hashi_plan.ocp.grasp`.
+The rows themselves are the grasp's, documented in :mod:`hashi_plan.primitives.grasp.problem`.
 """
 
 from __future__ import annotations
@@ -26,8 +26,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hashi_plan.ocp.parameters import ParameterLayout
-from hashi_plan.ocp.rows import Rows
+from hashi_plan.primitives.core.contact import friction_pyramid
+from hashi_plan.primitives.core.parameters import ParameterLayout
+from hashi_plan.primitives.core.rows import Rows
 
 #: Layout of the per-knot numbers (:func:`knot_data`): the gripper-to-world rotation
 #: (column-major), the apparent gravity in the gripper frame, the Euler term
@@ -47,22 +48,11 @@ FORCE = (slice(6, 9), slice(9, 12))
 TORSION = (12, 13)
 SUPPORT = slice(14, 17)
 NX = 17
-PYRAMID_FACES = 8
-
-
-def friction_pyramid() -> ca.DM:
-    """The polyhedral friction cone's face normals ``(8, 2)``: the regular 8-sided pyramid
-    inscribed in the circular cone, ``|t . d_j| <= mu cos(pi/8) n`` written as
-    ``(d_j / cos(pi/8)) . t <= mu n``. Linear, so it has no degenerate apex at ``n = 0``
-    (unlike the squared second-order cone), and conservative by at most
-    ``1 - cos(pi/8) = 7.6 %``."""
-    angles = np.arange(PYRAMID_FACES) * 2 * np.pi / PYRAMID_FACES
-    return ca.DM(np.column_stack([np.cos(angles), np.sin(angles)]) / np.cos(np.pi / PYRAMID_FACES))
-
-
-#: The weights of the grasp's objective (:class:`~hashi_plan.ocp.grasp.GraspOptions`).
+#: The weights of the grasp's objective
+#: (:class:`~hashi_plan.primitives.grasp.problem.GraspOptions`).
 WEIGHTS = ("squeeze", "tangential", "torsion", "rate", "force_rate")
-#: Shaft-clearance points of the grasp (:func:`~hashi_plan.ocp.grasp.grasp_shaft_heights`).
+#: Shaft-clearance points of the grasp
+#: (:func:`~hashi_plan.primitives.grasp.problem.grasp_shaft_heights`).
 SHAFT_POINTS = 3
 
 #: What varies between grasps of one structure, all SI units in the gripper frame G: the
@@ -176,8 +166,9 @@ def build_knot_rows(
     """The rows of a ``kind`` of knot, every number that varies between grasps a parameter.
 
     Args:
-        stick_functions: both sticks' :func:`~hashi_plan.ocp.stick_model.stick_function`.
-        ranges: both sticks' :func:`~hashi_plan.ocp.grasp.joint_ranges`.
+        stick_functions: both sticks' models
+            (:func:`~hashi_plan.primitives.core.stick_model.stick_function`).
+        ranges: both sticks' :func:`~hashi_plan.robot.limits.joint_ranges`.
         kind: which rows the knot has.
         slack_families: the elastic problem's limit families (the ``relax`` input's rows).
         elastic: relax the load limits by those slacks.

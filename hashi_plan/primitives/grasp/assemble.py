@@ -9,22 +9,20 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.items import Item
-from hashi_plan.ocp.grasp import (
+from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.plan_rows import stick_trajectory
+from hashi_plan.primitives.core.scene import GRAVITY, Scene
+from hashi_plan.primitives.core.stick_model import rod_mass
+from hashi_plan.primitives.grasp.problem import (
     FORCE,
-    SENSOR_FORCE_LIMIT,
-    SENSOR_TORQUE_LIMIT,
     STICK,
     SUPPORT,
     TORSION,
     GraspOptions,
     grasp_shaft_heights,
-    usable_limits,
 )
-from hashi_plan.ocp.scene import GRAVITY, Scene
-from hashi_plan.ocp.stick_model import rod_mass
-from hashi_plan.ocp.stick_rows import stick_trajectory
-from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.geometry import SHAFT_HEIGHTS, tip_bending_stiffness
+from hashi_plan.robot.limits import SENSOR_FORCE_LIMIT, SENSOR_TORQUE_LIMIT, usable_limits
 from hashi_plan.robot.model import Robot
 
 

@@ -35,8 +35,8 @@ import weakref
 import casadi as ca
 import numpy as np
 
-from hashi_plan.ocp.casadi_model import CasadiKinematics
-from hashi_plan.ocp.stick_casadi import servo_angles
+from hashi_plan.primitives.core.casadi_model import CasadiKinematics
+from hashi_plan.primitives.core.stick_casadi import servo_angles
 from hashi_plan.robot.configuration import joint_index
 from hashi_plan.robot.geometry import rod_length
 from hashi_plan.robot.model import Robot

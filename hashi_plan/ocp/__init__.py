@@ -1,1 +1,0 @@
-"""Trajectory optimisation in CasADi, built from the robot model in ``robots/``."""

@@ -1,0 +1,1 @@
+"""The grasp: approach, close, squeeze, lift, optionally the paper's transport protocol."""
