@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError
-from hashi_plan.primitives.core.motion import BaseMotion, Segment, protocol_segments
+from hashi_plan.primitives.core.motion import BaseMotion, Segment, min_jerk, protocol_segments
 
 PIVOT = (0.0, 0.0, 0.23)
 
@@ -70,3 +70,21 @@ def test_bad_segments_are_refused():
         BaseMotion((0, 0, 0), tuple(map(tuple, np.eye(3))), (Segment("jump", 1.0),))
     with pytest.raises(InputError, match="positive"):
         BaseMotion((0, 0, 0), tuple(map(tuple, np.eye(3))), (Segment("hold", 0.0),))
+
+
+def test_the_min_jerk_law_rests_at_both_ends_and_its_rates_are_its_derivatives():
+    """One law for every prescribed motion: s(0) = 0, s(1) = 1 with zero rate and
+    acceleration at both ends, its rates the central differences of s in time, and a peak
+    rate of 15/8 of the mean at mid-course."""
+    duration, h = 2.5, 1e-6
+    t = np.linspace(0.05, 2.45, 49)
+    s, ds, dds = min_jerk(t / duration, duration)
+    s_plus, ds_plus, _ = min_jerk((t + h) / duration, duration)
+    s_minus, ds_minus, _ = min_jerk((t - h) / duration, duration)
+    np.testing.assert_allclose(ds, (s_plus - s_minus) / (2 * h), atol=1e-8)
+    np.testing.assert_allclose(dds, (ds_plus - ds_minus) / (2 * h), atol=1e-6)
+    ends = min_jerk(np.array([0.0, 1.0]), duration)
+    np.testing.assert_allclose(ends[0], [0.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(ends[1:], 0.0, atol=1e-15)
+    assert min_jerk(0.5, duration)[1] == pytest.approx(15 / 8 / duration, rel=1e-12)
+    assert np.all(np.diff(s) > 0) and np.max(ds) <= 15 / 8 / duration

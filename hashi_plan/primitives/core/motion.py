@@ -112,7 +112,7 @@ class BaseMotion:
         for segment in self.segments:
             end = start + segment.duration
             tau = min(max((t - start) / segment.duration, 0.0), 1.0)
-            s, ds, dds = _min_jerk(tau, segment.duration)
+            s, ds, dds = min_jerk(tau, segment.duration)
             inside = start <= t < end
             if segment.kind == "translate":
                 d = np.asarray(segment.displacement, dtype=float)
@@ -139,8 +139,20 @@ class BaseMotion:
         return BaseState(position, rotation, zero, zero, zero, zero)
 
 
-def _min_jerk(tau: float, duration: float) -> tuple[float, float, float]:
-    """Minimum-jerk progress and its first two time derivatives."""
+def min_jerk(tau, duration: float = 1.0):
+    r"""The minimum-jerk law, the one every prescribed motion follows: progress from 0 to 1
+    at rest at both ends, :math:`s = 10\tau^3 - 15\tau^4 + 6\tau^5`, and its first two time
+    derivatives over a motion of ``duration`` [s]: :math:`\dot s = 30\tau^2(1-\tau)^2 / T`
+    [1/s], :math:`\ddot s = 60\tau(1-\tau)(1-2\tau) / T^2` [1/s^2]. Its peak rate is
+    :math:`15/8` of the mean, at :math:`\tau = 1/2`.
+
+    Args:
+        tau: normalised time ``t / T`` in [0, 1], a float or an array.
+        duration: ``T`` [s].
+
+    Returns:
+        ``(s, ds, dds)``, each of ``tau``'s shape.
+    """
     s = tau**3 * (10 - 15 * tau + 6 * tau**2)
     ds = 30 * tau**2 * (1 - tau) ** 2 / duration
     dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration**2

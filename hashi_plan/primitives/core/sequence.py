@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan, StickTrajectory
+from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
 from hashi_plan.robot.model import Robot
@@ -106,14 +107,14 @@ def free_motion(
     )
     n = int(np.ceil(duration / dt))
     tau = np.linspace(0.0, 1.0, n + 1)
-    ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    ramp = min_jerk(tau)[0]
     if straight:  # the joints' path bends: slow down if a servo would exceed its share
         joints = _straight_joints(robot, start, goal, ramp, phase)
         peak = float(np.max(np.abs(np.diff(joints, axis=0)) / (dt * speeds)))
         if peak > 1.0:
             n = int(np.ceil(n * peak))
             tau = np.linspace(0.0, 1.0, n + 1)
-            ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+            ramp = min_jerk(tau)[0]
             joints = _straight_joints(robot, start, goal, ramp, phase)
     else:
         joints = start[None] + ramp[:, None, None] * (goal - start)[None]
@@ -123,7 +124,7 @@ def free_motion(
         base_accelerations = np.zeros((n + 1, 3))
     else:
         bases = base0 + ramp[:, None] * (base_goal - base0)
-        jerk_acc = (60 * tau - 180 * tau**2 + 120 * tau**3) / period**2
+        jerk_acc = min_jerk(tau, period)[2]
         base_accelerations = jerk_acc[:, None] * (base_goal - base0)
     r_wg = Rotation.from_quat(template.base_quaternion[at], scalar_first=True).as_matrix()
     centre = template.object_position[at]

@@ -11,12 +11,12 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
+from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.primitives.core.stick_model import tree_coordinates
 from hashi_plan.primitives.flip.problem import ENDS, SOLVERS, STRATEGIES, FlipOptions, FlipTrack
 from hashi_plan.primitives.flip.tumble import TumblePath, X, check_flip_axis, tumble_path
 from hashi_plan.primitives.grasp.problem import scene_keywords
-from hashi_plan.primitives.roll.problem import min_jerk
 from hashi_plan.robot.model import Robot
 
 
@@ -207,7 +207,9 @@ def flip_track(path: TumblePath, start: dict, options: FlipOptions) -> FlipTrack
         lift_times = np.arange(count + 1) * options.lift_time / count
         rise = np.array([0.0, 0.0, options.lift])
         top = rows[-1]["base"]
-        for j, (s, v, a) in enumerate(zip(*min_jerk(lift_times), strict=True)):
+        for j, (s, v, a) in enumerate(
+            zip(*min_jerk(lift_times / lift_times[-1], lift_times[-1]), strict=True)
+        ):
             arm = (top + s * rise, v * rise, a * rise)
             stay("lift", dt if j == 0 else lift_times[1], lifted=True, arm=arm)
     times = np.array([row["time"] for row in rows])

@@ -33,6 +33,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
+from hashi_plan.primitives.core.motion import min_jerk
 
 X = np.array([1.0, 0.0, 0.0])
 _STEP = 1e-5  # finite-difference step of h [rad]
@@ -150,9 +151,10 @@ def tumble_path(
         n = max(2, round(length / dt))
         tau = np.arange(1, n + 1) / n
         times += list(start_time + tau * length)
-        theta += list(start_angle + span * (10 * tau**3 - 15 * tau**4 + 6 * tau**5))
-        rate += list(span * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / length)
-        spin += list(span * (60 * tau - 180 * tau**2 + 120 * tau**3) / length**2)
+        progress, progress_rate, progress_spin = min_jerk(tau, length)
+        theta += list(start_angle + span * progress)
+        rate += list(span * progress_rate)
+        spin += list(span * progress_spin)
         start_angle, start_time = end, start_time + length
     theta, rate, spin = (np.array(v) for v in (theta, rate, spin))
     rotation, centre, velocity, acceleration, support = [], [], [], [], []

@@ -63,6 +63,7 @@ from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.clearance import shaft_allowance
 from hashi_plan.primitives.core.contact import PYRAMID_FACES
+from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
@@ -210,17 +211,6 @@ def held_state(robot: Robot, grasp: Plan) -> dict:
     }
 
 
-def min_jerk(times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The minimum-jerk ramp from 0 to 1 over ``times`` and its first and second time
-    derivatives [1/s, 1/s^2] (zero at both ends)."""
-    duration = times[-1]
-    tau = times / duration
-    ramp = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-    rate = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
-    spin = (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
-    return ramp, rate, spin
-
-
 def _rot(axis: np.ndarray, angle):
     """Rodrigues' rotation about a fixed unit ``axis`` by a symbolic ``angle``."""
     k = ca.DM(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]))
@@ -289,7 +279,7 @@ def build_roll(
         opti.set_value(parameter, final)
         final = parameter
     # the turn follows a minimum-jerk time law: smooth, at rest at both ends
-    ramp, ramp_rate, ramp_spin = min_jerk(times)
+    ramp, ramp_rate, ramp_spin = min_jerk(times / times[-1], times[-1])
     th = [final * float(r) for r in ramp]
     rotations = [_rot(a, t) @ ca.DM(start["r_gi"]) for t in th]
     # each torsion is the force it equals over the soft finger's patch, tau / mu_t [N]: the
@@ -551,7 +541,7 @@ def _initial_guess(robot, opti, start, surface, a, times, angle, knots):
     sphere (the sock centre circles the item's centre while the item turns further)."""
     target = angle
     r_sock = robot.geometry.sock_radius
-    ramp = min_jerk(times)[0]  # the time law the turn follows
+    ramp = min_jerk(times / times[-1])[0]  # the time law the turn follows
     for i in (0, 1):
         u0 = start["surface"][i]
         g_point = start["r_gi"] @ u0

@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.nlp import solve_ipopt, solve_nlp
 from hashi_plan.primitives.core.plan_rows import extend, stick_trajectory
 from hashi_plan.primitives.roll.problem import (
@@ -27,7 +28,6 @@ from hashi_plan.primitives.roll.problem import (
     check_roll_options,
     check_roll_request,
     largest_stroke,
-    min_jerk,
 )
 from hashi_plan.robot.model import Robot
 
@@ -238,7 +238,7 @@ def assemble_roll(
         ) / dt**2
 
     velocity, acceleration = central(centre)
-    _, ramp_rate, ramp_spin = min_jerk(times)
+    _, ramp_rate, ramp_spin = min_jerk(times / times[-1], times[-1])
     rate, spin = theta[-1] * ramp_rate, theta[-1] * ramp_spin
     count = len(times)
     sticks = []
