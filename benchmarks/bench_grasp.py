@@ -51,37 +51,44 @@ def _timed(fn, args, repeats: int, label: str) -> tuple[tuple[float, int], objec
     return (statistics.median(times), stats["iter_count"]), out
 
 
-def _solver_function(problem, plugin: dict, solver: dict, name: str):
-    """The problem's solver as a function of (x0, lam_g0) -> (x, lam_g)."""
-    opti = problem.opti
-    opti.solver(problem.options.solver, plugin, solver)
-    return opti.to_function(name, [opti.x, opti.lam_g], [opti.x, opti.lam_g])
+class _Solve:
+    """The problem's kept solver of one configuration as a call (x0, lam_g0) -> (x, lam_g),
+    at the problem's parameters (:class:`hashi_plan.primitives.core.setup.SetUpNlp`)."""
+
+    def __init__(self, problem, plugin: dict, solver: dict) -> None:
+        self.solver = problem.template.nlp.solver(problem.options.solver, plugin, solver)
+        self.p = problem.parameters
+        self.lbg, self.ubg = problem.template.nlp.bounds(problem.parameters)
+
+    def __call__(self, x0, lam_g0):
+        out = self.solver(x0=x0, lam_g0=lam_g0, p=self.p, lbg=self.lbg, ubg=self.ubg)
+        return out["x"], out["lam_g"]
+
+    def stats(self) -> dict:
+        return self.solver.stats()
 
 
 def measure(robot, item, options: GraspOptions, repeats: int) -> dict:
     start = time.perf_counter()
     problem = build_grasp(robot, item, options)
     build = time.perf_counter() - start
-    opti = problem.opti
+    nlp = problem.template.nlp
     start = time.perf_counter()
     attempts = cold_attempts(options)
-    cold_fn = _solver_function(problem, *attempts[0][1], "cold")
+    cold_fn = _Solve(problem, *attempts[0][1])
     setup = time.perf_counter() - start
-    x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
-    cold_start = (x0, np.zeros(opti.ng))
-    figures = {"knots": len(problem.scene.times), "nx": opti.nx, "ng": opti.ng}
+    cold_start = (problem.x0, np.zeros(nlp.ng))
+    figures = {"knots": len(problem.scene.times), "nx": nlp.nx, "ng": nlp.ng}
     figures["build"], figures["setup"] = build, setup
     figures["cold"], solution = _timed(cold_fn, cold_start, repeats, "cold")
     figures["fallback"] = (float("nan"), 0)
     if len(attempts) > 1:
-        fallback_fn = _solver_function(problem, *attempts[1][1], "fallback")
+        fallback_fn = _Solve(problem, *attempts[1][1])
         figures["fallback"], _ = _timed(fallback_fn, cold_start, repeats, "fallback")
-    warm_fn = _solver_function(problem, *warm_solver_options(options), "warm")
+    warm_fn = _Solve(problem, *warm_solver_options(options))
     figures["warm"], _ = _timed(warm_fn, solution, repeats, "warm")
     heavier = dataclasses.replace(item, mass=1.1 * item.mass)
-    changed_fn = _solver_function(
-        build_grasp(robot, heavier, options), *warm_solver_options(options), "changed"
-    )
+    changed_fn = _Solve(build_grasp(robot, heavier, options), *warm_solver_options(options))
     figures["changed"], _ = _timed(changed_fn, solution, repeats, "changed")
     return figures
 

@@ -9,7 +9,11 @@ from hashi_plan.errors import HashiPlanError, LimitError
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:
+    from hashi_plan.items import Item, load_item
     from hashi_plan.planner import Planner
+    from hashi_plan.primitives.flip.problem import FlipOptions
+    from hashi_plan.primitives.grasp.problem import GraspOptions
+    from hashi_plan.primitives.roll.problem import RollOptions
     from hashi_plan.robot.model import Robot, load_robot
 
 #: What ``hashi_plan.X`` loads on first use, and from where: the robot's models, SciPy and
@@ -18,6 +22,11 @@ _LAZY = {
     "Robot": "hashi_plan.robot.model",
     "load_robot": "hashi_plan.robot.model",
     "Planner": "hashi_plan.planner",
+    "GraspOptions": "hashi_plan.primitives.grasp.problem",
+    "RollOptions": "hashi_plan.primitives.roll.problem",
+    "FlipOptions": "hashi_plan.primitives.flip.problem",
+    "Item": "hashi_plan.items",
+    "load_item": "hashi_plan.items",
 }
 
 
@@ -29,4 +38,16 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'hashi_plan' has no attribute {name!r}")
 
 
-__all__ = ["HashiPlanError", "LimitError", "Planner", "Robot", "__version__", "load_robot"]
+__all__ = [
+    "FlipOptions",
+    "GraspOptions",
+    "HashiPlanError",
+    "Item",
+    "LimitError",
+    "Planner",
+    "Robot",
+    "RollOptions",
+    "__version__",
+    "load_item",
+    "load_robot",
+]
