@@ -19,10 +19,10 @@ from scipy.spatial.transform import Rotation
 
 import hashi_plan
 from hashi_plan.execute import XC330Emulator, build_stream
-from hashi_plan.execute.sim import execute_stream_sim
 from hashi_plan.ik import solve_mink_ik, trajectory_ik
 from hashi_plan.items import load_item
 from hashi_plan.primitives.grasp.solve import plan_grasp
+from hashi_plan.sim.run import execute_stream_sim
 
 
 def median(fn, repeats):

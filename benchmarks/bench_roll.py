@@ -26,7 +26,8 @@ from hashi_plan.items import load_item
 from hashi_plan.primitives.core.nlp import FATROP_OPTIONS, IPOPT_OPTIONS
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import RollOptions, build_roll
-from hashi_plan.primitives.roll.solve import ROLL_FATROP, ROLL_IPOPT, reachable_angle
+from hashi_plan.primitives.roll.solve import reachable_angle
+from hashi_plan.primitives.roll.stroke import ROLL_FATROP, ROLL_IPOPT
 
 
 def measure(robot, item, grasp, angle, axis, repeats, solver):

@@ -282,7 +282,7 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
     from hashi_plan.primitives.core.nlp import solve_ipopt
     from hashi_plan.primitives.grasp.solve import plan_grasp
     from hashi_plan.primitives.roll.problem import RollOptions, build_roll
-    from hashi_plan.primitives.roll.solve import ROLL_IPOPT
+    from hashi_plan.primitives.roll.stroke import ROLL_IPOPT
 
     item = load_item(name)
     grasp = plan_grasp(paper_robot, item)

@@ -13,7 +13,8 @@ from hashi_plan.items import load_item
 from hashi_plan.plan.check import check_plan
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import RollOptions, aim_roll, build_roll
-from hashi_plan.primitives.roll.solve import _solve_roll, plan_roll
+from hashi_plan.primitives.roll.solve import plan_roll
+from hashi_plan.primitives.roll.stroke import solve_roll_problem
 from hashi_plan.verify import verify_plan
 
 
@@ -25,11 +26,11 @@ def test_a_re_aimed_roll_solves_as_one_built_for_its_turn(paper_robot):
     options = RollOptions()
     grasp = plan_grasp(paper_robot, grape, options.grasp)
     aimed = build_roll(paper_robot, grape, grasp, np.radians(50.0), "z", variable_angle=True)
-    _solve_roll(aimed, options, options.max_iterations, retry=False)
+    solve_roll_problem(aimed, options, options.max_iterations, retry=False)
     aim_roll(paper_robot, aimed, np.radians(30.0))
-    again, _ = _solve_roll(aimed, options, options.max_iterations, retry=False, reuse=True)
+    again, _ = solve_roll_problem(aimed, options, options.max_iterations, retry=False, reuse=True)
     fixed = build_roll(paper_robot, grape, grasp, np.radians(30.0), "z")
-    built, _ = _solve_roll(fixed, options, options.max_iterations, retry=False)
+    built, _ = solve_roll_problem(fixed, options, options.max_iterations, retry=False)
     for a, b in zip(aimed.x + aimed.centre, fixed.x + fixed.centre, strict=True):
         np.testing.assert_allclose(again.value(a), built.value(b), atol=1e-7)
     for k in (0, len(fixed.times) // 2, len(fixed.times) - 1):
@@ -79,14 +80,14 @@ def test_a_put_down_takes_over_the_strokes_last_state(paper_robot):
     problems solved apart; the grasp's scene (the contacts the stroke ended on) and the
     stroke's load of contact 0 alone make its lift end on the stroke's state: the same
     joints, forces, torsions, item and gripper, Newton-Euler fixing the rest."""
-    from hashi_plan.primitives.roll.solve import _solve, assemble_roll
+    from hashi_plan.primitives.roll.stroke import assemble_roll, solve_stroke
     from hashi_plan.primitives.roll.strokes import end_load, hand_over_scenes
 
     item = load_item("cooked_scallop")
     options = RollOptions()
     grasp = plan_grasp(paper_robot, item, options.grasp)
     problem = build_roll(paper_robot, item, grasp, np.radians(40.0), "z", put_down=True)
-    values, info = _solve(problem, options)
+    values, info = solve_stroke(problem, options)
     rolled = assemble_roll(paper_robot, grasp, problem, values, info, options)
     put_down, regrasp = hand_over_scenes(paper_robot, item, options.grasp, rolled)
     held = plan_grasp(paper_robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))

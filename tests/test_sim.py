@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hashi_plan.execute.sim import _rate_limited
+from hashi_plan.sim.run import _rate_limited
 
 
 def test_per_sample_rate_limit_equals_the_step_by_step_limit():
@@ -35,9 +35,9 @@ def test_the_simulated_arm_passes_the_knots_with_no_jump_in_velocity(paper_robot
 
     from scipy.spatial.transform import Rotation
 
-    from hashi_plan.execute.sim import arm_path
     from hashi_plan.items import load_item
     from hashi_plan.primitives.grasp.solve import plan_grasp
+    from hashi_plan.sim.run import arm_path
 
     plan = plan_grasp(paper_robot, load_item("grape"))
     phase = np.linspace(0.0, np.pi, plan.knots) ** 1.5  # unevenly: the speed changes

@@ -16,10 +16,11 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError
+from hashi_plan.execute.stream import build_stream
 from hashi_plan.plan.schema import Plan
-from hashi_plan.robot.configuration import actuated_configuration, close_loops, joint_index
 from hashi_plan.robot.model import Robot
-from hashi_plan.verify.scene import ServoModel, VerificationScene
+from hashi_plan.sim.run import execute_stream_sim
+from hashi_plan.sim.scene import ServoModel
 
 #: Counts of the F/T sensor's converter over its full range, -limit to +limit per axis (10-bit;
 #: hardware-facts.md): one count is 48.8 mN of force and 0.244 mN m of torque.
@@ -75,7 +76,7 @@ class Verification:
         reasons: why it failed (empty when it passed).
         times: simulated times of the records [s]; item_positions: item positions then [m];
         wrenches: filtered sensor readings, ``(2, T, 6)``.
-        run: the simulation itself (:class:`hashi_plan.execute.sim.SimRun`).
+        run: the simulation itself (:class:`hashi_plan.sim.run.SimRun`).
     """
 
     passed: bool
@@ -92,37 +93,12 @@ class Verification:
     run: object = None
 
 
-def initial_qpos(robot: Robot, scene: VerificationScene, plan: Plan) -> NDArray[np.float64]:
-    """The scene's ``qpos`` at the plan's first knot: loops closed by Pinocchio, item at rest."""
-    import mujoco
-
-    model = scene.model
-    joints = np.array([plan.sticks[k].joints[0] for k in (0, 1)])
-    closed = close_loops(robot, actuated_configuration(robot, joints))
-    qpos = np.zeros(model.nq)
-    for j in range(model.njnt):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
-        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
-            adr = model.jnt_qposadr[j]
-            item = name == "item_free"
-            qpos[adr : adr + 3] = plan.object_position[0] if item else plan.base_position[0]
-            qpos[adr + 3 : adr + 7] = plan.object_quaternion[0] if item else plan.base_quaternion[0]
-        elif name.endswith(("_sock", "_sock_across")):
-            continue  # the compliant socks start unloaded
-        else:
-            qpos[model.jnt_qposadr[j]] = closed.q[joint_index(robot, name)]
-    return qpos
-
-
 def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) -> Verification:
     """Run ``plan``'s servo stream open-loop in MuJoCo and judge it (see :class:`Verification`).
 
     The stream is the one that would go to the servos (:func:`hashi_plan.execute.build_stream`),
-    executed by the simulation backend (:func:`hashi_plan.execute.sim.execute_stream_sim`).
+    executed by the simulation backend (:func:`hashi_plan.sim.run.execute_stream_sim`).
     """
-    from hashi_plan.execute.sim import execute_stream_sim
-    from hashi_plan.execute.stream import build_stream
-
     options = options or VerifyOptions()
     if not (np.isfinite(options.sensor_tolerance) and options.sensor_tolerance >= 0.0):
         raise InputError(

@@ -40,6 +40,7 @@ from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.core.sequence import free_motion
 from hashi_plan.primitives.flip.problem import FlipOptions
+from hashi_plan.primitives.flip.stroke import flip_stroke
 from hashi_plan.primitives.flip.tumble import X, depth, tumble_path
 from hashi_plan.robot.model import Robot
 
@@ -131,8 +132,6 @@ def regrasp_flip(robot: Robot, item: Item, options: FlipOptions) -> tuple[list[P
         PlanningError: as :func:`regrasp_strokes`, or a stroke or the move between them is
             infeasible (the stroke's reason, prefixed by which).
     """
-    from hashi_plan.primitives.flip.solve import flip_stroke
-
     pieces, infos = [], []
     strokes = regrasp_strokes(robot, item, options)
     for which, stroke in zip(("first", "second"), strokes, strict=True):

@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
@@ -94,8 +95,6 @@ def solve_grasp(
     Raises:
         PlanningError: the solver failed or returned a plan that violates a limit.
     """
-    from hashi_plan.plan.check import check_plan
-
     attempts = cold_attempts(problem.options)
     seed, duals = problem.x0, None
     if warm_start is not None:
@@ -136,13 +135,7 @@ def solve_grasp(
         "nlp_lam_g": result.lam_g.tolist(),
     }
     plan = assemble_plan(robot, problem.scene, problem.options, problem.states(result.x), info)
-    violations = check_plan(plan)
-    if violations:
-        raise PlanningError(
-            "the solver returned a plan that violates limits: " + "; ".join(violations[:5]),
-            status=result.status,
-        )
-    return plan
+    return recheck(plan, result.status)
 
 
 UNITS = {

@@ -8,27 +8,27 @@ the same problem for the largest turn.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
-import casadi as ca
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
-from hashi_plan.primitives.core.motion import min_jerk
-from hashi_plan.primitives.core.nlp import solve_ipopt, solve_nlp
-from hashi_plan.primitives.core.plan_rows import extend, stick_trajectory
+from hashi_plan.primitives.core.recheck import recheck
+from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import (
     RollOptions,
-    RollProblem,
     aim_roll,
     build_roll,
     check_roll_options,
     check_roll_request,
     largest_stroke,
 )
+from hashi_plan.primitives.roll.stroke import (
+    assemble_roll,
+    solve_roll_problem,
+    solve_stroke,
+)
+from hashi_plan.primitives.roll.strokes import plan_strokes
 from hashi_plan.robot.model import Robot
 
 
@@ -49,9 +49,6 @@ def plan_roll(
         PlanningError: the item cannot roll so (its shape), the grasp fails, or the turn is
             beyond one stroke (the message states the reachable angle).
     """
-    from hashi_plan.primitives.grasp.solve import plan_grasp
-    from hashi_plan.primitives.roll.strokes import plan_strokes
-
     options = options or RollOptions()
     check_roll_request(angle)
     check_roll_options(options)  # before the grasp is planned
@@ -66,7 +63,7 @@ def plan_roll(
                 limit="turn rate",
             )
         problem = build_roll(robot, item, grasp, angle, axis, options)
-        values, info = _solve(problem, options)
+        values, info = solve_stroke(problem, options)
     except PlanningError as err:
         tried = []
         if axis == "z":
@@ -76,7 +73,7 @@ def plan_roll(
                     probe = build_roll(
                         robot, item, grasp, angle / count, axis, options, put_down=True
                     )
-                    first = (probe, *_solve(probe, options))  # stroke 1, solved: reused
+                    first = (probe, *solve_stroke(probe, options))  # stroke 1, solved: reused
                     return plan_strokes(robot, item, angle, count, grasp, options, first)
                 except PlanningError as failed:
                     tried.append(f"{count} strokes: {failed}")
@@ -97,19 +94,7 @@ def plan_roll(
             status=err.status,
         ) from err
     plan = assemble_roll(robot, grasp, problem, values, info, options)
-    _check(plan, info)
-    return plan
-
-
-def _check(plan: Plan, info: dict) -> None:
-    from hashi_plan.plan.check import check_plan
-
-    violations = check_plan(plan)
-    if violations:
-        raise PlanningError(
-            "the solver returned a roll that violates limits: " + "; ".join(violations[:5]),
-            status=info["status"],
-        )
+    return recheck(plan, info["status"])
 
 
 #: Most IPOPT iterations of one probe of :func:`reachable_angle` (``RollOptions``' default
@@ -149,159 +134,9 @@ def reachable_angle(
         middle = 0.5 * (low + high)
         aim_roll(robot, problem, sign * middle)
         try:
-            _solve_roll(problem, options, iterations, retry=False, reuse=probes > 0)
+            solve_roll_problem(problem, options, iterations, retry=False, reuse=probes > 0)
             low = middle
         except PlanningError:
             high = middle
         probes += 1
     return float(sign * low)
-
-
-#: FATROP's options for the roll over :data:`~hashi_plan.primitives.core.nlp.FATROP_OPTIONS`. Near
-#: the optimum FATROP regularises the roll's Hessian heavily (its bilinear rolling and moment rows
-#: make it indefinite, and FATROP corrects inertia stage by stage): the dual infeasibility
-#: stalls at 1e-7 to 1e-6 (and, on the strokes that once had to end on a regrasp's state, the
-#: primal one at 4e-8, metres of slip per knot and newtons) while the barrier parameter waits
-#: for it. The grape's 30 degree roll about y took 17 iterations to these tolerances and
-#: failed after 71 at IPOPT's (1e-8, and 1e-10 on the rows), with the same objective to seven
-#: digits. FATROP's barrier is monotone; started at mu = 1e-3, not 0.1 (the planner's initial
-#: guess is the grasp, well inside the rows), a stroke takes 1-5 fewer iterations: the
-#: broccoli's 90 degrees about z 7, not 11, the cooked scallop's 8, not 11, the grape's and
-#: broccoli's 30 degrees about y 14 and 16, not 16 and 21, with the same reach (the grape's 57
-#: degrees about z and 62 about y with FATROP).
-ROLL_FATROP = {"tol": 1e-6, "constr_viol_tol": 1e-7, "mu_init": 1e-3}
-#: IPOPT's options for the roll over :data:`~hashi_plan.primitives.core.nlp.IPOPT_OPTIONS`. The
-#: adaptive barrier update (its quality-function oracle) takes the strokes near their reach in half
-#: the iterations of the monotone one, which spends tens of iterations at mu = 0.1 with the
-#: multipliers of the tip and rolling rows growing to 1e14 (the grape's 70 degrees about z:
-#: 145 iterations, not 374; the cooked scallop's 90 degrees when its stroke reached 101: 56,
-#: not 106); 30 degree strokes take 8-13, as before.
-ROLL_IPOPT = {"mu_strategy": "adaptive"}
-
-
-def _solve_roll(
-    problem: RollProblem,
-    options: RollOptions,
-    iterations: int,
-    *,
-    retry: bool,
-    reuse: bool = False,
-):
-    """One solve of ``problem`` with ``options.solver`` (IPOPT's unscaled ``retry`` or not;
-    ``reuse``: the solver an earlier call with the same options set up)."""
-    if options.solver == "ipopt":
-        return solve_ipopt(problem.opti, iterations, retry=retry, options=ROLL_IPOPT, reuse=reuse)
-    return solve_nlp(problem.opti, options.solver, iterations, fatrop=ROLL_FATROP, reuse=reuse)
-
-
-def _solve(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
-    """Solve (:func:`hashi_plan.primitives.core.nlp.solve_nlp`) and read the variables out."""
-    solution, info = _solve_roll(problem, options, options.max_iterations, retry=True)
-    value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
-    patch = problem.surface.item.torsional_friction  # the torsions are tau / mu_t
-    values = {
-        "x": np.array([value(x).ravel() for x in problem.x]),
-        "theta": np.asarray(problem.theta, dtype=float),
-        "centre": np.array([value(p).ravel() for p in problem.centre]),
-        "coords": [np.array([value(c[i]).ravel() for c in problem.coords]) for i in (0, 1)],
-        "force": [np.array([value(f[i]).ravel() for f in problem.force]) for i in (0, 1)],
-        "torsion": [
-            patch * np.array([float(value(t[i])) for t in problem.torsion]) for i in (0, 1)
-        ],
-    }
-    return values, info
-
-
-def assemble_roll(
-    robot: Robot,
-    grasp: Plan,
-    problem: RollProblem,
-    values: dict,
-    info: dict,
-    options: RollOptions,
-) -> Plan:
-    """The grasp plan followed by the roll, every quantity in the world frame; its limits
-    gain the stroke's ``max_drill_rate`` [rad/s] and ``min_normal_force`` [N]
-    (:class:`~hashi_plan.primitives.roll.problem.RollOptions`)."""
-    start, a, surface = problem.start, problem.axis, problem.surface
-    r_wg, b = start["r_wg"], start["base"]
-    item = grasp.item
-    times = problem.times
-    dt = times[1] - times[0]
-    theta, centre = values["theta"], values["centre"]
-    rotations = [Rotation.from_rotvec(a * t).as_matrix() @ start["r_gi"] for t in theta]
-
-    def central(q):  # at rest at both ends, as in the problem
-        padded = np.concatenate([q[:1], q, q[-1:]])
-        return (padded[2:] - padded[:-2]) / (2 * dt), (
-            padded[2:] - 2 * padded[1:-1] + padded[:-2]
-        ) / dt**2
-
-    velocity, acceleration = central(centre)
-    _, ramp_rate, ramp_spin = min_jerk(times / times[-1], times[-1])
-    rate, spin = theta[-1] * ramp_rate, theta[-1] * ramp_spin
-    count = len(times)
-    sticks = []
-    for i in (0, 1):
-        surface_g, normal_g = [], []
-        for k, c in enumerate(values["coords"][i]):
-            u, n_out = (np.asarray(v, dtype=float).ravel() for v in surface.point(ca.DM(c)))
-            surface_g.append(centre[k] + rotations[k] @ u)
-            normal_g.append(-(rotations[k] @ n_out))
-        new = stick_trajectory(
-            robot,
-            i,
-            x=values["x"][:, 3 * i : 3 * i + 3],
-            force=values["force"][i],
-            torsion=values["torsion"][i],
-            normal=normal_g,
-            surface=surface_g,
-            gravity=np.tile(start["gravity"], (count, 1)),
-            base_position=np.tile(b, (count, 1)),
-            base_rotation=np.tile(r_wg, (count, 1, 1)),
-            contact_stiffness=item["contact_stiffness"],
-            active=np.ones(count, bool),
-        )
-        sticks.append(extend(grasp.sticks[i], new))
-    n = len(times) - 1
-    world = lambda vectors: np.asarray(vectors)[1:] @ r_wg.T  # noqa: E731
-    quats = [Rotation.from_matrix(r_wg @ r).as_quat(scalar_first=True) for r in rotations[1:]]
-    return replace(
-        grasp,
-        kind="roll",
-        t=np.concatenate([grasp.t, grasp.t[-1] + times[1:]]),
-        phases=(*grasp.phases, *(["roll"] * n)),
-        base_position=np.concatenate([grasp.base_position, np.tile(b, (n, 1))]),
-        base_quaternion=np.concatenate(
-            [grasp.base_quaternion, np.tile(grasp.base_quaternion[-1], (n, 1))]
-        ),
-        object_position=np.concatenate([grasp.object_position, b + world(centre)]),
-        object_quaternion=np.concatenate([grasp.object_quaternion, np.array(quats)]),
-        object_velocity=np.concatenate([grasp.object_velocity, world(velocity)]),
-        object_acceleration=np.concatenate([grasp.object_acceleration, world(acceleration)]),
-        object_angular_velocity=np.concatenate(
-            [grasp.object_angular_velocity, world(np.outer(rate, a))]
-        ),
-        object_angular_acceleration=np.concatenate(
-            [grasp.object_angular_acceleration, world(np.outer(spin, a))]
-        ),
-        support_force=np.concatenate([grasp.support_force, np.zeros((n, 3))]),
-        support_point=None,  # the default: the grasp's, and none carried while rolling
-        base_acceleration=None,
-        sticks=(sticks[0], sticks[1]),
-        limits={
-            **grasp.limits,
-            "max_drill_rate": options.max_drill_rate,
-            "min_normal_force": options.min_normal_force,
-        },
-        # the stroke's record, as a flip's is its own; the grasp's under "grasp"
-        solver={
-            **info,
-            "roll": info,
-            "grasp": {k: v for k, v in grasp.solver.items() if not k.startswith("nlp_")},
-        },
-        options={
-            **grasp.options,
-            "roll": {"angle": float(theta[-1]), "axis": [float(c) for c in a]},
-        },
-    )

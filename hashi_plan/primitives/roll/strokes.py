@@ -28,11 +28,13 @@ from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.motion import Segment
+from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRIPPER_DOWN, Scene, make_scene
 from hashi_plan.primitives.core.sequence import concatenate, reverse_grasp, transit
 from hashi_plan.primitives.grasp.problem import GraspOptions, scene_keywords
+from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import RollOptions, build_roll
-from hashi_plan.primitives.roll.solve import _check, _solve, assemble_roll
+from hashi_plan.primitives.roll.stroke import assemble_roll, solve_stroke
 from hashi_plan.robot.model import Robot
 
 #: Most the two contacts' heights may differ at a stroke's end for a put-down along the line
@@ -61,8 +63,6 @@ def plan_strokes(
         PlanningError: a stroke, a put-down, a regrasp or a move between strokes is
             infeasible.
     """
-    from hashi_plan.primitives.grasp.solve import plan_grasp
-
     stroke = angle / count
     pieces = []
     for j in range(count):
@@ -71,7 +71,7 @@ def plan_strokes(
             problem, values, info = first
         else:
             problem = build_roll(robot, item, grasp, stroke, "z", options, put_down=not last)
-            values, info = _solve(problem, options)
+            values, info = solve_stroke(problem, options)
         rolled = assemble_roll(robot, grasp, problem, values, info, options)
         pieces.append(rolled)
         if last:
@@ -83,8 +83,7 @@ def plan_strokes(
         pieces += [place, transit(robot, place, following, item)]
         grasp = following
     plan = concatenate(pieces, "roll")
-    _check(plan, info)
-    return plan
+    return recheck(plan, info["status"])
 
 
 def end_load(rolled: Plan) -> tuple[float, float]:

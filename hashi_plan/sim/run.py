@@ -23,7 +23,7 @@ from hashi_plan.execute.stream import VELOCITY_UNIT, ServoStream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
-from hashi_plan.verify.scene import ServoModel, build_scene
+from hashi_plan.sim.scene import ServoModel, build_scene, initial_qpos
 
 
 @dataclass(frozen=True)
@@ -79,8 +79,6 @@ def execute_stream_sim(
     """Run ``stream`` (built from ``plan``) in MuJoCo along the plan's arm motion."""
     import mujoco
     from mujoco import rollout
-
-    from hashi_plan.verify.simulate import initial_qpos
 
     servo = servo or ServoModel()
     scene = build_scene(robot, plan, servo)

@@ -17,10 +17,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import ConfigError
 from hashi_plan.plan.schema import Plan
+from hashi_plan.robot.configuration import actuated_configuration, close_loops, joint_index
 from hashi_plan.robot.model import ACTUATED, Robot
 from hashi_plan.robot.mujoco_model import robot_spec
 
@@ -249,15 +251,13 @@ def _add_spring(body, name: str, axis: np.ndarray, stiffness: float) -> None:
 
 def _touch_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> tuple[np.ndarray, np.ndarray]:
     """At the first touching knot: the tip frame's rotation in the gripper frame, and the
-    plan's contact normal in the tip frame."""
-    from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
-
+    plan's contact normal in the tip frame, both from the plan file (the tip frame has the
+    sensor frame's orientation, which the plan records)."""
     k = int(np.argmax(plan.sticks[stick].contact_active))
-    x = tree_coordinates(robot, stick, plan.sticks[stick].joints[k])
-    out = stick_function(robot, stick)(x, np.zeros(3), np.zeros(3), 0.0, np.zeros(3), np.zeros(3))
-    r_gs = np.asarray(out[10])  # the tip frame has the sensor frame's orientation
+    r_ws = Rotation.from_quat(plan.sticks[stick].sensor_quaternion[k], scalar_first=True)
     r_wg = Rotation.from_quat(plan.base_quaternion[k], scalar_first=True).as_matrix()
-    normal = r_gs.T @ r_wg.T @ plan.sticks[stick].contact_normal[k]
+    r_gs = r_wg.T @ r_ws.as_matrix()
+    normal = r_ws.inv().apply(plan.sticks[stick].contact_normal[k])
     return r_gs, normal / np.linalg.norm(normal)
 
 
@@ -301,3 +301,25 @@ def _shape(geom, item: dict) -> None:
         }[item["axis"]]
     else:
         raise ConfigError(f"item shape {shape!r} has no MuJoCo geom")
+
+
+def initial_qpos(robot: Robot, scene: VerificationScene, plan: Plan) -> NDArray[np.float64]:
+    """The scene's ``qpos`` at the plan's first knot: loops closed by Pinocchio, item at rest."""
+    import mujoco
+
+    model = scene.model
+    joints = np.array([plan.sticks[k].joints[0] for k in (0, 1)])
+    closed = close_loops(robot, actuated_configuration(robot, joints))
+    qpos = np.zeros(model.nq)
+    for j in range(model.njnt):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+            adr = model.jnt_qposadr[j]
+            item = name == "item_free"
+            qpos[adr : adr + 3] = plan.object_position[0] if item else plan.base_position[0]
+            qpos[adr + 3 : adr + 7] = plan.object_quaternion[0] if item else plan.base_quaternion[0]
+        elif name.endswith(("_sock", "_sock_across")):
+            continue  # the compliant socks start unloaded
+        else:
+            qpos[model.jnt_qposadr[j]] = closed.q[joint_index(robot, name)]
+    return qpos
