@@ -48,9 +48,9 @@
   </joint>
   <link name="s0_stick">
     <inertial>
-      <origin xyz="0 0 -0.04" rpy="0 0 0" />
+      <origin xyz="0 0 -0.034" rpy="0 0 0" />
       <mass value="0.015" />
-      <inertia ixx="7.499999999999999e-07" ixy="0" ixz="0" iyy="7.499999999999999e-07" iyz="0" izz="1e-12" />
+      <inertia ixx="1.2000000000000023e-07" ixy="0" ixz="0" iyy="1.2000000000000023e-07" iyz="0" izz="1e-12" />
     </inertial>
   </link>
   <joint name="s0_pivot_yaw" type="revolute">
@@ -62,19 +62,19 @@
   </joint>
   <link name="s0_ft_sensor">
     <inertial>
-      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
-      <mass value="0.007023344536365343" />
-      <inertia ixx="2.5085630847762915e-05" ixy="0" ixz="0" iyy="2.5085630847762915e-05" iyz="0" izz="1.4046689072730684e-08" />
+      <origin xyz="0 0 0.099" rpy="0 0 0" />
+      <mass value="0.006717981730436414" />
+      <inertia ixx="2.19543642950662e-05" ixy="0" ixz="0" iyy="2.19543642950662e-05" iyz="0" izz="1.3435963460872827e-08" />
     </inertial>
     <visual>
-      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
+      <origin xyz="0 0 0.099" rpy="0 0 0" />
       <geometry>
-        <cylinder radius="0.002" length="0.20700000000000002" />
+        <cylinder radius="0.002" length="0.198" />
       </geometry>
     </visual>
   </link>
   <joint name="s0_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <origin xyz="0 0 -0.036000000000000004" rpy="0 0 0" />
     <parent link="s0_stick" />
     <child link="s0_ft_sensor" />
   </joint>
@@ -87,7 +87,7 @@
     </visual>
   </link>
   <joint name="s0_tip" type="fixed">
-    <origin xyz="0 0 0.20700000000000002" rpy="0 0 0" />
+    <origin xyz="0 0 0.198" rpy="0 0 0" />
     <parent link="s0_ft_sensor" />
     <child link="s0_tip" />
   </joint>
@@ -313,9 +313,9 @@
   </joint>
   <link name="s1_stick">
     <inertial>
-      <origin xyz="0 0 -0.04" rpy="0 0 0" />
+      <origin xyz="0 0 -0.034" rpy="0 0 0" />
       <mass value="0.015" />
-      <inertia ixx="7.499999999999999e-07" ixy="0" ixz="0" iyy="7.499999999999999e-07" iyz="0" izz="1e-12" />
+      <inertia ixx="1.2000000000000023e-07" ixy="0" ixz="0" iyy="1.2000000000000023e-07" iyz="0" izz="1e-12" />
     </inertial>
   </link>
   <joint name="s1_pivot_yaw" type="revolute">
@@ -327,19 +327,19 @@
   </joint>
   <link name="s1_ft_sensor">
     <inertial>
-      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
-      <mass value="0.007023344536365343" />
-      <inertia ixx="2.5085630847762915e-05" ixy="0" ixz="0" iyy="2.5085630847762915e-05" iyz="0" izz="1.4046689072730684e-08" />
+      <origin xyz="0 0 0.099" rpy="0 0 0" />
+      <mass value="0.006717981730436414" />
+      <inertia ixx="2.19543642950662e-05" ixy="0" ixz="0" iyy="2.19543642950662e-05" iyz="0" izz="1.3435963460872827e-08" />
     </inertial>
     <visual>
-      <origin xyz="0 0 0.10350000000000001" rpy="0 0 0" />
+      <origin xyz="0 0 0.099" rpy="0 0 0" />
       <geometry>
-        <cylinder radius="0.002" length="0.20700000000000002" />
+        <cylinder radius="0.002" length="0.198" />
       </geometry>
     </visual>
   </link>
   <joint name="s1_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <origin xyz="0 0 -0.036000000000000004" rpy="0 0 0" />
     <parent link="s1_stick" />
     <child link="s1_ft_sensor" />
   </joint>
@@ -352,7 +352,7 @@
     </visual>
   </link>
   <joint name="s1_tip" type="fixed">
-    <origin xyz="0 0 0.20700000000000002" rpy="0 0 0" />
+    <origin xyz="0 0 0.198" rpy="0 0 0" />
     <parent link="s1_ft_sensor" />
     <child link="s1_tip" />
   </joint>

@@ -48,9 +48,9 @@
   </joint>
   <link name="s0_stick">
     <inertial>
-      <origin xyz="0 0 -0.04066666666666666" rpy="0 0 0" />
+      <origin xyz="0 0 -0.03466666666666667" rpy="0 0 0" />
       <mass value="0.015" />
-      <inertia ixx="5.633333333333332e-07" ixy="0" ixz="0" iyy="5.633333333333332e-07" iyz="0" izz="1e-12" />
+      <inertia ixx="5.333333333333343e-08" ixy="0" ixz="0" iyy="5.333333333333343e-08" iyz="0" izz="1e-12" />
     </inertial>
   </link>
   <joint name="s0_pivot_yaw" type="revolute">
@@ -62,19 +62,19 @@
   </joint>
   <link name="s0_ft_sensor">
     <inertial>
-      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
-      <mass value="0.0072269197403179615" />
-      <inertia ixx="2.7330403727947457e-05" ixy="0" ixz="0" iyy="2.7330403727947457e-05" iyz="0" izz="1.4453839480635922e-08" />
+      <origin xyz="0 0 0.10200000000000001" rpy="0 0 0" />
+      <mass value="0.006921556934389033" />
+      <inertia ixx="2.4010881005395558e-05" ixy="0" ixz="0" iyy="2.4010881005395558e-05" iyz="0" izz="1.3843113868778065e-08" />
     </inertial>
     <visual>
-      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
+      <origin xyz="0 0 0.10200000000000001" rpy="0 0 0" />
       <geometry>
-        <cylinder radius="0.002" length="0.21300000000000002" />
+        <cylinder radius="0.002" length="0.20400000000000001" />
       </geometry>
     </visual>
   </link>
   <joint name="s0_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <origin xyz="0 0 -0.036000000000000004" rpy="0 0 0" />
     <parent link="s0_stick" />
     <child link="s0_ft_sensor" />
   </joint>
@@ -87,7 +87,7 @@
     </visual>
   </link>
   <joint name="s0_tip" type="fixed">
-    <origin xyz="0 0 0.21300000000000002" rpy="0 0 0" />
+    <origin xyz="0 0 0.20400000000000001" rpy="0 0 0" />
     <parent link="s0_ft_sensor" />
     <child link="s0_tip" />
   </joint>
@@ -313,9 +313,9 @@
   </joint>
   <link name="s1_stick">
     <inertial>
-      <origin xyz="0 0 -0.04066666666666666" rpy="0 0 0" />
+      <origin xyz="0 0 -0.03466666666666667" rpy="0 0 0" />
       <mass value="0.015" />
-      <inertia ixx="5.633333333333332e-07" ixy="0" ixz="0" iyy="5.633333333333332e-07" iyz="0" izz="1e-12" />
+      <inertia ixx="5.333333333333343e-08" ixy="0" ixz="0" iyy="5.333333333333343e-08" iyz="0" izz="1e-12" />
     </inertial>
   </link>
   <joint name="s1_pivot_yaw" type="revolute">
@@ -327,19 +327,19 @@
   </joint>
   <link name="s1_ft_sensor">
     <inertial>
-      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
-      <mass value="0.0072269197403179615" />
-      <inertia ixx="2.7330403727947457e-05" ixy="0" ixz="0" iyy="2.7330403727947457e-05" iyz="0" izz="1.4453839480635922e-08" />
+      <origin xyz="0 0 0.10200000000000001" rpy="0 0 0" />
+      <mass value="0.006921556934389033" />
+      <inertia ixx="2.4010881005395558e-05" ixy="0" ixz="0" iyy="2.4010881005395558e-05" iyz="0" izz="1.3843113868778065e-08" />
     </inertial>
     <visual>
-      <origin xyz="0 0 0.10650000000000001" rpy="0 0 0" />
+      <origin xyz="0 0 0.10200000000000001" rpy="0 0 0" />
       <geometry>
-        <cylinder radius="0.002" length="0.21300000000000002" />
+        <cylinder radius="0.002" length="0.20400000000000001" />
       </geometry>
     </visual>
   </link>
   <joint name="s1_ft_sensor" type="fixed">
-    <origin xyz="0 0 -0.045" rpy="0 0 0" />
+    <origin xyz="0 0 -0.036000000000000004" rpy="0 0 0" />
     <parent link="s1_stick" />
     <child link="s1_ft_sensor" />
   </joint>
@@ -352,7 +352,7 @@
     </visual>
   </link>
   <joint name="s1_tip" type="fixed">
-    <origin xyz="0 0 0.21300000000000002" rpy="0 0 0" />
+    <origin xyz="0 0 0.20400000000000001" rpy="0 0 0" />
     <parent link="s1_ft_sensor" />
     <child link="s1_tip" />
   </joint>

@@ -16,6 +16,7 @@ from hashi_plan.plan import PlanFileError, load_plan
 from hashi_plan.plan.check import check_plan
 from hashi_plan.primitives.grasp.problem import GraspOptions, build_grasp
 from hashi_plan.primitives.grasp.solve import plan_grasp, solve_grasp
+from hashi_plan.verify import verify_plan
 
 G = 9.81
 
@@ -300,7 +301,8 @@ def test_a_failed_predictor_corrector_falls_back_to_the_line_search(
 
 @pytest.mark.parametrize("name", ["tuna_nigiri", "frozen_scallop"])
 def test_heavy_or_slippery_items_are_refused_by_the_sensor_torque(paper_robot, name):
-    """The paper's two N/N items: friction needs more squeeze than the sensor torque allows."""
+    """The paper's two N/N items: friction needs more squeeze than the sensor torque range
+    allows."""
     with pytest.raises(PlanningError) as info:
         plan_grasp(paper_robot, load_item(name))
     err = info.value
@@ -313,13 +315,46 @@ def test_heavy_or_slippery_items_are_refused_by_the_sensor_torque(paper_robot, n
 
 
 def test_a_marginal_grasp_is_explained_by_the_elastic_problem(paper_robot):
-    """At margin 1.5 the raw scallop passes the closed-form squeeze check but no solution
+    """At margin 1.6 the raw scallop passes the closed-form squeeze check but no solution
     exists: the elastic re-solve names the limit and by how much."""
     with pytest.raises(PlanningError) as info:
-        plan_grasp(paper_robot, load_item("raw_scallop"), GraspOptions(friction_margin=1.5))
+        plan_grasp(paper_robot, load_item("raw_scallop"), GraspOptions(friction_margin=1.6))
     err = info.value
     assert err.limit == "sensor torque" and err.needed > err.allowed == pytest.approx(0.125)
     assert "over by" in str(err)
+
+
+def test_beyond_the_sensor_range_the_squeeze_is_capped_by_the_proven_load(paper_robot):
+    """With ``sensor_limit="proof"`` the torque limit is half what the paper's hardness test
+    put on a sensor: lateral readings 2.25 N apart over the three soft blocks, so at least
+    4.5 N at the end of the authors' 168 mm stick. A pure squeeze at the tip then may reach
+    half of 4.5 N, scaled by the two sticks' levers about the sensor (hardware-facts.md),
+    which the frozen scallop's 2.5 N still exceeds."""
+    offset = paper_robot.geometry.ft_sensor_offset
+    lever_tested, lever_here = 0.168 + offset, paper_robot.geometry.stick_length + offset
+    with pytest.raises(PlanningError) as info:
+        plan_grasp(paper_robot, load_item("frozen_scallop"), GraspOptions(sensor_limit="proof"))
+    err = info.value
+    assert err.limit == "sensor torque" and err.needed > err.allowed
+    # the allowance of a pure normal force; the rod's own weight loads the sensor a little
+    assert err.allowed == pytest.approx(0.5 * 4.5 * lever_tested / lever_here, rel=2e-3)
+
+
+@pytest.mark.parametrize("name", ["raw_scallop", "tuna_nigiri"])
+def test_beyond_the_sensor_range_the_raw_scallop_and_the_tuna_nigiri_hold(paper_robot, name):
+    """Refused within the measuring range, both grasp and hold in MuJoCo when the torque may
+    pass it: their readings saturate (the plan records the range beside its limit)."""
+    plan = plan_grasp(paper_robot, load_item(name), GraspOptions(sensor_limit="proof"))
+    torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+    assert plan.limits["sensor_torque_range"] == 0.125 < torque <= plan.limits["sensor_torque"]
+    assert check_plan(plan) == []
+    result = verify_plan(paper_robot, plan)
+    assert result.passed, result.reasons
+
+
+def test_an_unknown_sensor_limit_is_refused(paper_robot):
+    with pytest.raises(PlanningError, match="unknown sensor_limit 'overload'"):
+        plan_grasp(paper_robot, load_item("grape"), GraspOptions(sensor_limit="overload"))
 
 
 def test_a_line_outside_the_friction_cones_is_refused_for_friction(paper_robot):

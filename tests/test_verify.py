@@ -104,14 +104,16 @@ def test_the_sensor_check_allows_half_a_count_beyond_a_limit(
     paper_robot, grape, counts_over, passes
 ):
     """Move the plan's torque limit to just under the grape's simulated peak: a peak a quarter
-    of a 10-bit count over the limit passes, three quarters fails, naming the sensor."""
+    of a 10-bit count over the limit passes, three quarters fails, naming the sensor. A count
+    is the measuring range's (2 x 125 mN m over 1024), whatever limit the plan keeps."""
     plan, result = grape
     peak = float(np.max(result.peak_wrench[:, 3:]))
-    count = 2.0 / 2**10  # of the full range, -limit to +limit, relative to the limit
-    limits = dict(plan.limits, sensor_torque=peak / (1.0 + counts_over * count))
+    count = 2.0 * 0.125 / 2**10  # [N m]: the full range, -125 to +125 mN m, in 10 bits
+    assert plan.limits["sensor_torque_range"] == 0.125
+    limits = dict(plan.limits, sensor_torque=peak - counts_over * count)
     tight = verify_plan(paper_robot, dataclasses.replace(plan, limits=limits))
     assert tight.passed is passes, tight.reasons
-    assert tight.wrench_allowed[1] == pytest.approx(limits["sensor_torque"] * (1.0 + count / 2))
+    assert tight.wrench_allowed[1] == pytest.approx(limits["sensor_torque"] + count / 2)
     if not passes:
         assert any("sensor wrench" in reason for reason in tight.reasons)
 

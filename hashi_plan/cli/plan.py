@@ -48,6 +48,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--lift", type=float, metavar="MM", help="lift height without transport [mm]"
     )
     grasp.add_argument("--friction-margin", type=float, help="safety factor on friction (>= 1)")
+    grasp.add_argument(
+        "--sensor-limit",
+        choices=("range", "proof"),
+        help="range (default): keep the F/T torque readings within +-125 mN m; proof: past "
+        "that range (the readings saturate), up to half the load the paper's hardness test put "
+        "on the sensors",
+    )
     grasp.add_argument("--warm-start", metavar="PLAN", help="a previous plan of the same problem")
     add_profile_option(grasp)
     grasp.set_defaults(func=_run_grasp)
@@ -126,6 +133,7 @@ def _run_grasp(args: argparse.Namespace) -> int:
         "transport": args.transport,
         "rotate": args.rotate,
         "friction_margin": args.friction_margin,
+        "sensor_limit": args.sensor_limit,
         "lift": None if args.lift is None else args.lift * 1e-3,
     }
     options = dataclasses.replace(options, **{k: v for k, v in changes.items() if v is not None})

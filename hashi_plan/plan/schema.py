@@ -30,7 +30,9 @@ Top-level keys (arrays have K rows, one per time point):
 - ``item``: all its parameters (``name``, ``shape``, ``dimensions`` [m], ``mass`` [kg],
   ``inertia`` [kg m^2], ``friction``, ``support_friction``, ``torsional_friction`` [m],
   ``contact_stiffness`` [N/m], ``damage_force`` [N], ``axis``).
-- ``limits``: every value the planner enforced; ``solver``: ``name``, ``status``,
+- ``limits``: every value the planner enforced (``sensor_force`` and ``sensor_torque`` the
+  sensor bounds it kept [N, N m] per axis, ``sensor_force_range`` and ``sensor_torque_range``
+  the sensors' measuring ranges, beyond which readings saturate); ``solver``: ``name``, ``status``,
   ``iterations``, ``solve_time_s`` (wall time of the solve, CasADi's setup of the solver,
   about a second, included; ``benchmarks/`` time solves apart from it), and for a grasp
   ``start`` (``cold``, or seeded from a previous plan's ``solution`` or ``states``; after

@@ -148,8 +148,15 @@ def _judge(plan, options, times, positions, readings, final_quaternion) -> Verif
     active = times >= 0
     peak = np.max(np.abs(wrenches[:, active, :]), axis=1)
     limits = (plan.limits["sensor_force"], plan.limits["sensor_torque"])
+    # a count is the measuring range over the sensor's resolution (a plan beyond the range
+    # records the range beside its limit; an older file's limit is its range)
+    ranges = (
+        plan.limits.get("sensor_force_range", limits[0]),
+        plan.limits.get("sensor_torque_range", limits[1]),
+    )
     allowed = tuple(
-        limit * (1.0 + 2.0 * options.sensor_tolerance / SENSOR_COUNTS) for limit in limits
+        limit + span * 2.0 * options.sensor_tolerance / SENSOR_COUNTS
+        for limit, span in zip(limits, ranges, strict=True)
     )
     reasons = []
     if dropped:

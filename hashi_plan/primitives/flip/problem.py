@@ -67,9 +67,8 @@ from hashi_plan.primitives.core.stick_model import stick_function, tree_coordina
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.limits import (
-    SENSOR_FORCE_BOUND,
-    SENSOR_TORQUE_BOUND,
     joint_ranges,
+    sensor_bounds,
     usable_limits,
 )
 from hashi_plan.robot.model import Robot
@@ -126,8 +125,10 @@ class FlipOptions:
         regrasp_normal_force: least normal force at each sock in a regrasp's strokes [N]: the
             item stands on its narrow side between them, and a stroke that lands it a few
             degrees off lets it fall back. One horn tick moves a tip about 0.2 mm, some 0.03 N
-            through soft food and the rod, and in MuJoCo the 0.05 N least squeeze lost the
-            salmon slice near the stand while 0.2 N kept it.
+            through soft food and the rod. In MuJoCo the 0.05 N least squeeze lost the salmon
+            slice near the stand; 0.10-0.20 N kept it with the F/T sensor 45 mm above the
+            pivot and 0.10-0.18 N with it 36 mm above (the rod then stiffer), 0.25 N read
+            over the sensor range or dropped it; 0.15 N holds it at both.
         weights: ``squeeze``, ``tangential`` [1/(N^2 s)], ``rate`` [s], ``force_rate`` [s/N^2].
         grasp: options of the grasp that starts the flip; its ``friction_margin`` is the flip's
             too, and its ``open_distance`` how far the socks back off after a place.
@@ -147,7 +148,7 @@ class FlipOptions:
     lift_time: float = 1.0
     min_normal_force: float = 0.05
     min_support_force: float = 0.01
-    regrasp_normal_force: float = 0.2
+    regrasp_normal_force: float = 0.15
     weights: dict[str, float] = field(
         default_factory=lambda: {
             "squeeze": 1.0,
@@ -232,6 +233,7 @@ def build_flip(
     g = robot.geometry
     fns = [stick_function(robot, 0), stick_function(robot, 1)]
     usable = usable_limits(robot, options.grasp)
+    force_bound, torque_bound = sensor_bounds(robot, options.grasp.sensor_limit)
     mu = item.friction / options.grasp.friction_margin
     mu_t = item.torsional_friction
     mu_s = item.support_friction / options.grasp.friction_margin
@@ -310,12 +312,12 @@ def build_flip(
             rows.within(ranges["pitch"][0], theta[0], ranges["pitch"][1])
             rows.within(ranges["yaw"][0], theta[1], ranges["yaw"][1])
             rows.at_least(margins, 1e-8)
-            rows.within(-SENSOR_FORCE_BOUND, wrench[:3], SENSOR_FORCE_BOUND)
+            rows.within(-force_bound, wrench[:3], force_bound)
             if elastic:
-                rows.at_most(wrench[3:] - relax["sensor torque"], SENSOR_TORQUE_BOUND)
-                rows.at_least(wrench[3:] + relax["sensor torque"], -SENSOR_TORQUE_BOUND)
+                rows.at_most(wrench[3:] - relax["sensor torque"], torque_bound)
+                rows.at_least(wrench[3:] + relax["sensor torque"], -torque_bound)
             else:
-                rows.within(-SENSOR_TORQUE_BOUND, wrench[3:], SENSOR_TORQUE_BOUND)
+                rows.within(-torque_bound, wrench[3:], torque_bound)
             rows.within(-usable["horn_torque"], torque, usable["horn_torque"])
             rows.within(-usable["platform_force"], pforce, usable["platform_force"])
             releasing = track.released and track.phases[k] == "release"

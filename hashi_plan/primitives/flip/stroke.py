@@ -22,7 +22,7 @@ from hashi_plan.primitives.core.sequence import free_motion
 from hashi_plan.primitives.flip.problem import FlipOptions, FlipProblem, build_flip
 from hashi_plan.primitives.flip.setup import FlipSetup, contact_joints, flip_setup
 from hashi_plan.primitives.grasp.assemble import _item_dict, plan_geometry, plan_limits
-from hashi_plan.robot.limits import SENSOR_TORQUE_LIMIT
+from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
 
 
@@ -73,7 +73,7 @@ def _diagnosis(
         "support friction": item.support_friction / options.grasp.friction_margin,
         "sock friction": item.friction / options.grasp.friction_margin,
         "damage force": item.damage_force,
-        "sensor torque": SENSOR_TORQUE_LIMIT,
+        "sensor torque": sensor_limits(robot, options.grasp.sensor_limit)[1],
     }
     unit = {"damage force": " N", "sensor torque": " N m"}
     try:

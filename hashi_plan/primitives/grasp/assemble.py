@@ -22,7 +22,12 @@ from hashi_plan.primitives.grasp.problem import (
     grasp_shaft_heights,
 )
 from hashi_plan.robot.geometry import SHAFT_HEIGHTS, tip_bending_stiffness
-from hashi_plan.robot.limits import SENSOR_FORCE_LIMIT, SENSOR_TORQUE_LIMIT, usable_limits
+from hashi_plan.robot.limits import (
+    SENSOR_FORCE_LIMIT,
+    SENSOR_TORQUE_LIMIT,
+    sensor_limits,
+    usable_limits,
+)
 from hashi_plan.robot.model import Robot
 
 
@@ -148,10 +153,14 @@ def _stick_geometry(robot: Robot, stick: int) -> dict:
 
 
 def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
-    """The ``limits`` block: every value the planner enforced."""
+    """The ``limits`` block: every value the planner enforced; and the sensors' measuring
+    ranges, beyond which their readings saturate (``sensor_*_range``)."""
+    force, torque = sensor_limits(robot, options.sensor_limit)
     return {
-        "sensor_force": SENSOR_FORCE_LIMIT,
-        "sensor_torque": SENSOR_TORQUE_LIMIT,
+        "sensor_force": force,
+        "sensor_torque": torque,
+        "sensor_force_range": SENSOR_FORCE_LIMIT,
+        "sensor_torque_range": SENSOR_TORQUE_LIMIT,
         "friction_margin": options.friction_margin,
         "damage_force": scene.item.damage_force,
         "travel": [list(robot.sticks[k].travel_limits) for k in (0, 1)],

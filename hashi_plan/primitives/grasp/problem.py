@@ -63,12 +63,7 @@ from hashi_plan.primitives.grasp.knot import (  # noqa: F401 (the state layout, 
     knot_data,
 )
 from hashi_plan.robot.geometry import rod_bend_profile, rod_length, tip_bending_stiffness
-from hashi_plan.robot.limits import (
-    SENSOR_FORCE_BOUND,
-    SENSOR_TORQUE_BOUND,
-    joint_ranges,
-    usable_limits,
-)
+from hashi_plan.robot.limits import SENSOR_LIMITS, joint_ranges, sensor_bounds, usable_limits
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
@@ -125,6 +120,15 @@ class GraspOptions:
         weights: ``squeeze`` and ``tangential`` [1/(N^2 s)], ``torsion`` [1/((N m)^2 s)],
             ``rate`` [s] on the stick-coordinate rates squared, ``force_rate`` [s/N^2] on
             the force rates squared (smooth force profiles).
+        sensor_limit: how the plan treats the F/T sensors' torque range
+            (:data:`~hashi_plan.robot.limits.SENSOR_LIMITS`). ``"range"`` (the default) keeps
+            every reading within the +-125 mN m measuring range, so that the sensors can
+            see the whole plan (what a plan that feeds them back, and a check of the plan on
+            the hardware, need). ``"proof"`` lets the torque pass the range, the readings
+            saturating, up to half the load the paper's hardness test put on the sensors: the
+            raw scallop and the tuna nigiri grasp and hold in MuJoCo so. The roll and the
+            flip that start from this grasp take the same; a flip so planned has dropped the
+            salmon slice in MuJoCo, so beyond the range only grasps are verified.
         solver: ``"ipopt"`` or ``"fatrop"``.
         max_iterations: solver iteration limit.
     """
@@ -158,6 +162,7 @@ class GraspOptions:
             "force_rate": 1e-3,
         }
     )
+    sensor_limit: str = "range"
     solver: str = "ipopt"
     max_iterations: int = 500
 
@@ -278,6 +283,10 @@ def check_grasp_options(options: GraspOptions) -> None:
         raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
     if options.friction_margin < 1.0:
         raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
+    if options.sensor_limit not in SENSOR_LIMITS:
+        raise PlanningError(
+            f"unknown sensor_limit {options.sensor_limit!r}; valid choices: {SENSOR_LIMITS}"
+        )
 
 
 def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
@@ -449,6 +458,7 @@ def grasp_parameters(
     # At the start nothing touches the item: the support carries its weight.
     resting = -item.mass * GRAVITY
     line = _grasp_line(scene)  # unit, gripper frame: from stick 0's contact to stick 1's
+    force_bound, torque_bound = sensor_bounds(robot, options.sensor_limit)
     values = {
         "start": np.concatenate([guess[0], np.zeros(NX - 9), resting]),
         "resting": resting,
@@ -468,8 +478,8 @@ def grasp_parameters(
         "lowest_tip": scene.support_height + g.sock_radius + options.support_clearance,
         "min_squeeze": options.min_squeeze,
         "damage_force": item.damage_force,
-        "sensor_force_bound": SENSOR_FORCE_BOUND,
-        "sensor_torque_bound": SENSOR_TORQUE_BOUND,
+        "sensor_force_bound": force_bound,
+        "sensor_torque_bound": torque_bound,
         "sock_radius": g.sock_radius,
         "stick_radius": g.stick_radius,
         "item_height": float(item.dimensions[2]),

@@ -36,7 +36,7 @@ from hashi_plan.primitives.grasp.problem import (
     check_grasp_options,
 )
 from hashi_plan.primitives.grasp.solvers import cold_attempts, solver_options, warm_solver_options
-from hashi_plan.robot.limits import SENSOR_FORCE_LIMIT, SENSOR_TORQUE_LIMIT, usable_limits
+from hashi_plan.robot.limits import sensor_limits, usable_limits
 from hashi_plan.robot.model import Robot
 
 
@@ -190,8 +190,8 @@ def diagnose(
     relaxed = result.x[elastic.template.slack_index]
     slack = {name: float(v) for name, v in zip(SLACK_FAMILIES, relaxed, strict=True)}
     limits = {
-        "sensor force": SENSOR_FORCE_LIMIT,
-        "sensor torque": SENSOR_TORQUE_LIMIT,
+        "sensor force": sensor_limits(robot, options.sensor_limit)[0],
+        "sensor torque": sensor_limits(robot, options.sensor_limit)[1],
         "damage force": item.damage_force,
         "servo torque": usable_limits(robot, options)["horn_torque"],
         "shaft clearance": robot.geometry.stick_radius,
@@ -361,6 +361,7 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
         value = 0.5 * (across / mu + abs(along))
         if value > needed:
             needed, when = value, float(t)
+    sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
     allowed = {"damage force": item.damage_force}
     for stick in (0, 1):
         joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, scene.contacts[stick].touch))
@@ -371,8 +372,8 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
         w0 = np.asarray(f(x, np.zeros(3), np.zeros(3), 0.0, normal, g_eff)[3]).ravel()
         w1 = np.asarray(f(x, np.zeros(3), normal, 0.0, normal, g_eff)[3]).ravel() - w0
         for name, rows, limit in (
-            ("sensor force", slice(0, 3), SENSOR_FORCE_LIMIT),
-            ("sensor torque", slice(3, 6), SENSOR_TORQUE_LIMIT),
+            ("sensor force", slice(0, 3), sensor_force),
+            ("sensor torque", slice(3, 6), sensor_torque),
         ):
             per_newton = np.abs(w1[rows])
             room = limit - np.abs(w0[rows])
@@ -381,10 +382,13 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
             allowed[name] = min(allowed.get(name, np.inf), value)
     limit, value = min(allowed.items(), key=lambda kv: kv[1])
     if needed > value:
+        # the measuring range is not the sensors' strength: say how to plan past it
+        past = limit == "sensor torque" and options.sensor_limit == "range"
+        hint = " (its measuring range; sensor_limit='proof' plans past it)" if past else ""
         raise PlanningError(
             f"grasping {item.name} needs {needed:.3g} N squeeze at a contact (friction "
             f"{item.friction:g} with margin {options.friction_margin:g}, at t = {when:.2f} s); "
-            f"the {limit} limit allows {value:.3g} N",
+            f"the {limit} limit allows {value:.3g} N{hint}",
             limit=limit,
             needed=needed,
             allowed=value,

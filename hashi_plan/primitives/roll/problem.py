@@ -72,9 +72,8 @@ from hashi_plan.primitives.roll.layout import LAYOUTS, KnotView, RollVariables
 from hashi_plan.primitives.roll.surface import RollingSurface, rolling_surface
 from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.limits import (
-    SENSOR_FORCE_BOUND,
-    SENSOR_TORQUE_BOUND,
     joint_ranges,
+    sensor_bounds,
     usable_limits,
 )
 from hashi_plan.robot.model import Robot
@@ -260,8 +259,10 @@ def build_roll(
     k_rod = tip_bending_stiffness(g)
     compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
     shaft_points = in_hand_shaft_points(g)
-    force_bound = (1.0 - options.sensor_margin) * SENSOR_FORCE_BOUND
-    torque_bound = (1.0 - options.sensor_margin) * SENSOR_TORQUE_BOUND
+    force_bound, torque_bound = (
+        (1.0 - options.sensor_margin) * bound
+        for bound in sensor_bounds(robot, options.grasp.sensor_limit)
+    )
     n_knots = round(options.duration / options.dt) + 1
     dt = options.duration / (n_knots - 1)
     times = np.arange(n_knots) * dt
