@@ -26,6 +26,11 @@ from hashi_plan.robot.model import Robot
 ARM_SPEED = 0.2
 REVERSED = {"approach": "retreat", "close": "open", "squeeze": "release", "lift": "lower"}
 
+#: How far a free move's sock may seem to press into the item before it is refused [m]: a
+#: close ends touching the item, where rounding puts the sock a hair either side of its
+#: surface (the exact signed distance, :meth:`hashi_plan.items.Item.distance`).
+TOUCH_TOLERANCE = 1e-6
+
 
 def reverse_grasp(plan: Plan) -> Plan:
     """The grasp ``plan`` played backwards: lower, release, open, retreat."""
@@ -139,9 +144,8 @@ def free_motion(
             x = tree_coordinates(robot, k, q)
             out = fn(x, np.zeros(3), np.zeros(3), 0.0, r_wg.T @ normal, gravity)
             tip = base + r_wg @ np.asarray(out[0]).ravel()
-            inward = r_wi.T @ (centre - tip)
-            nearest = r_wi.T @ (tip - centre) + g.sock_radius * inward / np.linalg.norm(inward)
-            if item.contains(nearest):
+            # the sock may touch the item (a close ends touching it), not go into it
+            if item.distance(r_wi.T @ (tip - centre)) < g.sock_radius - TOUCH_TOLERANCE:
                 raise PlanningError(
                     f"the free move ({phase}) would push stick {k}'s sock into the {item.name}",
                     limit="clearance",
