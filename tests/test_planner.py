@@ -17,6 +17,7 @@ import hashi_plan
 from hashi_plan.errors import InputError
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.core.diagnosis import binding_limit
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.setup import built_problems
@@ -151,3 +152,12 @@ def test_a_planner_pickles_as_its_robot_and_plans_the_same(planner):
 def test_a_planner_refuses_what_is_not_an_item(planner):
     with pytest.raises(InputError, match="item must be an Item or an item's name, got int"):
         planner.grasp(3)
+
+
+def test_the_binding_limit_is_the_largest_relative_slack():
+    """Slacks in different units compare as shares of their limits; all below a millionth of
+    their limits mean the limits allow a solution."""
+    limits = {"sensor torque": 0.125, "damage force": 2.0}
+    assert binding_limit({"sensor torque": 0.01, "damage force": 0.1}, limits) == "sensor torque"
+    assert binding_limit({"sensor torque": 0.001, "damage force": 0.1}, limits) == "damage force"
+    assert binding_limit({"sensor torque": 1e-9, "damage force": 1e-7}, limits) is None

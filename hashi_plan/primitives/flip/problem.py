@@ -64,6 +64,7 @@ from hashi_plan.primitives.core.clearance import item_gap, shaft_allowance
 from hashi_plan.primitives.core.contact import friction_pyramid
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
+from hashi_plan.primitives.core.stick_rows import load_rows, pose_rows
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.limits import (
@@ -306,20 +307,19 @@ def build_flip(
                 continue
             dented = point + fn / item.contact_stiffness * normal
             rows.equal(tip, point - g.sock_radius * normal + fn * compliance * normal)
-            kin = robot.sticks[i]
-            ranges = joint_ranges(kin)
-            rows.within(ranges["travel"][0], x[0], ranges["travel"][1])
-            rows.within(ranges["pitch"][0], theta[0], ranges["pitch"][1])
-            rows.within(ranges["yaw"][0], theta[1], ranges["yaw"][1])
-            rows.at_least(margins, 1e-8)
-            rows.within(-force_bound, wrench[:3], force_bound)
-            if elastic:
-                rows.at_most(wrench[3:] - relax["sensor torque"], torque_bound)
-                rows.at_least(wrench[3:] + relax["sensor torque"], -torque_bound)
-            else:
-                rows.within(-torque_bound, wrench[3:], torque_bound)
-            rows.within(-usable["horn_torque"], torque, usable["horn_torque"])
-            rows.within(-usable["platform_force"], pforce, usable["platform_force"])
+            pose_rows(rows, joint_ranges(robot.sticks[i]), x[0], theta, margins)
+            load_rows(
+                rows,
+                wrench=wrench,
+                servo_torque=torque,
+                platform_force=pforce,
+                sensor_force=force_bound,
+                sensor_torque=torque_bound,
+                horn_torque=usable["horn_torque"],
+                platform_limit=usable["platform_force"],
+                # the flip's elastic problem relaxes the sensor torque alone
+                relax={"sensor torque": relax["sensor torque"]} if elastic else None,
+            )
             releasing = track.released and track.phases[k] == "release"
             if track.released and k == n_knots - 1:
                 # let go: no force and no moment (the cone rows would be 0 <= 0, degenerate)

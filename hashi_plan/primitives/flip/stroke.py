@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.diagnosis import binding_limit
 from hashi_plan.primitives.core.nlp import solve_ipopt, solve_nlp
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.sequence import free_motion
@@ -84,8 +85,8 @@ def _diagnosis(
             f"no flip of the {item.name} within the limits: {err}", limit="flip", status=err.status
         )
     excess = {name: float(solution.value(v)) for name, v in elastic.slack.items()}
-    name = max(excess, key=lambda n: excess[n] / mu[n])
-    if excess[name] <= 1e-6 * mu[name]:
+    name = binding_limit(excess, mu)
+    if name is None:
         return PlanningError(
             f"no flip of the {item.name}: the solver failed ({err}) though the limits allow one",
             limit="flip",

@@ -29,6 +29,7 @@ import numpy as np
 from hashi_plan.primitives.core.contact import friction_pyramid
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
+from hashi_plan.primitives.core.stick_rows import load_rows, pose_rows
 
 #: Layout of the per-knot numbers (:func:`knot_data`): the gripper-to-world rotation
 #: (column-major), the apparent gravity in the gripper frame, the Euler term
@@ -204,11 +205,7 @@ def build_knot_rows(
             xi, rates, f_g, tn, normal, g_eff
         )
         tips.append(tip)
-        joint_range = ranges[stick]
-        rows.within(joint_range["travel"][0], xi[0], joint_range["travel"][1])
-        rows.within(joint_range["pitch"][0], theta[0], joint_range["pitch"][1])
-        rows.within(joint_range["yaw"][0], theta[1], joint_range["yaw"][1])
-        rows.at_least(margins, 1e-8)
+        pose_rows(rows, ranges[stick], xi[0], theta, margins)
         tip_z_world = data[DATA_BASE_Z] + r_wg[2, :] @ tip
         rows.at_least(tip_z_world, q["lowest_tip"])
         # The shaft above the sock stays outside the item's extent along the grasp line, over
@@ -245,17 +242,17 @@ def build_knot_rows(
             # Load limits. Untouched, the stick carries only its rod's weight (70 mN, 0.2 mN m
             # at the sensor) and nothing loads the servos: these rows could not bind there, so
             # they are left out.
-            for value, bound, family in (
-                (wrench[:3], q["sensor_force_bound"], "sensor force"),
-                (wrench[3:], q["sensor_torque_bound"], "sensor torque"),
-                (torque, q["horn_torque"], "servo torque"),
-            ):
-                if elastic:
-                    rows.at_most(value - relax[family], bound)
-                    rows.at_least(value + relax[family], -bound)
-                else:
-                    rows.within(-bound, value, bound)
-            rows.within(-q["platform_force"], pforce, q["platform_force"])
+            load_rows(
+                rows,
+                wrench=wrench,
+                servo_torque=torque,
+                platform_force=pforce,
+                sensor_force=q["sensor_force_bound"],
+                sensor_torque=q["sensor_torque_bound"],
+                horn_torque=q["horn_torque"],
+                platform_limit=q["platform_force"],
+                relax=relax if elastic else None,
+            )
         if not kind.last:
             rows.within(-q["horn_speed"], rate, q["horn_speed"])
             rows.within(-q["platform_speed"], rates[0], q["platform_speed"])

@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.diagnosis import binding_limit
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.core.setup import built_problems
@@ -196,10 +197,10 @@ def diagnose(
         "servo torque": usable_limits(robot, options)["horn_torque"],
         "shaft clearance": robot.geometry.stick_radius,
     }
-    name = max(slack, key=lambda k: slack[k] / limits[k])
+    name = binding_limit(slack, limits)
     states = elastic.states(result.x)
     squeeze = float(max(states[:, FORCE[0]][:, 2].max(), states[:, FORCE[1]][:, 2].max()))
-    if slack[name] / limits[name] < 1e-6:
+    if name is None:
         return PlanningError(
             head + "; a relaxed problem needs no relaxation, so the failure is "
             "numerical: try the other solver",

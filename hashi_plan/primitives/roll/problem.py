@@ -67,6 +67,7 @@ from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
+from hashi_plan.primitives.core.stick_rows import load_rows, pose_rows
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.roll.layout import LAYOUTS, KnotView, RollVariables
 from hashi_plan.primitives.roll.surface import RollingSurface, rolling_surface
@@ -383,16 +384,17 @@ def build_roll(
             if k == 0:
                 continue  # knot 0 is the grasp's last, fixed whole: its rows hold already
             rows.equal(tip, tip_cmd)
-            kin = robot.sticks[i]
-            ranges = joint_ranges(kin)
-            rows.within(ranges["travel"][0], x[0], ranges["travel"][1])
-            rows.within(ranges["pitch"][0], theta[0], ranges["pitch"][1])
-            rows.within(ranges["yaw"][0], theta[1], ranges["yaw"][1])
-            rows.at_least(margins, 1e-8)
-            rows.within(-force_bound, wrench[:3], force_bound)
-            rows.within(-torque_bound, wrench[3:], torque_bound)
-            rows.within(-usable["horn_torque"], torque, usable["horn_torque"])
-            rows.within(-usable["platform_force"], pforce, usable["platform_force"])
+            pose_rows(rows, joint_ranges(robot.sticks[i]), x[0], theta, margins)
+            load_rows(
+                rows,
+                wrench=wrench,
+                servo_torque=torque,
+                platform_force=pforce,
+                sensor_force=force_bound,
+                sensor_torque=torque_bound,
+                horn_torque=usable["horn_torque"],
+                platform_limit=usable["platform_force"],
+            )
             tangential = f - fn * normal
             rows.within(options.min_normal_force, fn, item.damage_force)
             handed = last and put_down  # the put-down grasp's cone and least squeeze

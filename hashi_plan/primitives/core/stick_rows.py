@@ -1,0 +1,63 @@
+"""The hardware rows of one stick at one knot, the same in every primitive: its joints within
+their ranges, each horn loop able to close, and its loads (the F/T sensor's force and torque,
+the servo horns' torque, the leadscrew's force) within their limits.
+
+Each primitive computes the stick's model at the knot
+(:func:`~hashi_plan.primitives.core.stick_model.stick_function`) and hands its outputs here;
+the bounds are numbers or, in a problem built once and solved many times, parameters.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from hashi_plan.primitives.core.rows import Rows
+
+#: Least circle-intersection margin of each horn loop [m^2] (``servo_angles``' margins: where
+#: one is negative the linkage cannot reach the horn circle and the loop cannot close).
+LINKAGE_MARGIN = 1e-8
+
+
+def pose_rows(rows: Rows, ranges: Mapping, travel, theta, margins) -> None:
+    """Platform travel [m] and the pitch and yaw servo angles [rad] within ``ranges``
+    (:func:`~hashi_plan.robot.limits.joint_ranges`), the horn loops' margins at least
+    :data:`LINKAGE_MARGIN`."""
+    rows.within(ranges["travel"][0], travel, ranges["travel"][1])
+    rows.within(ranges["pitch"][0], theta[0], ranges["pitch"][1])
+    rows.within(ranges["yaw"][0], theta[1], ranges["yaw"][1])
+    rows.at_least(margins, LINKAGE_MARGIN)
+
+
+def load_rows(
+    rows: Rows,
+    *,
+    wrench,
+    servo_torque,
+    platform_force,
+    sensor_force: object,
+    sensor_torque: object,
+    horn_torque: object,
+    platform_limit: object,
+    relax: Mapping | None = None,
+) -> None:
+    r"""The stick's loads within their limits, per component: :math:`|w_{1:3}| \le` the sensor
+    force limit [N], :math:`|w_{4:6}| \le` its torque limit [N m], each servo's torque within
+    the horn torque [N m], the leadscrew's force within its limit [N].
+
+    Args:
+        relax: an elastic problem's slack per limit family (``"sensor force"``,
+            ``"sensor torque"``, ``"servo torque"``): a family in it holds
+            :math:`|v| \le b + s` instead, as two one-sided rows.
+    """
+    relax = relax or {}
+    for value, bound, family in (
+        (wrench[:3], sensor_force, "sensor force"),
+        (wrench[3:], sensor_torque, "sensor torque"),
+        (servo_torque, horn_torque, "servo torque"),
+    ):
+        if family in relax:
+            rows.at_most(value - relax[family], bound)
+            rows.at_least(value + relax[family], -bound)
+        else:
+            rows.within(-bound, value, bound)
+    rows.within(-platform_limit, platform_force, platform_limit)
