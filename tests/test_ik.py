@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.cli import run as run_cli
 from hashi_plan.errors import InputError, LimitError
 from hashi_plan.ik import IKConvergenceError, solve_mink_ik, trajectory_ik
+from hashi_plan.ik.cross_check import cross_check_ik
 from hashi_plan.items import load_item
 from hashi_plan.primitives.grasp.solve import plan_grasp
 
@@ -167,3 +171,20 @@ def test_mink_tracking_at_100_hz_keeps_within_the_servo_speeds(paper_robot):
     assert speed[..., 1:].max() <= g.horn_servo_speed * (1 + 1e-6)
     assert lagging.tip_residual[1] > 1e-3 and lagging.tip_residual[-1] < 5e-5
     assert lagging.loop_residual.max() < 1e-8  # the loops hold while it lags
+
+
+def test_the_cross_check_finds_a_plans_ticks_and_a_disagreement(paper_robot, capsys):
+    """``run --ik mink``'s check: mink's ticks for a grasp's tips are the plan's (0 apart);
+    a plan whose stick 1 yaw goal is 3 ticks off at one knot is caught there, by 3 ticks on
+    that servo alone, and stops the run."""
+    plan = plan_grasp(paper_robot, load_item("grape"))
+    check = cross_check_ik(paper_robot, plan)
+    assert check.worst == 0 and check.tip_residual < 1e-8 and check.loop_residual < 1e-8
+    ticks = plan.sticks[1].ticks.copy()
+    ticks[20, 2] += 3
+    stick = dataclasses.replace(plan.sticks[1], ticks=ticks)
+    off = dataclasses.replace(plan, sticks=(plan.sticks[0], stick))
+    check = cross_check_ik(paper_robot, off)
+    assert check.ticks == (0, 0, 0, 0, 0, 3) and check.knot == 20
+    assert not run_cli._ik_agrees(paper_robot, off)
+    assert "DISAGREES: at most 3 tick(s) apart" in capsys.readouterr().out

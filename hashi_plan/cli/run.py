@@ -34,6 +34,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--endstop-port", help="serial port of the endstop controller")
     run.add_argument("--rate", type=float, default=100.0, help="bus sample rate [Hz] (default 100)")
     run.add_argument("--log", metavar="FILE", help="write the execution log (JSON)")
+    run.add_argument(
+        "--ik",
+        choices=("closed_form", "mink"),
+        default="closed_form",
+        help="mink: before executing, cross-check the plan's servo goals with mink's IK on the "
+        "loop-closed MuJoCo model; more than one tick apart on any servo stops the run "
+        "(default closed_form: the plan's own, no cross-check)",
+    )
     add_profile_option(run)
     run.set_defaults(func=_run)
 
@@ -71,6 +79,8 @@ def _run(args: argparse.Namespace) -> int:
         for reason in verdict.reasons:
             print(f"  {reason}")
         print("not executed: the plan failed verification")
+        return 1
+    if args.ik == "mink" and not _ik_agrees(robot, plan):
         return 1
     stream = build_stream(robot, plan, args.rate)
     if args.backend == "sim":
@@ -116,6 +126,27 @@ def _run(args: argparse.Namespace) -> int:
         )
         print(f"  wrote {log.save(args.log)}")
     return 0 if outcome["completed"] else 1
+
+
+#: How far mink's goal ticks may lie from the closed form's and the run go on: a tick is the
+#: servos' resolution, and the two solve to 1e-8 m of the same tips.
+IK_TICKS = 1
+
+
+def _ik_agrees(robot, plan) -> bool:
+    """Cross-check the plan's goal ticks with mink's IK; say how far apart they are."""
+    from hashi_plan.ik.cross_check import cross_check_ik
+
+    start = _step("cross-checking the IK with mink")
+    check = cross_check_ik(robot, plan)
+    agrees = check.worst <= IK_TICKS
+    print(
+        f"{'agrees' if agrees else 'DISAGREES'}: at most {check.worst} tick(s) apart, per servo "
+        f"{list(check.ticks)}, at knot {check.knot} ({time.perf_counter() - start:.1f} s)"
+    )
+    if not agrees:
+        print(f"not executed: mink's IK differs by more than {IK_TICKS} tick from the plan's")
+    return agrees
 
 
 def _sim_outcome(robot, stream, run):
