@@ -14,6 +14,9 @@ from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
 from hashi_plan.plan import PlanFileError, load_plan
 from hashi_plan.plan.check import check_plan
+from hashi_plan.plan.phases import PHASES as PLAN_PHASES
+from hashi_plan.primitives.core.scene import PHASES as GRASP_SCENE_PHASES
+from hashi_plan.primitives.core.sequence import REVERSED
 from hashi_plan.primitives.grasp.problem import GraspOptions, build_grasp
 from hashi_plan.primitives.grasp.solve import plan_grasp, solve_grasp
 from hashi_plan.verify import verify_plan
@@ -108,6 +111,10 @@ def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
     tampered.write_text(json.dumps(doc))
     problems = check_plan(load_plan(tampered))
     assert any("force balance" in p for p in problems)
+    renamed = dict(doc, phases=["hover", *doc["phases"][1:]])
+    tampered.write_text(json.dumps(renamed))
+    with pytest.raises(PlanFileError, match=r"unknown phases \['hover'\]"):
+        load_plan(tampered)
     doc["base"]["quaternion_wxyz"][0] = [1.0, 1.0, 0.0, 0.0]
     tampered.write_text(json.dumps(doc))
     with pytest.raises(PlanFileError, match="unit"):
@@ -120,11 +127,8 @@ def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
 def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
     """The file records where the grasp keeps its shafts out of the item; the re-check finds
     a shaft thicker than the gap there, by the excess thickness, through the grasp's phases."""
-    from hashi_plan.plan.check import GRASP_PHASES
-    from hashi_plan.primitives.core.scene import PHASES
-    from hashi_plan.primitives.core.sequence import REVERSED
-
-    assert set(GRASP_PHASES) == set(PHASES) | set(REVERSED.values())
+    grasp_line = {name for name, phase in PLAN_PHASES.items() if phase.grasp_line}
+    assert grasp_line == set(GRASP_SCENE_PHASES) | set(REVERSED.values())
     plan = grape_plans["ipopt"]
     heights = plan.limits["grasp_shaft_heights"]
     assert heights[0] == pytest.approx(plan.geometry["sock_radius"]) and heights[-1] > heights[0]

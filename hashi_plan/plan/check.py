@@ -43,15 +43,9 @@ from hashi_plan.errors import LimitError
 from hashi_plan.items import signed_distance
 from hashi_plan.kinematics.horn import Horn
 from hashi_plan.kinematics.stick import StickKinematics
+from hashi_plan.plan.phases import phase_mask
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.geometry import rod_bend_profile
-
-#: The grasp's phases and those of a grasp played backwards, where the grasp's shaft points
-#: (``limits["grasp_shaft_heights"]``) apply.
-GRASP_PHASES = (
-    *("approach", "close", "squeeze", "lift", "transport"),
-    *("lower", "release", "open", "retreat"),
-)
 
 #: Tolerances of the re-check: positions [m], forces [N], torques [N m], and relative slack on
 #: rates and servo torques, which the file only gives through finite differences and the
@@ -97,7 +91,7 @@ def check_plan(plan: Plan) -> list[str]:
     mu = item["friction"] / lim["friction_margin"]
     mu_t = item["torsional_friction"] / lim["friction_margin"]
     omega = plan.object_angular_velocity
-    flipping = np.array([p == "flip" for p in plan.phases])
+    flipping = phase_mask(plan.phases, "turning")
     mu_s = item["support_friction"] / lim["friction_margin"]
     dt = np.diff(plan.t)
 
@@ -110,8 +104,8 @@ def check_plan(plan: Plan) -> list[str]:
     # The shaft points and where they apply: the roll's and the flip's while a contact holds
     # the item, the grasp's (and its reversal's) at every knot. Plans written before a set was
     # recorded have none of it.
-    in_hand = np.array([p in ("roll", "flip") for p in plan.phases])
-    grasping = np.array([p in GRASP_PHASES for p in plan.phases])
+    in_hand = phase_mask(plan.phases, "in_hand")
+    grasping = phase_mask(plan.phases, "grasp_line")
     shaft_sets = [
         (lim.get("shaft_heights") or (), in_hand, True),
         (lim.get("grasp_shaft_heights") or (), grasping, False),
@@ -124,8 +118,8 @@ def check_plan(plan: Plan) -> list[str]:
 
     # where a grasp holds the item up: its least squeeze applies (a roll and a flip record
     # their own least normal force)
-    held_up = np.array([p in ("lift", "transport", "lower") for p in plan.phases])
-    strokes = np.array([p == "roll" for p in plan.phases])
+    held_up = phase_mask(plan.phases, "held_up")
+    strokes = phase_mask(plan.phases, "rolling")
     if np.any(strokes) and plan.base_acceleration is None:
         still = np.linalg.norm(plan.base_position[strokes] - plan.base_position[strokes][0], axis=1)
         report("base at rest while rolling", still, TOL["position"])
@@ -312,7 +306,7 @@ def check_plan(plan: Plan) -> list[str]:
     report("rods apart", 2 * geo["stick_radius"] - rods, TOL["position"])
     # support
     fs = plan.support_force
-    lifted = np.array([p in ("lift", "transport", "roll") for p in plan.phases])
+    lifted = phase_mask(plan.phases, "lifted")
     report(
         "support force after lift-off",
         np.where(lifted, np.linalg.norm(fs, axis=1), 0.0),
@@ -346,8 +340,9 @@ def common_spin(plan: Plan) -> np.ndarray:
     item = _rotations(plan.object_quaternion)
     rods = [_rotations(s.sensor_quaternion) for s in plan.sticks]
     spin = np.zeros(len(plan.t))
+    rolling = phase_mask(plan.phases, "rolling")
     for b in range(1, len(plan.t)):
-        if plan.phases[b] != "roll":
+        if not rolling[b]:
             continue
         a, dt = b - 1, plan.t[b] - plan.t[b - 1]
         turn = _vee(item[b] @ item[a].T) / dt

@@ -3,7 +3,8 @@
 Top-level keys (arrays have K rows, one per time point):
 
 - ``schema`` ``"hashi-plan/1"``; ``kind`` (``"grasp"``, ...); ``frame`` (a reminder: world, z up).
-- ``t`` [s]; ``phases`` (phase name per time point).
+- ``t`` [s]; ``phases`` (phase name per time point, one of
+  :data:`hashi_plan.plan.phases.PHASES`).
 - ``base``: ``position`` [m], ``quaternion_wxyz`` — the gripper frame (top of the base plate, z
   toward the tips) in the world — and, optionally, ``acceleration`` [m/s^2] (by default the
   item's: it moves with the gripper, or the gripper is at rest while it moves in the hand).
@@ -57,10 +58,9 @@ from numpy.typing import NDArray
 
 from hashi_plan._io import atomic_write_text
 from hashi_plan.errors import PlanFileError
+from hashi_plan.plan.phases import PHASES, phase_mask, unknown_phases
 
 SCHEMA = "hashi-plan/1"
-#: Phases in which the item moves in a gripper at rest (the default base acceleration is 0).
-IN_HAND = ("roll", "flip", "release", "pick")
 
 
 @dataclass(frozen=True)
@@ -147,12 +147,12 @@ class Plan:
     @property
     def base_accelerations(self) -> NDArray[np.float64]:
         """The gripper's acceleration, world [m/s^2], ``(K, 3)``: the stored one, or by default
-        the item's (it moves with the gripper), except in the :data:`IN_HAND` phases, where
-        the gripper is at rest."""
+        the item's (it moves with the gripper), except in the phases where the gripper is at
+        rest (:attr:`hashi_plan.plan.phases.Phase.base_at_rest`)."""
         if self.base_acceleration is not None:
             return self.base_acceleration
-        in_hand = np.array([p in IN_HAND for p in self.phases])
-        return np.where(in_hand[:, None], 0.0, self.object_acceleration)
+        at_rest = phase_mask(self.phases, "base_at_rest")
+        return np.where(at_rest[:, None], 0.0, self.object_acceleration)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of the plan."""
@@ -269,6 +269,9 @@ def plan_from_dict(doc: dict[str, Any], where: str = "plan") -> Plan:
     phases = doc.get("phases")
     if not isinstance(phases, list) or len(phases) != k:
         raise PlanFileError(f"{where}: phases must be a list of {k} names")
+    unknown = unknown_phases(str(p) for p in phases)
+    if unknown:
+        raise PlanFileError(f"{where}: unknown phases {unknown}; valid: {sorted(PHASES)}")
     for key in ("geometry", "item", "limits", "solver", "options"):
         if not isinstance(doc.get(key), dict):
             raise PlanFileError(f"{where}: {key!r} must be an object")

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import ConfigError
+from hashi_plan.plan.phases import phase_mask
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.configuration import actuated_configuration, close_loops, joint_index
 from hashi_plan.robot.model import ACTUATED, Robot
@@ -156,7 +157,7 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         # the planner's compliance is normal only; tangential springs would let the sock ride
         # up the item instead of lifting it.
         _add_spring(sock_body, f"s{stick}_sock", _normal_in_tip_frame(robot, plan, stick), k)
-        if "roll" in plan.phases:
+        if phase_mask(plan.phases, "rolling").any():
             # Rolling sweeps the contact around the sock in the plane across the roll axis;
             # a second spring in that plane keeps the compliance along the contact normal.
             axis = _across_in_tip_frame(robot, plan, stick)
