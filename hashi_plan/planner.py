@@ -29,6 +29,7 @@ from hashi_plan.primitives.flip.problem import FlipOptions
 from hashi_plan.primitives.flip.solve import plan_flip
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.grasp.solve import plan_grasp
+from hashi_plan.primitives.registry import primitive
 from hashi_plan.primitives.roll.problem import RollOptions
 from hashi_plan.primitives.roll.solve import plan_roll
 from hashi_plan.robot.model import Robot, load_robot
@@ -110,6 +111,20 @@ class Planner:
         """Grasp, turn over and release or lift ``item``
         (:func:`~hashi_plan.primitives.flip.solve.plan_flip`); built per call for now."""
         return plan_flip(self.robot, _item(item), options)
+
+    def plan(self, kind: str, item: Item | str, options=None, **request) -> Plan:
+        """Plan the primitive ``kind`` (:data:`~hashi_plan.primitives.registry.PRIMITIVES`)
+        of ``item``: ``planner.plan("roll", "grape", angle=0.5, axis="z")`` is
+        ``planner.roll("grape", 0.5, "z")``.
+
+        Raises:
+            InputError: an unknown primitive, or its request incomplete.
+        """
+        spec = primitive(kind)
+        missing = [name for name, _ in spec.request if name not in request]
+        if missing:
+            raise InputError(f"a {kind} needs {missing} (units: {dict(spec.request)})")
+        return spec.plan(self.robot, _item(item), options or spec.options(), **request)
 
 
 def _rebuild(profile: str, folder: str) -> Planner:

@@ -1,26 +1,33 @@
-"""Task files (``scenarios/tasks/*.toml``): an item, its pose on the support, the task options.
+"""Task files (``scenarios/tasks/*.toml``): a primitive, an item, its pose on the support, the
+options.
 
 Schema ``hashi-task/1``::
 
     schema = "hashi-task/1"
-    kind = "grasp"                      # the primitive to plan
+    kind = "grasp"                      # a primitive of hashi_plan.primitives.registry
     item = "grape"                      # a name from scenarios/items/, or a path to an item file
     description = "..."
     [pose]
     item_yaw = { value = 90.0, unit = "deg" }        # optional; default: narrow side across
     support_height = { value = 0.0, unit = "mm" }
-    [options]                           # any GraspOptions field; lengths with units
+    [options]                           # any GraspOptions field (the grasp); lengths with units
     transport = true
-    rotate = false
-    solver = "ipopt"
     friction_margin = 1.5
     lift = { value = 30.0, unit = "mm" }
+    [roll]                              # kind = "roll": the turn, and any RollOptions field
+    angle = { value = 30.0, unit = "deg" }
+    axis = "z"
+    duration = 2.0
+    [flip]                              # kind = "flip": any FlipOptions field
+    end = "place"
+
+Angles and lengths carry their units; the library gets SI (radians, metres).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,10 +35,12 @@ from hashi_plan._data import data_dir
 from hashi_plan._toml import quantity, read_toml
 from hashi_plan.errors import ConfigError
 from hashi_plan.items import Item, load_item
+from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.registry import PRIMITIVES, primitive
+from hashi_plan.robot.model import Robot
 
 SCHEMA = "hashi-task/1"
-KINDS = ("grasp",)
 
 
 @dataclass(frozen=True)
@@ -40,17 +49,24 @@ class Task:
 
     Attributes:
         name: file stem.
-        kind: the primitive, one of :data:`KINDS`.
+        kind: the primitive (:data:`~hashi_plan.primitives.registry.PRIMITIVES`).
         item: the item.
-        options: the grasp options, pose included.
+        options: the primitive's options (``GraspOptions`` for a grasp, else the primitive's,
+            whose ``grasp`` holds the pose and the grasp's options).
+        request: what the primitive takes beside them (a roll's ``angle`` [rad], ``axis``).
         description: one line.
     """
 
     name: str
     kind: str
     item: Item
-    options: GraspOptions
+    options: Any
+    request: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+
+    def plan(self, robot: Robot) -> Plan:
+        """Plan this task for ``robot``."""
+        return primitive(self.kind).plan(robot, self.item, self.options, **self.request)
 
 
 def tasks_dir() -> Path:
@@ -62,7 +78,8 @@ def load_task(path: str | Path) -> Task:
     """Read a task file (a path, or a name in ``scenarios/tasks/``).
 
     Raises:
-        ConfigError: missing or malformed file, unknown kind, item or option.
+        ConfigError: missing or malformed file, unknown kind, item or option, an option of
+            the wrong type, a request missing.
     """
     candidate = Path(path)
     if not candidate.is_file():
@@ -74,20 +91,54 @@ def load_task(path: str | Path) -> Task:
     if doc.get("schema") != SCHEMA:
         raise ConfigError(f"{candidate}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
     kind = doc.get("kind")
-    if kind not in KINDS:
-        raise ConfigError(f"{candidate}: kind {kind!r}; valid kinds: {KINDS}")
+    if kind not in PRIMITIVES:
+        raise ConfigError(f"{candidate}: kind {kind!r}; valid kinds: {sorted(PRIMITIVES)}")
     item_ref = doc.get("item")
     if not isinstance(item_ref, str):
         raise ConfigError(f"{candidate}: item must name an item")
     item_path = candidate.parent / item_ref
     item = load_item(item_path if item_path.suffix == ".toml" else item_ref)
-    fields = {f.name for f in dataclasses.fields(GraspOptions)}
-    values: dict[str, Any] = {}
-    for key, value in {**doc.get("pose", {}), **doc.get("options", {})}.items():
+    grasp = _options(candidate, GraspOptions, {**doc.get("pose", {}), **doc.get("options", {})})
+    options, request = grasp, {}
+    spec = PRIMITIVES[kind]
+    if spec.options is not GraspOptions:
+        own = dict(doc.get(kind, {}))
+        for name, unit in spec.request:
+            if name not in own:
+                raise ConfigError(f"{candidate}: a {kind} task needs [{kind}] {name} ({unit})")
+            request[name] = _value(candidate, name, own.pop(name))
+        options = _options(candidate, spec.options, own, grasp=grasp)
+    description = str(doc.get("description", ""))
+    return Task(candidate.stem, kind, item, options, request, description)
+
+
+def _options(path: Path, cls: type, values: dict, **given: Any) -> Any:
+    """``cls(**values, **given)``, each value converted from its units and of its field's
+    type."""
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name not in given}
+    out: dict[str, Any] = {}
+    for key, value in values.items():
         if key not in fields:
-            raise ConfigError(f"{candidate}: unknown option {key!r}; valid: {sorted(fields)}")
-        values[key] = _value(candidate, key, value)
-    return Task(candidate.stem, kind, item, GraspOptions(**values), str(doc.get("description", "")))
+            raise ConfigError(f"{path}: unknown option {key!r}; valid: {sorted(fields)}")
+        out[key] = _typed(path, key, _value(path, key, value), fields[key])
+    return cls(**out, **given)
+
+
+def _typed(path: Path, key: str, value: Any, spec: dataclasses.Field) -> Any:
+    """``value`` if it has the type of the field's default (an int for a float, a number for
+    an optional float), else a ConfigError naming it."""
+    default = spec.default if spec.default is not dataclasses.MISSING else spec.default_factory()
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, int | float) or default is None:
+        ok = number
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        wanted = "a number" if default is None else type(default).__name__
+        raise ConfigError(f"{path}: option {key} = {value!r} must be {wanted}")
+    return float(value) if isinstance(default, float) else value
 
 
 def _value(path: Path, key: str, value: Any) -> Any:

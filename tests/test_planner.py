@@ -161,3 +161,15 @@ def test_the_binding_limit_is_the_largest_relative_slack():
     assert binding_limit({"sensor torque": 0.01, "damage force": 0.1}, limits) == "sensor torque"
     assert binding_limit({"sensor torque": 0.001, "damage force": 0.1}, limits) == "damage force"
     assert binding_limit({"sensor torque": 1e-9, "damage force": 1e-7}, limits) is None
+
+
+def test_a_primitive_by_name_is_the_same_call(planner):
+    """``planner.plan(kind, ...)`` dispatches on the registry: the same plan as the named
+    method; an unknown kind or a missing request is refused, naming what is valid."""
+    by_name = planner.plan("grasp", "grape", GraspOptions(lift=0.02))
+    direct = planner.grasp("grape", GraspOptions(lift=0.02))
+    np.testing.assert_allclose(_lifted_forces(by_name), _lifted_forces(direct), atol=1e-12)
+    with pytest.raises(InputError, match="unknown primitive 'juggle'"):
+        planner.plan("juggle", "grape")
+    with pytest.raises(InputError, match=r"a roll needs \['axis'\]"):
+        planner.plan("roll", "grape", angle=0.5)

@@ -41,6 +41,20 @@ def test_run_on_the_sim_backend_writes_a_log(paper_robot, tmp_path, capsys):
         load_log(log)
 
 
+@pytest.mark.parametrize(("task", "kind"), [("grape_roll", "roll"), ("sushi_roll_flip", "flip")])
+def test_run_plans_every_primitive_a_task_names(tmp_path, capsys, task, kind):
+    """A roll task and a flip task run end to end like a grasp: planned, verified in MuJoCo,
+    executed on the sim; the log's plan is of the task's kind, its last knot where the
+    simulated item ended."""
+    log = tmp_path / "run.json"
+    assert main(["run", task, "--log", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert f"planning {kind} of" in out and "verifying in MuJoCo ... PASS" in out
+    run = load_log(log)
+    assert run.plan.kind == kind and run.outcome["completed"]
+    np.testing.assert_allclose(run.item_position[-1], run.plan.object_position[-1], atol=3e-3)
+
+
 def test_run_on_the_dynamixel_backend_against_the_emulator(paper_robot, tmp_path, capsys):
     layout = {s.id: s.model for s in paper_robot.servos.servos}
     log = tmp_path / "bus.json"

@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 
 from hashi_plan.errors import ConfigError
+from hashi_plan.primitives.flip.problem import FlipOptions
+from hashi_plan.primitives.registry import PRIMITIVES
+from hashi_plan.primitives.roll.problem import RollOptions
 from hashi_plan.tasks import load_task, tasks_dir
 
 
@@ -18,20 +21,36 @@ def _cli(*args):
 
 def test_shipped_tasks_load_with_units_converted():
     names = sorted(p.stem for p in tasks_dir().glob("*.toml"))
-    assert {"grape_lift", "sushi_roll_transport", "tuna_nigiri_lift"} <= set(names)
+    assert {"grape_lift", "sushi_roll_transport", "tuna_nigiri_lift", "grape_roll"} <= set(names)
     for name in names:
         task = load_task(name)
-        assert task.kind == "grasp" and task.item.mass > 0
+        assert task.kind in PRIMITIVES and task.item.mass > 0
     assert load_task("grape_lift").options.lift == pytest.approx(0.030)
     assert load_task("salmon_sashimi_rotate").options.rotate
+    roll = load_task("grape_roll")  # the turn in degrees in the file, radians in the request
+    assert roll.request == {"angle": pytest.approx(np.pi / 6), "axis": "z"}
+    assert isinstance(roll.options, RollOptions) and roll.options.grasp.lift == pytest.approx(0.03)
+    flip = load_task("sushi_roll_flip")
+    assert isinstance(flip.options, FlipOptions) and flip.options.end == "place"
+    assert load_task("raw_scallop_lift").options.sensor_limit == "proof"
 
 
-def test_bad_task_files(tmp_path):
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (("[options]", "[options]\nsqueeze_harder = 1"), "unknown option 'squeeze_harder'"),
+        (("[options]", '[options]\nfriction_margin = "high"'), "must be float"),
+        (("[options]", "[options]\ntransport = 1"), "transport = 1 must be bool"),
+        (('kind = "grasp"', 'kind = "roll"'), r"a roll task needs \[roll\] angle \(rad\)"),
+        (('kind = "grasp"', 'kind = "juggle"'), "kind 'juggle'; valid kinds"),
+    ],
+)
+def test_bad_task_files(tmp_path, change, message):
     with pytest.raises(ConfigError, match="shipped tasks"):
         load_task("no_such_task")
     text = (tasks_dir() / "grape_lift.toml").read_text()
-    (tmp_path / "bad.toml").write_text(text.replace("[options]", "[options]\nsqueeze_harder = 1"))
-    with pytest.raises(ConfigError, match="unknown option"):
+    (tmp_path / "bad.toml").write_text(text.replace(*change))
+    with pytest.raises(ConfigError, match=message):
         load_task(tmp_path / "bad.toml")
 
 

@@ -125,6 +125,11 @@ def _run_grasp(args: argparse.Namespace) -> int:
 
     if args.task:
         task = load_task(args.task)
+        if task.kind != "grasp":
+            raise InputError(
+                f"task {task.name!r} is a {task.kind} task; plan it with `hashi-plan plan "
+                f"{task.kind}` options or run it with `hashi-plan run {task.name}`"
+            )
         item, options = task.item, task.options
     else:
         item, options = load_item(args.item), GraspOptions()

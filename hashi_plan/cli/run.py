@@ -55,7 +55,6 @@ def _run(args: argparse.Namespace) -> int:
     from hashi_plan.errors import InputError
     from hashi_plan.execute import build_stream
     from hashi_plan.execute.log import ExecutionLog
-    from hashi_plan.primitives.grasp.solve import plan_grasp
     from hashi_plan.robot.model import load_robot
     from hashi_plan.tasks import load_task
     from hashi_plan.verify import VerifyOptions, verify_plan
@@ -70,7 +69,7 @@ def _run(args: argparse.Namespace) -> int:
     robot = load_robot(args.profile)
     task = load_task(args.task)
     start = _step(f"planning {task.kind} of {task.item.name}")
-    plan = plan_grasp(robot, task.item, task.options)
+    plan = task.plan(robot)
     print(f"done ({time.perf_counter() - start:.1f} s, {plan.knots} knots)")
     start = _step("verifying in MuJoCo")
     verdict = verify_plan(robot, plan, VerifyOptions(bus_rate=args.rate))
