@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from hashi_plan.sim.run import _rate_limited
+from hashi_plan.execute import ExecutionReport, build_stream
+from hashi_plan.items import load_item
+from hashi_plan.primitives.grasp.solve import plan_grasp
+from hashi_plan.sim.run import _rate_limited, sim_report
+from hashi_plan.verify import verify_plan
 
 
 def test_per_sample_rate_limit_equals_the_step_by_step_limit():
@@ -35,8 +39,6 @@ def test_the_simulated_arm_passes_the_knots_with_no_jump_in_velocity(paper_robot
 
     from scipy.spatial.transform import Rotation
 
-    from hashi_plan.items import load_item
-    from hashi_plan.primitives.grasp.solve import plan_grasp
     from hashi_plan.sim.run import arm_path
 
     plan = plan_grasp(paper_robot, load_item("grape"))
@@ -67,3 +69,33 @@ def test_the_simulated_arm_passes_the_knots_with_no_jump_in_velocity(paper_robot
     assert np.max(np.abs(jump(linear))) > 0.01  # straight lines would jolt the item
     np.testing.assert_allclose(jump(lambda t: arm_path(plan, t)[0]), 0.0, atol=1e-4)
     np.testing.assert_allclose(spin_jump((inner - h, inner, inner + h)), 0.0, atol=1e-4)
+
+
+def test_the_sim_backend_reports_as_the_bus_backend_does(paper_robot):
+    """The simulation's run of a stream, as an ExecutionReport: one row per bus sample, the
+    simulated joints in ticks within half a tick of the ticks the robot's own servo layout
+    gives them, the tracking error the largest |goal - present|, and the log's outcome keys."""
+    plan = plan_grasp(paper_robot, load_item("grape"))
+    stream = build_stream(paper_robot, plan, 100.0)
+    run = verify_plan(paper_robot, plan, stream=stream).run
+    report = sim_report(paper_robot, stream, run)
+    assert isinstance(report, ExecutionReport) and report.completed
+    assert report.sent == len(stream.t) and report.present.shape == stream.goal.shape
+    assert report.wrench.shape == (len(stream.t), 2, 6)
+    last = np.searchsorted(run.times, stream.t[-1], side="right") - 1
+    joints = np.stack(
+        [paper_robot.ticks_to_joints(k, report.present[-1, 3 * k : 3 * k + 3]) for k in (0, 1)]
+    )
+    per_tick = 2 * np.pi / 4096
+    np.testing.assert_allclose(joints[:, 1:], run.joints[last, :, 1:], atol=0.5 * per_tick + 1e-12)
+    np.testing.assert_array_equal(
+        report.tracking_error, np.max(np.abs(report.present - stream.goal), axis=0)
+    )
+    assert set(report.outcome()) == {
+        "completed",
+        "fault",
+        "fault_sample",
+        "tracking_error",
+        "peak_wrench",
+        "repeated",
+    }

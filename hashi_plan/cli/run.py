@@ -6,8 +6,6 @@ import argparse
 import sys
 import time
 
-import numpy as np
-
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     from hashi_plan.cli import add_profile_option
@@ -56,6 +54,7 @@ def _run(args: argparse.Namespace) -> int:
     from hashi_plan.execute import build_stream
     from hashi_plan.execute.log import ExecutionLog
     from hashi_plan.robot.model import load_robot
+    from hashi_plan.sim.run import sim_report
     from hashi_plan.tasks import load_task
     from hashi_plan.verify import VerifyOptions, verify_plan
 
@@ -71,8 +70,9 @@ def _run(args: argparse.Namespace) -> int:
     start = _step(f"planning {task.kind} of {task.item.name}")
     plan = task.plan(robot)
     print(f"done ({time.perf_counter() - start:.1f} s, {plan.knots} knots)")
+    stream = build_stream(robot, plan, args.rate)  # the one stream verified and executed
     start = _step("verifying in MuJoCo")
-    verdict = verify_plan(robot, plan, VerifyOptions(bus_rate=args.rate))
+    verdict = verify_plan(robot, plan, VerifyOptions(bus_rate=args.rate), stream=stream)
     print(f"{'PASS' if verdict.passed else 'FAIL'} ({time.perf_counter() - start:.1f} s)")
     if not verdict.passed:
         for reason in verdict.reasons:
@@ -81,12 +81,11 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     if args.ik == "mink" and not _ik_agrees(robot, plan):
         return 1
-    stream = build_stream(robot, plan, args.rate)
     if args.backend == "sim":
         start = _step("executing on sim")
         # The verification ran this very stream in the same simulation: that run is the
         # execution (the simulation is deterministic), so it is not repeated.
-        outcome, records = _sim_outcome(robot, stream, verdict.run)
+        report = sim_report(robot, stream, verdict.run)
         print("done (the verification's run of this stream)")
     else:
         print(
@@ -95,22 +94,23 @@ def _run(args: argparse.Namespace) -> int:
             flush=True,
         )
         start = time.perf_counter()
-        outcome, records = _run_dynamixel(robot, stream, args)
-        verdict_text = "done" if outcome["completed"] else "FAULT"
+        report = _run_dynamixel(robot, stream, args)
+        verdict_text = "done" if report.completed else "FAULT"
         print(f"  {verdict_text} ({time.perf_counter() - start:.1f} s)")
-    print(f"  tracking error per servo {outcome['tracking_error']} ticks (ids {list(stream.ids)})")
-    if outcome.get("repeated"):
-        print(f"  {outcome['repeated']} bus transaction(s) repeated after a lost status packet")
-    if outcome.get("peak_wrench") is not None:
-        peak = np.asarray(outcome["peak_wrench"])
+    tracking = report.tracking_error.tolist()
+    print(f"  tracking error per servo {tracking} ticks (ids {list(stream.ids)})")
+    if report.repeated:
+        print(f"  {report.repeated} bus transaction(s) repeated after a lost status packet")
+    if report.peak_wrench is not None:
+        peak = report.peak_wrench
         print(
             f"  peak sensor force {peak[:, :3].max():.3f} N, torque {peak[:, 3:].max() * 1e3:.1f} "
             f"mN m (limits {plan.limits['sensor_force']:g} N, "
             f"{plan.limits['sensor_torque'] * 1e3:g} mN m)"
         )
-    if not outcome["completed"]:
-        where = "" if outcome["fault_sample"] is None else f" at sample {outcome['fault_sample']}"
-        print(f"  {outcome['fault']}{where}", file=sys.stderr)
+    if not report.completed:
+        where = "" if report.fault_sample is None else f" at sample {report.fault_sample}"
+        print(f"  {report.fault}{where}", file=sys.stderr)
     if args.log:
         log = ExecutionLog(
             backend=args.backend,
@@ -119,12 +119,15 @@ def _run(args: argparse.Namespace) -> int:
             ids=stream.ids,
             t=stream.t,
             goal=stream.goal,
-            outcome=outcome,
+            present=report.present,
+            outcome=report.outcome(),
             plan=plan,
-            **records,
+            wrench=report.wrench,
+            item_position=report.item_position,
+            item_quaternion=report.item_quaternion,
         )
         print(f"  wrote {log.save(args.log)}")
-    return 0 if outcome["completed"] else 1
+    return 0 if report.completed else 1
 
 
 #: How far mink's goal ticks may lie from the closed form's and the run go on: a tick is the
@@ -148,30 +151,6 @@ def _ik_agrees(robot, plan) -> bool:
     return agrees
 
 
-def _sim_outcome(robot, stream, run):
-    # one record per bus sample: the last simulation step of each period
-    index = np.searchsorted(run.times, stream.t, side="right") - 1
-    present = np.concatenate(
-        [robot.joints_to_ticks(k, run.joints[index, k]) for k in (0, 1)], axis=1
-    )
-    tracking = np.max(np.abs(present - stream.goal), axis=0)
-    peak = np.max(np.abs(run.wrenches[run.times >= 0]), axis=0)
-    outcome = {
-        "completed": True,
-        "fault": None,
-        "fault_sample": None,
-        "tracking_error": tracking.tolist(),
-        "peak_wrench": peak.tolist(),
-    }
-    records = {
-        "present": present,
-        "wrench": run.wrenches[index],
-        "item_position": run.item_positions[index],
-        "item_quaternion": run.item_quaternions[index],
-    }
-    return outcome, records
-
-
 def _run_dynamixel(robot, stream, args):
     from tqdm import tqdm
 
@@ -184,12 +163,4 @@ def _run_dynamixel(robot, stream, args):
         report = execute_stream(
             robot, stream, args.port, options, progress=lambda done, _: bar.update(done - bar.n)
         )
-    outcome = {
-        "completed": report.completed,
-        "fault": report.fault,
-        "fault_sample": report.fault_sample,
-        "tracking_error": report.tracking_error.tolist(),
-        "peak_wrench": None,
-        "repeated": report.repeated,
-    }
-    return outcome, {"present": report.present}
+    return report

@@ -4,12 +4,12 @@ execution logs."""
 from hashi_plan.execute.dynamixel import (
     BusError,
     DynamixelOptions,
-    ExecutionReport,
     bus_rate_limit,
     execute_stream,
 )
 from hashi_plan.execute.emulator import XC330Emulator
 from hashi_plan.execute.homing import HomingOptions
+from hashi_plan.execute.report import ExecutionReport
 from hashi_plan.execute.stream import ServoStream, StreamLimitError, build_stream
 
 __all__ = [

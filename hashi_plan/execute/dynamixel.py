@@ -22,15 +22,15 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hashi_plan.errors import BusError, InputError
 from hashi_plan.execute.bus import Bus
 from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
 from hashi_plan.execute.protocol import ADDRESS, MODELS, OPERATING_MODES, signed
+from hashi_plan.execute.report import ExecutionReport
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
@@ -67,34 +67,6 @@ class DynamixelOptions:
     check_bandwidth: bool = True
     start_tolerance: int = 4
     retries: int = 2
-
-
-@dataclass(frozen=True)
-class ExecutionReport:
-    """What happened on the bus.
-
-    Attributes:
-        completed: every sample was sent and read back without a fault.
-        fault: ``None``, or what stopped the run.
-        fault_sample: index of the sample at which it stopped (``None`` if completed).
-        sent: samples whose goals were written.
-        present: present positions read back per sample, ``(sent, 6)`` [tick].
-        tracking_error: largest |goal - present| seen per servo [tick].
-        ids: servo IDs, column order.
-        homing_offsets: homing offset written per linear servo ID [tick] (empty if not homed).
-        repeated: transactions repeated after a lost status packet (a measure of the bus's
-            health: 0 on a clean bus).
-    """
-
-    completed: bool
-    fault: str | None
-    fault_sample: int | None
-    sent: int
-    present: NDArray[np.int64] = field(repr=False)
-    tracking_error: NDArray[np.int64]
-    ids: tuple[int, ...]
-    homing_offsets: dict[int, int] = field(default_factory=dict)
-    repeated: int = 0
 
 
 def bus_rate_limit(baud: int) -> float:

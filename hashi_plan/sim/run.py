@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import PchipInterpolator
 from scipy.spatial.transform import Rotation, RotationSpline
 
+from hashi_plan.execute.report import ExecutionReport
 from hashi_plan.execute.stream import VELOCITY_UNIT, ServoStream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
@@ -150,6 +151,29 @@ def execute_stream_sim(
         joints=joints,
         goals=tracked,
         timestep=dt,
+    )
+
+
+def sim_report(robot: Robot, stream: ServoStream, run: SimRun) -> ExecutionReport:
+    """The simulated run of ``stream`` as the report a bus backend gives: per bus sample the
+    last simulation step of its period, the joints as ticks, the F/T readings and the item's
+    pose; the peak readings over the executed motion (from the plan's start)."""
+    index = np.searchsorted(run.times, stream.t, side="right") - 1
+    present = np.concatenate(
+        [robot.joints_to_ticks(k, run.joints[index, k]) for k in (0, 1)], axis=1
+    )
+    return ExecutionReport(
+        completed=True,
+        fault=None,
+        fault_sample=None,
+        sent=len(stream.t),
+        present=present,
+        tracking_error=np.max(np.abs(present - stream.goal), axis=0),
+        ids=stream.ids,
+        wrench=run.wrenches[index],
+        item_position=run.item_positions[index],
+        item_quaternion=run.item_quaternions[index],
+        peak_wrench=np.max(np.abs(run.wrenches[run.times >= 0]), axis=0),
     )
 
 

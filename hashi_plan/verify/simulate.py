@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError
-from hashi_plan.execute.stream import build_stream
+from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 from hashi_plan.sim.run import execute_stream_sim
@@ -93,11 +93,18 @@ class Verification:
     run: object = None
 
 
-def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) -> Verification:
+def verify_plan(
+    robot: Robot,
+    plan: Plan,
+    options: VerifyOptions | None = None,
+    *,
+    stream: ServoStream | None = None,
+) -> Verification:
     """Run ``plan``'s servo stream open-loop in MuJoCo and judge it (see :class:`Verification`).
 
-    The stream is the one that would go to the servos (:func:`hashi_plan.execute.build_stream`),
-    executed by the simulation backend (:func:`hashi_plan.sim.run.execute_stream_sim`).
+    The stream is the one that would go to the servos (:func:`hashi_plan.execute.build_stream`
+    at ``options.bus_rate``, or ``stream`` if given: the one a run then sends), executed by
+    the simulation backend (:func:`hashi_plan.sim.run.execute_stream_sim`).
     """
     options = options or VerifyOptions()
     if not (np.isfinite(options.sensor_tolerance) and options.sensor_tolerance >= 0.0):
@@ -113,7 +120,7 @@ def verify_plan(robot: Robot, plan: Plan, options: VerifyOptions | None = None) 
     run = execute_stream_sim(
         robot,
         plan,
-        build_stream(robot, plan, options.bus_rate),
+        build_stream(robot, plan, options.bus_rate) if stream is None else stream,
         servo=options.servo,
         settle_before=options.settle_before,
         settle_after=options.settle_after,
