@@ -10,6 +10,7 @@ the bounds are numbers or, in a problem built once and solved many times, parame
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 from hashi_plan.primitives.core.rows import Rows
 
@@ -28,21 +29,30 @@ def pose_rows(rows: Rows, ranges: Mapping, travel, theta, margins) -> None:
     rows.at_least(margins, LINKAGE_MARGIN)
 
 
+@dataclass(frozen=True)
+class LoadLimits:
+    """The limits of a stick's loads, each per component: the sensor force [N] and torque
+    [N m], the servo horns' torque [N m] and the leadscrew's force [N]; numbers, or a built
+    problem's parameters."""
+
+    sensor_force: object
+    sensor_torque: object
+    horn_torque: object
+    platform_force: object
+
+
 def load_rows(
     rows: Rows,
+    limits: LoadLimits,
     *,
     wrench,
     servo_torque,
     platform_force,
-    sensor_force: object,
-    sensor_torque: object,
-    horn_torque: object,
-    platform_limit: object,
     relax: Mapping | None = None,
 ) -> None:
-    r"""The stick's loads within their limits, per component: :math:`|w_{1:3}| \le` the sensor
-    force limit [N], :math:`|w_{4:6}| \le` its torque limit [N m], each servo's torque within
-    the horn torque [N m], the leadscrew's force within its limit [N].
+    r"""The stick's loads within ``limits``, per component: :math:`|w_{1:3}| \le` the sensor
+    force limit, :math:`|w_{4:6}| \le` its torque limit, each servo's torque within the horn
+    torque, the leadscrew's force within its limit.
 
     Args:
         relax: an elastic problem's slack per limit family (``"sensor force"``,
@@ -51,13 +61,13 @@ def load_rows(
     """
     relax = relax or {}
     for value, bound, family in (
-        (wrench[:3], sensor_force, "sensor force"),
-        (wrench[3:], sensor_torque, "sensor torque"),
-        (servo_torque, horn_torque, "servo torque"),
+        (wrench[:3], limits.sensor_force, "sensor force"),
+        (wrench[3:], limits.sensor_torque, "sensor torque"),
+        (servo_torque, limits.horn_torque, "servo torque"),
     ):
         if family in relax:
             rows.at_most(value - relax[family], bound)
             rows.at_least(value + relax[family], -bound)
         else:
             rows.within(-bound, value, bound)
-    rows.within(-platform_limit, platform_force, platform_limit)
+    rows.within(-limits.platform_force, platform_force, limits.platform_force)

@@ -64,7 +64,7 @@ from hashi_plan.primitives.core.clearance import item_gap, shaft_allowance
 from hashi_plan.primitives.core.contact import friction_pyramid
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
-from hashi_plan.primitives.core.stick_rows import load_rows, pose_rows
+from hashi_plan.primitives.core.stick_rows import LoadLimits, load_rows, pose_rows
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
 from hashi_plan.robot.limits import (
@@ -234,7 +234,11 @@ def build_flip(
     g = robot.geometry
     fns = [stick_function(robot, 0), stick_function(robot, 1)]
     usable = usable_limits(robot, options.grasp)
-    force_bound, torque_bound = sensor_bounds(robot, options.grasp.sensor_limit)
+    loads = LoadLimits(
+        *sensor_bounds(robot, options.grasp.sensor_limit),
+        usable["horn_torque"],
+        usable["platform_force"],
+    )
     mu = item.friction / options.grasp.friction_margin
     mu_t = item.torsional_friction
     mu_s = item.support_friction / options.grasp.friction_margin
@@ -310,13 +314,10 @@ def build_flip(
             pose_rows(rows, joint_ranges(robot.sticks[i]), x[0], theta, margins)
             load_rows(
                 rows,
+                loads,
                 wrench=wrench,
                 servo_torque=torque,
                 platform_force=pforce,
-                sensor_force=force_bound,
-                sensor_torque=torque_bound,
-                horn_torque=usable["horn_torque"],
-                platform_limit=usable["platform_force"],
                 # the flip's elastic problem relaxes the sensor torque alone
                 relax={"sensor torque": relax["sensor torque"]} if elastic else None,
             )

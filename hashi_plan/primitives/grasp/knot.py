@@ -29,7 +29,7 @@ import numpy as np
 from hashi_plan.primitives.core.contact import friction_pyramid
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
-from hashi_plan.primitives.core.stick_rows import load_rows, pose_rows
+from hashi_plan.primitives.core.stick_rows import LoadLimits, load_rows, pose_rows
 
 #: Layout of the per-knot numbers (:func:`knot_data`): the gripper-to-world rotation
 #: (column-major), the apparent gravity in the gripper frame, the Euler term
@@ -192,6 +192,9 @@ def build_knot_rows(
     if kind.first:
         rows.equal(x, q["start"])
     pyramid = friction_pyramid()
+    loads = LoadLimits(
+        q["sensor_force_bound"], q["sensor_torque_bound"], q["horn_torque"], q["platform_force"]
+    )
     total_force, total_moment, tips = 0, 0, []
     for stick in (0, 1):
         xi = x[STICK[stick]]
@@ -244,13 +247,10 @@ def build_knot_rows(
             # they are left out.
             load_rows(
                 rows,
+                loads,
                 wrench=wrench,
                 servo_torque=torque,
                 platform_force=pforce,
-                sensor_force=q["sensor_force_bound"],
-                sensor_torque=q["sensor_torque_bound"],
-                horn_torque=q["horn_torque"],
-                platform_limit=q["platform_force"],
                 relax=relax if elastic else None,
             )
         if not kind.last:

@@ -67,7 +67,7 @@ from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
-from hashi_plan.primitives.core.stick_rows import load_rows, pose_rows
+from hashi_plan.primitives.core.stick_rows import LoadLimits, load_rows, pose_rows
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.roll.layout import LAYOUTS, KnotView, RollVariables
 from hashi_plan.primitives.roll.surface import RollingSurface, rolling_surface
@@ -260,9 +260,10 @@ def build_roll(
     k_rod = tip_bending_stiffness(g)
     compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
     shaft_points = in_hand_shaft_points(g)
-    force_bound, torque_bound = (
-        (1.0 - options.sensor_margin) * bound
-        for bound in sensor_bounds(robot, options.grasp.sensor_limit)
+    force_bound, torque_bound = sensor_bounds(robot, options.grasp.sensor_limit)
+    keep = 1.0 - options.sensor_margin  # a stroke keeps this share of the sensor limits
+    loads = LoadLimits(
+        keep * force_bound, keep * torque_bound, usable["horn_torque"], usable["platform_force"]
     )
     n_knots = round(options.duration / options.dt) + 1
     dt = options.duration / (n_knots - 1)
@@ -385,16 +386,7 @@ def build_roll(
                 continue  # knot 0 is the grasp's last, fixed whole: its rows hold already
             rows.equal(tip, tip_cmd)
             pose_rows(rows, joint_ranges(robot.sticks[i]), x[0], theta, margins)
-            load_rows(
-                rows,
-                wrench=wrench,
-                servo_torque=torque,
-                platform_force=pforce,
-                sensor_force=force_bound,
-                sensor_torque=torque_bound,
-                horn_torque=usable["horn_torque"],
-                platform_limit=usable["platform_force"],
-            )
+            load_rows(rows, loads, wrench=wrench, servo_torque=torque, platform_force=pforce)
             tangential = f - fn * normal
             rows.within(options.min_normal_force, fn, item.damage_force)
             handed = last and put_down  # the put-down grasp's cone and least squeeze
