@@ -53,7 +53,7 @@ def test_parameter_layout_packs_and_unpacks_by_name():
     back = ca.Function("m", [sym], [ca.reshape(q["m"], 2, 2), q["a"]])(vector)
     np.testing.assert_array_equal(np.asarray(back[0]), m)
     assert float(back[1]) == 7.0
-    assert layout.unpack(vector)["v"].tolist() == [5.0, 6.0, 8.0]
+    assert vector[layout.slices["v"]].tolist() == [5.0, 6.0, 8.0]
     with pytest.raises(InputError, match=r"missing \['v'\]"):
         layout.pack({"a": 1.0, "m": m})
     with pytest.raises(InputError, match="'m' has 3 values, the layout 4"):

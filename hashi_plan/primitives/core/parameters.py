@@ -64,8 +64,3 @@ class ParameterLayout:
                 raise InputError(f"parameter {name!r} is not finite: {flat.tolist()}")
             vector[s] = flat
         return vector
-
-    def unpack(self, vector: np.ndarray) -> dict[str, np.ndarray]:
-        """The blocks of a numeric vector by name, the inverse of :meth:`pack` (flat)."""
-        vector = np.asarray(vector, dtype=float).ravel()
-        return {name: vector[s].copy() for name, s in self.slices.items()}

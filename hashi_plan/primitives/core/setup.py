@@ -69,7 +69,7 @@ class SetUpNlp:
     def solver(self, name: str, plugin: dict, options: dict) -> ca.Function:
         """The ``nlpsol`` of one configuration (as ``Opti.solver(name, plugin, options)``
         takes it), set up on first use and kept."""
-        key = json.dumps([name, plugin, options], sort_keys=True, default=str)
+        key = json.dumps([name, plugin, options], sort_keys=True, default=str)  # hashable
         if key not in self._solvers:
             merged = {
                 **plugin,
@@ -78,10 +78,6 @@ class SetUpNlp:
             }
             self._solvers[key] = ca.nlpsol("nlp", name, self._nlp, merged)
         return self._solvers[key]
-
-    def is_set_up(self, name: str, plugin: dict, options: dict) -> bool:
-        """Whether :meth:`solver` has set up this configuration already."""
-        return json.dumps([name, plugin, options], sort_keys=True, default=str) in self._solvers
 
     def solve(
         self,
