@@ -89,11 +89,10 @@ class SetUpNlp:
         p: np.ndarray,
         lam_g0: np.ndarray | None = None,
     ) -> NlpResult:
-        """Solve once from ``x0`` (and ``lam_g0``, if given) at the parameters ``p``.
-
-        A Ctrl-C during the iterations ends them with IPOPT's ``User_Requested_Stop``;
-        that is raised as the ``KeyboardInterrupt`` it was, not returned as a failure.
-        """
+        """Solve once from ``x0`` (and ``lam_g0``, if given) at the parameters ``p``; a
+        solver's ``User_Requested_Stop`` is raised as a ``KeyboardInterrupt``, not returned as
+        a failure. (CasADi 3.8's IPOPT does not stop on a Ctrl-C here, in the setup or in the
+        iterations, so that stop comes only from a solver callback; issue 21.)"""
         start = time.perf_counter()
         solver = self.solver(name, plugin, options)
         lbg, ubg = self.bounds(p)
