@@ -3,7 +3,7 @@
 A grasp's optimal control problem has the same variables and rows for every item, pose and
 limit as long as its timeline is the same (which knots approach, touch, press, lift): only
 numbers change. A :class:`Planner` keeps each problem it builds, keyed by that structure
-(:class:`~hashi_plan.primitives.grasp.problem.GraspStructure`), with the item's and the scene's
+(:class:`~hashi_plan.primitives.grasp.template.GraspStructure`), with the item's and the scene's
 numbers as CasADi parameters and each solver configuration set up once, so that a second grasp of
 the same structure costs its solve, not the build and the solver's setup (the SX expansion and
 its derivatives, most of a first call).

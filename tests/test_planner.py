@@ -21,14 +21,10 @@ from hashi_plan.primitives.core.diagnosis import binding_limit
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.setup import built_problems
-from hashi_plan.primitives.grasp.problem import (
-    GraspOptions,
-    build_grasp,
-    build_scene,
-    grasp_structure,
-)
+from hashi_plan.primitives.grasp.problem import GraspOptions, build_grasp, build_scene
 from hashi_plan.primitives.grasp.solve import solve_grasp
 from hashi_plan.primitives.grasp.solvers import cold_attempts
+from hashi_plan.primitives.grasp.template import grasp_structure
 
 
 def _lifted_forces(plan) -> np.ndarray:

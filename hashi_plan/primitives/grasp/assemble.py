@@ -13,14 +13,8 @@ from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.core.stick_model import rod_mass
-from hashi_plan.primitives.grasp.problem import (
-    FORCE,
-    STICK,
-    SUPPORT,
-    TORSION,
-    GraspOptions,
-    grasp_shaft_heights,
-)
+from hashi_plan.primitives.grasp.knot import FORCE, STICK, SUPPORT, TORSION
+from hashi_plan.primitives.grasp.problem import GraspOptions, grasp_shaft_heights
 from hashi_plan.robot.geometry import SHAFT_HEIGHTS, tip_bending_stiffness
 from hashi_plan.robot.limits import (
     SENSOR_FORCE_LIMIT,

@@ -1,6 +1,6 @@
 r"""One knot of the grasp problem, built once per kind of knot as a CasADi ``Function``.
 
-:func:`~hashi_plan.primitives.grasp.problem.build_grasp_template` declares the same rows at every
+:func:`~hashi_plan.primitives.grasp.template.build_grasp_template` declares the same rows at every
 knot of a phase, only the gripper's motion changing from knot to knot. Declared one CasADi operation
 at a time on ``Opti``'s MX variables, those rows took most of the build (a Python-level CasADi
 operation costs 50-80 us, an ``Opti.subject_to`` 250-400 us: 1.7 s for the grape's 45

@@ -44,45 +44,26 @@ from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import Segment, protocol_segments
 from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
-from hashi_plan.primitives.core.setup import SetUpNlp
-from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
-from hashi_plan.primitives.grasp.knot import (  # noqa: F401 (the state layout, re-exported)
-    DATA_DT,
+from hashi_plan.primitives.core.stick_model import tree_coordinates
+from hashi_plan.primitives.grasp.knot import (
     FORCE,
-    N_DATA,
     NX,
     PARAMETERS,
     SHAFT_POINTS,
-    STICK,
     SUPPORT,
-    TORSION,
     WEIGHTS,
-    KnotKind,
-    KnotRows,
-    build_knot_rows,
     knot_data,
 )
+from hashi_plan.primitives.grasp.template import (
+    GraspTemplate,
+    build_grasp_template,
+    grasp_structure,
+)
 from hashi_plan.robot.geometry import rod_bend_profile, rod_length, tip_bending_stiffness
-from hashi_plan.robot.limits import SENSOR_LIMITS, joint_ranges, sensor_bounds, usable_limits
+from hashi_plan.robot.limits import SENSOR_LIMITS, sensor_bounds, usable_limits
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
-#: Limit families that the elastic (diagnostic) problem may relax, and the cost of relaxing
-#: each by one unit of its quantity (N or N m).
-SLACK_FAMILIES = (
-    "sensor force",
-    "sensor torque",
-    "damage force",
-    "servo torque",
-    "shaft clearance",
-)
-ELASTIC_WEIGHT = {
-    "sensor force": 1e3,
-    "sensor torque": 1e5,
-    "damage force": 1e3,
-    "servo torque": 1e4,
-    "shaft clearance": 1e6,
-}
 
 
 @dataclass(frozen=True)
@@ -165,55 +146,6 @@ class GraspOptions:
     sensor_limit: str = "range"
     solver: str = "ipopt"
     max_iterations: int = 500
-
-
-@dataclass(frozen=True)
-class GraspStructure:
-    """What fixes a grasp problem's expressions: which rows each knot has, and whether the
-    problem is the elastic diagnosis. Two grasps of one structure differ in parameters only
-    (:data:`~hashi_plan.primitives.grasp.knot.PARAMETERS`, and each knot's motion and interval), so
-    one built problem serves both.
-
-    Attributes:
-        kinds: each knot's :class:`~hashi_plan.primitives.grasp.knot.KnotKind`.
-        elastic: one slack per limit family (:data:`SLACK_FAMILIES`).
-    """
-
-    kinds: tuple[KnotKind, ...]
-    elastic: bool
-
-
-@dataclass
-class GraspTemplate:
-    """A grasp problem built for one :class:`GraspStructure`, every number a parameter.
-
-    Attributes:
-        structure: what it was built for.
-        opti: the problem: variables, constraints and objective, the numbers as the
-            parameters ``p`` (:data:`~hashi_plan.primitives.grasp.knot.PARAMETERS`) and ``data``
-            (``(N_DATA, K)``: each knot's motion and interval, :func:`knot_data`).
-        p, data: the two parameters, MX.
-        x: the state at each knot, ``(NX,)`` MX; u: the rates on each interval.
-        slack: the elastic problem's slack variable per limit family (empty otherwise).
-        x_index: where each knot's state lies in ``opti.x``, ``(K, NX)``.
-        slack_index: where knot 0's slacks lie in ``opti.x`` (empty unless elastic).
-        nlp: the problem's NLP with its solvers, each set up once (:class:`SetUpNlp`).
-    """
-
-    structure: GraspStructure
-    opti: ca.Opti
-    p: ca.MX
-    data: ca.MX
-    x: list
-    u: list
-    slack: dict
-    x_index: np.ndarray
-    slack_index: np.ndarray
-    nlp: SetUpNlp
-
-    def parameter_vector(self, p: np.ndarray, data: np.ndarray) -> np.ndarray:
-        """``opti.p``'s values for the parameter values ``p`` and the knot data ``data``."""
-        return np.concatenate([p, np.asarray(data, dtype=float).ravel(order="F")])
 
 
 @dataclass
@@ -421,25 +353,6 @@ def build_grasp(
     return GraspProblem(template, scene, options, parameters, x0, guess, end_load)
 
 
-def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStructure:
-    """The structure of a grasp in ``scene``: each knot's kind of rows."""
-    n_knots = len(scene.times)
-    k_pre, k_touch, k_lift = scene.index("close"), scene.index("squeeze"), scene.index("lift")
-    kinds = tuple(
-        KnotKind(
-            first=k == 0,
-            last=k == n_knots - 1,
-            pre=k == k_pre,
-            touch=k == k_touch,
-            pressing=k > k_touch,
-            lifted=k >= k_lift,
-            end_load=k == n_knots - 1 and end_load,
-        )
-        for k in range(n_knots)
-    )
-    return GraspStructure(kinds, elastic)
-
-
 def grasp_parameters(
     robot: Robot,
     scene: Scene,
@@ -514,79 +427,6 @@ def grasp_knot_data(scene: Scene) -> np.ndarray:
             knot_data(base.rotation, g_eff, euler, base.position[2], weight_dt[k], intervals[k])
         )
     return np.column_stack(columns)
-
-
-def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTemplate:
-    """Build the grasp problem of one structure for ``robot``, its numbers parameters."""
-    elastic = structure.elastic
-    stick_functions = (stick_function(robot, 0), stick_function(robot, 1))
-    ranges = (joint_ranges(robot.sticks[0]), joint_ranges(robot.sticks[1]))
-    n_knots = len(structure.kinds)
-    opti = ca.Opti()
-    p = opti.parameter(PARAMETERS.size)
-    data = opti.parameter(N_DATA, n_knots)
-    xs, us = [], []
-    cost = 0
-    # Elastic mode (diagnosis): one non-negative slack per limit family, penalised heavily; the
-    # families whose slack stays positive are the limits that make the grasp impossible. Each
-    # knot has its own copy, equal to the previous knot's: one variable shared by every knot
-    # would be a dense column of the constraint Jacobian, and on a put-down scene IPOPT then
-    # took 230 iterations of 190 ms (43 s); the copies keep the problem banded.
-    slack, copies = {}, []
-    relax = ca.DM.zeros(len(SLACK_FAMILIES))
-    kinds: dict[KnotKind, KnotRows] = {}  # each kind of knot's rows, built once
-    equality: list[bool] = []  # whether each row of opti.g is an equality, in order
-    x_next = opti.variable(NX)
-    for k, kind in enumerate(structure.kinds):
-        x = x_next
-        xs.append(x)
-        if elastic:
-            copies.append(opti.variable(len(SLACK_FAMILIES)))
-            relax = copies[-1]
-            if k == 0:
-                opti.subject_to(copies[0] >= 0)
-                slack = dict(zip(SLACK_FAMILIES, ca.vertsplit(relax), strict=True))
-                cost += ca.dot(ca.DM([ELASTIC_WEIGHT[name] for name in SLACK_FAMILIES]), relax)
-            else:
-                opti.subject_to(copies[-1] == copies[-2])
-            equality += [k > 0] * len(SLACK_FAMILIES)
-        u = ca.DM.zeros(NX)
-        if not kind.last:
-            # FATROP's structure detection wants each stage's gap-closing rows first, then the
-            # stage's path constraints (which may involve x_k and u_k).
-            u = opti.variable(NX)
-            x_next = opti.variable(NX)
-            opti.subject_to(x_next == x + data[DATA_DT, k] * u)
-            equality += [True] * NX
-            us.append(u)
-        if kind not in kinds:
-            kinds[kind] = build_knot_rows(
-                stick_functions, ranges, kind, SLACK_FAMILIES, elastic=elastic
-            )
-        rows = kinds[kind]
-        eq, ineq, knot_cost = rows.function(x, u, relax, data[:, k], p)
-        lower, upper = rows.bounds(p)
-        if eq.shape[0]:
-            opti.subject_to(eq == 0)
-        opti.subject_to(opti.bounded(lower, ineq, upper))
-        equality += [True] * eq.shape[0] + [False] * ineq.shape[0]
-        cost += knot_cost
-    opti.minimize(cost)
-    # Where each variable lies in opti.x: evaluate the variables at opti.x = 0, 1, 2, ...
-    where = ca.Function("where", [opti.x], [ca.horzcat(*xs), copies[0] if elastic else ca.MX()])
-    x_index, slack_index = where(np.arange(opti.nx))
-    return GraspTemplate(
-        structure=structure,
-        opti=opti,
-        p=p,
-        data=data,
-        x=xs,
-        u=us,
-        slack=slack,
-        x_index=np.asarray(x_index, dtype=int).T,
-        slack_index=np.asarray(slack_index, dtype=int).ravel(),
-        nlp=SetUpNlp(opti, equality),
-    )
 
 
 def _grasp_line(scene: Scene) -> np.ndarray:

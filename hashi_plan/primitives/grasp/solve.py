@@ -23,13 +23,8 @@ from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
 from hashi_plan.primitives.grasp.assemble import assemble_plan
+from hashi_plan.primitives.grasp.knot import FORCE, NX, STICK, SUPPORT, TORSION
 from hashi_plan.primitives.grasp.problem import (
-    FORCE,
-    NX,
-    SLACK_FAMILIES,
-    STICK,
-    SUPPORT,
-    TORSION,
     GraspOptions,
     GraspProblem,
     build_grasp,
@@ -37,6 +32,7 @@ from hashi_plan.primitives.grasp.problem import (
     check_grasp_options,
 )
 from hashi_plan.primitives.grasp.solvers import cold_attempts, solver_options, warm_solver_options
+from hashi_plan.primitives.grasp.template import SLACK_FAMILIES
 from hashi_plan.robot.limits import sensor_limits, usable_limits
 from hashi_plan.robot.model import Robot
 
