@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import signal
@@ -163,6 +164,9 @@ def test_plot_shows_each_quantity_against_its_limit(grape_plan):
     )
     torque = line("sensor torque", "sensor limit").get_ydata()
     assert np.allclose(torque, plan.limits["sensor_torque"] * 1e3)  # shown in mN m
+    # within the range the limit is the range: no second line
+    labels = [ln.get_label() for ln in axes["sensor torque"].get_lines()]
+    assert "measuring range" not in labels
     speed = line("servo speeds", "horn speed limit").get_ydata()
     assert np.allclose(speed, np.degrees(plan.limits["horn_speed"]))
     height = line("item height above its start", "height").get_ydata()
@@ -240,3 +244,16 @@ def test_readme_figures_script_makes_both_pictures(tmp_path):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     readme = (script.parents[1] / "README.md").read_text()
     assert "notebooks/figures/playback.png" in readme and "notebooks/figures/plot.png" in readme
+
+
+def test_a_plan_past_the_sensor_range_shows_where_its_readings_saturate(grape_plan):
+    """The same grasp's limits as a plan past the measuring range would record them: the
+    torque plot draws the plan's limit and, inside it, the +-125 mN m the sensor reads."""
+    from hashi_plan.viz.plots import plot_plan
+
+    limits = dict(grape_plan.limits, sensor_torque=0.459, sensor_torque_range=0.125)
+    figure = plot_plan(dataclasses.replace(grape_plan, limits=limits))
+    axes = {a.get_title(): a for a in figure.axes if a.get_title()}
+    lines = {ln.get_label(): ln for ln in axes["sensor torque"].get_lines()}
+    assert np.allclose(lines["sensor limit"].get_ydata(), 459.0)
+    assert np.allclose(lines["measuring range"].get_ydata(), 125.0)

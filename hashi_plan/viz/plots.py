@@ -92,6 +92,14 @@ def plot_plan(plan: Plan, log=None, robot: Robot | None = None):
             label="sensor limit" if sign > 0 else None,
             **LIMIT_STYLE,
         )
+        # a plan past the measuring range (sensor_limit "proof"): where the readings saturate
+        span = limits.get("sensor_torque_range", limits["sensor_torque"])
+        if span < limits["sensor_torque"]:
+            ax["torque"].axhline(
+                sign * span * 1e3,
+                label="measuring range" if sign > 0 else None,
+                **{**LIMIT_STYLE, "linestyle": "-.", "color": "tab:gray"},
+            )
     pitch_range = np.degrees(np.asarray(limits["pitch"][0]))
     for bound, label in zip(pitch_range, ("servo range", None), strict=True):
         ax["joints"].axhline(bound, label=label, **LIMIT_STYLE)
