@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import importlib
 import re
+import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,3 +28,23 @@ def test_ci_runs_the_readme_install_and_test_commands():
     install, _demo, test = commands
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert install in ci and test in ci
+
+
+@pytest.mark.parametrize(
+    ("old", "name", "new"),
+    [
+        ("hashi_plan.ocp.grasp", "GraspOptions", "hashi_plan.primitives.grasp.problem"),
+        ("hashi_plan.ocp.solve", "plan_grasp", "hashi_plan.primitives.grasp.solve"),
+        ("hashi_plan.ocp.roll", "RollOptions", "hashi_plan.primitives.roll.problem"),
+        ("hashi_plan.ocp.roll_solve", "plan_roll", "hashi_plan.primitives.roll.solve"),
+        ("hashi_plan.ocp.flip", "FlipOptions", "hashi_plan.primitives.flip.problem"),
+        ("hashi_plan.ocp.flip_solve", "plan_flip", "hashi_plan.primitives.flip.solve"),
+    ],
+)
+def test_the_previous_releases_import_paths_still_work_and_say_where_they_went(old, name, new):
+    """What the last release's README imported from ``hashi_plan.ocp`` is the same object,
+    with a DeprecationWarning naming its new module."""
+    sys.modules.pop(old, None)  # a fresh import warns
+    with pytest.warns(DeprecationWarning, match=f"{old} moved to {new}"):
+        module = importlib.import_module(old)
+    assert getattr(module, name) is getattr(importlib.import_module(new), name)
