@@ -129,3 +129,20 @@ def test_a_turn_faster_than_the_turn_rate_allows_is_refused_with_its_stroke(pape
     rolling = np.array([p == "roll" for p in plan.phases])
     fastest = np.max(np.linalg.norm(plan.object_angular_velocity[rolling], axis=1))
     assert 0.95 * options.max_turn_rate < fastest <= options.max_turn_rate
+
+
+def test_a_roll_can_end_with_the_item_set_down_and_let_go(paper_robot):
+    """Grasp, roll and put down in one plan: the cooked scallop's 180 degrees about z ends
+    with its last stroke's put-down played backwards, the support carrying its weight, the
+    sticks off it, and holds in MuJoCo. About y the contacts end at two heights, so a
+    put-down is refused before anything is planned."""
+    scallop = load_item("cooked_scallop")
+    plan = plan_roll(paper_robot, scallop, np.pi, "z", options=RollOptions(put_down=True))
+    assert plan.phases[-1] == "retreat" and "max_drill_rate" in plan.limits
+    assert check_plan(plan) == []
+    np.testing.assert_allclose(plan.support_force[-1], [0.0, 0.0, scallop.mass * 9.81], atol=1e-9)
+    assert not plan.sticks[0].contact_active[-1] and not plan.sticks[1].contact_active[-1]
+    result = verify_plan(paper_robot, plan)
+    assert result.passed, result.reasons
+    with pytest.raises(InputError, match="put_down needs a turn about z"):
+        plan_roll(paper_robot, scallop, 0.3, "y", options=RollOptions(put_down=True))

@@ -215,9 +215,10 @@ def _straight_joints(
     return out
 
 
-def concatenate(plans: list[Plan], kind: str) -> Plan:
+def concatenate(plans: list[Plan], kind: str, *, records: Plan | None = None) -> Plan:
     """One plan of ``plans`` in order; each starts where the one before ends (that shared
-    knot is kept once)."""
+    knot is kept once). Its item, geometry, limits, solver and options are ``records``'
+    (default: the last plan's)."""
     first = plans[0]
     out = {
         "t": [first.t],
@@ -260,7 +261,7 @@ def concatenate(plans: list[Plan], kind: str) -> Plan:
                 sticks[k][n].append(getattr(plan.sticks[k], n)[1:])
         end = out["t"][-1][-1]
     return replace(
-        plans[-1],
+        plans[-1] if records is None else records,
         kind=kind,
         t=np.concatenate(out["t"]),
         phases=tuple(out["phases"]),

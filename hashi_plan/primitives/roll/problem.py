@@ -101,6 +101,10 @@ class RollOptions:
             (:mod:`hashi_plan.primitives.roll.layout`), the rows are the same.
         max_strokes: most strokes a turn about z beyond one stroke may take (put down and
             grasped again between strokes); 1 refuses such turns instead.
+        put_down: after the turn, set the item down where it is and let go (about z only,
+            where the contacts stay level): the last stroke ends inside the put-down grasp's
+            rows, and the plan goes on with that grasp played backwards (lower, release,
+            open, retreat). A grasp, a roll and a put-down in one plan.
         max_iterations: solver iteration limit.
         max_tip_speed: fastest a tip may move in the gripper frame [m/s]. The rows hold at
             the knots only; between them the servo stream interpolates the joints linearly,
@@ -152,6 +156,7 @@ class RollOptions:
     solver: str = "ipopt"
     max_iterations: int = 300
     max_strokes: int = 4
+    put_down: bool = False
     max_tip_speed: float = 0.05
     max_drill_rate: float = 0.05
     sensor_margin: float = 0.04
@@ -589,8 +594,17 @@ def check_roll_options(options: RollOptions) -> None:
         )
 
 
-def check_roll_request(angle: float) -> None:
-    """Refuse a non-finite or zero angle."""
+def check_roll_request(angle: float, axis: str, options: RollOptions) -> None:
+    """Refuse a non-finite or zero angle, and a put-down after a turn about y.
+
+    Raises:
+        InputError: the angle, or ``put_down`` about y (the contacts end at two heights, so
+            no grasp along the line between them rests the item on the support).
+    """
+    if options.put_down and axis != "z":
+        raise InputError(
+            f"put_down needs a turn about z (the contacts stay level); got axis {axis!r}"
+        )
     if not np.isfinite(angle) or abs(angle) < 1e-9:
         raise InputError(f"roll angle must be a finite non-zero angle, got {angle!r} rad")
     if abs(angle) > 2 * np.pi:

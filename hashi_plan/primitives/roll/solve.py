@@ -14,6 +14,7 @@ from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.recheck import recheck
+from hashi_plan.primitives.core.sequence import concatenate
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import (
     RollOptions,
@@ -28,7 +29,7 @@ from hashi_plan.primitives.roll.stroke import (
     solve_roll_problem,
     solve_stroke,
 )
-from hashi_plan.primitives.roll.strokes import plan_strokes
+from hashi_plan.primitives.roll.strokes import plan_strokes, set_down
 from hashi_plan.robot.model import Robot
 
 
@@ -50,7 +51,7 @@ def plan_roll(
             beyond one stroke (the message states the reachable angle).
     """
     options = options or RollOptions()
-    check_roll_request(angle)
+    check_roll_request(angle, axis, options)
     check_roll_options(options)  # before the grasp is planned
     if grasp is None:
         grasp = plan_grasp(robot, item, options.grasp)
@@ -62,7 +63,7 @@ def plan_roll(
                 f"rad/s, above max_turn_rate {options.max_turn_rate:g} rad/s",
                 limit="turn rate",
             )
-        problem = build_roll(robot, item, grasp, angle, axis, options)
+        problem = build_roll(robot, item, grasp, angle, axis, options, put_down=options.put_down)
         values, info = solve_stroke(problem, options)
     except PlanningError as err:
         tried = []
@@ -94,6 +95,9 @@ def plan_roll(
             status=err.status,
         ) from err
     plan = assemble_roll(robot, grasp, problem, values, info, options)
+    if options.put_down:
+        placed = set_down(robot, item, options.grasp, plan)
+        plan = concatenate([plan, placed], "roll", records=plan)  # the roll's limits and record
     return recheck(plan, info["status"])
 
 

@@ -70,20 +70,31 @@ def plan_strokes(
         if j == 0 and first is not None:
             problem, values, info = first
         else:
-            problem = build_roll(robot, item, grasp, stroke, "z", options, put_down=not last)
+            put_down = options.put_down or not last
+            problem = build_roll(robot, item, grasp, stroke, "z", options, put_down=put_down)
             values, info = solve_stroke(problem, options)
         rolled = assemble_roll(robot, grasp, problem, values, info, options)
         pieces.append(rolled)
         if last:
+            if options.put_down:
+                pieces.append(set_down(robot, item, options.grasp, rolled))
             break
-        put_down, regrasp = hand_over_scenes(robot, item, options.grasp, rolled)
-        held = plan_grasp(robot, item, options.grasp, scene=put_down, end_load=end_load(rolled))
-        place = reverse_grasp(held)
+        place = set_down(robot, item, options.grasp, rolled)
+        regrasp = hand_over_scenes(robot, item, options.grasp, rolled)[1]
         following = plan_grasp(robot, item, options.grasp, scene=regrasp)
         pieces += [place, transit(robot, place, following, item)]
         grasp = following
-    plan = concatenate(pieces, "roll")
+    # the last stroke's limits, options and solver record, a put-down after it or not
+    plan = concatenate(pieces, "roll", records=rolled)
     return recheck(plan, info["status"])
+
+
+def set_down(robot: Robot, item: Item, options: GraspOptions, rolled: Plan) -> Plan:
+    """The item set down where the stroke ``rolled`` left it, and let go: the put-down grasp
+    (:func:`hand_over_scenes`), ending on the stroke's last load, played backwards."""
+    put_down = hand_over_scenes(robot, item, options, rolled)[0]
+    held = plan_grasp(robot, item, options, scene=put_down, end_load=end_load(rolled))
+    return reverse_grasp(held)
 
 
 def end_load(rolled: Plan) -> tuple[float, float]:
