@@ -126,4 +126,9 @@ def test_workspace_json_is_deterministic_and_seeded(capsys):
 def test_robot_build_check_passes_on_the_checked_in_files(capsys):
     assert main(["robot", "build", "--check"]) == 0
     assert main(["robot", "info", "--profile", "as_built"]) == 0
-    assert "168.000 mm" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "168.000 mm" in out
+    # the sensor's ranges and its proven torque: 4.5 N at the tip of a 168 mm stick, its
+    # origin 36 mm above the pivot (hashi.toml)
+    assert "sensor_torque_range" in out and "125.000 mN m" in out
+    assert f"{4.5 * (168 + 36):9.3f} mN m" in out

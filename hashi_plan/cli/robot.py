@@ -5,6 +5,14 @@ from __future__ import annotations
 import argparse
 
 from hashi_plan.robot.geometry import available_profiles, load_geometry
+from hashi_plan.robot.limits import (
+    PROOF_STICK_LENGTH,
+    PROOF_TIP_FORCE,
+    PROOF_USE,
+    SENSOR_FORCE_LIMIT,
+    SENSOR_TORQUE_LIMIT,
+    sensor_torque_proof,
+)
 from hashi_plan.robot.servos import load_servos
 from hashi_plan.robot.urdf import build_all, build_urdf, urdf_path
 
@@ -75,5 +83,24 @@ def _run_info(args: argparse.Namespace) -> int:
         ("sock_radius", "", g.sock_radius * 1e3, "mm"),
     ]
     for key, symbol, value, unit in rows:
-        print(f"  {key:<18} {symbol:<8} {value:9.3f} {unit:<4} {g.sources[key]}")
+        print(f"  {key:<19} {symbol:<8} {value:9.3f} {unit:<5} {g.sources[key]}")
+    sensors = [
+        ("sensor_force_range", SENSOR_FORCE_LIMIT, "N", "paper: measuring range per axis"),
+        (
+            "sensor_torque_range",
+            SENSOR_TORQUE_LIMIT * 1e3,
+            "mN m",
+            "paper: measuring range per axis; readings beyond it saturate",
+        ),
+        (
+            "sensor_torque_proof",
+            sensor_torque_proof(g) * 1e3,
+            "mN m",
+            f"paper's hardness test: >= {PROOF_TIP_FORCE:g} N at the tip of the authors' "
+            f"{PROOF_STICK_LENGTH * 1e3:g} mm stick, taken; sensor_limit 'proof' plans to "
+            f"{PROOF_USE:g} of it",
+        ),
+    ]
+    for key, value, unit, source in sensors:
+        print(f"  {key:<19} {'':<8} {value:9.3f} {unit:<5} {source}")
     return 0

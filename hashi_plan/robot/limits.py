@@ -14,6 +14,7 @@ from hashi_plan.errors import InputError
 
 if TYPE_CHECKING:
     from hashi_plan.kinematics import StickKinematics
+    from hashi_plan.robot.geometry import Geometry
     from hashi_plan.robot.model import Robot
 
 #: The F/T sensors' measuring ranges per axis (paper: "an allowable force limit of +-25 N and
@@ -46,11 +47,11 @@ SENSOR_LIMITS = ("range", "proof")
 LIMIT_MARGIN = 2e-8
 
 
-def sensor_torque_proof(robot: Robot) -> float:
+def sensor_torque_proof(geometry: Geometry) -> float:
     """The sensor torque [N m] the paper's hardness test is known to have put on a sensor
-    (:data:`PROOF_TIP_FORCE` at the end of the authors' stick), with ``robot``'s sensor
+    (:data:`PROOF_TIP_FORCE` at the end of the authors' stick), with the profile's sensor
     offset."""
-    return PROOF_TIP_FORCE * (PROOF_STICK_LENGTH + robot.geometry.ft_sensor_offset)
+    return PROOF_TIP_FORCE * (PROOF_STICK_LENGTH + geometry.ft_sensor_offset)
 
 
 def sensor_limits(robot: Robot, kind: str) -> tuple[float, float]:
@@ -63,7 +64,7 @@ def sensor_limits(robot: Robot, kind: str) -> tuple[float, float]:
     if kind == "range":
         return SENSOR_FORCE_LIMIT, SENSOR_TORQUE_LIMIT
     if kind == "proof":
-        return SENSOR_FORCE_LIMIT, PROOF_USE * sensor_torque_proof(robot)
+        return SENSOR_FORCE_LIMIT, PROOF_USE * sensor_torque_proof(robot.geometry)
     raise InputError(f"sensor_limit {kind!r}: valid choices are {SENSOR_LIMITS}")
 
 
