@@ -56,7 +56,8 @@ class Planner:
 
     @property
     def built(self) -> int:
-        """How many problems this planner has built and keeps (for tests and benchmarks)."""
+        """How many problems are built and kept for this planner's robot (by it, by another
+        planner of the same robot object, or by ``plan_grasp``)."""
         return len(built_problems(self.robot))
 
     def grasp(
