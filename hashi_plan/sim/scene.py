@@ -156,11 +156,11 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         # One slide joint along the planned contact normal (in the tip's frame at the touch):
         # the planner's compliance is normal only; tangential springs would let the sock ride
         # up the item instead of lifting it.
-        _add_spring(sock_body, f"s{stick}_sock", _normal_in_tip_frame(robot, plan, stick), k)
+        _add_spring(sock_body, f"s{stick}_sock", _normal_in_tip_frame(plan, stick), k)
         if phase_mask(plan.phases, "rolling").any():
             # Rolling sweeps the contact around the sock in the plane across the roll axis;
             # a second spring in that plane keeps the compliance along the contact normal.
-            axis = _across_in_tip_frame(robot, plan, stick)
+            axis = _across_in_tip_frame(plan, stick)
             _add_spring(sock_body, f"s{stick}_sock_across", axis, k)
         sock = sock_body.add_geom()
         sock.name = f"s{stick}_sock"
@@ -250,7 +250,7 @@ def _add_spring(body, name: str, axis: np.ndarray, stiffness: float) -> None:
     joint.damping = [2.0 * np.sqrt(stiffness * body.mass), 0.0, 0.0]
 
 
-def _touch_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> tuple[np.ndarray, np.ndarray]:
+def _touch_in_tip_frame(plan: Plan, stick: int) -> tuple[np.ndarray, np.ndarray]:
     """At the first touching knot: the tip frame's rotation in the gripper frame, and the
     plan's contact normal in the tip frame, both from the plan file (the tip frame has the
     sensor frame's orientation, which the plan records)."""
@@ -262,15 +262,15 @@ def _touch_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> tuple[np.ndarra
     return r_gs, normal / np.linalg.norm(normal)
 
 
-def _normal_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
+def _normal_in_tip_frame(plan: Plan, stick: int) -> np.ndarray:
     """The plan's contact normal at the first touching knot, in the tip frame there."""
-    return _touch_in_tip_frame(robot, plan, stick)[1]
+    return _touch_in_tip_frame(plan, stick)[1]
 
 
-def _across_in_tip_frame(robot: Robot, plan: Plan, stick: int) -> np.ndarray:
+def _across_in_tip_frame(plan: Plan, stick: int) -> np.ndarray:
     """In the tip frame at the touch: the unit direction across the roll axis (gripper frame)
     and the normal."""
-    r_gs, normal = _touch_in_tip_frame(robot, plan, stick)
+    r_gs, normal = _touch_in_tip_frame(plan, stick)
     axis_in_tip = r_gs.T @ np.asarray(plan.options["roll"]["axis"])
     across = np.cross(axis_in_tip, normal)
     return across / np.linalg.norm(across)

@@ -53,7 +53,7 @@ class SetUpNlp:
     """
 
     def __init__(self, opti: ca.Opti, equality: list[bool]) -> None:
-        self.nx, self.ng, self.np = opti.nx, opti.ng, opti.np
+        self.nx, self.ng = opti.nx, opti.ng
         if len(equality) != self.ng:
             raise ValueError(f"{len(equality)} equality flags for {self.ng} constraint rows")
         self._equality = [bool(e) for e in equality]

@@ -186,9 +186,10 @@ def diagnose(
         )
     relaxed = result.x[elastic.template.slack_index]
     slack = {name: float(v) for name, v in zip(SLACK_FAMILIES, relaxed, strict=True)}
+    sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
     limits = {
-        "sensor force": sensor_limits(robot, options.sensor_limit)[0],
-        "sensor torque": sensor_limits(robot, options.sensor_limit)[1],
+        "sensor force": sensor_force,
+        "sensor torque": sensor_torque,
         "damage force": item.damage_force,
         "servo torque": usable_limits(robot, options)["horn_torque"],
         "shaft clearance": robot.geometry.stick_radius,
