@@ -11,8 +11,8 @@ the plan's assembly and its independent re-check.
   before the planner kept them);
 - re-plan, changed mass: the grape 10 % heavier, warm-started from the grape's plan;
 - transport: the paper's protocol (159 knots), another item each call;
-- roll: a 90 degree stroke of the cooked scallop about z (its grasp from the planner; the
-  stroke is still built per call);
+- roll: a 90 degree stroke of the cooked scallop about z after its grasp, the grasp planned
+  once (``roll 90 deg stroke``) or in every call (``grasp + roll 90 deg``); both kept;
 - flip: the sushi roll turned over on the support (built per call);
 - first call: a fresh ``python`` process importing hashi_plan and planning one grasp;
 - ``hashi-plan --help``: a fresh process printing the command line's help.
@@ -42,6 +42,7 @@ TARGETS_MS = {
     "re-plan, changed mass (warm)": 15,
     "transport, another item each call": 250,
     "roll 90 deg stroke": 120,
+    "grasp + roll 90 deg": None,
     "flip": 400,
     "first call in a fresh process": 1500,
     "hashi-plan --help": 250,
@@ -90,7 +91,12 @@ def measure(repeats: int, quick: bool) -> dict[str, tuple[float, float, float]]:
     )
     if not quick:
         scallop = load_item("cooked_scallop")
+        held = planner.grasp(scallop)
+        planner.roll(scallop, np.radians(90.0), "z", grasp=held)  # builds the stroke's problem
         figures["roll 90 deg stroke"] = _median_ms(
+            [lambda: planner.roll(scallop, np.radians(90.0), "z", grasp=held)] * (3 * repeats)
+        )
+        figures["grasp + roll 90 deg"] = _median_ms(
             [lambda: planner.roll(scallop, np.radians(90.0), "z")] * repeats
         )
         figures["flip"] = _median_ms([lambda: planner.flip("sushi_roll")] * repeats)

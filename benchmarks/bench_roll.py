@@ -2,11 +2,12 @@
 
 Run: ``python benchmarks/bench_roll.py [--repeats 5] [--items cooked_scallop grape] [--angle 90]``.
 
-For each solver the NLP is built once in the layout that solver takes (``build``: the CasADi
-Opti problem, :mod:`hashi_plan.primitives.roll.layout`; ``setup``: the solver function with the SX
-expansion and its derivatives), then solved repeatedly from the planner's initial guess with
-``plan_roll``'s options (FATROP's :data:`~hashi_plan.primitives.roll.solve.ROLL_FATROP`). The
-issue's target is 100 ms for a 90 degree roll; a turn beyond one stroke is reported with the
+For each solver the NLP is built once in the layout that solver takes (``build``: the
+parameterised CasADi Opti problem, :mod:`hashi_plan.primitives.roll.template`; ``setup``: the
+solver function with the SX expansion and its derivatives), then solved repeatedly from the
+planner's initial guess with ``plan_roll``'s options (FATROP's
+:data:`~hashi_plan.primitives.roll.stroke.ROLL_FATROP`). The issue's target is 100 ms for a 90
+degree roll; a turn beyond one stroke is reported with the
 stroke the limits allow (bisection with IPOPT, to 1 degree).
 
 Figures are medians over the repeats, wall clock on this machine.
@@ -15,10 +16,10 @@ Figures are medians over the repeats, wall clock on this machine.
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import numpy as np
-from _timing import median_solve  # benchmarks/ is on sys.path when a script in it runs
 
 import hashi_plan
 from hashi_plan.errors import PlanningError
@@ -31,19 +32,27 @@ from hashi_plan.primitives.roll.stroke import ROLL_FATROP, ROLL_IPOPT
 
 
 def measure(robot, item, grasp, angle, axis, repeats, solver):
+    """Build (a template of its own), set up and solve one stroke ``repeats`` times with
+    ``plan_roll``'s options, with room to finish; (build, setup, median solve [s], status)."""
     start = time.perf_counter()
     problem = build_roll(robot, item, grasp, angle, axis, RollOptions(solver=solver))
     build = time.perf_counter() - start
     if solver == "ipopt":
-        # plan_roll's, with room to finish
+        plugin = {"expand": True, "print_time": False}
         options = {**IPOPT_OPTIONS, **ROLL_IPOPT, "max_iter": 1000}
-        setup, cold, status = median_solve(problem.opti, repeats, options=options)
     else:
-        fatrop = {**FATROP_OPTIONS, **ROLL_FATROP, "max_iter": 1000}
         plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
-        plugin["fatrop"] = fatrop
-        setup, cold, status = median_solve(problem.opti, repeats, "fatrop", plugin, {})
-    return build, setup, cold, status
+        options = {**FATROP_OPTIONS, **ROLL_FATROP, "max_iter": 1000}
+    nlp = problem.template.nlp
+    start = time.perf_counter()
+    nlp.solver(solver, plugin, options)
+    setup = time.perf_counter() - start
+    results = [
+        nlp.solve(solver, plugin, options, x0=problem.x0, p=problem.parameters)
+        for _ in range(repeats)
+    ]
+    status = f"{results[-1].status}, {results[-1].iterations} iterations"
+    return build, setup, statistics.median(r.solve_time_s for r in results), status
 
 
 def main() -> None:

@@ -104,8 +104,8 @@ class Planner:
     ) -> Plan:
         """Grasp, lift and roll ``item`` by ``angle`` [rad] about the gripper's ``axis``
         (``"y"`` or ``"z"``), or roll it from ``grasp``
-        (:func:`~hashi_plan.primitives.roll.solve.plan_roll`). Its grasps use this planner's built
-        problems; the roll strokes are still built per call."""
+        (:func:`~hashi_plan.primitives.roll.solve.plan_roll`). Its grasps and its strokes use this
+        planner's built problems (one per structure: the axis, the item's shape, the knots)."""
         return plan_roll(self.robot, _item(item), angle, axis, grasp=grasp, options=options)
 
     def flip(self, item: Item | str, options: FlipOptions | None = None) -> Plan:

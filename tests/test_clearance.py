@@ -155,3 +155,20 @@ def test_item_distance_is_the_twin_of_the_rows_gap(name):
     rng = np.random.default_rng(29)
     for p in rng.uniform(-1.5, 1.5, size=(200, 3)) * np.asarray(item.half_extents):
         assert float(gap(p)) == pytest.approx(item.distance(p), abs=2e-6)
+
+
+@pytest.mark.parametrize("name", ["grape", "cooked_scallop", "salmon_sashimi", "edamame"])
+def test_half_extents_as_parameters_give_the_items_own_gap(name):
+    """A kept roll problem passes the half extents as parameters (one set of rows for every
+    item of a shape): with another item's size in the item and this item's as the
+    parameters, the gap is this item's own, at random points in and around it."""
+    item = load_item(name)
+    other = replace(item, dimensions=tuple(1.7 * d for d in item.dimensions))
+    h = ca.SX.sym("h", 3)
+    parametric = ca.Function("gap", [_POINT, h], [item_gap(other, _POINT, half_extents=h)])
+    own = _gap_function(item)
+    rng = np.random.default_rng(11)
+    for point in rng.normal(scale=2.0 * max(item.half_extents), size=(50, 3)):
+        assert float(parametric(point, item.half_extents)) == pytest.approx(
+            float(own(point)), abs=1e-15
+        )

@@ -21,9 +21,15 @@ from hashi_plan.verify import verify_plan
     ("name", "axis"), [("grape", [0, 0, 1.0]), ("cooked_scallop", [0, 0, 1.0])]
 )
 def test_rolling_surface_lies_on_the_item_with_its_normal(name, axis):
-    """The CasADi surface against the item's own NumPy geometry (items.py)."""
+    """The CasADi surface against the item's own NumPy geometry (items.py); its NumPy twin
+    (the plan's assembly) and the same rows with the half extents as parameters (a kept
+    problem's) against it."""
     item = load_item(name)
     surface = rolling_surface(item, np.array(axis))
+    h = ca.MX.sym("h", 3)
+    coords = ca.MX.sym("s", surface.size)
+    symbolic = surface.parametrised(h, surface.side)
+    twin = ca.Function("point", [coords, h], list(symbolic.point(coords)))
     rng = np.random.default_rng(5)
     for _ in range(20):
         if surface.size == 3:
@@ -35,6 +41,11 @@ def test_rolling_surface_lies_on_the_item_with_its_normal(name, axis):
         assert item.contains(u * (1 - 1e-9)) and not item.contains(u * (1 + 1e-6))
         np.testing.assert_allclose(n, item.normal_at(u), atol=1e-9)
         np.testing.assert_allclose(surface.coordinates(u), s, atol=1e-9)
+        many = surface.points(np.array([s, s]))
+        for mine, theirs in zip(many, (u, n), strict=True):
+            np.testing.assert_allclose(mine, [theirs, theirs], atol=1e-15)
+        for mine, theirs in zip(twin(s, item.half_extents), (u, n), strict=True):
+            np.testing.assert_allclose(np.asarray(mine).ravel(), theirs, atol=1e-15)
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +171,7 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
     check passes the plan at the bound and refuses it under one 0.1 % lower, naming that row
     only; and a shaft 5 cm thick would cut the item, which the shaft rows' re-check names."""
     from hashi_plan.plan.check import common_spin
-    from hashi_plan.primitives.roll.problem import _common_spin
+    from hashi_plan.primitives.roll.template import common_spin as spin_rows
 
     plan = plan_roll(paper_robot, load_item("edamame"), np.radians(54.0), "z")
     spins = common_spin(plan)
@@ -177,7 +188,7 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
         rods = [ends(s.sensor_quaternion, a) for s in plan.sticks]
         normals = [(ca.DM(s.contact_normal[a]), ca.DM(s.contact_normal[b])) for s in plan.sticks]
         row = float(
-            _common_spin(rods, normals, ends(plan.object_quaternion, a), plan.t[b] - plan.t[a])
+            spin_rows(rods, normals, ends(plan.object_quaternion, a), plan.t[b] - plan.t[a])
         )
         assert spins[a] == pytest.approx(abs(row), abs=1e-12)
     bound = plan.limits["max_drill_rate"]
@@ -216,25 +227,25 @@ def test_the_roll_problems_equalities_are_independent(paper_robot, name, axis):
 
     item = load_item(name)
     grasp = plan_grasp(paper_robot, item)
-    opti = build_roll(paper_robot, item, grasp, 0.5, axis).opti
-    jacobian = ca.Function("J", [opti.x], [ca.jacobian(opti.g, opti.x)])
-    x0 = np.asarray(opti.debug.value(opti.x, opti.initial())).ravel()
-    lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
-    upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
-    rows = np.asarray(jacobian(x0).full())[lower == upper]
+    problem = build_roll(paper_robot, item, grasp, 0.5, axis)
+    opti = problem.template.opti
+    jacobian = ca.Function("J", [opti.x, opti.p], [ca.jacobian(opti.g, opti.x)])
+    lower, upper = problem.template.nlp.bounds(problem.parameters)
+    rows = np.asarray(jacobian(problem.x0, problem.parameters).full())[lower == upper]
     singular = np.linalg.svd(rows, compute_uv=False)
     assert singular[-1] > 1e-6 * singular[0]
 
 
-def _staged_point(compact):
-    """The compact problem's solution written in the staged layout: each knot's state, and
-    on each interval the rates (the next knot less this one, over dt) as the control."""
-    opti = compact.opti
+def _staged_point(compact, x):
+    """The compact problem's solution ``x`` written in the staged layout: each knot's state,
+    and on each interval the rates (the next knot less this one, over dt) as the control."""
+    where = compact.template.variables.where
     knots = []
     for k in range(len(compact.times)):
-        view = compact.variables.knot(k)
-        parts = [view.x, view.centre, *view.coords, *view.force, *view.torsion]
-        knots.append([np.atleast_1d(np.asarray(opti.value(p), dtype=float)) for p in parts])
+        parts = [where["x"][k], where["centre"][k]]
+        parts += [where["coords"][i, k] for i in (0, 1)] + [where["force"][i, k] for i in (0, 1)]
+        parts += [where["torsion"][i, k : k + 1] for i in (0, 1)]
+        knots.append([x[index] for index in parts])
     dt = compact.times[1] - compact.times[0]
     velocity = [np.zeros(3)] + [(knots[k + 1][1] - knots[k][1]) / dt for k in range(len(knots) - 1)]
     states = [
@@ -259,15 +270,14 @@ def test_the_socks_torsion_loads_the_sensors_the_roll_bounds(paper_robot):
     item = load_item("grape")
     grasp = plan_grasp(paper_robot, item)
     problem = build_roll(paper_robot, item, grasp, np.radians(20.0), "z")
-    opti, k = problem.opti, 5
+    template, k = problem.template, 5
     for i in (0, 1):
-        torsion = problem.torsion[k][i]  # tau / mu_t [N]
-        wrench = [
-            np.asarray(
-                opti.debug.value(problem.wrench[k][i], [*opti.initial(), torsion == t])
-            ).ravel()
-            for t in (0.0, 0.2)
-        ]
+        at = ca.Function("wrench", [template.opti.x, template.p], [template.wrench[k][i]])
+        wrench = []
+        for t in (0.0, 0.2):
+            x = problem.x0.copy()
+            x[template.variables.where["torsion"][i, k]] = t  # tau / mu_t [N]
+            wrench.append(np.asarray(at(x, problem.parameters)).ravel())
         delta = wrench[1] - wrench[0]
         np.testing.assert_allclose(delta[:3], 0.0, atol=1e-15)
         assert np.linalg.norm(delta[3:]) == pytest.approx(0.2 * item.torsional_friction, rel=1e-12)
@@ -279,27 +289,25 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
     IPOPT's solution of the compact problem, written as states and rates, meets every row of
     the staged problem (its gap rows exactly) at the same objective; and each stage has the
     state and control sizes FATROP's structure detection must find."""
-    from hashi_plan.primitives.core.nlp import solve_ipopt
     from hashi_plan.primitives.grasp.solve import plan_grasp
     from hashi_plan.primitives.roll.problem import RollOptions, build_roll
-    from hashi_plan.primitives.roll.stroke import ROLL_IPOPT
+    from hashi_plan.primitives.roll.stroke import solve_roll_problem
 
     item = load_item(name)
     grasp = plan_grasp(paper_robot, item)
     compact = build_roll(paper_robot, item, grasp, np.radians(20.0), axis)
-    solve_ipopt(compact.opti, 300, options=ROLL_IPOPT)
+    solved, _ = solve_roll_problem(compact, RollOptions(), 300, retry=False)
     staged = build_roll(
         paper_robot, item, grasp, np.radians(20.0), axis, RollOptions(solver="fatrop")
     )
-    layout = staged.variables
-    states, rates = _staged_point(compact)
-    opti = staged.opti
-    rows = ca.Function("rows", [*layout.states, *layout.controls], [opti.g, opti.f])
-    g, f = (np.asarray(v).ravel() for v in rows(*states, *rates))
-    lower = np.asarray(opti.debug.value(opti.lbg)).ravel()
-    upper = np.asarray(opti.debug.value(opti.ubg)).ravel()
+    layout = staged.template.variables
+    states, rates = _staged_point(compact, solved.x)
+    opti = staged.template.opti
+    rows = ca.Function("rows", [*layout.states, *layout.controls, opti.p], [opti.g, opti.f])
+    g, f = (np.asarray(v).ravel() for v in rows(*states, *rates, staged.parameters))
+    lower, upper = staged.template.nlp.bounds(staged.parameters)
     assert np.all(g >= lower - 1e-8) and np.all(g <= upper + 1e-8)
-    assert f[0] == pytest.approx(float(compact.opti.value(compact.opti.f)), rel=1e-9)
+    assert f[0] == pytest.approx(solved.objective, rel=1e-9)
     # and the detected stages: K states of 20 + 2 z, K - 1 controls of 17 + 2 z; also for a
     # stroke a put-down follows (a multi-stroke roll's), with its last knot's extra rows
     size = staged.surface.size
@@ -312,27 +320,21 @@ def test_the_staged_layout_writes_the_same_problem(paper_robot, name, axis):
         RollOptions(solver="fatrop"),
         put_down=True,
     )
-    assert ending.opti.ng == staged.opti.ng + 2  # a least squeeze at each contact
+    assert ending.template.opti.ng == opti.ng + 2  # a least squeeze at each contact
     for problem in (staged, ending):
-        stats = _fatrop_structure(problem.opti)
+        stats = _fatrop_structure(problem)
         assert stats["nx"] == [20 + 2 * size] * len(states)
         assert stats["nu"] == [17 + 2 * size] * (len(states) - 1) + [0]
 
 
-def _fatrop_structure(opti):
+def _fatrop_structure(problem):
     """FATROP's statistics after reading the problem's stage structure (no iterations)."""
-    opti.solver(
-        "fatrop",
-        {
-            "expand": True,
-            "structure_detection": "auto",
-            "print_time": False,
-            "fatrop": {"print_level": 0, "max_iter": 0},
-        },
-    )
-    with pytest.raises(RuntimeError):  # no iterations allowed: only the structure is read
-        opti.solve()
-    return opti.stats()  # raises if FATROP refused the structure (no statistics then)
+    plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
+    nlp = problem.template.nlp
+    solver = nlp.solver("fatrop", plugin, {"print_level": 0, "max_iter": 0})
+    lower, upper = nlp.bounds(problem.parameters)
+    solver(x0=problem.x0, p=problem.parameters, lbg=lower, ubg=upper)  # only the structure
+    return solver.stats()  # raises if FATROP refused the structure (no statistics then)
 
 
 def test_fatrop_rolls_as_ipopt_does(paper_robot, rolls):

@@ -12,31 +12,35 @@ from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
 from hashi_plan.plan.check import check_plan
 from hashi_plan.primitives.grasp.solve import plan_grasp
-from hashi_plan.primitives.roll.problem import RollOptions, aim_roll, build_roll
+from hashi_plan.primitives.roll.problem import RollOptions, build_roll
 from hashi_plan.primitives.roll.solve import plan_roll
 from hashi_plan.primitives.roll.stroke import solve_roll_problem
 from hashi_plan.verify import verify_plan
 
 
-def test_a_re_aimed_roll_solves_as_one_built_for_its_turn(paper_robot):
-    """The reach's bisection builds and sets up one problem whose turn is a parameter and
-    re-aims it at every probe. Set up and solved at 50 degrees, then re-aimed at 30 and
-    solved by the same solver, it finds what the problem built for 30 degrees finds."""
-    grape = load_item("grape")
+def test_a_kept_roll_problem_solves_as_one_built_for_its_stroke(paper_robot):
+    """A planner keeps one built problem per structure and solves every stroke of it with
+    new parameters. Set up and solved for the grape's 50 degrees, then for another item of
+    the same structure (the edamame, an ellipsoid) and for the grape's 30 degrees, the
+    kept problem finds what a problem built afresh for each stroke finds."""
     options = RollOptions()
-    grasp = plan_grasp(paper_robot, grape, options.grasp)
-    aimed = build_roll(paper_robot, grape, grasp, np.radians(50.0), "z", variable_angle=True)
-    solve_roll_problem(aimed, options, options.max_iterations, retry=False)
-    aim_roll(paper_robot, aimed, np.radians(30.0))
-    again, _ = solve_roll_problem(aimed, options, options.max_iterations, retry=False, reuse=True)
-    fixed = build_roll(paper_robot, grape, grasp, np.radians(30.0), "z")
-    built, _ = solve_roll_problem(fixed, options, options.max_iterations, retry=False)
-    for a, b in zip(aimed.x + aimed.centre, fixed.x + fixed.centre, strict=True):
-        np.testing.assert_allclose(again.value(a), built.value(b), atol=1e-7)
-    for k in (0, len(fixed.times) // 2, len(fixed.times) - 1):
-        assert float(again.value(aimed.theta[k])) == pytest.approx(fixed.theta[k], abs=1e-15)
-    with pytest.raises(InputError, match="turn is fixed"):
-        aim_roll(paper_robot, fixed, np.radians(40.0))
+    kept = {}
+    grape, other = load_item("grape"), load_item("edamame")
+    grasps = {item.name: plan_grasp(paper_robot, item, options.grasp) for item in (grape, other)}
+    first = build_roll(paper_robot, grape, grasps["grape"], np.radians(50.0), "z", templates=kept)
+    solve_roll_problem(first, options, options.max_iterations, retry=False)
+    for item, degrees in ((other, 30.0), (grape, 30.0)):
+        grasp = grasps[item.name]
+        again = build_roll(paper_robot, item, grasp, np.radians(degrees), "z", templates=kept)
+        assert again.template is first.template  # the same structure: not built again
+        fresh = build_roll(paper_robot, item, grasp, np.radians(degrees), "z")
+        assert fresh.template is not first.template
+        solved = [
+            solve_roll_problem(p, options, options.max_iterations, retry=False)[0]
+            for p in (again, fresh)
+        ]
+        np.testing.assert_allclose(solved[0].x, solved[1].x, atol=1e-7)
+        assert solved[0].iterations == solved[1].iterations
 
 
 def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot):

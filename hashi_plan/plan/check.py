@@ -336,7 +336,7 @@ def common_spin(plan: Plan) -> np.ndarray:
     knot, at the interval's start [rad/s]: half the difference of each rod's spin relative to
     the item about its contact's mean inward normal, every turn the axial vector of the skew
     part of the rotation from knot to knot, as the roll's row has it
-    (``hashi_plan.primitives.roll.problem._common_spin``)."""
+    (:func:`hashi_plan.primitives.roll.template.common_spin`)."""
     item = _rotations(plan.object_quaternion)
     rods = [_rotations(s.sensor_quaternion) for s in plan.sticks]
     spin = np.zeros(len(plan.t))

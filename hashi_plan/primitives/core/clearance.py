@@ -17,10 +17,12 @@ not CasADi expressions.
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import casadi as ca
 import numpy as np
 
-from hashi_plan.items import AXES, Item
+from hashi_plan.items import AXES
 
 ROUND = ("sphere", "ellipsoid")
 _TINY = 1e-6  # [m]
@@ -38,12 +40,21 @@ def ellipsoid_gap(point, half_axes: np.ndarray):
     distance is at least :math:`\sigma`; exact for a sphere, and to first order in the gap off
     any surface point (the medium shrimp's, 2 mm off its rim, reads 15 % short).
     """
-    h = np.asarray(half_axes, dtype=float)
-    scaled = ca.norm_2(point / ca.DM(h))
-    return (scaled - 1.0) * scaled / ca.norm_2(point / ca.DM(h * h))
+    h = _column(half_axes)
+    scaled = ca.norm_2(point / h)
+    return (scaled - 1.0) * scaled / ca.norm_2(point / (h * h))
 
 
-def item_gap(item: Item, point):
+class Shaped(Protocol):
+    """What :func:`item_gap` reads of an item: an :class:`~hashi_plan.items.Item`, or a rolling
+    surface (:class:`~hashi_plan.primitives.roll.surface.RollingSurface`)."""
+
+    shape: str
+    axis: str
+    half_extents: object
+
+
+def item_gap(item: Shaped, point, half_extents=None):
     """How far the item-frame ``point`` lies outside ``item`` [m], negative inside: the exact
     signed distance of a box, a cylinder (both from the excess of the point's coordinates over
     the half extents, the cylinder's radially and along its axis) and a capsule (the distance
@@ -51,16 +62,19 @@ def item_gap(item: Item, point):
     distance is; for a sphere or an ellipsoid, the separating-plane lower bound
     :func:`ellipsoid_gap`. The tangent plane of the contact alone would be exact only beside a
     flat face: the potsticker's cap curves 8 mm away from it at 14 mm above the contact, and
-    a sashimi slice's end face stops 2.5 mm above it."""
-    h = np.asarray(item.half_extents, dtype=float)
+    a sashimi slice's end face stops 2.5 mm above it.
+
+    ``half_extents`` [m], if given, stand in for the item's own: a CasADi column (a built
+    problem's parameters) or numbers; the item then gives its shape and axis only."""
+    h = _column(item.half_extents if half_extents is None else half_extents)
     if item.shape in ROUND:
         return ellipsoid_gap(point, h)
     if item.shape == "box":
-        excess = ca.fabs(point) - ca.DM(h)
+        excess = ca.fabs(point) - h
     else:
         k = AXES.index(item.axis)
         a, b = [j for j in range(3) if j != k]
-        rho = float(h[a])
+        rho = h[a]
         if item.shape == "capsule":
             on_axis = ca.fmin(ca.fmax(point[k], rho - h[k]), h[k] - rho)
             return _length(point - on_axis * ca.DM(np.eye(3)[k])) - rho
@@ -76,6 +90,13 @@ def shaft_allowance(normal_force, contact_stiffness: float, rod_stiffness: float
     its tip deflection ``n / k_rod`` times the cantilever ``profile`` at that point
     (:func:`hashi_plan.robot.geometry.rod_bend_profile`)."""
     return normal_force / contact_stiffness + normal_force / rod_stiffness * profile
+
+
+def _column(values):
+    """Half extents as a CasADi column: a symbolic one as it is, numbers as a ``DM``."""
+    if isinstance(values, ca.MX | ca.SX):
+        return values
+    return ca.DM(np.asarray(values, dtype=float).ravel())
 
 
 def _length(vector):

@@ -106,7 +106,7 @@ def solve_nlp(
     except RuntimeError as err:
         status = solver_status(opti)
         if status == "not started":  # the solver refused the problem before any iteration
-            raise PlanningError(f"fatrop did not start: {_last_line(err)}", status=status) from err
+            raise PlanningError(f"fatrop did not start: {last_line(err)}", status=status) from err
         raise PlanningError(f"fatrop status {status!r}", status=status) from err
     return solution, _record("fatrop", solution, start)
 
@@ -120,7 +120,7 @@ def solver_status(opti: ca.Opti) -> str:
         return "not started"
 
 
-def _last_line(err: Exception) -> str:
+def last_line(err: Exception) -> str:
     """The innermost message of a CasADi error (its last non-empty line)."""
     lines = [line.strip() for line in str(err).splitlines() if line.strip()]
     return lines[-1] if lines else repr(err)

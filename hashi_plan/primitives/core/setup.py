@@ -115,6 +115,17 @@ class SetUpNlp:
         )
 
 
+def equality_flags(opti: ca.Opti) -> list[bool]:
+    """Which rows of ``opti.g`` are equalities, in order, as ``Opti`` tells its own solvers
+    (read from each declared constraint's kind; FATROP's structure detection needs them)."""
+    flags: list[bool] = []
+    kinds = (ca.OPTI_EQUALITY, ca.OPTI_GENERIC_EQUALITY)
+    for constraint in opti.advanced.constraints():
+        meta = opti.advanced.get_meta_con(constraint)
+        flags += [meta.type in kinds] * meta.canon.numel()
+    return flags
+
+
 #: The built problems of each live robot object, by id (:func:`built_problems`).
 _BUILT: dict[int, dict] = {}
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 LAYOUTS = {"ipopt": "compact", "fatrop": "staged"}
 
@@ -90,6 +91,8 @@ class RollVariables:
                 KnotView(xs[k], ps[k], tuple(ss[k]), tuple(fs[k]), tuple(ts[k]))
                 for k in range(n_knots)
             ]
+        self.where: dict[str, np.ndarray] = {}  # filled by locate()
+        self.nx_total = 0  # the unknowns in opti.x, by locate()
 
     def knot(self, k: int) -> KnotView:
         """Knot ``k``'s unknowns."""
@@ -144,18 +147,49 @@ class RollVariables:
             return -self.dt * self.controls[-1][6:9]
         return self._knots[-2].centre - self._knots[-1].centre
 
-    def guess_controls(self) -> None:
-        """Set the staged layout's controls and ``w`` from the initial guess of the states,
-        so that the gap rows hold at the start (nothing to do for the compact one)."""
-        if not self.staged:
-            return
-        opti, w = self.opti, self._slices["w"]
-        values = [opti.debug.value(state, opti.initial()) for state in self.states]
-        opti.set_initial(self.states[0][w], ca.DM.zeros(3))
-        for k, control in enumerate(self.controls):
-            rate = (values[k + 1] - values[k]) / self.dt
-            opti.set_initial(control, rate[self._moving])
-            opti.set_initial(self.states[k + 1][w], rate[6:9])
+    def initial(self, guess: dict) -> np.ndarray:
+        """The initial guess as one vector in ``opti.x``'s order, from each knot's ``x``
+        (K, 6) and ``centre`` (K, 3) and each contact's ``coords`` (2, K, size), ``force``
+        (2, K, 3) and ``torsion`` (2, K); the staged layout's controls and ``w`` are the
+        rates between the knots, so that the gap rows hold at the start."""
+        x0 = np.zeros(self.nx_total)
+        for name in ("x", "centre", "coords", "force", "torsion"):
+            x0[self.where[name]] = guess[name]
+        if self.staged:
+            states = x0[self.where["states"]]  # w still zero
+            rates = np.diff(states, axis=0) / self.dt
+            x0[self.where["controls"]] = rates[:, self._moving]
+            x0[self.where["states"][1:, 9:12]] = rates[:, 6:9]
+        return x0
+
+    def locate(self) -> None:
+        """Find where each unknown lies in ``opti.x``, once the problem is complete (``Opti``
+        counts a variable in ``x`` once a row or the objective involves it), as
+        :attr:`where`: ``x`` (K, 6), ``centre`` (K, 3), ``coords`` (2, K, size), ``force``
+        (2, K, 3), ``torsion`` (2, K), and staged also ``states`` (K, nx) and ``controls``
+        (K - 1, nx - 3)."""
+        knots = self._knots
+        parts = {
+            "x": [ca.horzcat(*(kn.x for kn in knots))],
+            "centre": [ca.horzcat(*(kn.centre for kn in knots))],
+            "coords": [ca.horzcat(*(kn.coords[i] for kn in knots)) for i in (0, 1)],
+            "force": [ca.horzcat(*(kn.force[i] for kn in knots)) for i in (0, 1)],
+            "torsion": [ca.horzcat(*(kn.torsion[i] for kn in knots)) for i in (0, 1)],
+        }
+        if self.staged:
+            parts["states"] = [ca.horzcat(*self.states)]
+            parts["controls"] = [ca.horzcat(*self.controls)]
+        self.nx_total = self.opti.nx  # Opti bakes the problem to count: 30 ms, so once
+        names = list(parts)
+        flat = [block for name in names for block in parts[name]]
+        where = ca.Function("where", [self.opti.x], flat)
+        values = iter(where(np.arange(self.nx_total, dtype=float)))
+        found = {}
+        for name in names:
+            blocks = [np.asarray(next(values), dtype=float).T.astype(int) for _ in parts[name]]
+            found[name] = blocks[0] if len(blocks) == 1 else np.stack(blocks)
+        found["torsion"] = found["torsion"].reshape(2, self.n_knots)
+        self.where = found
 
     def _step(self, k: int):
         """:math:`X_{k+1}` as a function of :math:`X_k` and :math:`U_k`, built once per stage

@@ -15,10 +15,10 @@ from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.sequence import concatenate
+from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import (
     RollOptions,
-    aim_roll,
     build_roll,
     check_roll_options,
     check_roll_request,
@@ -56,6 +56,7 @@ def plan_roll(
     if grasp is None:
         grasp = plan_grasp(robot, item, options.grasp)
     cap = largest_stroke(options)
+    kept = built_problems(robot)  # the strokes' built problems, shared with its grasps
     try:
         if abs(angle) > cap:
             raise PlanningError(
@@ -63,7 +64,9 @@ def plan_roll(
                 f"rad/s, above max_turn_rate {options.max_turn_rate:g} rad/s",
                 limit="turn rate",
             )
-        problem = build_roll(robot, item, grasp, angle, axis, options, put_down=options.put_down)
+        problem = build_roll(
+            robot, item, grasp, angle, axis, options, put_down=options.put_down, templates=kept
+        )
         values, info = solve_stroke(problem, options)
     except PlanningError as err:
         tried = []
@@ -72,7 +75,14 @@ def plan_roll(
             for count in range(fewest, options.max_strokes + 1):  # the fewest that work
                 try:
                     probe = build_roll(
-                        robot, item, grasp, angle / count, axis, options, put_down=True
+                        robot,
+                        item,
+                        grasp,
+                        angle / count,
+                        axis,
+                        options,
+                        put_down=True,
+                        templates=kept,
                     )
                     first = (probe, *solve_stroke(probe, options))  # stroke 1, solved: reused
                     return plan_strokes(robot, item, angle, count, grasp, options, first)
@@ -130,17 +140,14 @@ def reachable_angle(
     options = options or RollOptions()
     low, high = 0.0, abs(beyond)
     sign = np.sign(beyond)
-    # one problem, its turn a parameter: built and set up once, re-aimed at every probe
-    problem = build_roll(robot, item, grasp, beyond, axis, options, variable_angle=True)
+    kept = built_problems(robot)  # one problem for every probe, its turn a parameter
     iterations = min(PROBE_ITERATIONS, options.max_iterations)
-    probes = 0
     while high - low > resolution:
         middle = 0.5 * (low + high)
-        aim_roll(robot, problem, sign * middle)
+        probe = build_roll(robot, item, grasp, sign * middle, axis, options, templates=kept)
         try:
-            solve_roll_problem(problem, options, iterations, retry=False, reuse=probes > 0)
+            solve_roll_problem(probe, options, iterations, retry=False)
             low = middle
         except PlanningError:
             high = middle
-        probes += 1
     return float(sign * low)

@@ -6,16 +6,19 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
+from functools import partial
 
-import casadi as ca
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.errors import PlanningError
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.motion import min_jerk
-from hashi_plan.primitives.core.nlp import solve_ipopt, solve_nlp
+from hashi_plan.primitives.core.nlp import FATROP_OPTIONS, IPOPT_OPTIONS, last_line
 from hashi_plan.primitives.core.plan_rows import extend, stick_trajectory
+from hashi_plan.primitives.core.setup import NlpResult
 from hashi_plan.primitives.roll.problem import RollOptions, RollProblem
 from hashi_plan.robot.model import Robot
 
@@ -42,34 +45,71 @@ ROLL_IPOPT = {"mu_strategy": "adaptive"}
 
 
 def solve_roll_problem(
-    problem: RollProblem,
-    options: RollOptions,
-    iterations: int,
-    *,
-    retry: bool,
-    reuse: bool = False,
-):
-    """One solve of ``problem`` with ``options.solver`` (IPOPT's unscaled ``retry`` or not;
-    ``reuse``: the solver an earlier call with the same options set up)."""
+    problem: RollProblem, options: RollOptions, iterations: int, *, retry: bool
+) -> tuple[NlpResult, dict]:
+    """One solve of ``problem`` with ``options.solver``, by the template's set-up solvers
+    (each configuration set up once): IPOPT, and if that fails and ``retry``, once more
+    without IPOPT's gradient-based scaling from the same guess (some rolls, a cylinder about
+    its axis or a flat ellipsoid about y, stall under the default scaling and solve unscaled;
+    others need it); or FATROP.
+
+    Returns:
+        The solution and the plan file's ``solver`` record (``name``, ``status``,
+        ``iterations``, ``solve_time_s``).
+
+    Raises:
+        PlanningError: every attempt failed (with the solver's statuses).
+    """
+    nlp = problem.template.nlp
+    start = time.perf_counter()
+    solve = partial(nlp.solve, x0=problem.x0, p=problem.parameters)
     if options.solver == "ipopt":
-        return solve_ipopt(problem.opti, iterations, retry=retry, options=ROLL_IPOPT, reuse=reuse)
-    return solve_nlp(problem.opti, options.solver, iterations, fatrop=ROLL_FATROP, reuse=reuse)
+        plugin = {"expand": True, "print_time": False}
+        ipopt = {**IPOPT_OPTIONS, **ROLL_IPOPT, "max_iter": iterations}
+        attempts = [ipopt, {**ipopt, "nlp_scaling_method": "none"}] if retry else [ipopt]
+        statuses = []
+        for attempt in attempts:
+            result = solve("ipopt", plugin, attempt)
+            if result.success:
+                break
+            statuses.append(result.status)
+        else:
+            unscaled = f", and {statuses[-1]!r} unscaled" if retry else ""
+            raise PlanningError(f"ipopt status {statuses[0]!r}{unscaled}", status=statuses[-1])
+    else:
+        plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
+        fatrop = {**FATROP_OPTIONS, **ROLL_FATROP, "max_iter": iterations}
+        try:
+            result = solve("fatrop", plugin, fatrop)
+        except RuntimeError as err:  # the solver refused the problem before any iteration
+            raise PlanningError(
+                f"fatrop did not start: {last_line(err)}", status="not started"
+            ) from err
+        if not result.success:
+            raise PlanningError(f"fatrop status {result.status!r}", status=result.status)
+    record = {
+        "name": options.solver,
+        "status": result.status,
+        "iterations": result.iterations,
+        "solve_time_s": time.perf_counter() - start,
+    }
+    return result, record
 
 
 def solve_stroke(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
-    """Solve (:func:`hashi_plan.primitives.core.nlp.solve_nlp`) and read the variables out."""
-    solution, info = solve_roll_problem(problem, options, options.max_iterations, retry=True)
-    value = lambda v: np.asarray(solution.value(v), dtype=float)  # noqa: E731
-    patch = problem.surface.item.torsional_friction  # the torsions are tau / mu_t
+    """Solve (:func:`solve_roll_problem`, with the unscaled retry) and read the variables out:
+    per knot the stick states ``x`` (K, 6), the prescribed ``theta`` [rad] and the item's
+    ``centre`` [m]; per contact its ``coords``, ``force`` [N] and ``torsion`` [N m]."""
+    result, info = solve_roll_problem(problem, options, options.max_iterations, retry=True)
+    where, x = problem.template.variables.where, result.x
+    patch = problem.item.torsional_friction  # the torsions are tau / mu_t
     values = {
-        "x": np.array([value(x).ravel() for x in problem.x]),
-        "theta": np.asarray(problem.theta, dtype=float),
-        "centre": np.array([value(p).ravel() for p in problem.centre]),
-        "coords": [np.array([value(c[i]).ravel() for c in problem.coords]) for i in (0, 1)],
-        "force": [np.array([value(f[i]).ravel() for f in problem.force]) for i in (0, 1)],
-        "torsion": [
-            patch * np.array([float(value(t[i])) for t in problem.torsion]) for i in (0, 1)
-        ],
+        "x": x[where["x"]],
+        "theta": problem.theta,
+        "centre": x[where["centre"]],
+        "coords": [x[where["coords"][i]] for i in (0, 1)],
+        "force": [x[where["force"][i]] for i in (0, 1)],
+        "torsion": [patch * x[where["torsion"][i]] for i in (0, 1)],
     }
     return values, info
 
@@ -91,7 +131,7 @@ def assemble_roll(
     times = problem.times
     dt = times[1] - times[0]
     theta, centre = values["theta"], values["centre"]
-    rotations = [Rotation.from_rotvec(a * t).as_matrix() @ start["r_gi"] for t in theta]
+    rotations = Rotation.from_rotvec(np.outer(theta, a)).as_matrix() @ start["r_gi"]
 
     def central(q):  # at rest at both ends, as in the problem
         padded = np.concatenate([q[:1], q, q[-1:]])
@@ -105,11 +145,9 @@ def assemble_roll(
     count = len(times)
     sticks = []
     for i in (0, 1):
-        surface_g, normal_g = [], []
-        for k, c in enumerate(values["coords"][i]):
-            u, n_out = (np.asarray(v, dtype=float).ravel() for v in surface.point(ca.DM(c)))
-            surface_g.append(centre[k] + rotations[k] @ u)
-            normal_g.append(-(rotations[k] @ n_out))
+        u, n_out = surface.points(values["coords"][i])
+        surface_g = centre + np.einsum("kij,kj->ki", rotations, u)
+        normal_g = -np.einsum("kij,kj->ki", rotations, n_out)
         new = stick_trajectory(
             robot,
             i,
@@ -127,7 +165,7 @@ def assemble_roll(
         sticks.append(extend(grasp.sticks[i], new))
     n = len(times) - 1
     world = lambda vectors: np.asarray(vectors)[1:] @ r_wg.T  # noqa: E731
-    quats = [Rotation.from_matrix(r_wg @ r).as_quat(scalar_first=True) for r in rotations[1:]]
+    quats = Rotation.from_matrix(r_wg @ rotations[1:]).as_quat(scalar_first=True)
     return replace(
         grasp,
         kind="roll",
@@ -138,7 +176,7 @@ def assemble_roll(
             [grasp.base_quaternion, np.tile(grasp.base_quaternion[-1], (n, 1))]
         ),
         object_position=np.concatenate([grasp.object_position, b + world(centre)]),
-        object_quaternion=np.concatenate([grasp.object_quaternion, np.array(quats)]),
+        object_quaternion=np.concatenate([grasp.object_quaternion, quats]),
         object_velocity=np.concatenate([grasp.object_velocity, world(velocity)]),
         object_acceleration=np.concatenate([grasp.object_acceleration, world(acceleration)]),
         object_angular_velocity=np.concatenate(

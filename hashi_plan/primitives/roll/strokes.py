@@ -31,6 +31,7 @@ from hashi_plan.primitives.core.motion import Segment
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRIPPER_DOWN, Scene, make_scene
 from hashi_plan.primitives.core.sequence import concatenate, reverse_grasp, transit
+from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.grasp.problem import GraspOptions, scene_keywords
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import RollOptions, build_roll
@@ -64,6 +65,7 @@ def plan_strokes(
             infeasible.
     """
     stroke = angle / count
+    kept = built_problems(robot)
     pieces = []
     for j in range(count):
         last = j == count - 1
@@ -71,7 +73,9 @@ def plan_strokes(
             problem, values, info = first
         else:
             put_down = options.put_down or not last
-            problem = build_roll(robot, item, grasp, stroke, "z", options, put_down=put_down)
+            problem = build_roll(
+                robot, item, grasp, stroke, "z", options, put_down=put_down, templates=kept
+            )
             values, info = solve_stroke(problem, options)
         rolled = assemble_roll(robot, grasp, problem, values, info, options)
         pieces.append(rolled)
