@@ -6,9 +6,9 @@ Run: ``python benchmarks/bench_flip.py [--repeats 5] [--item sushi_roll]``
 For each ending (``place``: released on the support; ``hold``: lifted by the arm) and each
 stroke of the flip's strategy (one, or two with a regrasp) the stroke is
 laid out once (:func:`hashi_plan.primitives.flip.setup.flip_setup`), the NLP built
-(:func:`hashi_plan.primitives.flip.problem.build_flip`), the solver set up (the SX expansion and its
-derivatives), then solved repeatedly from the planner's initial guess, by each solver. The
-issue's target is 1 s. ``plan_flip`` is the whole
+(:func:`hashi_plan.primitives.flip.problem.build_flip`, a template of its own), the solver set
+up (the SX expansion and its derivatives), then solved repeatedly from the planner's initial
+guess, by each solver. The issue's target is 1 s. ``plan_flip`` is the whole
 :func:`~hashi_plan.primitives.flip.solve.plan_flip` call, once: layout, build, solver setup, solve,
 assembly, the approach and retreat moves and the independent re-check.
 
@@ -25,6 +25,7 @@ from _timing import median_solve  # benchmarks/ is on sys.path when a script in 
 import hashi_plan
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import load_item
+from hashi_plan.primitives.core.nlp import FATROP_OPTIONS, IPOPT_OPTIONS
 from hashi_plan.primitives.flip.problem import FlipOptions, build_flip
 from hashi_plan.primitives.flip.regrasp import Stroke, regrasp_strokes
 from hashi_plan.primitives.flip.setup import flip_setup
@@ -39,15 +40,13 @@ def main() -> None:
     robot = hashi_plan.load_robot()
     item = load_item(args.item)
     print(f"flip of {item.name}, medians of {args.repeats} solves (target 1 s)")
-    fatrop = (
-        {
-            "expand": True,
-            "structure_detection": "auto",
-            "print_time": False,
-            "fatrop": {"print_level": 0, "tol": 1e-8, "constr_viol_tol": 1e-10, "max_iter": 1000},
-        },
-        {},
-    )
+    configurations = {  # plan_flip's options, with room to finish
+        "fatrop": (
+            {"expand": True, "structure_detection": "auto", "print_time": False},
+            {**FATROP_OPTIONS, "max_iter": 1000},
+        ),
+        "ipopt": ({"expand": True, "print_time": False}, {**IPOPT_OPTIONS, "max_iter": 1000}),
+    }
     for end in ("place", "hold"):
         for solver in ("fatrop", "ipopt"):
             options = FlipOptions(end=end, solver=solver)
@@ -64,15 +63,21 @@ def main() -> None:
                 start = time.perf_counter()
                 problem = build_flip(robot, item, setup.start, setup.track, stroke.options)
                 build = time.perf_counter() - start
-                plugin, solver_options = fatrop if solver == "fatrop" else (None, None)
+                plugin, solver_options = configurations[solver]
                 solver_setup, solve, status = median_solve(
-                    problem.opti, args.repeats, solver, plugin, solver_options
+                    problem.template.nlp,
+                    problem.x0,
+                    problem.parameters,
+                    args.repeats,
+                    solver,
+                    plugin,
+                    solver_options,
                 )
                 total += solve
                 print(
                     f"  {end:5s} {solver:6s} stroke {j + 1}/{len(strokes)}: "
-                    f"{len(setup.track.times)} knots, {problem.opti.nx} variables, "
-                    f"{problem.opti.ng} constraints; layout {laid * 1e3:.0f} ms, build "
+                    f"{len(setup.track.times)} knots, {problem.template.nx} variables, "
+                    f"{problem.template.nlp.ng} constraints; layout {laid * 1e3:.0f} ms, build "
                     f"{build * 1e3:.0f} ms, setup {solver_setup * 1e3:.0f} ms, solve "
                     f"{solve * 1e3:.0f} ms ({status})"
                 )

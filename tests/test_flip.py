@@ -186,3 +186,36 @@ def test_refusals_name_the_binding_limit(paper_robot):
         plan_flip(paper_robot, load_item("sushi_roll"), FlipOptions(end="drop"))
     with pytest.raises(InputError, match="fatrop"):
         plan_flip(paper_robot, load_item("sushi_roll"), FlipOptions(solver="snopt"))
+
+
+def test_a_kept_flip_problem_solves_as_one_built_for_its_flip(paper_robot):
+    """A planner keeps one built flip per structure (the knots' contact modes, the item's
+    shape) and solves every flip of it with new parameters. Solved for the potsticker, then
+    for a heavier, slipperier, stiffer one with a longer line offset (the same structure), the
+    kept problem finds what a problem built afresh finds, in as many iterations."""
+    from hashi_plan.primitives.flip.problem import build_flip
+    from hashi_plan.primitives.flip.setup import flip_setup
+    from hashi_plan.primitives.flip.stroke import solve_flip
+
+    item = load_item("potsticker")
+    other = dataclasses.replace(
+        item,
+        mass=1.2 * item.mass,
+        friction=0.9 * item.friction,
+        contact_stiffness=1.3 * item.contact_stiffness,
+    )
+    kept = {}
+    options = FlipOptions()
+    setup = flip_setup(paper_robot, item, options)
+    first = build_flip(paper_robot, item, setup.start, setup.track, options, templates=kept)
+    before = solve_flip(first, "ipopt", options.max_iterations)[0]
+    changed = dataclasses.replace(options, line_offset=1.1 * setup.line_offset)
+    setup = flip_setup(paper_robot, other, changed)
+    again = build_flip(paper_robot, other, setup.start, setup.track, changed, templates=kept)
+    assert again.template is first.template
+    fresh = build_flip(paper_robot, other, setup.start, setup.track, changed)
+    assert fresh.template is not first.template
+    solved = [solve_flip(p, "ipopt", options.max_iterations)[0] for p in (again, fresh)]
+    np.testing.assert_allclose(solved[0].x, solved[1].x, atol=1e-9)
+    assert solved[0].iterations == solved[1].iterations
+    assert np.max(np.abs(solved[0].x - before.x)) > 1e-3  # a flip of its own, not the first

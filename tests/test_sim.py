@@ -7,7 +7,7 @@ import numpy as np
 from hashi_plan.execute import ExecutionReport, build_stream
 from hashi_plan.items import load_item
 from hashi_plan.primitives.grasp.solve import plan_grasp
-from hashi_plan.sim.run import _rate_limited, sim_report
+from hashi_plan.sim.run import rate_limited, sim_report
 from hashi_plan.verify import verify_plan
 
 
@@ -20,7 +20,7 @@ def test_per_sample_rate_limit_equals_the_step_by_step_limit():
     sample = np.r_[sample, np.full(7, samples - 1)]  # a ragged tail, as after the last sample
     start = rng.normal(size=(2, 3))
 
-    fast = _rate_limited(targets, limits, sample, start)
+    fast = rate_limited(targets, limits, sample, start)
 
     value, slow = start.copy(), []
     for k in sample:

@@ -113,7 +113,7 @@ def execute_stream_sim(
     )
     # The servos' profile-velocity limit on the goal does not depend on the simulated state
     # (nothing is fed back), so the tracked goal is computed for all steps before stepping.
-    tracked = _rate_limited(goals_joint, speed * dt, sample, goals_joint[0])
+    tracked = rate_limited(goals_joint, speed * dt, sample, goals_joint[0])
     ctrl = np.zeros((steps, model.nu))
     for stick in (0, 1):
         ctrl[:, actuators[stick]] = tracked[:, stick]
@@ -177,7 +177,7 @@ def sim_report(robot: Robot, stream: ServoStream, run: SimRun) -> ExecutionRepor
     )
 
 
-def _rate_limited(
+def rate_limited(
     targets: NDArray, limits: NDArray, sample: NDArray[np.int_], start: NDArray
 ) -> NDArray:
     """The servos' goal per step: toward ``targets[sample[i]]`` by at most ``limits[sample[i]]``

@@ -1,14 +1,17 @@
-"""Solving the in-hand problems (roll, flip) with IPOPT or FATROP, and reporting how it went."""
+"""Solving the in-hand problems (roll, flip, and the elastic diagnoses) with IPOPT or FATROP,
+and reporting how it went: one driver over the set-up NLPs of
+:mod:`hashi_plan.primitives.core.setup`."""
 
 from __future__ import annotations
 
 import time
 
-import casadi as ca
+import numpy as np
 
 from hashi_plan.errors import PlanningError
+from hashi_plan.primitives.core.setup import NlpResult, SetUpNlp
 
-#: IPOPT's options in :func:`solve_ipopt` (the roll, and the elastic diagnoses).
+#: IPOPT's options in :func:`solve_set_up`, before a caller's own.
 IPOPT_OPTIONS = {
     "print_level": 0,
     "sb": "yes",
@@ -23,115 +26,72 @@ IPOPT_OPTIONS = {
 }
 
 
-def solve_ipopt(
-    opti: ca.Opti,
-    max_iterations: int,
-    *,
-    retry: bool = True,
-    options: dict | None = None,
-    reuse: bool = False,
-) -> tuple[ca.OptiSol, dict]:
-    """Solve ``opti`` with IPOPT (:data:`IPOPT_OPTIONS` and ``options`` over them); if that
-    fails and ``retry``, once more without IPOPT's gradient-based scaling, from the same
-    initial guess. With ``reuse``, the first attempt keeps the solver ``opti`` has, set up
-    by an earlier call with the same options (a re-solve after ``set_value`` or
-    ``set_initial``: the setup, the SX expansion and its derivatives, is most of a roll's
-    solve). A retry sets up the unscaled solver, which a later ``reuse`` would then keep.
+#: FATROP's options in :func:`solve_set_up`, before a caller's own.
+FATROP_OPTIONS = {"print_level": 0, "constr_viol_tol": 1e-10, "tol": 1e-8}
 
-    Some rolls (a cylinder about its axis, a flat ellipsoid about y) stall under the default
-    scaling with an error in the step computation or at the iteration limit, and solve
-    unscaled; others need the scaling.
+
+def solve_set_up(
+    nlp: SetUpNlp,
+    solver: str,
+    iterations: int,
+    *,
+    x0: np.ndarray,
+    p: np.ndarray,
+    retry: bool = True,
+    ipopt: dict | None = None,
+    fatrop: dict | None = None,
+) -> tuple[NlpResult, dict]:
+    """Solve a set-up NLP (each solver configuration set up once and kept) from ``x0`` at
+    the parameters ``p``: with IPOPT (:data:`IPOPT_OPTIONS`, ``ipopt`` over them) and, if that
+    fails and ``retry``, once more without IPOPT's gradient-based scaling from the same guess
+    (some strokes, a cylinder rolled about its axis or a flat ellipsoid about y, stall under
+    the default scaling and solve unscaled; others need it); or with FATROP
+    (:data:`FATROP_OPTIONS`, ``fatrop`` over them), whose structure detection needs the
+    problem laid out in stages, each stage's gap row first.
 
     Returns:
         The solution and the plan file's ``solver`` record (``name``, ``status``,
         ``iterations``, ``solve_time_s``).
 
     Raises:
-        PlanningError: every attempt failed (with IPOPT's statuses).
+        PlanningError: every attempt failed (with the solver's statuses), or FATROP refused
+            the problem before any iteration.
     """
-    base = {**IPOPT_OPTIONS, **(options or {}), "max_iter": max_iterations}
     start = time.perf_counter()
-    statuses = []
-    attempts = ({}, {"nlp_scaling_method": "none"}) if retry else ({},)
-    for attempt, extra in enumerate(attempts):
-        if not (reuse and attempt == 0):
-            opti.solver("ipopt", {"expand": True, "print_time": False}, {**base, **extra})
-        try:
-            solution = opti.solve()
-            break
-        except RuntimeError:
-            statuses.append(solver_status(opti))
-    else:
-        status = statuses[-1]
-        unscaled = f", and {status!r} unscaled" if retry else ""
-        raise PlanningError(f"ipopt status {statuses[0]!r}{unscaled}", status=status)
-    return solution, _record("ipopt", solution, start)
-
-
-#: FATROP's options in :func:`solve_nlp`, before a caller's own.
-FATROP_OPTIONS = {"print_level": 0, "constr_viol_tol": 1e-10, "tol": 1e-8}
-
-
-def solve_nlp(
-    opti: ca.Opti,
-    solver: str,
-    max_iterations: int,
-    *,
-    fatrop: dict | None = None,
-    reuse: bool = False,
-) -> tuple[ca.OptiSol, dict]:
-    """Solve ``opti`` with ``solver``: IPOPT as :func:`solve_ipopt` does, or FATROP
-    (:data:`FATROP_OPTIONS` and ``fatrop`` over them), whose structure detection needs the
-    problem laid out in stages, each stage's gap row first (the flip's and the staged roll's
-    are). ``reuse`` keeps the solver an earlier call set up (see :func:`solve_ipopt`).
-
-    Raises:
-        PlanningError: the solver failed (with its status).
-    """
     if solver == "ipopt":
-        return solve_ipopt(opti, max_iterations, reuse=reuse)
-    start = time.perf_counter()
-    if not reuse:
-        opti.solver(
-            "fatrop",
-            {
-                "expand": True,
-                "structure_detection": "auto",
-                "print_time": False,
-                "fatrop": {**FATROP_OPTIONS, **(fatrop or {}), "max_iter": max_iterations},
-            },
-        )
-    try:
-        solution = opti.solve()
-    except RuntimeError as err:
-        status = solver_status(opti)
-        if status == "not started":  # the solver refused the problem before any iteration
-            raise PlanningError(f"fatrop did not start: {last_line(err)}", status=status) from err
-        raise PlanningError(f"fatrop status {status!r}", status=status) from err
-    return solution, _record("fatrop", solution, start)
-
-
-def solver_status(opti: ca.Opti) -> str:
-    """The solver's return status after a failed solve, or ``"not started"`` when it failed
-    while setting up (CasADi then has no statistics)."""
-    try:
-        return str(opti.stats().get("return_status", "unknown"))
-    except RuntimeError:
-        return "not started"
+        plugin = {"expand": True, "print_time": False}
+        first = {**IPOPT_OPTIONS, **(ipopt or {}), "max_iter": iterations}
+        attempts = [first, {**first, "nlp_scaling_method": "none"}] if retry else [first]
+        statuses = []
+        for options in attempts:
+            result = nlp.solve("ipopt", plugin, options, x0=x0, p=p)
+            if result.success:
+                break
+            statuses.append(result.status)
+        else:
+            unscaled = f", and {statuses[-1]!r} unscaled" if retry else ""
+            raise PlanningError(f"ipopt status {statuses[0]!r}{unscaled}", status=statuses[-1])
+    else:
+        plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
+        options = {**FATROP_OPTIONS, **(fatrop or {}), "max_iter": iterations}
+        try:
+            result = nlp.solve("fatrop", plugin, options, x0=x0, p=p)
+        except RuntimeError as err:  # the solver refused the problem before any iteration
+            raise PlanningError(
+                f"fatrop did not start: {last_line(err)}", status="not started"
+            ) from err
+        if not result.success:
+            raise PlanningError(f"fatrop status {result.status!r}", status=result.status)
+    record = {
+        "name": solver,
+        "status": result.status,
+        "iterations": result.iterations,
+        "solve_time_s": time.perf_counter() - start,
+    }
+    return result, record
 
 
 def last_line(err: Exception) -> str:
     """The innermost message of a CasADi error (its last non-empty line)."""
     lines = [line.strip() for line in str(err).splitlines() if line.strip()]
     return lines[-1] if lines else repr(err)
-
-
-def _record(name: str, solution: ca.OptiSol, start: float) -> dict:
-    """The plan file's ``solver`` record of a solve that began at ``start``."""
-    stats = solution.stats()
-    return {
-        "name": name,
-        "status": str(stats.get("return_status", "success")),
-        "iterations": int(stats.get("iter_count", -1)),
-        "solve_time_s": time.perf_counter() - start,
-    }

@@ -55,23 +55,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
 from hashi_plan.errors import LimitError
 from hashi_plan.items import Item
-from hashi_plan.primitives.core.clearance import item_gap, shaft_allowance
-from hashi_plan.primitives.core.contact import friction_pyramid
-from hashi_plan.primitives.core.rows import Rows
-from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
-from hashi_plan.primitives.core.stick_rows import LoadLimits, load_rows, pose_rows
-from hashi_plan.primitives.grasp.problem import GraspOptions
-from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
-from hashi_plan.robot.limits import (
-    joint_ranges,
-    sensor_bounds,
-    usable_limits,
+from hashi_plan.primitives.core.stick_model import tree_coordinates
+from hashi_plan.primitives.flip.template import (
+    FLIP_WEIGHTS,
+    FORCE,
+    NX,
+    SUPPORT,
+    WHERE,
+    FlipKnot,
+    FlipStructure,
+    FlipTemplate,
+    build_flip_template,
 )
+from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.robot.limits import sensor_bounds, usable_limits
 from hashi_plan.robot.model import Robot
 
 ENDS = ("place", "hold")
@@ -80,27 +81,6 @@ SOLVERS = ("ipopt", "fatrop")
 #: item over about one grasp line, ``"regrasp"`` by two quarter turns with a regrasp while it
 #: stands on its side, ``"auto"`` the first unless the item is too thin for it.
 STRATEGIES = ("auto", "line", "regrasp")
-#: The regular 8-sided pyramid inscribed in the friction cone, as the grasp uses: linear, so
-#: it has no degenerate apex when a contact lets go (conservative by at most 7.6 %).
-PYRAMID = friction_pyramid()
-#: Layout of the state at a knot: both sticks' (d, alpha, beta), each contact's force (G),
-#: each torsional moment, the support force (G) and where on the touching face it acts. The
-#: controls are their rates; every equality row of a stage involves states only.
-FORCE = (slice(6, 9), slice(9, 12))
-TORSION = (12, 13)
-SUPPORT = slice(14, 17)
-WHERE = 17
-NX = 18
-#: Limits the elastic (diagnostic) flip may exceed, and the cost per unit of each: the friction
-#: coefficients (with margin) of the support and the socks, the damage force [N] and the sensor
-#: torque [N m].
-SLACK_FAMILIES = ("support friction", "sock friction", "damage force", "sensor torque")
-ELASTIC_WEIGHT = {
-    "support friction": 1e2,
-    "sock friction": 1e2,
-    "damage force": 1e2,
-    "sensor torque": 1e4,
-}
 
 
 @dataclass(frozen=True)
@@ -196,20 +176,24 @@ class FlipTrack:
     released: bool
 
 
-@dataclass
+@dataclass(frozen=True)
 class FlipProblem:
-    """The built flip NLP and handles to its variables, one entry per knot."""
+    """One flip, built: the template of its structure and the numbers of this flip.
 
-    opti: ca.Opti
+    Attributes:
+        template: the built rows and solvers (shared by every flip of the structure).
+        track: the item's prescribed motion; start: the state it starts from.
+        points: the grasp's contact points on the item (item frame) [m].
+        parameters: the parameter vector, the shared block then the knots' columns.
+        x0: the initial guess, in ``template.opti.x``'s order.
+    """
+
+    template: FlipTemplate
     track: FlipTrack
     start: dict
     points: tuple[np.ndarray, np.ndarray]
-    x: list
-    force: list
-    torsion: list
-    support: list
-    where: list
-    slack: dict = field(default_factory=dict)
+    parameters: np.ndarray
+    x0: np.ndarray
 
 
 def build_flip(
@@ -219,6 +203,8 @@ def build_flip(
     track: FlipTrack,
     options: FlipOptions,
     elastic: bool = False,
+    *,
+    templates: dict | None = None,
 ) -> FlipProblem:
     """Build the flip NLP (see the module docstring); nothing is solved.
 
@@ -226,171 +212,127 @@ def build_flip(
         start: the state the flip starts from, gripper frame: socks touching with no force
             (:attr:`hashi_plan.primitives.flip.setup.FlipSetup.start`).
         track: the item's motion, whose first knot is ``start``.
-        elastic: the diagnostic problem: each family of :data:`SLACK_FAMILIES` may be exceeded
-            by a slack (one per family, over the whole flip) at a cost of
-            :data:`ELASTIC_WEIGHT` per unit, so that it always solves and says which limit
-            binds and by how much.
+        elastic: the diagnostic problem: each family of
+            :data:`~hashi_plan.primitives.flip.template.SLACK_FAMILIES` may be exceeded by a
+            slack (one per family, over the whole flip) at a cost of
+            :data:`~hashi_plan.primitives.flip.template.ELASTIC_WEIGHT` per unit, so that it
+            always solves and says which limit binds and by how much.
+        templates: built templates by structure, to take this flip's from and keep it in (a
+            planner's :func:`~hashi_plan.primitives.core.setup.built_problems`); ``None``
+            builds one for this flip alone.
     """
-    g = robot.geometry
-    fns = [stick_function(robot, 0), stick_function(robot, 1)]
-    usable = usable_limits(robot, options.grasp)
-    loads = LoadLimits(
-        *sensor_bounds(robot, options.grasp.sensor_limit),
-        usable["horn_torque"],
-        usable["platform_force"],
-    )
-    mu = item.friction / options.grasp.friction_margin
-    mu_t = item.torsional_friction
-    mu_s = item.support_friction / options.grasp.friction_margin
-    k_rod = tip_bending_stiffness(g)
-    compliance = 1.0 / item.contact_stiffness + 1.0 / k_rod
-    shaft_points = in_hand_shaft_points(g)
-    w = options.weights
-    n_knots = len(track.times)
-    dts = np.diff(track.times)
     points = tuple(np.asarray(u, dtype=float) for u in start["surface"])
     normals = tuple(-item.normal_at(u) for u in points)  # inward, item frame
-    clearance = g.sock_radius + options.grasp.support_clearance
-    support_height = options.grasp.support_height
+    structure = flip_structure(item, track, normals, elastic)
+    template = None if templates is None else templates.get(structure)
+    if template is None:
+        template = build_flip_template(robot, structure)
+        if templates is not None:
+            templates[structure] = template
+    shared = template.shared.pack(_shared_values(robot, item, start, points, normals, options))
+    columns = [template.knot.pack(v) for v in _knot_values(track, normals)]
+    x0 = np.zeros(template.nx)
+    x0[template.states] = _initial_guess(robot, item, start, track, points, normals)
+    for index in template.slack.values():
+        x0[index] = 1.0
+    return FlipProblem(
+        template=template,
+        track=track,
+        start=start,
+        points=points,
+        parameters=np.concatenate([shared, np.concatenate(columns)]),
+        x0=x0,
+    )
 
-    opti = ca.Opti()
-    # Elastic slacks are global: that problem goes to IPOPT, whose layout does not matter.
-    slack = {name: opti.variable() for name in SLACK_FAMILIES} if elastic else {}
-    relax = {name: slack.get(name, 0) for name in SLACK_FAMILIES}
-    for value in slack.values():
-        opti.subject_to(value >= 0)
-        opti.set_initial(value, 1.0)
+
+def flip_structure(item: Item, track: FlipTrack, normals, elastic: bool) -> FlipStructure:
+    """Which rows each knot of ``track`` has (``normals``: the contacts' inward normals, item
+    frame): the support's while it carries the item, sliding torsion where the item spins
+    relative to a sock, the release's and the let-go's."""
+    knots = []
+    n_knots = len(track.times)
+    for k in range(n_knots):
+        spin = [float(track.angular_velocity[k] @ (track.rotation[k] @ n)) for n in normals]
+        knots.append(
+            FlipKnot(
+                supported=bool(np.all(np.isfinite(track.support[k]))),
+                spinning=(abs(spin[0]) > 1e-12, abs(spin[1]) > 1e-12),
+                releasing=track.released and track.phases[k] == "release",
+                let_go=track.released and k == n_knots - 1,
+            )
+        )
+    return FlipStructure(tuple(knots), item.shape, item.axis, elastic)
+
+
+def _shared_values(robot: Robot, item: Item, start: dict, points, normals, options) -> dict:
+    """The numbers every knot shares, by the names of
+    :func:`~hashi_plan.primitives.flip.template.flip_parameters`."""
+    usable = usable_limits(robot, options.grasp)
+    force_bound, torque_bound = sensor_bounds(robot, options.grasp.sensor_limit)
+    margin = options.grasp.friction_margin
     start_state = np.concatenate(
         [*start["x"], *start["force"], start["torsion"], start["support"], [0.5]]
     )
-    # Stage order, as FATROP's structure detection reads it: the state, the rates to the next
-    # state, the next state, the gap row, then the stage's own rows (states only in equalities).
-    # A stage's own rows are collected and declared together
-    # (:mod:`hashi_plan.primitives.core.rows`), before the next stage's gap row.
-    states, rates_of = [], []
-    x_next = opti.variable(NX)
-    cost = 0
-    rows = Rows()
+    floor = options.grasp.support_height + robot.geometry.sock_radius
+    return {
+        "mass": item.mass,
+        "inertia": item.inertia,
+        "stiffness": item.contact_stiffness,
+        "damage_force": item.damage_force,
+        "half_extents": item.half_extents,
+        "mu": item.friction / margin,
+        "mu_s": item.support_friction / margin,
+        "mu_t": item.torsional_friction,
+        "mu_t_static": item.torsional_friction / margin,
+        "points": np.concatenate(points),
+        "normals": np.concatenate(normals),
+        "start": start_state,
+        "min_normal_force": options.min_normal_force,
+        "min_support_force": options.min_support_force,
+        "tip_floor": floor + options.grasp.support_clearance,
+        "sensor_force": force_bound,
+        "sensor_torque": torque_bound,
+        "horn_torque": usable["horn_torque"],
+        "platform_force": usable["platform_force"],
+        "platform_speed": usable["platform_speed"],
+        "horn_speed": usable["horn_speed"],
+        **{f"w_{name}": options.weights[name] for name in FLIP_WEIGHTS},
+    }
+
+
+def _knot_values(track: FlipTrack, normals) -> list[dict]:
+    """Each knot's prescribed motion, by the names of
+    :func:`~hashi_plan.primitives.flip.template.knot_parameters`."""
+    n_knots = len(track.times)
+    dts = np.diff(track.times)
+    columns = []
     for k in range(n_knots):
-        rows.declare(opti)  # stage k - 1's
-        state = x_next
-        states.append(state)
-        if k < n_knots - 1:
-            control = opti.variable(NX)
-            x_next = opti.variable(NX)
-            opti.subject_to(x_next == state + dts[k] * control)
-            rates_of.append(control)
-            cost += w["force_rate"] * dts[k] * ca.sumsqr(control[6:12])
-        if k == 0:
-            rows.equal(state, start_state)
-        dt = dts[min(k, n_knots - 2)]
-        r_gi, p = track.rotation[k], track.centre[k]
-        omega, gravity = track.angular_velocity[k], track.gravity[k]
+        r_gi, ends = track.rotation[k], track.support[k]
         up = track.base_rotation[k].T @ np.array([0.0, 0.0, 1.0])
-        rates = rates_of[k][:6] if k < n_knots - 1 else ca.DM.zeros(6)
-        cost += dt * w["rate"] * ca.sumsqr(rates)
-        total_force, total_moment = 0, 0
-        for i in (0, 1):
-            x = state[3 * i : 3 * i + 3]
-            f, tau = state[FORCE[i]], state[TORSION[i]]
-            normal = r_gi @ normals[i]
-            point = p + r_gi @ points[i]
-            fn = ca.dot(f, ca.DM(normal))
-            out = fns[i](x, rates[3 * i : 3 * i + 3], f, tau, normal, gravity)
-            tip, wrench, theta, margins, servo_rate, torque, pforce, axis_g = (
-                out[j] for j in (0, 3, 4, 5, 6, 7, 8, 9)
-            )
-            if k < n_knots - 1:
-                speed = usable["platform_speed"]
-                rows.within(-speed, rates[3 * i], speed)
-                horn = usable["horn_speed"]
-                rows.within(-horn, servo_rate, horn)
-            tangential = f - fn * normal
-            cost += dt * (w["squeeze"] * fn**2 + w["tangential"] * ca.sumsqr(tangential))
-            if k == 0:
-                continue
-            dented = point + fn / item.contact_stiffness * normal
-            rows.equal(tip, point - g.sock_radius * normal + fn * compliance * normal)
-            pose_rows(rows, joint_ranges(robot.sticks[i]), x[0], theta, margins)
-            load_rows(
-                rows,
-                loads,
-                wrench=wrench,
-                servo_torque=torque,
-                platform_force=pforce,
-                # the flip's elastic problem relaxes the sensor torque alone
-                relax={"sensor torque": relax["sensor torque"]} if elastic else None,
-            )
-            releasing = track.released and track.phases[k] == "release"
-            if track.released and k == n_knots - 1:
-                # let go: no force and no moment (the cone rows would be 0 <= 0, degenerate)
-                rows.equal(f)
-                rows.equal(tau)
-            else:
-                rows.at_least(fn, 0.0 if releasing else options.min_normal_force)
-                rows.at_most(fn - relax["damage force"], item.damage_force)
-                grip = (mu + relax["sock friction"]) * fn
-                rows.at_most(PYRAMID @ (_tangent_basis(normal).T @ f) - grip, 0.0)
-                spin = float(omega @ normal)
-                if abs(spin) > 1e-12:
-                    rows.equal(tau, -np.sign(spin) * mu_t * fn)
-                else:
-                    limit = mu_t / options.grasp.friction_margin * fn
-                    rows.at_most(tau - limit, 0.0)
-                    rows.at_least(tau + limit, 0.0)
-            world_z = track.base_position[k][2] + (track.base_rotation[k] @ tip)[2]
-            rows.at_least(world_z, support_height + clearance)
-            # the shaft clears the item by its radius, less the grasp's allowances for the
-            # item's dent and the rod's bending
-            for dist, profile in shaft_points:
-                shaft = r_gi.T @ (tip - dist * axis_g - p)  # item frame
-                allowance = shaft_allowance(fn, item.contact_stiffness, k_rod, profile)
-                rows.at_least(item_gap(item, shaft) + allowance, g.stick_radius)
-            total_force = total_force + f
-            total_moment = total_moment + ca.cross(dented - p, f) + tau * normal
-        if k == 0:
-            continue
-        support, lam = state[SUPPORT], state[WHERE]
-        if np.all(np.isfinite(track.support[k])):
-            a, b = (ca.DM(track.support[k][j]) for j in (0, 1))
-            rows.within(0.0, lam, 1.0)
-            where = a + lam * (b - a)
-            normal_force = ca.dot(support, ca.DM(up))
-            tangential = support - normal_force * up
-            rows.at_least(normal_force, options.min_support_force)
-            reach = (mu_s + relax["support friction"]) * normal_force
-            rows.at_most(PYRAMID @ (_tangent_basis(up).T @ support) - reach, 0.0)
-            total_moment = total_moment + ca.cross(where - p, support)
-        else:
-            rows.equal(support)
-            rows.equal(lam, 0.5)
-        total_force = total_force + support
-        if track.released and k == n_knots - 1:
-            # Let go, at rest: the support carries the weight from below the centre. (Newton-
-            # Euler would say so with moment rows that read 0 = 0, which FATROP, needing a
-            # full-rank equality Jacobian, does not accept.)
-            rows.equal(support, -item.mass * gravity)
-            rows.equal(lam, _below(track.support[k], p, up))
-            continue
-        inertia = r_gi @ np.diag(item.inertia) @ r_gi.T
-        euler = inertia @ track.angular_acceleration[k] + np.cross(omega, inertia @ omega)
-        rows.equal(total_force, item.mass * (track.acceleration[k] - gravity))
-        rows.equal(total_moment, euler)
-    rows.declare(opti)  # the last stage's
-    opti.minimize(cost + sum(ELASTIC_WEIGHT[name] * value for name, value in slack.items()))
-    _initial_guess(robot, item, opti, start, track, points, normals, states)
-    return FlipProblem(
-        opti,
-        track,
-        start,
-        points,
-        x=[x[:6] for x in states],
-        force=[[x[FORCE[0]], x[FORCE[1]]] for x in states],
-        torsion=[[x[TORSION[0]], x[TORSION[1]]] for x in states],
-        support=[x[SUPPORT] for x in states],
-        where=[x[WHERE] for x in states],
-        slack=slack,
-    )
+        inward = [r_gi @ n for n in normals]
+        supported = np.all(np.isfinite(ends))
+        columns.append(
+            {
+                "rotation": r_gi,
+                "centre": track.centre[k],
+                "omega": track.angular_velocity[k],
+                "alpha": track.angular_acceleration[k],
+                "acceleration": track.acceleration[k],
+                "gravity": track.gravity[k],
+                "up": up,
+                "basis0": _tangent_basis(inward[0]),
+                "basis1": _tangent_basis(inward[1]),
+                "up_basis": _tangent_basis(up),
+                "spin_sign": [np.sign(track.angular_velocity[k] @ n) for n in inward],
+                "base_z": track.base_position[k][2],
+                "base_row": track.base_rotation[k][2],
+                "support_a": ends[0] if supported else np.zeros(3),
+                "support_b": ends[1] if supported else np.zeros(3),
+                "below": _below(ends, track.centre[k], up) if supported else 0.5,
+                "dt": dts[min(k, n_knots - 2)],
+            }
+        )
+    return columns
 
 
 def _below(ends: np.ndarray, centre: np.ndarray, up: np.ndarray) -> float:
@@ -403,17 +345,17 @@ def _below(ends: np.ndarray, centre: np.ndarray, up: np.ndarray) -> float:
     return float(np.clip((centre - ends[0]) @ flat / (flat @ flat), 0.0, 1.0))
 
 
-def _tangent_basis(normal: np.ndarray) -> ca.DM:
+def _tangent_basis(normal: np.ndarray) -> np.ndarray:
     """Two unit tangents ``(3, 2)`` completing ``normal`` to a right-handed frame."""
     helper = np.array([0.0, 1.0, 0.0]) if abs(normal[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
     t1 = np.cross(normal, helper)
     t1 /= np.linalg.norm(t1)
-    return ca.DM(np.column_stack([t1, np.cross(normal, t1)]))
+    return np.column_stack([t1, np.cross(normal, t1)])
 
 
-def _initial_guess(robot, item, opti, start, track, points, normals, states):
+def _initial_guess(robot, item, start, track, points, normals) -> np.ndarray:
     """The sticks on the prescribed contacts (closed-form IK), the start's forces, the weight
-    on the support while it carries the item."""
+    on the support while it carries the item: each knot's state ``(K, NX)``."""
     r = robot.geometry.sock_radius
     guess = np.zeros((len(track.times), NX))
     for i in (0, 1):
@@ -431,5 +373,4 @@ def _initial_guess(robot, item, opti, start, track, points, normals, states):
     lifted = ~np.all(np.isfinite(track.support), axis=(1, 2))
     guess[:, SUPPORT] = np.where(lifted[:, None], 0.0, weight)
     guess[:, WHERE] = 0.5
-    for k, state in enumerate(states):
-        opti.set_initial(state, guess[k])
+    return guess

@@ -15,6 +15,7 @@ from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.primitives.core.stick_model import tree_coordinates
 from hashi_plan.primitives.flip.problem import ENDS, SOLVERS, STRATEGIES, FlipOptions, FlipTrack
+from hashi_plan.primitives.flip.template import FLIP_WEIGHTS
 from hashi_plan.primitives.flip.tumble import TumblePath, X, check_flip_axis, tumble_path
 from hashi_plan.primitives.grasp.problem import scene_keywords
 from hashi_plan.robot.model import Robot
@@ -114,6 +115,13 @@ def check_options(options: FlipOptions) -> None:
     for name in ("duration", "dt", "squeeze_time", "release_time", "lift_time"):
         if not getattr(options, name) > 0:
             raise InputError(f"flip option {name} must be positive, got {getattr(options, name)}")
+    weights = options.weights
+    if sorted(weights) != sorted(FLIP_WEIGHTS) or not all(
+        np.isfinite(w) and w >= 0 for w in weights.values()
+    ):
+        raise InputError(
+            f"flip weights must be {FLIP_WEIGHTS}, each finite and >= 0; got {weights!r}"
+        )
 
 
 def flip_yaw(item: Item) -> float:

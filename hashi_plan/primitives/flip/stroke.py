@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import asdict
 
-import casadi as ca
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -17,12 +16,14 @@ from hashi_plan.errors import LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.diagnosis import binding_limit
-from hashi_plan.primitives.core.nlp import solve_ipopt, solve_nlp
+from hashi_plan.primitives.core.nlp import solve_set_up
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.sequence import free_motion
+from hashi_plan.primitives.core.setup import NlpResult, built_problems
 from hashi_plan.primitives.flip.problem import FlipOptions, FlipProblem, build_flip
 from hashi_plan.primitives.flip.setup import FlipSetup, contact_joints, flip_setup
-from hashi_plan.primitives.grasp.assemble import _item_dict, plan_geometry, plan_limits
+from hashi_plan.primitives.flip.template import FORCE, SUPPORT, TORSION, WHERE
+from hashi_plan.primitives.grasp.assemble import item_record, plan_geometry, plan_limits
 from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
 
@@ -46,12 +47,14 @@ def flip_stroke(
         PlanningError: as :func:`plan_flip`.
     """
     setup = flip_setup(robot, item, options, **pose)
-    problem = build_flip(robot, item, setup.start, setup.track, options)
+    kept = built_problems(robot)
+    problem = build_flip(robot, item, setup.start, setup.track, options, templates=kept)
     try:
-        solution, info = solve_nlp(problem.opti, options.solver, options.max_iterations)
+        result, info = solve_flip(problem, options.solver, options.max_iterations)
     except PlanningError as err:
         raise _diagnosis(robot, item, setup, options, err) from err
-    turn = assemble_flip(robot, item, setup, problem, solution, info, options)
+    states = result.x[problem.template.states]
+    turn = assemble_flip(robot, item, setup, problem, states, info, options)
     pieces = []
     for phase, frm, to in (("approach", "open", "pre"), ("close", "pre", "touch")):
         joints = [
@@ -63,6 +66,14 @@ def flip_stroke(
     if options.end == "place":
         pieces.append(_retreat(robot, item, turn, options))
     return setup, pieces, info
+
+
+def solve_flip(problem: FlipProblem, solver: str, iterations: int) -> tuple[NlpResult, dict]:
+    """One solve of a built flip with ``solver``
+    (:func:`~hashi_plan.primitives.core.nlp.solve_set_up`, IPOPT with its unscaled retry)."""
+    return solve_set_up(
+        problem.template.nlp, solver, iterations, x0=problem.x0, p=problem.parameters
+    )
 
 
 def _diagnosis(
@@ -78,13 +89,15 @@ def _diagnosis(
     }
     unit = {"damage force": " N", "sensor torque": " N m"}
     try:
-        elastic = build_flip(robot, item, setup.start, setup.track, options, elastic=True)
-        solution, _ = solve_ipopt(elastic.opti, options.max_iterations)
+        elastic = build_flip(
+            robot, item, setup.start, setup.track, options, True, templates=built_problems(robot)
+        )
+        solution, _ = solve_flip(elastic, "ipopt", options.max_iterations)
     except PlanningError:
         return PlanningError(
             f"no flip of the {item.name} within the limits: {err}", limit="flip", status=err.status
         )
-    excess = {name: float(solution.value(v)) for name, v in elastic.slack.items()}
+    excess = {name: float(solution.x[i]) for name, i in elastic.template.slack.items()}
     name = binding_limit(excess, mu)
     if name is None:
         return PlanningError(
@@ -115,13 +128,13 @@ def assemble_flip(
     item: Item,
     setup: FlipSetup,
     problem: FlipProblem,
-    solution: ca.OptiSol,
+    states: np.ndarray,
     info: dict,
     options: FlipOptions,
 ) -> Plan:
-    """The squeeze, the turn and its ending as a plan, every quantity in the world frame."""
+    """The squeeze, the turn and its ending as a plan, every quantity in the world frame
+    (``states``: the solved state at each knot, ``(K, NX)``)."""
     track = problem.track
-    value = lambda v: np.asarray(solution.value(v), dtype=float).ravel()  # noqa: E731
     n = len(track.times)
     r_wg = track.base_rotation[0]
     to_w = lambda k, v: track.base_position[k] + r_wg @ v  # noqa: E731
@@ -132,9 +145,9 @@ def assemble_flip(
             stick_trajectory(
                 robot,
                 i,
-                x=[value(x)[3 * i : 3 * i + 3] for x in problem.x],
-                force=[value(f[i]) for f in problem.force],
-                torsion=[float(value(t[i])[0]) for t in problem.torsion],
+                x=states[:, 3 * i : 3 * i + 3],
+                force=states[:, FORCE[i]],
+                torsion=states[:, TORSION[i]],
                 normal=track.rotation @ normal_item,
                 surface=track.centre + track.rotation @ problem.points[i],
                 gravity=track.gravity,
@@ -149,7 +162,7 @@ def assemble_flip(
     for k in range(n):
         ends = track.support[k]
         if np.all(np.isfinite(ends)):
-            lam = float(value(problem.where[k])[0])
+            lam = float(states[k, WHERE])
             where.append(to_w(k, ends[0] + lam * (ends[1] - ends[0])))
         else:
             where.append(to_w(k, track.centre[k]))  # carries no force
@@ -167,12 +180,12 @@ def assemble_flip(
         object_acceleration=world(track.acceleration) + track.base_acceleration,
         object_angular_velocity=world(track.angular_velocity),
         object_angular_acceleration=world(track.angular_acceleration),
-        support_force=world([value(s) for s in problem.support]),
+        support_force=world(states[:, SUPPORT]),
         support_point=np.array(where),
         base_acceleration=track.base_acceleration.copy(),
         sticks=(sticks[0], sticks[1]),
         geometry=plan_geometry(robot),
-        item=_item_dict(item),
+        item=item_record(item),
         limits={
             **plan_limits(robot, setup.scene, options.grasp),
             "min_normal_force": options.min_normal_force,

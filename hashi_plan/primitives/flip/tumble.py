@@ -160,14 +160,16 @@ def tumble_path(
     rotation, centre, velocity, acceleration, support = [], [], [], [], []
     y0 = float(centre0[1])
     bounds = [0.0, *ends]
+    rolled, before = 0.0, 0.0  # the arc rolled so far [m], integrated knot to knot
     for th, w, a in zip(theta, rate, spin, strict=True):
         h = depth(item, r_wi0, th)
         stage = next(j for j in range(len(ends)) if abs(th) <= abs(bounds[j + 1]) + 1e-12)
         left, right, curvature = _slopes(item, r_wi0, th, bounds[stage], bounds[stage + 1])
         slope = left if w == 0 else 0.5 * (left + right)
-        breaks = [b for b in ends[:-1] if min(0.0, th) < b < max(0.0, th)]
-        rolled = quad(lambda phi: depth(item, r_wi0, phi), 0.0, th, points=breaks or None,
-                      epsabs=1e-13, epsrel=1e-12, limit=200)[0]  # fmt: skip
+        breaks = [b for b in ends[:-1] if min(before, th) < b < max(before, th)]
+        rolled += quad(lambda phi: depth(item, r_wi0, phi), before, th, points=breaks or None,
+                       epsabs=1e-13, epsrel=1e-12, limit=200)[0]  # fmt: skip
+        before = th
         p = np.array([centre0[0], y0 - rolled, support_height + h])
         rotation.append(Rotation.from_rotvec(th * X).as_matrix() @ r_wi0)
         centre.append(p)

@@ -81,7 +81,7 @@ def assemble_plan(
         support_force=states[:, SUPPORT].copy(),
         sticks=(sticks[0], sticks[1]),
         geometry=plan_geometry(robot),
-        item=_item_dict(item),
+        item=item_record(item),
         limits=plan_limits(robot, scene, options),
         solver=solver,
         options={k: v for k, v in asdict(options).items()},
@@ -173,7 +173,8 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
     }
 
 
-def _item_dict(item: Item) -> dict:
+def item_record(item: Item) -> dict:
+    """The plan file's ``item`` record of ``item`` (SI units)."""
     return {
         "name": item.name,
         "shape": item.shape,

@@ -6,17 +6,14 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
-from functools import partial
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.errors import PlanningError
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.motion import min_jerk
-from hashi_plan.primitives.core.nlp import FATROP_OPTIONS, IPOPT_OPTIONS, last_line
+from hashi_plan.primitives.core.nlp import solve_set_up
 from hashi_plan.primitives.core.plan_rows import extend, stick_trajectory
 from hashi_plan.primitives.core.setup import NlpResult
 from hashi_plan.primitives.roll.problem import RollOptions, RollProblem
@@ -47,53 +44,18 @@ ROLL_IPOPT = {"mu_strategy": "adaptive"}
 def solve_roll_problem(
     problem: RollProblem, options: RollOptions, iterations: int, *, retry: bool
 ) -> tuple[NlpResult, dict]:
-    """One solve of ``problem`` with ``options.solver``, by the template's set-up solvers
-    (each configuration set up once): IPOPT, and if that fails and ``retry``, once more
-    without IPOPT's gradient-based scaling from the same guess (some rolls, a cylinder about
-    its axis or a flat ellipsoid about y, stall under the default scaling and solve unscaled;
-    others need it); or FATROP.
-
-    Returns:
-        The solution and the plan file's ``solver`` record (``name``, ``status``,
-        ``iterations``, ``solve_time_s``).
-
-    Raises:
-        PlanningError: every attempt failed (with the solver's statuses).
-    """
-    nlp = problem.template.nlp
-    start = time.perf_counter()
-    solve = partial(nlp.solve, x0=problem.x0, p=problem.parameters)
-    if options.solver == "ipopt":
-        plugin = {"expand": True, "print_time": False}
-        ipopt = {**IPOPT_OPTIONS, **ROLL_IPOPT, "max_iter": iterations}
-        attempts = [ipopt, {**ipopt, "nlp_scaling_method": "none"}] if retry else [ipopt]
-        statuses = []
-        for attempt in attempts:
-            result = solve("ipopt", plugin, attempt)
-            if result.success:
-                break
-            statuses.append(result.status)
-        else:
-            unscaled = f", and {statuses[-1]!r} unscaled" if retry else ""
-            raise PlanningError(f"ipopt status {statuses[0]!r}{unscaled}", status=statuses[-1])
-    else:
-        plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
-        fatrop = {**FATROP_OPTIONS, **ROLL_FATROP, "max_iter": iterations}
-        try:
-            result = solve("fatrop", plugin, fatrop)
-        except RuntimeError as err:  # the solver refused the problem before any iteration
-            raise PlanningError(
-                f"fatrop did not start: {last_line(err)}", status="not started"
-            ) from err
-        if not result.success:
-            raise PlanningError(f"fatrop status {result.status!r}", status=result.status)
-    record = {
-        "name": options.solver,
-        "status": result.status,
-        "iterations": result.iterations,
-        "solve_time_s": time.perf_counter() - start,
-    }
-    return result, record
+    """One solve of ``problem`` with ``options.solver`` and the roll's options
+    (:func:`~hashi_plan.primitives.core.nlp.solve_set_up`; ``retry``: IPOPT's unscaled retry)."""
+    return solve_set_up(
+        problem.template.nlp,
+        options.solver,
+        iterations,
+        x0=problem.x0,
+        p=problem.parameters,
+        retry=retry,
+        ipopt=ROLL_IPOPT,
+        fatrop=ROLL_FATROP,
+    )
 
 
 def solve_stroke(problem: RollProblem, options: RollOptions) -> tuple[dict, dict]:
