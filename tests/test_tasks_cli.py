@@ -98,3 +98,28 @@ def test_flip_from_the_command_line_plans_checks_verifies_and_refuses(tmp_path):
     result = _cli("plan", "flip", "--item", "salmon_sashimi", "-o", str(refused))
     assert result.returncode == 0 and "two quarter turns" in result.stdout
     assert json.loads(refused.read_text())["options"]["flip"]["strategy"] == "regrasp"
+
+
+def test_every_primitive_plans_from_a_task_of_its_kind_on_the_command_line(tmp_path):
+    """``plan KIND --task`` dispatches on the registry for every primitive: a roll task plans
+    its turn (the task's angle and axis), the plan re-checks; a request the primitive cannot
+    take, or a task of another kind, exits 2 in one line and writes nothing."""
+    out = tmp_path / "roll.json"
+    result = _cli("plan", "roll", "--task", "grape_roll", "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    doc = json.loads(out.read_text())
+    task = load_task("grape_roll")
+    assert doc["kind"] == "roll" and doc["options"]["roll"]["angle"] == pytest.approx(
+        task.request["angle"]
+    )
+    assert f"by {np.degrees(task.request['angle']):g} deg" in result.stdout
+    assert _cli("check", str(out)).returncode == 0
+    refused = tmp_path / "none.json"
+    for arguments, message in (
+        (("plan", "roll", "--item", "grape"), "needs --angle and --axis"),
+        (("plan", "grasp", "--task", "grape_roll"), "is a roll task"),
+        (("plan", "flip", "--task", "grape_lift"), "is a grasp task"),
+    ):
+        result = _cli(*arguments, "-o", str(refused))
+        assert result.returncode == 2 and not refused.exists()
+        assert message in result.stderr and len(result.stderr.splitlines()) == 1

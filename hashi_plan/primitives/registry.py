@@ -1,9 +1,10 @@
 """The manipulation primitives by name: what each takes and how it is planned.
 
-Task files (:mod:`hashi_plan.tasks`), ``hashi-plan run`` and :meth:`hashi_plan.planner.Planner.plan`
-look a primitive up here; a new primitive is one more :class:`Primitive` in
-:data:`PRIMITIVES` (beside its package, its phases in :mod:`hashi_plan.plan.phases` and its
-re-check).
+Task files (:mod:`hashi_plan.tasks`), ``hashi-plan plan`` and ``hashi-plan run`` and
+:meth:`hashi_plan.planner.Planner.plan` look a primitive up here; a new primitive is one more
+:class:`Primitive` in :data:`PRIMITIVES` (beside its package, its phases in
+:mod:`hashi_plan.plan.phases`, its re-check and its command line options in
+:data:`hashi_plan.cli.plan.COMMANDS`).
 """
 
 from __future__ import annotations
@@ -31,8 +32,9 @@ class Primitive:
     Attributes:
         name: its name in task files and on the command line.
         options: its options class (each holds the grasp it starts from, or is the grasp's).
-        request: what a call takes beside the item and the options, with the unit of each
-            (the roll's turn [rad] and axis).
+        request: what a call needs beside the item and the options, with the unit of each
+            (the roll's turn [rad] and axis); ``plan`` may take more, optional (a grasp's
+            ``warm_start``, a roll's ``grasp`` to start from).
         plan: ``plan(robot, item, options, **request) -> Plan``.
         summary: one line.
     """
@@ -48,8 +50,16 @@ class Primitive:
         return options if isinstance(options, GraspOptions) else options.grasp
 
 
-def _roll(robot: Robot, item: Item, options: RollOptions, *, angle: float, axis: str) -> Plan:
-    return plan_roll(robot, item, angle, axis, options=options)
+def _roll(
+    robot: Robot,
+    item: Item,
+    options: RollOptions,
+    *,
+    angle: float,
+    axis: str,
+    grasp: Plan | None = None,
+) -> Plan:
+    return plan_roll(robot, item, angle, axis, grasp=grasp, options=options)
 
 
 PRIMITIVES: dict[str, Primitive] = {
