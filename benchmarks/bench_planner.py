@@ -13,7 +13,7 @@ the plan's assembly and its independent re-check.
 - transport: the paper's protocol (159 knots), another item each call;
 - roll: a 90 degree stroke of the cooked scallop about z after its grasp, the grasp planned
   once (``roll 90 deg stroke``) or in every call (``grasp + roll 90 deg``); both kept;
-- flip: the sushi roll turned over on the support (built per call);
+- flip: the sushi roll turned over on the support (kept after the first call);
 - first call: a fresh ``python`` process importing hashi_plan and planning one grasp;
 - ``hashi-plan --help``: a fresh process printing the command line's help.
 """

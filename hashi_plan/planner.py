@@ -6,7 +6,9 @@ numbers change. A :class:`Planner` keeps each problem it builds, keyed by that s
 (:class:`~hashi_plan.primitives.grasp.template.GraspStructure`), with the item's and the scene's
 numbers as CasADi parameters and each solver configuration set up once, so that a second grasp of
 the same structure costs its solve, not the build and the solver's setup (the SX expansion and
-its derivatives, most of a first call).
+its derivatives, most of a first call). Roll strokes and flips are kept the same way
+(:class:`~hashi_plan.primitives.roll.template.RollStructure`,
+:class:`~hashi_plan.primitives.flip.template.FlipStructure`).
 
 The built problems belong to the robot object
 (:func:`~hashi_plan.primitives.core.setup.built_problems`): every planner of one robot, and the
@@ -26,12 +28,10 @@ from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.scene import Scene
 from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.flip.problem import FlipOptions
-from hashi_plan.primitives.flip.solve import plan_flip
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.registry import primitive
 from hashi_plan.primitives.roll.problem import RollOptions
-from hashi_plan.primitives.roll.solve import plan_roll
 from hashi_plan.robot.model import Robot, load_robot
 
 
@@ -106,12 +106,15 @@ class Planner:
         (``"y"`` or ``"z"``), or roll it from ``grasp``
         (:func:`~hashi_plan.primitives.roll.solve.plan_roll`). Its grasps and its strokes use this
         planner's built problems (one per structure: the axis, the item's shape, the knots)."""
-        return plan_roll(self.robot, _item(item), angle, axis, grasp=grasp, options=options)
+        spec = primitive("roll")
+        return spec.plan(self.robot, _item(item), options, angle=angle, axis=axis, grasp=grasp)
 
     def flip(self, item: Item | str, options: FlipOptions | None = None) -> Plan:
         """Grasp, turn over and release or lift ``item``
-        (:func:`~hashi_plan.primitives.flip.solve.plan_flip`); built per call for now."""
-        return plan_flip(self.robot, _item(item), options)
+        (:func:`~hashi_plan.primitives.flip.solve.plan_flip`). Its grasps and flips use this
+        planner's built problems (one per structure: each knot's contact modes, the item's
+        shape)."""
+        return primitive("flip").plan(self.robot, _item(item), options)
 
     def plan(self, kind: str, item: Item | str, options=None, **request) -> Plan:
         """Plan the primitive ``kind`` (:data:`~hashi_plan.primitives.registry.PRIMITIVES`)

@@ -9,7 +9,7 @@ Task files (:mod:`hashi_plan.tasks`), ``hashi-plan plan`` and ``hashi-plan run``
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import importlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,11 +17,8 @@ from hashi_plan.errors import InputError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.flip.problem import FlipOptions
-from hashi_plan.primitives.flip.solve import plan_flip
 from hashi_plan.primitives.grasp.problem import GraspOptions
-from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.roll.problem import RollOptions
-from hashi_plan.primitives.roll.solve import plan_roll
 from hashi_plan.robot.model import Robot
 
 
@@ -33,33 +30,29 @@ class Primitive:
         name: its name in task files and on the command line.
         options: its options class (each holds the grasp it starts from, or is the grasp's).
         request: what a call needs beside the item and the options, with the unit of each
-            (the roll's turn [rad] and axis); ``plan`` may take more, optional (a grasp's
+            (the roll's turn [rad] and axis); :meth:`plan` may take more, optional (a grasp's
             ``warm_start``, a roll's ``grasp`` to start from).
-        plan: ``plan(robot, item, options, **request) -> Plan``.
+        entry: its planner, ``"module:function"`` taking ``(robot, item, options, **request)``
+            and returning a :class:`~hashi_plan.plan.Plan`; imported on first use, so that a
+            grasp does not import the flip's integrators.
         summary: one line.
     """
 
     name: str
     options: type
     request: tuple[tuple[str, str], ...]
-    plan: Callable[..., Plan]
+    entry: str
     summary: str
+
+    def plan(self, robot: Robot, item: Item, options: Any, **request: Any) -> Plan:
+        """Plan this primitive of ``item`` with ``options`` and the ``request``."""
+        module, function = self.entry.split(":")
+        planner = getattr(importlib.import_module(module), function)
+        return planner(robot, item, options, **request)
 
     def grasp_options(self, options: Any) -> GraspOptions:
         """The options of the grasp this primitive's plan starts with."""
         return options if isinstance(options, GraspOptions) else options.grasp
-
-
-def _roll(
-    robot: Robot,
-    item: Item,
-    options: RollOptions,
-    *,
-    angle: float,
-    axis: str,
-    grasp: Plan | None = None,
-) -> Plan:
-    return plan_roll(robot, item, angle, axis, grasp=grasp, options=options)
 
 
 PRIMITIVES: dict[str, Primitive] = {
@@ -69,21 +62,21 @@ PRIMITIVES: dict[str, Primitive] = {
             "grasp",
             GraspOptions,
             (),
-            plan_grasp,
+            "hashi_plan.primitives.grasp.solve:plan_grasp",
             "approach, close, squeeze and lift the item; optionally the paper's transport",
         ),
         Primitive(
             "roll",
             RollOptions,
             (("angle", "rad"), ("axis", "y or z")),
-            _roll,
+            "hashi_plan.primitives.roll.solve:roll_request",
             "grasp and lift the item, then roll it between the socks about a gripper axis",
         ),
         Primitive(
             "flip",
             FlipOptions,
             (),
-            plan_flip,
+            "hashi_plan.primitives.flip.solve:plan_flip",
             "grasp the item and turn it over on the support, then release or hold it",
         ),
     )

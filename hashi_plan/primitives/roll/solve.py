@@ -111,6 +111,20 @@ def plan_roll(
     return recheck(plan, info["status"])
 
 
+def roll_request(
+    robot: Robot,
+    item: Item,
+    options: RollOptions | None,
+    *,
+    angle: float,
+    axis: str,
+    grasp: Plan | None = None,
+) -> Plan:
+    """:func:`plan_roll` in the registry's shape, ``(robot, item, options, **request)``
+    (:data:`~hashi_plan.primitives.registry.PRIMITIVES`)."""
+    return plan_roll(robot, item, angle, axis, grasp=grasp, options=options)
+
+
 #: Most IPOPT iterations of one probe of :func:`reachable_angle` (``RollOptions``' default
 #: limit; with 120, probes near the grape's 74-77 degree reach about z failed, and it was
 #: stated as 59).
