@@ -75,7 +75,7 @@ def _report(robot, label: str, plan_call) -> None:
     verdict = "PASS" if result.passed else f"FAIL {result.reasons}"
     print(
         f"{label:<34} {plan.solver['iterations']:>3} its {took:5.2f} s, check "
-        f"{'ok' if not lines else lines[0]}, verify {verdict}"
+        f"{'ok' if not lines else str(lines[0])}, verify {verdict}"
     )
 
 

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
 from hashi_plan.plan import load_plan
-from hashi_plan.plan.check import check_plan
+from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.primitives.flip.problem import FlipOptions
 from hashi_plan.primitives.flip.solve import plan_flip
 from hashi_plan.primitives.flip.tumble import tumble_path
@@ -139,8 +139,7 @@ def test_the_flip_file_round_trips_and_the_checker_catches_a_wrong_torsion(flips
     torsion[k] = -torsion[k]
     sticks[0] = dataclasses.replace(sticks[0], contact_torsion=torsion)
     broken = check_plan(dataclasses.replace(plan, sticks=tuple(sticks)))
-    assert any("sliding torsion" in v for v in broken)
-    assert any("moment balance" in v for v in broken)
+    assert {Check.SLIDING_TORSION, Check.MOMENT_BALANCE} <= {v.check for v in broken}
 
 
 def test_the_least_normal_force_while_turning_is_rechecked(flips):
@@ -156,7 +155,7 @@ def test_the_least_normal_force_while_turning_is_rechecked(flips):
     for force, reported in ((least + 1e-4, True), (least - 1e-4, False)):
         limits = {**plan.limits, "min_normal_force": force}
         lines = check_plan(dataclasses.replace(plan, limits=limits))
-        assert any("least normal force in hand" in line for line in lines) == reported
+        assert any(p.check is Check.LEAST_NORMAL_FORCE for p in lines) == reported
 
 
 def test_fatrop_and_ipopt_find_the_same_flip(paper_robot, flips):

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
 from hashi_plan.plan import PlanFileError, load_plan
-from hashi_plan.plan.check import check_plan
+from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.plan.phases import PHASES as PLAN_PHASES
 from hashi_plan.primitives.core.scene import PHASES as GRASP_SCENE_PHASES
 from hashi_plan.primitives.core.sequence import REVERSED
@@ -86,14 +86,25 @@ def test_ticks_and_limits_are_consistent(grape_plans, paper_robot):
 
 
 def test_a_joint_beyond_its_range_is_reported_not_raised(grape_plans, paper_robot):
-    """The re-check reads any plan file: a yaw a hair past its servo's range is a violation
-    in the list, not an exception out of the kinematics."""
+    """The re-check reads any plan file: a yaw past its servo's range is a violation in the
+    list, not an exception out of the kinematics, and it hides none of the stick's other
+    checks: a force added at another knot is still found in the balance."""
     plan = grape_plans["ipopt"]
     joints = plan.sticks[0].joints.copy()
-    joints[-1, 2] = paper_robot.sticks[0].yaw.limits[1] + 1e-9
-    sticks = (dataclasses.replace(plan.sticks[0], joints=joints), plan.sticks[1])
+    joints[-1, 2] = paper_robot.sticks[0].yaw.limits[1] + 1e-6
+    force = plan.sticks[0].contact_force.copy()
+    k = plan.phases.index("lift") + 3
+    force[k, 2] += 0.05
+    sticks = (
+        dataclasses.replace(plan.sticks[0], joints=joints, contact_force=force),
+        plan.sticks[1],
+    )
     problems = check_plan(dataclasses.replace(plan, sticks=sticks))
-    assert any("stick 0 joints beyond their limits" in p and "yaw" in p for p in problems)
+    ranges = [p for p in problems if p.check is Check.JOINT_RANGE]
+    assert [(p.stick, p.detail, p.knot) for p in ranges] == [(0, "yaw", plan.knots - 1)]
+    assert ranges[0].excess == pytest.approx(1e-6, rel=1e-6)
+    balance = [p for p in problems if p.check is Check.FORCE_BALANCE]
+    assert [p.knot for p in balance] == [k]
 
 
 def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
@@ -110,7 +121,7 @@ def test_plan_file_round_trip_and_tampering(grape_plans, tmp_path):
     tampered = tmp_path / "tampered.json"
     tampered.write_text(json.dumps(doc))
     problems = check_plan(load_plan(tampered))
-    assert any("force balance" in p for p in problems)
+    assert Check.FORCE_BALANCE in {p.check for p in problems}
     renamed = dict(doc, phases=["hover", *doc["phases"][1:]])
     tampered.write_text(json.dumps(renamed))
     with pytest.raises(PlanFileError, match=r"unknown phases \['hover'\]"):
@@ -136,16 +147,12 @@ def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
     def excess(radius):  # {(stick, height [mm]): excess [m]} of the shafts the check flags
         thick = dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": radius})
         found = {}
-        for line in check_plan(thick):
-            if line.startswith("rods apart"):  # a 15 mm rod is thicker than the gap, too
+        for finding in check_plan(thick):
+            if finding.check is Check.RODS_APART:  # a 15 mm rod is thicker than the gap, too
                 continue
-            m = re.fullmatch(
-                r"stick (\d) shaft clearance ([\d.]+) mm above the tip exceeded "
-                r"by ([-\d.e]+) at t = [\d.]+ s",
-                line,
-            )
-            assert m, line  # nothing else is flagged
-            found[int(m[1]), m[2]] = float(m[3])
+            assert finding.check is Check.SHAFT_CLEARANCE, finding  # nothing else is flagged
+            height = re.fullmatch(r"([\d.]+) mm above the tip", finding.detail)[1]
+            found[finding.stick, height] = finding.excess
         return found
 
     # a 15 mm shaft beside the 18 mm grape: every point on both sticks
@@ -158,9 +165,8 @@ def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
     # a plan written before the heights were recorded is not held to them
     limits = {k: v for k, v in plan.limits.items() if k != "grasp_shaft_heights"}
     thick = dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": 0.015})
-    assert not any(
-        "shaft" in line for line in check_plan(dataclasses.replace(thick, limits=limits))
-    )
+    flagged = {p.check for p in check_plan(dataclasses.replace(thick, limits=limits))}
+    assert Check.SHAFT_CLEARANCE not in flagged
 
 
 def test_the_sticks_apart_and_the_platform_force_are_rechecked(grape_plans, paper_robot):
@@ -176,14 +182,14 @@ def test_the_sticks_apart_and_the_platform_force_are_rechecked(grape_plans, pape
         rod1 = s1.sensor_origin[k] + along * (s1.tip[k] - s1.sensor_origin[k])
         rods = min(rods, np.min(np.linalg.norm(rod0[:, None] - rod1[None], axis=2)))
 
-    def flagged(plan, what):
-        return [line for line in check_plan(plan) if line.startswith(what)]
+    def flagged(plan, what, stick=None):
+        return [p for p in check_plan(plan) if p.check is what and p.stick == stick]
 
     def rod_radius(r):
         return dataclasses.replace(plan, geometry={**plan.geometry, "stick_radius": r})
 
-    assert flagged(rod_radius(0.5 * rods + 1e-4), "rods apart")
-    assert not flagged(rod_radius(0.5 * rods - 1e-4), "rods apart")
+    assert flagged(rod_radius(0.5 * rods + 1e-4), Check.RODS_APART)
+    assert not flagged(rod_radius(0.5 * rods - 1e-4), Check.RODS_APART)
     # the platform's load: the contact force along the tip's motion per metre of travel
     loads = []
     for stick, trajectory in enumerate(plan.sticks):
@@ -200,8 +206,8 @@ def test_the_sticks_apart_and_the_platform_force_are_rechecked(grape_plans, pape
     for stick, load in enumerate(loads):
         tight = dataclasses.replace(plan, limits={**plan.limits, "platform_force": load - 1e-4})
         loose = dataclasses.replace(plan, limits={**plan.limits, "platform_force": load + 1e-4})
-        assert flagged(tight, f"stick {stick} platform force")
-        assert not flagged(loose, f"stick {stick} platform force")
+        assert flagged(tight, Check.PLATFORM_FORCE, stick)
+        assert not flagged(loose, Check.PLATFORM_FORCE, stick)
 
 
 def test_the_least_squeeze_is_rechecked_while_the_item_is_held_up(grape_plans):
@@ -217,7 +223,7 @@ def test_the_least_squeeze_is_rechecked_while_the_item_is_held_up(grape_plans):
     for squeeze, reported in ((least + 1e-4, True), (least - 1e-4, False)):
         limits = {**plan.limits, "min_squeeze": squeeze}
         lines = check_plan(dataclasses.replace(plan, limits=limits))
-        assert any("least squeeze off the support" in line for line in lines) == reported
+        assert any(p.check is Check.LEAST_SQUEEZE for p in lines) == reported
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "fatrop"])

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import load_item
-from hashi_plan.plan.check import check_plan
+from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.primitives.roll.solve import plan_roll
 from hashi_plan.primitives.roll.surface import rolling_surface
 from hashi_plan.verify import verify_plan
@@ -196,7 +196,7 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
     assert check_plan(plan) == []
     tighter = {**plan.limits, "max_drill_rate": 0.999 * bound}
     lines = check_plan(replace(plan, limits=tighter))
-    assert lines and all(line.startswith("rods' common spin") for line in lines)
+    assert lines and all(p.check is Check.COMMON_SPIN for p in lines)
     # the least normal force while rolling, from the file's forces and normals
     rolling_knots = np.array([p == "roll" for p in plan.phases])
     least = min(
@@ -206,14 +206,14 @@ def test_the_plan_check_rebuilds_the_common_spin_and_the_shaft_rows(paper_robot)
     assert least >= plan.limits["min_normal_force"] - 1e-9
     for force, reported in ((least + 1e-4, True), (least - 1e-4, False)):
         lines = check_plan(replace(plan, limits={**plan.limits, "min_normal_force": force}))
-        assert any("least normal force in hand" in line for line in lines) == reported
+        assert any(p.check is Check.LEAST_NORMAL_FORCE for p in lines) == reported
     thick = {**plan.geometry, "stick_radius": 0.05}
     lines = check_plan(replace(plan, geometry=thick))
     # the roll's own shaft points, 2 and 4 sock radii above the tip, are named (and rods
     # 10 cm thick do not fit side by side either); nothing else is
     rolling_shafts = [f"{h * 1e3:.1f} mm above the tip" for h in plan.limits["shaft_heights"]]
-    assert all(any(h in line for line in lines) for h in rolling_shafts)
-    assert all("shaft clearance" in line or line.startswith("rods apart") for line in lines)
+    assert all(any(h == p.detail for p in lines) for h in rolling_shafts)
+    assert all(p.check in (Check.SHAFT_CLEARANCE, Check.RODS_APART) for p in lines)
 
 
 @pytest.mark.parametrize("name, axis", [("grape", "y"), ("cooked_scallop", "z")])

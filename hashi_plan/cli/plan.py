@@ -280,8 +280,8 @@ def _run_check(args: argparse.Namespace) -> int:
     from hashi_plan.plan.check import check_plan
 
     problems = check_plan(load_plan(args.plan))
-    for line in problems:
-        print(f"violation: {line}")
+    for finding in problems:
+        print(f"violation: {finding}")
     if not problems:
         print(f"{args.plan}: every constraint holds")
     return 1 if problems else 0

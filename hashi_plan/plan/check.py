@@ -4,8 +4,13 @@ This is the independent twin of the CasADi problem: it rebuilds the closed-form 
 the tick conversion from the file's ``geometry`` block, and recomputes the physics from the
 stored trajectories (world frame):
 
-- kinematics: ``FK(joints)`` mapped through ``pivot_in_gripper`` and the base pose is ``tip``;
-  ticks are the rounded joint values and lie within the tick limits;
+- kinematics: ``FK(joints)`` mapped through ``pivot_in_gripper`` and the base pose is ``tip``
+  (at every knot whose joints are in range and whose horn loops close; the others are
+  reported, and every other check still runs); ticks are the rounded joint values and lie
+  within the tick limits;
+- the time grid: the item's recorded path keeps where its recorded velocity and acceleration
+  carry it from the first knot, and so does its orientation with its angular velocity and
+  acceleration (:func:`drift`); a plan whose times were scaled fails it;
 - joint ranges, servo and platform speeds (finite differences), servo torques and the
   platform's force (``tau = J^T (-f)`` through the closed-form Jacobian);
 - contact: inactive contacts carry no force; while a grasp holds the item up each active one
@@ -36,10 +41,13 @@ stored trajectories (world frame):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from enum import StrEnum
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.errors import LimitError
+from hashi_plan.errors import LimitError, LinkageGeometryError
 from hashi_plan.items import signed_distance
 from hashi_plan.kinematics.horn import Horn
 from hashi_plan.kinematics.stick import StickKinematics
@@ -51,6 +59,79 @@ from hashi_plan.robot.geometry import rod_bend_profile
 #: rates and servo torques, which the file only gives through finite differences and the
 #: tip-point Jacobian.
 TOL = {"position": 1e-6, "force": 1e-6, "torque": 1e-7, "rate": 0.03, "servo_torque": 0.05}
+
+
+class Check(StrEnum):
+    """Every constraint :func:`check_plan` re-checks (the value: how a finding names it)."""
+
+    BASE_AT_REST = "base at rest while rolling"
+    COMMON_SPIN = "rods' common spin"
+    ITEM_PATH = "item path against its velocity"
+    ITEM_TURN = "item turn against its angular velocity"
+    JOINT_RANGE = "joint range"
+    LINKAGE = "horn loops closed"
+    TIP_KINEMATICS = "kinematics (tip)"
+    TICKS = "ticks"
+    TICK_LIMITS = "tick limits"
+    HORN_SPEED = "horn speed"
+    PLATFORM_SPEED = "platform speed"
+    SERVO_TORQUE = "servo torque"
+    PLATFORM_FORCE = "platform force"
+    FORCE_NOT_TOUCHING = "force while not touching"
+    CONTACT_ON_SOCK = "contact point on the sock"
+    PENETRATION = "contact penetration"
+    NORMAL_FORCE = "normal force >= 0"
+    LEAST_SQUEEZE = "least squeeze off the support"
+    LEAST_NORMAL_FORCE = "least normal force in hand"
+    FRICTION_CONE = "friction cone"
+    TORSION_CONE = "torsional friction"
+    SLIDING_TORSION = "sliding torsion"
+    DAMAGE_FORCE = "damage force"
+    SENSOR_MODEL = "sensor wrench model"
+    SENSOR_FORCE = "sensor force limit"
+    SENSOR_TORQUE = "sensor torque limit"
+    SHAFT_CLEARANCE = "shaft clearance"
+    SUPPORT_CLEARANCE = "support clearance"
+    SOCKS_APART = "socks apart"
+    RODS_APART = "rods apart"
+    SUPPORT_AFTER_LIFT = "support force after lift-off"
+    SUPPORT_NORMAL = "support normal force >= 0"
+    SUPPORT_CONE = "support friction cone"
+    FORCE_BALANCE = "item force balance"
+    MOMENT_BALANCE = "item moment balance"
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One violated constraint, where it is exceeded most.
+
+    Attributes:
+        check: which constraint.
+        stick: the stick it concerns, or ``None`` (the item, the support, both sticks).
+        knot: the knot where it is exceeded most; time: that knot's time [s].
+        excess: how far past its limit it is there, in the check's unit (m, N, N m, rad,
+            rad/s, ticks; for a rate or a servo torque, past the limit and its allowance; for
+            the horn loops, how many knots have none).
+        tolerance: how far past its limit the check lets a value go (same unit).
+        detail: what tells one finding of a check from another (a shaft point's height, a
+            servo's role, a joint), or why a pose has no kinematics.
+    """
+
+    check: Check
+    stick: int | None
+    knot: int
+    time: float
+    excess: float
+    tolerance: float
+    detail: str = ""
+
+    def __str__(self) -> str:
+        where = "" if self.stick is None else f"stick {self.stick} "
+        detail = f" ({self.detail})" if self.detail else ""
+        return (
+            f"{where}{self.check.value}{detail} exceeded by {self.excess:.3g} "
+            f"at t = {self.time:.3f} s"
+        )
 
 
 def stick_kinematics_from_plan(plan: Plan, stick: int) -> StickKinematics:
@@ -78,257 +159,359 @@ def stick_kinematics_from_plan(plan: Plan, stick: int) -> StickKinematics:
     )
 
 
-def check_plan(plan: Plan) -> list[str]:
-    """All violated constraints of ``plan``, as readable lines (empty: the plan is sound)."""
-    out: list[str] = []
-    lim, item, geo = plan.limits, plan.item, plan.geometry
-    r_wg = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
-    gravity = np.asarray(lim["gravity"])
-    g_eff = gravity - plan.object_acceleration  # apparent gravity, world
-    # The rods' apparent gravity is the gripper's (Plan.base_accelerations: the file's, or the
-    # item's while it moves with the gripper, zero while it moves in a gripper at rest).
-    rod_g = gravity - plan.base_accelerations
-    mu = item["friction"] / lim["friction_margin"]
-    mu_t = item["torsional_friction"] / lim["friction_margin"]
-    omega = plan.object_angular_velocity
-    flipping = phase_mask(plan.phases, "turning")
-    mu_s = item["support_friction"] / lim["friction_margin"]
-    dt = np.diff(plan.t)
+class _Findings:
+    """The findings of one re-check, collected as the checks run."""
 
-    def report(name: str, excess: np.ndarray, tol: float) -> None:
+    def __init__(self, plan: Plan) -> None:
+        self.t = plan.t
+        self.found: list[Finding] = []
+
+    def report(
+        self, check: Check, excess, tol: float, stick: int | None = None, detail: str = ""
+    ) -> None:
+        """Report ``check`` where ``excess`` (per knot or interval, first axis) passes ``tol``."""
         excess = np.asarray(excess, dtype=float)
         if excess.size and np.max(excess) > tol:
             k = int(np.unravel_index(np.argmax(excess), excess.shape)[0])
-            out.append(f"{name} exceeded by {np.max(excess):.3g} at t = {plan.t[k]:.3f} s")
+            worst = float(np.max(excess))
+            self.found.append(Finding(check, stick, k, float(self.t[k]), worst, tol, detail))
 
-    # The shaft points and where they apply: the roll's and the flip's while a contact holds
-    # the item, the grasp's (and its reversal's) at every knot. Plans written before a set was
-    # recorded have none of it.
-    in_hand = phase_mask(plan.phases, "in_hand")
-    grasping = phase_mask(plan.phases, "grasp_line")
-    shaft_sets = [
-        (lim.get("shaft_heights") or (), in_hand, True),
-        (lim.get("grasp_shaft_heights") or (), grasping, False),
-    ]
-    r_wi = _rotations(plan.object_quaternion)  # item to world, per knot
-    half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
 
-    def item_distance(point: np.ndarray) -> np.ndarray:
-        return signed_distance(item["shape"], half_extents, item.get("axis", "z"), point)
+@dataclass(frozen=True)
+class _Context:
+    """What the checks of one plan share, computed once."""
 
-    # where a grasp holds the item up: its least squeeze applies (a roll and a flip record
-    # their own least normal force)
-    held_up = phase_mask(plan.phases, "held_up")
-    strokes = phase_mask(plan.phases, "rolling")
-    if np.any(strokes) and plan.base_acceleration is None:
-        still = np.linalg.norm(plan.base_position[strokes] - plan.base_position[strokes][0], axis=1)
-        report("base at rest while rolling", still, TOL["position"])
+    lim: dict
+    item: dict
+    geo: dict
+    r_wg: np.ndarray  # gripper to world, per knot
+    r_wi: np.ndarray  # item to world, per knot
+    g_eff: np.ndarray  # the item's apparent gravity, world
+    rod_g: np.ndarray  # the rods' apparent gravity (the gripper's), world
+    mu: float
+    mu_t: float
+    mu_s: float
+    dt: np.ndarray
+    held_up: np.ndarray  # where a grasp holds the item up (its least squeeze applies)
+    strokes: np.ndarray  # rolling
+    flipping: np.ndarray  # turning over
+    shaft_sets: tuple  # (heights, where, only while touching)
 
-    if np.any(strokes) and "max_drill_rate" in lim:
-        report("rods' common spin", common_spin(plan) - lim["max_drill_rate"], 1e-6)
 
-    total_force = plan.support_force.copy()
+def _context(plan: Plan) -> _Context:
+    lim, item = plan.limits, plan.item
+    gravity = np.asarray(lim["gravity"])
+    return _Context(
+        lim=lim,
+        item=item,
+        geo=plan.geometry,
+        r_wg=_rotations(plan.base_quaternion),
+        r_wi=_rotations(plan.object_quaternion),
+        g_eff=gravity - plan.object_acceleration,
+        # the gripper's (Plan.base_accelerations: the file's, or the item's while it moves
+        # with the gripper, zero while it moves in a gripper at rest)
+        rod_g=gravity - plan.base_accelerations,
+        mu=item["friction"] / lim["friction_margin"],
+        mu_t=item["torsional_friction"] / lim["friction_margin"],
+        mu_s=item["support_friction"] / lim["friction_margin"],
+        dt=np.diff(plan.t),
+        held_up=phase_mask(plan.phases, "held_up"),
+        strokes=phase_mask(plan.phases, "rolling"),
+        flipping=phase_mask(plan.phases, "turning"),
+        # the shaft points and where they apply: the roll's and the flip's while a contact
+        # holds the item, the grasp's (and its reversal's) at every knot; plans written
+        # before a set was recorded have none of it
+        shaft_sets=(
+            (lim.get("shaft_heights") or (), phase_mask(plan.phases, "in_hand"), True),
+            (lim.get("grasp_shaft_heights") or (), phase_mask(plan.phases, "grasp_line"), False),
+        ),
+    )
+
+
+def check_plan(plan: Plan) -> list[Finding]:
+    """All violated constraints of ``plan`` (empty: the plan is sound), each where it is
+    exceeded most; ``str(finding)`` reads as a line."""
+    found = _Findings(plan)
+    ctx = _context(plan)
+    _check_motion(plan, ctx, found)
     c = plan.object_position
+    total_force = plan.support_force.copy()
     total_moment = np.cross(plan.support_points - c, plan.support_force)
     for index, stick in enumerate(plan.sticks):
-        kin = stick_kinematics_from_plan(plan, index)
-        geom = geo["sticks"][index]
-        q = stick.joints
-        pivot = np.asarray(geom["pivot_in_gripper"])
-        try:
-            tip_mount = kin.fk(q)
-        except LimitError as err:  # nothing more of this stick can be re-checked
-            out.append(f"stick {index} joints beyond their limits: {err}")
-            continue
-        tip_g = tip_mount @ pivot[:3, :3].T + pivot[:3, 3]
-        tip_w = np.einsum("kij,kj->ki", r_wg, tip_g) + plan.base_position
-        report(
-            f"stick {index} kinematics (tip)",
-            np.linalg.norm(tip_w - stick.tip, axis=1),
-            TOL["position"],
-        )
-        for column, role in enumerate(("linear", "pitch", "yaw")):
-            s = geom["servos"][role]
-            ticks = np.rint(s["zero"] + s["sign"] * s["ticks_per_unit"] * q[:, column])
-            report(f"stick {index} {role} ticks", np.abs(ticks - stick.ticks[:, column]), 0.0)
-            report(
-                f"stick {index} {role} tick limits",
-                np.maximum(s["tick_min"] - ticks, ticks - s["tick_max"]),
-                0.0,
-            )
-        for column, (lo, hi) in enumerate([kin.travel_limits, kin.pitch.limits, kin.yaw.limits]):
-            report(
-                f"stick {index} joint {column} range",
-                np.maximum(lo - q[:, column], q[:, column] - hi),
-                1e-9,
-            )
-        rates = np.diff(q, axis=0) / dt[:, None]
-        report(
-            f"stick {index} horn speed",
-            np.abs(rates[:, 1:]) - lim["horn_speed"] * (1 + TOL["rate"]),
-            0.0,
-        )
-        report(
-            f"stick {index} platform speed",
-            np.abs(rates[:, 0]) - lim["platform_speed"] * (1 + TOL["rate"]),
-            0.0,
-        )
-        # servo torques: tau = J^T (-f) with the force in the pivot frame
-        r_gp = pivot[:3, :3]
-        f_mount = np.einsum("ji,kj->ki", r_gp, np.einsum("kji,kj->ki", r_wg, stick.contact_force))
-        jac = kin.jacobian(q)
-        torque = np.einsum("kij,ki->kj", jac, -f_mount)
-        report(
-            f"stick {index} servo torque",
-            np.abs(torque[:, 1:]) - lim["horn_torque"] * (1 + TOL["servo_torque"]),
-            0.0,
-        )
-        # the leadscrew's load: the contact force along the platform's travel (exact: the
-        # torsion has no part in it)
-        report(
-            f"stick {index} platform force",
-            np.abs(torque[:, 0]) - lim["platform_force"],
-            TOL["force"],
-        )
-        # contact
+        _check_stick_hardware(plan, ctx, found, index)
+        fn = _check_contact(plan, ctx, found, index)
+        _check_sensor(plan, ctx, found, index)
+        _check_shafts(plan, ctx, found, index, fn)
+        lowest = ctx.lim["support_height"] + ctx.geo["sock_radius"] + ctx.lim["support_clearance"]
+        found.report(Check.SUPPORT_CLEARANCE, lowest - stick.tip[:, 2], 1e-9, index)
         f, n = stick.contact_force, stick.contact_normal
-        fn = np.einsum("ki,ki->k", f, n)
-        ft = np.linalg.norm(f - fn[:, None] * n, axis=1)
-        active = stick.contact_active
-        report(
-            f"stick {index} force while not touching",
-            np.where(active, 0.0, np.linalg.norm(f, axis=1) + np.abs(stick.contact_torsion)),
-            TOL["force"],
-        )
-        # the commanded tip, bent back by the rod, touches the dented item at the contact point
-        bend = (fn / geo["tip_stiffness"])[:, None] * n
-        on_sock = stick.tip + geo["sock_radius"] * n - bend
-        report(
-            f"stick {index} contact point on the sock",
-            np.where(active, np.linalg.norm(stick.contact_point - on_sock, axis=1), 0.0),
-            TOL["position"],
-        )
-        pushed = stick.contact_surface_point + (fn / item["contact_stiffness"])[:, None] * n
-        report(
-            f"stick {index} contact penetration",
-            np.where(active, np.linalg.norm(stick.contact_point - pushed, axis=1), 0.0),
-            TOL["position"],
-        )
-        report(f"stick {index} normal force >= 0", np.where(active, -fn, 0.0), TOL["force"])
-        if "min_squeeze" in lim:  # plans written before it was recorded: not held to it
-            report(
-                f"stick {index} least squeeze off the support",
-                np.where(held_up & active, lim["min_squeeze"] - fn, 0.0),
-                TOL["force"],
-            )
-        if "min_normal_force" in lim:  # likewise, the roll's or the flip's
-            report(
-                f"stick {index} least normal force in hand",
-                np.where((strokes | flipping) & active, lim["min_normal_force"] - fn, 0.0),
-                TOL["force"],
-            )
-        report(f"stick {index} friction cone", np.where(active, ft - mu * fn, 0.0), TOL["force"])
-        # a sock the item spins against slides in torsion: the moment is the sliding
-        # friction's, against the spin; otherwise within the static cone (with margin)
-        spin = np.einsum("ki,ki->k", omega, n)
-        sliding = active & flipping & (np.abs(spin) > 1e-12)
-        kinetic = -np.sign(spin) * item["torsional_friction"] * fn
-        report(
-            f"stick {index} torsional friction",
-            np.where(active & ~sliding, np.abs(stick.contact_torsion) - mu_t * fn, 0.0),
-            TOL["torque"],
-        )
-        report(
-            f"stick {index} sliding torsion",
-            np.where(sliding, np.abs(stick.contact_torsion - kinetic), 0.0),
-            TOL["torque"],
-        )
-        report(f"stick {index} damage force", fn - item["damage_force"], TOL["force"])
-        # sensor wrench
-        r_ws = Rotation.from_quat(stick.sensor_quaternion, scalar_first=True).as_matrix()
-        axis = r_ws[:, :, 2]
-        origin = stick.sensor_origin
-        rod_point = origin + (geo["ft_sensor_offset"] + geo["rod_centre"]) * axis
-        weight = geo["rod_mass"] * rod_g
-        force = -f + weight
-        lever = stick.tip + geo["sock_radius"] * n - origin  # rod lever arms taken undeflected
-        torque_s = (
-            np.cross(lever, -f)
-            - stick.contact_torsion[:, None] * n
-            + np.cross(rod_point - origin, weight)
-        )
-        wrench = np.concatenate(
-            [np.einsum("kji,kj->ki", r_ws, force), np.einsum("kji,kj->ki", r_ws, torque_s)], axis=1
-        )
-        report(
-            f"stick {index} sensor wrench model",
-            np.abs(wrench - stick.sensor_wrench),
-            TOL["torque"],
-        )
-        report(
-            f"stick {index} sensor force limit", np.abs(wrench[:, :3]) - lim["sensor_force"], 1e-9
-        )
-        report(
-            f"stick {index} sensor torque limit", np.abs(wrench[:, 3:]) - lim["sensor_torque"], 1e-9
-        )
-        # shafts: the points above the tip on the rod's axis keep clear of the item by the
-        # shaft's radius, less the item's dent and the rod's bending there
-        for heights, phases, touching in shaft_sets:
-            at = np.flatnonzero(phases & active if touching else phases)
-            for height in heights if at.size else ():
-                shaft = stick.tip[at] - height * axis[at] - c[at]  # world, from the centre
-                shaft_item = np.einsum("kji,kj->ki", r_wi[at], shaft)
-                gap = item_distance(shaft_item)
-                profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
-                dent = fn[at] / item["contact_stiffness"]
-                allowance = dent + fn[at] / geo["tip_stiffness"] * profile
-                excess = np.zeros(len(plan.t))
-                excess[at] = geo["stick_radius"] - allowance - gap
-                report(
-                    f"stick {index} shaft clearance {height * 1e3:.1f} mm above the tip",
-                    excess,
-                    TOL["position"],
-                )
-        lowest = lim["support_height"] + geo["sock_radius"] + lim["support_clearance"]
-        report(f"stick {index} support clearance", lowest - stick.tip[:, 2], 1e-9)
         total_force = total_force + f
         total_moment = (
             total_moment + np.cross(stick.contact_point - c, f) + stick.contact_torsion[:, None] * n
         )
-    # the sticks apart: the socks (spheres) and the rods below the sensors (cylinders)
-    s0, s1 = plan.sticks
-    report(
-        "socks apart",
-        2 * geo["sock_radius"] - np.linalg.norm(s1.tip - s0.tip, axis=1),
-        TOL["position"],
-    )
-    rods = segment_distance(s0.sensor_origin, s0.tip, s1.sensor_origin, s1.tip)
-    report("rods apart", 2 * geo["stick_radius"] - rods, TOL["position"])
-    # support
-    fs = plan.support_force
-    lifted = phase_mask(plan.phases, "lifted")
-    report(
-        "support force after lift-off",
-        np.where(lifted, np.linalg.norm(fs, axis=1), 0.0),
-        TOL["force"],
-    )
-    report("support normal force >= 0", -fs[:, 2], TOL["force"])
-    report(
-        "support friction cone", np.linalg.norm(fs[:, :2], axis=1) - mu_s * fs[:, 2], TOL["force"]
-    )
+    _check_apart(plan, ctx, found)
+    _check_support(plan, ctx, found)
     # item Newton-Euler
-    report(
-        "item force balance",
-        np.linalg.norm(total_force + item["mass"] * g_eff, axis=1),
+    found.report(
+        Check.FORCE_BALANCE,
+        np.linalg.norm(total_force + ctx.item["mass"] * ctx.g_eff, axis=1),
         TOL["force"],
     )
-    inertia_w = np.einsum("kij,j,klj->kil", r_wi, np.asarray(item["inertia"]), r_wi)
+    inertia_w = np.einsum("kij,j,klj->kil", ctx.r_wi, np.asarray(ctx.item["inertia"]), ctx.r_wi)
     w, a = plan.object_angular_velocity, plan.object_angular_acceleration
     euler = np.einsum("kij,kj->ki", inertia_w, a) + np.cross(
         w, np.einsum("kij,kj->ki", inertia_w, w)
     )
-    report("item moment balance", np.linalg.norm(total_moment - euler, axis=1), TOL["torque"])
-    return out
+    found.report(Check.MOMENT_BALANCE, np.linalg.norm(total_moment - euler, axis=1), TOL["torque"])
+    return found.found
+
+
+#: How far the item's recorded path may drift from its recorded velocity and acceleration,
+#: integrated from the first knot [m], and its orientation from its angular velocity and
+#: acceleration [rad] (:func:`drift`). The planners' analytic paths (the arm's segments, a
+#: prescribed turn) keep within 3e-6 m and 7e-5 rad (a transport with the rotation trials, a
+#: flip); a roll's centre, whose velocity and acceleration are central differences of its
+#: solved path, within about a knot's step (the small shrimp's 30 degrees about y: 0.6 mm;
+#: a stroke's centre may move up to 5 mm a knot). A plan whose times were scaled by a factor
+#: ``s`` drifts by ``|1 - s|`` of every motion: a grasp's 3 cm lift by 2.7 cm at ``s = 0.1``.
+PATH_TOL = 5e-3
+TURN_TOL = 1e-2
+
+
+def increments(t: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> np.ndarray:
+    r"""What each interval's step is from the rates at its ends, by cubic Hermite quadrature:
+    :math:`\tfrac{\Delta t}{2}(v_0 + v_1) + \tfrac{\Delta t^2}{12}(a_0 - a_1)`, exact for a
+    quintic path (a minimum-jerk segment), ``(K - 1, 3)``."""
+    dt = np.diff(t)[:, None]
+    return 0.5 * (rate[1:] + rate[:-1]) * dt + (accel[:-1] - accel[1:]) * dt**2 / 12
+
+
+def drift(plan: Plan, r_wi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far the item's recorded position [m] and orientation [rad] at each knot lie from
+    where its recorded velocities and accelerations carry it from the first knot
+    (:func:`increments`, the turns composed in order)."""
+    steps = increments(plan.t, plan.object_velocity, plan.object_acceleration)
+    carried = plan.object_position[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, 0)])
+    position = np.linalg.norm(plan.object_position - carried, axis=1)
+    turns = Rotation.from_rotvec(
+        increments(plan.t, plan.object_angular_velocity, plan.object_angular_acceleration)
+    )
+    reached = [Rotation.from_matrix(r_wi[0])]
+    for turn in turns:
+        reached.append(turn * reached[-1])
+    recorded = Rotation.from_matrix(r_wi)
+    orientation = (recorded * Rotation.concatenate(reached).inv()).magnitude()
+    return position, orientation
+
+
+def _check_motion(plan: Plan, ctx: _Context, found: _Findings) -> None:
+    """The base at rest while rolling, the rods' common spin, and the item's recorded motion
+    against the time grid."""
+    strokes = ctx.strokes
+    if np.any(strokes) and plan.base_acceleration is None:
+        first = plan.base_position[np.flatnonzero(strokes)[0]]
+        moved = np.linalg.norm(plan.base_position - first, axis=1)
+        found.report(Check.BASE_AT_REST, np.where(strokes, moved, 0.0), TOL["position"])
+    if np.any(strokes) and "max_drill_rate" in ctx.lim:
+        found.report(Check.COMMON_SPIN, common_spin(plan) - ctx.lim["max_drill_rate"], 1e-6)
+    position, orientation = drift(plan, ctx.r_wi)
+    found.report(Check.ITEM_PATH, position, PATH_TOL)
+    found.report(Check.ITEM_TURN, orientation, TURN_TOL)
+
+
+def _kinematics(kin: StickKinematics, q: np.ndarray):
+    """The tip ``(K, 3)`` and its Jacobian ``(K, 3, 3)`` at every knot that has them (NaN at the
+    others), and the knots whose joints are in range but whose horn loops do not close, with
+    why (``{knot: reason}``; a joint out of range is the joint-range check's)."""
+    try:
+        return kin.fk(q), kin.jacobian(q), {}
+    except LimitError:
+        pass
+    tip, jac = np.full((len(q), 3), np.nan), np.full((len(q), 3, 3), np.nan)
+    unclosed = {}
+    for k, joints in enumerate(q):  # the rare plan with a bad knot: find which, knot by knot
+        try:
+            tip[k], jac[k] = kin.fk(joints), kin.jacobian(joints)
+        except LinkageGeometryError as err:
+            unclosed[k] = str(err)
+        except LimitError:
+            pass
+    return tip, jac, unclosed
+
+
+def _check_stick_hardware(plan: Plan, ctx: _Context, found: _Findings, index: int) -> None:
+    """A stick's kinematics, ticks, joint ranges, servo and platform speeds and loads."""
+    stick, lim = plan.sticks[index], ctx.lim
+    kin = stick_kinematics_from_plan(plan, index)
+    geom = ctx.geo["sticks"][index]
+    q = stick.joints
+    ranges = [kin.travel_limits, kin.pitch.limits, kin.yaw.limits]
+    for column, (role, (lo, hi)) in enumerate(zip(("travel", "pitch", "yaw"), ranges, strict=True)):
+        beyond = np.maximum(lo - q[:, column], q[:, column] - hi)
+        found.report(Check.JOINT_RANGE, beyond, 1e-9, index, role)
+    tip_mount, jac, reasons = _kinematics(kin, q)
+    in_range = np.all(
+        [(q[:, j] >= lo - 1e-9) & (q[:, j] <= hi + 1e-9) for j, (lo, hi) in enumerate(ranges)],
+        axis=0,
+    )
+    unclosed = [k for k in reasons if in_range[k]]  # in range, yet the loops do not close
+    if unclosed:
+        k = unclosed[0]
+        found.found.append(Finding(Check.LINKAGE, index, k, float(plan.t[k]), 1.0, 0.0, reasons[k]))
+    pivot = np.asarray(geom["pivot_in_gripper"])
+    tip_g = tip_mount @ pivot[:3, :3].T + pivot[:3, 3]
+    tip_w = np.einsum("kij,kj->ki", ctx.r_wg, tip_g) + plan.base_position
+    off = np.nan_to_num(np.linalg.norm(tip_w - stick.tip, axis=1), nan=0.0)
+    found.report(Check.TIP_KINEMATICS, off, TOL["position"], index)
+    for column, role in enumerate(("linear", "pitch", "yaw")):
+        s = geom["servos"][role]
+        ticks = np.rint(s["zero"] + s["sign"] * s["ticks_per_unit"] * q[:, column])
+        found.report(Check.TICKS, np.abs(ticks - stick.ticks[:, column]), 0.0, index, role)
+        found.report(
+            Check.TICK_LIMITS,
+            np.maximum(s["tick_min"] - ticks, ticks - s["tick_max"]),
+            0.0,
+            index,
+            role,
+        )
+    rates = np.diff(q, axis=0) / ctx.dt[:, None]
+    found.report(
+        Check.HORN_SPEED,
+        np.abs(rates[:, 1:]) - lim["horn_speed"] * (1 + TOL["rate"]),
+        0.0,
+        index,
+    )
+    found.report(
+        Check.PLATFORM_SPEED,
+        np.abs(rates[:, 0]) - lim["platform_speed"] * (1 + TOL["rate"]),
+        0.0,
+        index,
+    )
+    # servo torques: tau = J^T (-f) with the force in the pivot frame
+    r_gp = pivot[:3, :3]
+    force_g = np.einsum("kji,kj->ki", ctx.r_wg, stick.contact_force)
+    f_mount = np.einsum("ji,kj->ki", r_gp, force_g)
+    torque = np.nan_to_num(np.einsum("kij,ki->kj", jac, -f_mount), nan=0.0)
+    found.report(
+        Check.SERVO_TORQUE,
+        np.abs(torque[:, 1:]) - lim["horn_torque"] * (1 + TOL["servo_torque"]),
+        0.0,
+        index,
+    )
+    # the leadscrew's load: the contact force along the platform's travel (exact: the
+    # torsion has no part in it)
+    found.report(
+        Check.PLATFORM_FORCE, np.abs(torque[:, 0]) - lim["platform_force"], TOL["force"], index
+    )
+
+
+def _check_contact(plan: Plan, ctx: _Context, found: _Findings, index: int) -> np.ndarray:
+    """A contact's geometry, squeeze, friction and torsion; returns its normal force [N]."""
+    stick, lim, item, geo = plan.sticks[index], ctx.lim, ctx.item, ctx.geo
+    f, n = stick.contact_force, stick.contact_normal
+    fn = np.einsum("ki,ki->k", f, n)
+    ft = np.linalg.norm(f - fn[:, None] * n, axis=1)
+    active = stick.contact_active
+    idle = np.linalg.norm(f, axis=1) + np.abs(stick.contact_torsion)
+    found.report(Check.FORCE_NOT_TOUCHING, np.where(active, 0.0, idle), TOL["force"], index)
+    # the commanded tip, bent back by the rod, touches the dented item at the contact point
+    bend = (fn / geo["tip_stiffness"])[:, None] * n
+    on_sock = stick.tip + geo["sock_radius"] * n - bend
+    off_sock = np.linalg.norm(stick.contact_point - on_sock, axis=1)
+    found.report(Check.CONTACT_ON_SOCK, np.where(active, off_sock, 0.0), TOL["position"], index)
+    pushed = stick.contact_surface_point + (fn / item["contact_stiffness"])[:, None] * n
+    dent = np.linalg.norm(stick.contact_point - pushed, axis=1)
+    found.report(Check.PENETRATION, np.where(active, dent, 0.0), TOL["position"], index)
+    found.report(Check.NORMAL_FORCE, np.where(active, -fn, 0.0), TOL["force"], index)
+    if "min_squeeze" in lim:  # plans written before it was recorded: not held to it
+        held = ctx.held_up & active
+        squeeze = np.where(held, lim["min_squeeze"] - fn, 0.0)
+        found.report(Check.LEAST_SQUEEZE, squeeze, TOL["force"], index)
+    if "min_normal_force" in lim:  # likewise, the roll's or the flip's
+        in_hand = (ctx.strokes | ctx.flipping) & active
+        least = np.where(in_hand, lim["min_normal_force"] - fn, 0.0)
+        found.report(Check.LEAST_NORMAL_FORCE, least, TOL["force"], index)
+    cone = np.where(active, ft - ctx.mu * fn, 0.0)
+    found.report(Check.FRICTION_CONE, cone, TOL["force"], index)
+    # a sock the item spins against slides in torsion: the moment is the sliding
+    # friction's, against the spin; otherwise within the static cone (with margin)
+    spin = np.einsum("ki,ki->k", plan.object_angular_velocity, n)
+    sliding = active & ctx.flipping & (np.abs(spin) > 1e-12)
+    kinetic = -np.sign(spin) * item["torsional_friction"] * fn
+    static = np.where(active & ~sliding, np.abs(stick.contact_torsion) - ctx.mu_t * fn, 0.0)
+    found.report(Check.TORSION_CONE, static, TOL["torque"], index)
+    slide = np.where(sliding, np.abs(stick.contact_torsion - kinetic), 0.0)
+    found.report(Check.SLIDING_TORSION, slide, TOL["torque"], index)
+    found.report(Check.DAMAGE_FORCE, fn - item["damage_force"], TOL["force"], index)
+    return fn
+
+
+def _check_sensor(plan: Plan, ctx: _Context, found: _Findings, index: int) -> None:
+    """The sensor wrench recomputed from the contact and the rod's weight, and its limits."""
+    stick, geo, lim = plan.sticks[index], ctx.geo, ctx.lim
+    f, n = stick.contact_force, stick.contact_normal
+    r_ws = _rotations(stick.sensor_quaternion)
+    axis = r_ws[:, :, 2]
+    origin = stick.sensor_origin
+    rod_point = origin + (geo["ft_sensor_offset"] + geo["rod_centre"]) * axis
+    weight = geo["rod_mass"] * ctx.rod_g
+    force = -f + weight
+    lever = stick.tip + geo["sock_radius"] * n - origin  # rod lever arms taken undeflected
+    torque = (
+        np.cross(lever, -f)
+        - stick.contact_torsion[:, None] * n
+        + np.cross(rod_point - origin, weight)
+    )
+    wrench = np.concatenate(
+        [np.einsum("kji,kj->ki", r_ws, force), np.einsum("kji,kj->ki", r_ws, torque)], axis=1
+    )
+    found.report(Check.SENSOR_MODEL, np.abs(wrench - stick.sensor_wrench), TOL["torque"], index)
+    force_excess = np.abs(wrench[:, :3]) - lim["sensor_force"]
+    found.report(Check.SENSOR_FORCE, force_excess, 1e-9, index)
+    torque_excess = np.abs(wrench[:, 3:]) - lim["sensor_torque"]
+    found.report(Check.SENSOR_TORQUE, torque_excess, 1e-9, index)
+
+
+def _check_shafts(plan: Plan, ctx: _Context, found: _Findings, index: int, fn) -> None:
+    """The points above the tip on the rod's axis keep clear of the item by the shaft's
+    radius, less the item's dent and the rod's bending there (the item's exact distance)."""
+    stick, item, geo = plan.sticks[index], ctx.item, ctx.geo
+    axis = _rotations(stick.sensor_quaternion)[:, :, 2]
+    half_extents = 0.5 * np.asarray(item["dimensions"], dtype=float)
+    active = stick.contact_active
+    for heights, phases, touching in ctx.shaft_sets:
+        at = np.flatnonzero(phases & active if touching else phases)
+        for height in heights if at.size else ():
+            shaft = stick.tip[at] - height * axis[at] - plan.object_position[at]
+            shaft_item = np.einsum("kji,kj->ki", ctx.r_wi[at], shaft)
+            gap = signed_distance(item["shape"], half_extents, item.get("axis", "z"), shaft_item)
+            profile = rod_bend_profile(height, geo["l_c"] + geo["ft_sensor_offset"])
+            dent = fn[at] / item["contact_stiffness"]
+            allowance = dent + fn[at] / geo["tip_stiffness"] * profile
+            excess = np.zeros(len(plan.t))
+            excess[at] = geo["stick_radius"] - allowance - gap
+            detail = f"{height * 1e3:.1f} mm above the tip"
+            found.report(Check.SHAFT_CLEARANCE, excess, TOL["position"], index, detail)
+
+
+def _check_apart(plan: Plan, ctx: _Context, found: _Findings) -> None:
+    """The socks (spheres) and the rods below the sensors (cylinders) apart."""
+    s0, s1 = plan.sticks
+    socks = 2 * ctx.geo["sock_radius"] - np.linalg.norm(s1.tip - s0.tip, axis=1)
+    found.report(Check.SOCKS_APART, socks, TOL["position"])
+    rods = segment_distance(s0.sensor_origin, s0.tip, s1.sensor_origin, s1.tip)
+    found.report(Check.RODS_APART, 2 * ctx.geo["stick_radius"] - rods, TOL["position"])
+
+
+def _check_support(plan: Plan, ctx: _Context, found: _Findings) -> None:
+    """The support: nothing from the lift on, pushing up, within its friction cone."""
+    fs = plan.support_force
+    lifted = phase_mask(plan.phases, "lifted")
+    after = np.where(lifted, np.linalg.norm(fs, axis=1), 0.0)
+    found.report(Check.SUPPORT_AFTER_LIFT, after, TOL["force"])
+    found.report(Check.SUPPORT_NORMAL, -fs[:, 2], TOL["force"])
+    cone = np.linalg.norm(fs[:, :2], axis=1) - ctx.mu_s * fs[:, 2]
+    found.report(Check.SUPPORT_CONE, cone, TOL["force"])
 
 
 def common_spin(plan: Plan) -> np.ndarray:

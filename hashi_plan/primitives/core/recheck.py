@@ -23,7 +23,7 @@ def recheck(plan: Plan, status: str) -> Plan:
     if violations:
         raise PlanningError(
             f"the solver returned a {plan.kind} plan that violates limits: "
-            + "; ".join(violations[:5]),
+            + "; ".join(str(finding) for finding in violations[:5]),
             status=status,
         )
     return plan
