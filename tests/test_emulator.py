@@ -149,3 +149,43 @@ def test_pwm_drive_reaches_the_endstop_switch_then_the_stop(bus):
     _must(sdk.write2ByteTxRx, port, 1, 100, (-885) & 0xFFFF)  # and back, off the switch
     assert _wait_for(lambda: not closed())
     switch.close()
+
+
+def test_a_late_answer_is_never_taken_for_the_next_ones():
+    """The race of a late status packet, made deterministic: the emulator is held while a
+    read of the model number (2 bytes) times out, every retry with it, and while a read of
+    ``torque_enable`` (1 byte) is sent; then it answers all of them, in order, the late ones
+    first. The SDK's own ``readRx`` took the first answer of the servo's ID: 196, the model
+    number's low byte (1220 = 0x04C4). The bus takes only an answer of its read's length."""
+    import re
+    import threading
+
+    from dynamixel_sdk import COMM_RX_TIMEOUT
+
+    from hashi_plan.errors import BusError
+    from hashi_plan.execute.bus import Bus
+    from hashi_plan.execute.protocol import ADDRESS
+
+    with XC330Emulator(LAYOUT) as emulator:
+        port = PortHandler(emulator.port)
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        bus = Bus(port, PacketHandler(2.0), COMM_SUCCESS, retries=1)
+        read = {}
+        try:
+            with emulator.held():
+                with pytest.raises(BusError, match=re.escape(bus.describe(COMM_RX_TIMEOUT))):
+                    bus.read(2, 2, ADDRESS["model_number"])
+                sent = emulator.unread()
+                reader = threading.Thread(
+                    target=lambda: read.update(value=bus.read(2, 1, ADDRESS["torque_enable"]))
+                )
+                reader.start()
+                # the READ packet (14 bytes) is on the line before the emulator answers
+                assert _wait_for(lambda: emulator.unread() >= sent + 14)
+            reader.join(timeout=5.0)
+            assert not reader.is_alive()
+            assert read["value"] == emulator.servos[2].get("torque_enable") == 0
+            # and the late answers are gone: the next read is the servo's own
+            assert bus.read(2, 2, ADDRESS["model_number"]) == 1220
+        finally:
+            port.closePort()

@@ -5,16 +5,40 @@ A status packet can be lost on a real bus (noise on the RS-485 pair, a USB frame
 the SDK's packet timeout of twice its 16 ms latency timer), and a host under load can miss one
 the same way. Every transaction made here is idempotent (a ping, a read, a write of a value, a
 group read), so one that gets no valid status packet is repeated, up to ``retries`` more times,
-before it counts as a fault. The SDK empties the receive buffer before it transmits, so a late
-answer to the lost attempt cannot be taken for the next one's. An error byte in a valid status
-packet is the servo's answer, not a loss, and is never repeated.
+before it counts as a fault. An error byte in a valid status packet is the servo's answer, not
+a loss, and is never repeated.
+
+A lost answer may only be late, and arrive while the next transaction waits for its own: the
+SDK empties the receive buffer before it transmits, but its ``readRx`` then takes the first
+packet with the servo's ID, whatever its length (a late 2-byte model number read as a 1-byte
+``torque_enable``: 196, the model number's low byte). So here a failed transaction is followed
+by a wait of the SDK's packet timeout and an emptied buffer, and a ping, a read or a write
+takes only a status packet of its own length (:func:`status_length`), skipping any other from
+that servo until its timeout: the SDK's packet handler sends and receives (``txPacket``,
+``readTx``, ``rxPacket``), this layer picks the answer. A late answer of the same length to a
+read of another address cannot be told apart by its contents (status packets do not repeat the
+address); the wait after a failure is what keeps it out. Group reads (``GroupSyncRead``) keep
+the SDK's own reception, after the same wait.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from hashi_plan.errors import BusError, InputError
+
+#: Protocol 2.0 packet fields, as the SDK's packet handler indexes them
+#: (``dynamixel_sdk.protocol2_packet_handler``).
+PKT_ID, PKT_LENGTH_L, PKT_LENGTH_H, PKT_INSTRUCTION, PKT_ERROR = 4, 5, 6, 7, 8
+INST_PING, INST_WRITE = 0x01, 0x03
+
+
+def status_length(data_bytes: int) -> int:
+    """The LENGTH field of a status packet carrying ``data_bytes`` of data: the instruction,
+    the error byte, the data and the CRC (a ping's answer carries 3: model number and
+    firmware version)."""
+    return data_bytes + 4
 
 
 class Bus:
@@ -42,15 +66,65 @@ class Bus:
 
     def _repeat(self, attempt: Callable[[], tuple]) -> tuple:
         """Run ``attempt`` (returning the SDK's tuple, result second-to-last or alone) until
-        its result is a success or the retries are spent; return the last tuple."""
+        its result is a success or the retries are spent; return the last tuple. After every
+        failure, wait out a late answer and empty the receive buffer (:meth:`settle`)."""
         for tries in range(self.retries + 1):
             answer = attempt()
             result = answer if isinstance(answer, int) else answer[-2]
             if result == self.ok:
                 break
+            self.settle()
             if tries < self.retries:
                 self.repeated += 1
         return answer
+
+    def settle(self) -> None:
+        """Wait one more packet timeout of the SDK's (its latency allowance: twice the
+        16 ms latency timer and 2 ms) for a late answer to arrive, then drop what came."""
+        time.sleep(max(float(self.port.packet_timeout), _LATE) / 1e3)
+        self.port.clearPort()
+
+    def _answer(self, servo_id: int, length: int):
+        """The status packet of ``servo_id`` whose LENGTH field is ``length``, received after
+        a transmission that set the SDK's packet timeout; others from that servo (late
+        answers to earlier transactions) are skipped. Returns ``(packet, result)``."""
+        while True:
+            packet, result = self.sdk.rxPacket(self.port, False)
+            if result != self.ok:
+                return packet, result
+            if packet[PKT_ID] == servo_id and _length(packet) == length:
+                return packet, result
+
+    def _ping(self, servo_id: int) -> tuple[int, int, int]:
+        packet = [0] * 10
+        packet[PKT_ID], packet[PKT_LENGTH_L], packet[PKT_INSTRUCTION] = servo_id, 3, INST_PING
+        result = self.sdk.txPacket(self.port, packet)
+        if result != self.ok:
+            return 0, result, 0
+        self.port.setPacketTimeout(14)  # the status of a ping: 14 bytes
+        status, result = self._answer(servo_id, status_length(3))
+        if result != self.ok:
+            return 0, result, 0
+        return status[PKT_ERROR + 1] | (status[PKT_ERROR + 2] << 8), result, status[PKT_ERROR]
+
+    def _read(self, servo_id: int, size: int, address: int) -> tuple[int, int, int]:
+        result = self.sdk.readTx(self.port, servo_id, address, size)  # sets the timeout
+        if result != self.ok:
+            return 0, result, 0
+        status, result = self._answer(servo_id, status_length(size))
+        if result != self.ok:
+            return 0, result, 0
+        data = bytes(status[PKT_ERROR + 1 : PKT_ERROR + 1 + size])
+        return int.from_bytes(data, "little"), result, status[PKT_ERROR]
+
+    def _write(self, servo_id: int, size: int, address: int, raw: int) -> tuple[int, int]:
+        data = list(raw.to_bytes(size, "little"))
+        result = self.sdk.writeTxOnly(self.port, servo_id, address, size, data)
+        if result != self.ok:
+            return result, 0
+        self.port.setPacketTimeout(11)  # the status of a write: 11 bytes
+        status, result = self._answer(servo_id, status_length(0))
+        return (result, 0) if result != self.ok else (result, status[PKT_ERROR])
 
     def ping(self, servo_id: int) -> int:
         """The model number of ``servo_id``.
@@ -58,7 +132,7 @@ class Bus:
         Raises:
             BusError: no valid answer, or an error in it.
         """
-        number, result, error = self._repeat(lambda: self.sdk.ping(self.port, servo_id))
+        number, result, error = self._repeat(lambda: self._ping(servo_id))
         if result != self.ok or error:
             raise BusError(
                 f"servo {servo_id} does not answer a ping: {self.describe(result)}, error {error}"
@@ -71,8 +145,9 @@ class Bus:
         Raises:
             BusError: no valid answer; ``doing`` (e.g. ``"while homing"``) says when.
         """
-        call = {1: self.sdk.read1ByteTxRx, 2: self.sdk.read2ByteTxRx, 4: self.sdk.read4ByteTxRx}
-        value, result, error = self._repeat(lambda: call[size](self.port, servo_id, address))
+        if size not in (1, 2, 4):
+            raise InputError(f"a read takes 1, 2 or 4 bytes, not {size}")
+        value, result, error = self._repeat(lambda: self._read(servo_id, size, address))
         if result != self.ok or error:
             raise BusError(
                 f"servo {servo_id}: read at address {address} failed{_when(doing)} "
@@ -87,7 +162,8 @@ class Bus:
             InputError: ``value`` does not fit in ``size`` bytes.
             BusError: no valid answer, or the servo refused it.
         """
-        call = {1: self.sdk.write1ByteTxRx, 2: self.sdk.write2ByteTxRx, 4: self.sdk.write4ByteTxRx}
+        if size not in (1, 2, 4):
+            raise InputError(f"a write takes 1, 2 or 4 bytes, not {size}")
         bits = 8 * size
         if not -(1 << (bits - 1)) <= value < (1 << bits):
             raise InputError(
@@ -95,7 +171,7 @@ class Bus:
                 f"(valid: {-(1 << (bits - 1))} to {(1 << bits) - 1})"
             )
         raw = value & ((1 << bits) - 1)
-        result, error = self._repeat(lambda: call[size](self.port, servo_id, address, raw))
+        result, error = self._repeat(lambda: self._write(servo_id, size, address, raw))
         if result != self.ok or error:
             raise BusError(
                 f"servo {servo_id}: write of {value} at address {address} refused{_when(doing)} "
@@ -114,6 +190,15 @@ class Bus:
     def sync_read(self, reader) -> int:
         """One ``GroupSyncRead.txRxPacket`` of ``reader``; the SDK's result."""
         return self._repeat(reader.txRxPacket)
+
+
+#: The least wait for a late answer after a failed transaction [ms]: the SDK's allowance for
+#: a short packet (twice its 16 ms latency timer and 2 ms).
+_LATE = 34.0
+
+
+def _length(packet) -> int:
+    return packet[PKT_LENGTH_L] | (packet[PKT_LENGTH_H] << 8)
 
 
 def _when(doing: str) -> str:

@@ -26,9 +26,12 @@ T181 in ID order (stick 0, then stick 1).
 
 from __future__ import annotations
 
+import array
 import contextlib
+import fcntl
 import os
 import select
+import termios
 import threading
 import time
 import tty
@@ -203,6 +206,20 @@ class XC330Emulator:
         for fd in (self._master, self._slave, self._endstop_master, self._endstop_slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
+
+    @contextlib.contextmanager
+    def held(self):
+        """Hold the emulator still inside the block: no servo moves and no packet is answered
+        (what a thread scheduled late, or a USB latency spike, does to a real answer); what
+        arrives meanwhile is answered, late, after it."""
+        with self._lock:
+            yield
+
+    def unread(self) -> int:
+        """How many bytes the host has sent that the emulator has not read yet."""
+        count = array.array("i", [0])
+        fcntl.ioctl(self._master, termios.FIONREAD, count)
+        return int(count[0])
 
     def inject(self, servo_id: int, fault: str, *, after_sync_writes: int = 0) -> None:
         """Inject a fault into one servo (see the module docstring), now or once this many
