@@ -82,6 +82,7 @@ def test_each_fault_stops_the_stream_at_its_sample(
         torque = {i: emulator.servos[i].get("torque_enable") for i in stream.ids}
         writes = emulator.sync_writes
     assert not report.completed and message in report.fault
+    assert report.fault_servo == servo and f"servo {servo}" in report.fault
     assert report.fault_sample is not None and at - 1 <= report.fault_sample < len(stream.t) - 1
     # nothing after the fault was sent: the last goal is the fault sample's, and no more writes
     assert writes == report.sent <= report.fault_sample + 1

@@ -95,6 +95,7 @@ def test_the_sim_backend_reports_as_the_bus_backend_does(paper_robot):
         "completed",
         "fault",
         "fault_sample",
+        "fault_servo",
         "tracking_error",
         "peak_wrench",
         "repeated",

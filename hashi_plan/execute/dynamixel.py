@@ -232,7 +232,7 @@ def _move_to_start(stream, bus: Bus, options, interrupted, timeout: float = 5.0)
 def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) -> ExecutionReport:
     ids = stream.ids
     present_log, worst = [], np.zeros(len(ids), dtype=np.int64)
-    fault, fault_sample, sent = None, None, 0
+    fault, fault_sample, fault_servo, sent = None, None, None, 0
     start = time.monotonic()
     for k in range(len(stream.t)):
         if interrupted():
@@ -260,8 +260,12 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
         sent += 1
         result = bus.sync_read(reader)
         if result != bus.ok:
+            # the SDK's group read stops at the first servo without a valid answer, and
+            # leaves that servo's data empty
+            fault_servo = next((i for i in ids if not reader.data_dict.get(i)), None)
+            who = "" if fault_servo is None else f"servo {fault_servo}: "
             fault, fault_sample = (
-                f"no valid answer to the read-back after {bus.retries + 1} tries: "
+                f"{who}no valid answer to the read-back after {bus.retries + 1} tries: "
                 f"{bus.describe(result)}",
                 k,
             )
@@ -272,6 +276,7 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
             status_error = reader.getError(servo_id)[1] if hasattr(reader, "getError") else 0
             if hardware or status_error:
                 fault = f"servo {servo_id} reports hardware error 0x{hardware:02x}"
+                fault_servo = servo_id
                 break
             row.append(signed(reader.getData(servo_id, ADDRESS["present_position"], 4)))
         if fault:
@@ -285,6 +290,7 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
         worst = np.maximum(worst, error)
         if np.any(error > options.tracking_error):
             j = int(np.argmax(error))
+            fault_servo = int(ids[j])
             fault = (
                 f"servo {ids[j]} tracking error {int(error[j])} ticks exceeds "
                 f"{options.tracking_error}"
@@ -305,4 +311,5 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
         tracking_error=worst,
         ids=ids,
         repeated=bus.repeated,
+        fault_servo=fault_servo,
     )

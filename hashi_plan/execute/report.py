@@ -17,6 +17,8 @@ class ExecutionReport:
         completed: every sample was sent and read back without a fault.
         fault: ``None``, or what stopped the run.
         fault_sample: index of the sample at which it stopped (``None`` if completed).
+        fault_servo: the ID of the servo that faulted (no valid answer from it, its error, its
+            tracking error), or ``None`` (completed, interrupted, a fault of the whole bus).
         sent: samples whose goals were written.
         present: present positions read back per sample, ``(sent, 6)`` [tick] (the
             simulation's joints converted to ticks).
@@ -46,6 +48,7 @@ class ExecutionReport:
     item_position: NDArray[np.float64] | None = field(default=None, repr=False)
     item_quaternion: NDArray[np.float64] | None = field(default=None, repr=False)
     peak_wrench: NDArray[np.float64] | None = None
+    fault_servo: int | None = None
 
     def outcome(self) -> dict[str, Any]:
         """The execution log's ``outcome`` block (:mod:`hashi_plan.execute.log`)."""
@@ -53,6 +56,7 @@ class ExecutionReport:
             "completed": self.completed,
             "fault": self.fault,
             "fault_sample": self.fault_sample,
+            "fault_servo": self.fault_servo,
             "tracking_error": np.asarray(self.tracking_error).tolist(),
             "peak_wrench": None if self.peak_wrench is None else self.peak_wrench.tolist(),
             "repeated": self.repeated,
