@@ -5,10 +5,18 @@ from __future__ import annotations
 import time
 
 import pytest
-from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+from dynamixel_sdk import (
+    COMM_RX_CORRUPT,
+    COMM_RX_TIMEOUT,
+    COMM_SUCCESS,
+    GroupSyncRead,
+    GroupSyncWrite,
+    PacketHandler,
+    PortHandler,
+)
 
 from hashi_plan.execute.emulator import XC330Emulator
-from hashi_plan.execute.protocol import crc16, packet, stuff, unstuff
+from hashi_plan.execute.protocol import ERR_ACCESS, crc16, packet, stuff, unstuff
 
 LAYOUT = {1: "XC330-T181", 2: "XC330-T288", 3: "XC330-T288"}
 
@@ -28,73 +36,64 @@ def test_byte_stuffing_round_trips():
     assert unstuff(stuffed) == data
 
 
+class PatientPort(PortHandler):
+    """The SDK's port, waiting up to a second for each status packet instead of its 34 ms:
+    the emulator answers from a thread, which a loaded host may schedule late, and these
+    tests are about what it answers, not how soon (the bus's timing has its own tests)."""
+
+    def setPacketTimeout(self, packet_length):
+        self.setPacketTimeoutMillis(1000.0)
+
+
 @pytest.fixture
 def bus():
-    with XC330Emulator(LAYOUT) as emulator:
-        port = PortHandler(emulator.port)
+    with XC330Emulator(LAYOUT, clock="virtual") as emulator:
+        port = PatientPort(emulator.port)
         assert port.openPort() and port.setBaudRate(57600)
         yield emulator, port, PacketHandler(2.0)
         port.closePort()
 
 
-def _wait_for(condition, timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.01)
-    return False
-
-
-def _must(call, *args) -> tuple:
-    """``call(*args)``, an SDK transaction that must succeed, repeated (a read or a write of a
-    value changes nothing the second time) while its status packet is lost, as the emulator's
-    thread can miss the SDK's packet timeout on a loaded machine; the SDK's last answer."""
-    for _ in range(5):
-        answer = call(*args)
-        if answer[-2] == COMM_SUCCESS:  # reads answer (value, result, error)
-            break
-    return answer
-
-
 def _position(sdk, port, servo: int) -> int:
-    """The servo's present position, a read that must succeed (a failed read's value is 0,
-    not a position)."""
-    value, result, _ = _must(sdk.read4ByteTxRx, port, servo, 132)
-    if result != COMM_SUCCESS:
-        raise AssertionError(f"servo {servo}: its present position could not be read 5 times")
+    """The servo's present position (a read that must succeed; its error byte may carry the
+    alert bit of a hardware error)."""
+    value, result, _ = sdk.read4ByteTxRx(port, servo, 132)
+    assert result == COMM_SUCCESS
     return value
 
 
 def test_ping_read_write_and_motion(bus):
-    _, port, sdk = bus
+    emulator, port, sdk = bus
     for servo_id, model in LAYOUT.items():
         number, result, error = sdk.ping(port, servo_id)
         assert result == COMM_SUCCESS and error == 0
         assert number == {"XC330-T181": 1210, "XC330-T288": 1220}[model]
-    assert sdk.ping(port, 9)[1] != COMM_SUCCESS  # nobody at ID 9
-    assert _must(sdk.write1ByteTxRx, port, 2, 11, 3) == (COMM_SUCCESS, 0)  # position mode
-    assert _must(sdk.write1ByteTxRx, port, 2, 64, 1) == (COMM_SUCCESS, 0)  # torque on
-    assert _must(sdk.write1ByteTxRx, port, 2, 11, 4)[1] != 0  # EEPROM is locked with torque on
-    assert _must(sdk.write4ByteTxRx, port, 2, 112, 10) == (COMM_SUCCESS, 0)  # 2.29 rev/min
-    assert _must(sdk.write4ByteTxRx, port, 2, 116, 2148) == (COMM_SUCCESS, 0)
-    # 2.29 rev/min is 156 ticks/s: the 100 ticks take 0.64 s, so the horn is on its way
-    time.sleep(0.05)
-    midway, result, _ = _must(sdk.read4ByteTxRx, port, 2, 132)
-    assert result == COMM_SUCCESS and 2048 < midway < 2148
-    assert _wait_for(lambda: _must(sdk.read4ByteTxRx, port, 2, 132)[0] == 2148)
-    assert _must(sdk.write4ByteTxRx, port, 2, 132, 0)[1] != 0  # present position is read-only
+    assert sdk.ping(port, 9)[1] == COMM_RX_TIMEOUT  # nobody at ID 9
+    assert sdk.write1ByteTxRx(port, 2, 11, 3) == (COMM_SUCCESS, 0)  # position mode
+    assert sdk.write1ByteTxRx(port, 2, 64, 1) == (COMM_SUCCESS, 0)  # torque on
+    assert sdk.write1ByteTxRx(port, 2, 11, 4) == (COMM_SUCCESS, ERR_ACCESS)  # EEPROM locked
+    assert sdk.write4ByteTxRx(port, 2, 112, 10) == (COMM_SUCCESS, 0)  # 2.29 rev/min
+    assert sdk.write4ByteTxRx(port, 2, 116, 2148) == (COMM_SUCCESS, 0)
+    # 10 units of 0.229 rev/min are 156.3 ticks/s: 0.32 s takes the horn 50 ticks of 100
+    speed = 10 * 0.229 / 60.0 * 4096.0
+    emulator.tick(0.32)
+    assert _position(sdk, port, 2) == 2048 + round(speed * 0.32)
+    emulator.tick(1.0)
+    assert _position(sdk, port, 2) == 2148  # there, and no further
+    assert sdk.write4ByteTxRx(port, 2, 132, 0) == (COMM_SUCCESS, ERR_ACCESS)  # read-only
 
 
 def test_sync_write_and_sync_read(bus):
-    _, port, sdk = bus
+    emulator, port, sdk = bus
     for servo_id in (2, 3):
-        _must(sdk.write1ByteTxRx, port, servo_id, 64, 1)
+        assert sdk.write1ByteTxRx(port, servo_id, 64, 1) == (COMM_SUCCESS, 0)
     writer = GroupSyncWrite(port, sdk, 116, 4)
     for servo_id, goal in ((2, 2000), (3, 2100)):
         assert writer.addParam(servo_id, list(goal.to_bytes(4, "little")))
     assert writer.txPacket() == COMM_SUCCESS
-    assert _wait_for(lambda: _must(sdk.read4ByteTxRx, port, 3, 132)[0] == 2100)
+    while emulator.sync_writes < 1:  # a SYNC WRITE has no answer to wait for: its arrival
+        time.sleep(0.001)
+    emulator.tick(1.0)  # at the rated 65 rev/min, 52 ticks take 12 ms
     reader = GroupSyncRead(port, sdk, 132, 4)
     for servo_id in (2, 3):
         reader.addParam(servo_id)
@@ -105,27 +104,33 @@ def test_sync_write_and_sync_read(bus):
 def test_injected_faults_reach_the_sdk(bus):
     emulator, port, sdk = bus
     emulator.inject(1, "hardware")
-    _, result, error = _must(sdk.read1ByteTxRx, port, 1, 70)
+    _, result, error = sdk.read1ByteTxRx(port, 1, 70)
     assert result == COMM_SUCCESS and error & 0x80  # alert bit in the status packet
-    assert _must(sdk.read1ByteTxRx, port, 1, 70)[0] != 0  # hardware error status set
+    assert sdk.read1ByteTxRx(port, 1, 70)[0] == 0x20  # hardware error status: overload
     emulator.inject(3, "crc")
-    assert sdk.read4ByteTxRx(port, 3, 132)[1] != COMM_SUCCESS
+    assert sdk.read4ByteTxRx(port, 3, 132)[1] == COMM_RX_CORRUPT
     emulator.inject(2, "silent")
-    assert sdk.read4ByteTxRx(port, 2, 132)[1] != COMM_SUCCESS
+    assert sdk.read4ByteTxRx(port, 2, 132)[1] == COMM_RX_TIMEOUT
     emulator.inject(1, "stall")
     start = _position(sdk, port, 1)
-    _must(sdk.write1ByteTxRx, port, 1, 64, 1)
-    _must(sdk.write4ByteTxRx, port, 1, 116, start + 500)
-    time.sleep(0.1)
+    assert sdk.write1ByteTxRx(port, 1, 64, 1)[0] == COMM_SUCCESS
+    assert sdk.write4ByteTxRx(port, 1, 116, start + 500)[0] == COMM_SUCCESS
+    emulator.tick(0.1)
     assert _position(sdk, port, 1) == start  # stalled: no motion
     with pytest.raises(ValueError, match="valid"):
         emulator.inject(1, "smoke")
+    with pytest.raises(ValueError, match="valid"):
+        XC330Emulator(LAYOUT, clock="sundial")
 
 
 def test_pwm_drive_reaches_the_endstop_switch_then_the_stop(bus):
     """A leadscrew axis in PWM mode runs to its switch, which the endstop controller reports
-    over its own serial line, then to the mechanical stop, where it draws the stall current."""
+    over its own serial line, then to the mechanical stop, where it draws the stall current;
+    its rated 104 rev/min is 7100 ticks/s, so the 1638 ticks to the switch take 0.23 s and the
+    205 more to the stop 0.03 s."""
     import serial
+
+    from hashi_plan.execute.protocol import STALL_CURRENT
 
     emulator, port, sdk = bus
     switch = serial.Serial(emulator.endstop_port, 115200, timeout=1.0)
@@ -136,18 +141,22 @@ def test_pwm_drive_reaches_the_endstop_switch_then_the_stop(bus):
 
     assert not closed()
     start = _position(sdk, port, 1)
-    assert _must(sdk.write1ByteTxRx, port, 1, 11, 16) == (COMM_SUCCESS, 0)  # PWM mode
-    assert _must(sdk.write1ByteTxRx, port, 1, 64, 1) == (COMM_SUCCESS, 0)
-    assert _must(sdk.write2ByteTxRx, port, 1, 100, 885) == (COMM_SUCCESS, 0)  # full drive
-    assert _wait_for(closed)
-    # rated 104 rev/min is 7100 ticks/s: the 1638 + 205 ticks to the stop take 0.26 s
-    assert _wait_for(lambda: _must(sdk.read2ByteTxRx, port, 1, 126)[0] >= 790)  # 0.80 A, in mA
+    assert sdk.write1ByteTxRx(port, 1, 11, 16) == (COMM_SUCCESS, 0)  # PWM mode
+    assert sdk.write1ByteTxRx(port, 1, 64, 1) == (COMM_SUCCESS, 0)
+    assert sdk.write2ByteTxRx(port, 1, 100, 885) == (COMM_SUCCESS, 0)  # full drive
+    emulator.tick(0.22)
+    assert not closed()
+    emulator.tick(0.02)
+    assert closed()
+    emulator.tick(0.1)
+    assert sdk.read2ByteTxRx(port, 1, 126)[0] == round(1000 * STALL_CURRENT)  # [mA]
     stop = _position(sdk, port, 1)
     assert stop - start == 1638 + 205
-    time.sleep(0.05)
+    emulator.tick(0.5)
     assert _position(sdk, port, 1) == stop  # it goes no further
-    _must(sdk.write2ByteTxRx, port, 1, 100, (-885) & 0xFFFF)  # and back, off the switch
-    assert _wait_for(lambda: not closed())
+    assert sdk.write2ByteTxRx(port, 1, 100, (-885) & 0xFFFF)[0] == COMM_SUCCESS  # and back
+    emulator.tick(0.05)
+    assert not closed()
     switch.close()
 
 
@@ -159,8 +168,6 @@ def test_a_late_answer_is_never_taken_for_the_next_ones():
     number's low byte (1220 = 0x04C4). The bus takes only an answer of its read's length."""
     import re
     import threading
-
-    from dynamixel_sdk import COMM_RX_TIMEOUT
 
     from hashi_plan.errors import BusError
     from hashi_plan.execute.bus import Bus
@@ -181,7 +188,8 @@ def test_a_late_answer_is_never_taken_for_the_next_ones():
                 )
                 reader.start()
                 # the READ packet (14 bytes) is on the line before the emulator answers
-                assert _wait_for(lambda: emulator.unread() >= sent + 14)
+                while emulator.unread() < sent + 14:
+                    time.sleep(0.001)
             reader.join(timeout=5.0)
             assert not reader.is_alive()
             assert read["value"] == emulator.servos[2].get("torque_enable") == 0

@@ -64,6 +64,7 @@ from hashi_plan.execute.protocol import (
 )
 
 FAULTS = ("silent", "lose", "crc", "hardware", "stall")
+CLOCKS = ("wall", "virtual")
 FREE_CURRENT = 0.05  # [A] moving unloaded: an assumption (standby is 17 mA)
 
 
@@ -149,6 +150,9 @@ class XC330Emulator:
         hard_stop_beyond_switch: from the switch to the mechanical stop [tick] (205: 0.5 mm).
         homed: start as after homing instead: homing offset set so that the switch reads 0,
             the platform at the switch.
+        clock: ``"wall"`` (the servos move with the host's time, as real ones do) or
+            ``"virtual"`` (they move only by :meth:`tick`, so that a test of motion gives the
+            same positions under any load on the host).
 
     Attributes:
         port: the servo bus's pseudo-terminal, for the SDK's ``PortHandler``.
@@ -162,7 +166,11 @@ class XC330Emulator:
         linear_start: int = 1638,
         hard_stop_beyond_switch: int = 205,
         homed: bool = False,
+        clock: str = "wall",
     ) -> None:
+        if clock not in CLOCKS:
+            raise ValueError(f"unknown emulator clock {clock!r}; valid: {CLOCKS}")
+        self.clock = clock
         self.servos = {i: EmulatedServo(i, model) for i, model in servos.items()}
         self.linear = [i for i in sorted(self.servos) if self.servos[i].model == "XC330-T181"]
         for index, servo_id in enumerate(self.linear):
@@ -215,6 +223,14 @@ class XC330Emulator:
         with self._lock:
             yield
 
+    def tick(self, seconds: float) -> None:
+        """Move every servo on by ``seconds`` of its motion (the virtual clock)."""
+        if self.clock != "virtual":
+            raise ValueError("tick() moves a virtual clock; this emulator runs on the wall clock")
+        with self._lock:
+            for servo in self.servos.values():
+                servo.advance(seconds)
+
     def unread(self) -> int:
         """How many bytes the host has sent that the emulator has not read yet."""
         count = array.array("i", [0])
@@ -245,7 +261,7 @@ class XC330Emulator:
             now = time.monotonic()
             with self._lock:
                 for servo in self.servos.values():
-                    servo.advance(now - last)
+                    servo.advance(now - last if self.clock == "wall" else 0.0)
             last = now
             try:
                 if self._master in ready:
