@@ -53,14 +53,17 @@ def test_sticks_carry_the_weight_once_lifted(grape_plans):
 
 
 def test_least_squeeze_is_what_friction_needs(grape_plans):
-    """At lift-off the squeeze is the friction bound m g / (2 mu cos(pi/8) / s), no more."""
+    """At lift-off the squeeze is the friction bound m (g + a) / (2 mu cos(pi/8) / s): the
+    weight carried by friction alone, vertical, on a face of the 8-sided pyramid inscribed in
+    the cone. No more (to the solver's tolerance), and not less (the pyramid allows no more
+    tangential force on a face)."""
     plan = grape_plans["ipopt"]
     item, k = plan.item, plan.phases.index("lift") + 1
     mu = item["friction"] / plan.limits["friction_margin"] * np.cos(np.pi / 8)
     bound = item["mass"] * (G + plan.object_acceleration[k, 2]) / (2 * mu)
     for stick in plan.sticks:
         normal = np.einsum("i,i", stick.contact_force[k], stick.contact_normal[k])
-        assert normal == pytest.approx(bound, rel=0.02)
+        assert bound * (1 - 1e-7) <= normal <= bound * (1 + 1e-7)
 
 
 def test_fatrop_and_ipopt_find_the_same_grasp(grape_plans):

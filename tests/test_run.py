@@ -27,12 +27,19 @@ def test_run_on_the_sim_backend_writes_a_log(paper_robot, tmp_path, capsys):
     assert np.max(np.abs(run.goal - run.present)) == max(run.outcome["tracking_error"])
     peak = np.array(run.outcome["peak_wrench"])
     assert peak[:, 3:].max() < 0.125
-    # played back: the item the simulation moved ends where the plan put it, and the
-    # executed joints decode to the commanded ones within a few ticks
+    # played back: the item the simulation moved ends where the plan put it, and the servos
+    # where the plan's last ticks put them, per servo in ticks: the leadscrews 23 ticks
+    # (0.06 mm) short under the held item (their position loop's stiffness in the
+    # simulation), the horns within a tick
     np.testing.assert_allclose(run.item_position[-1], run.plan.object_position[-1], atol=1e-3)
-    joints = run.executed_joints(paper_robot)
-    commanded = np.stack([s.joints for s in run.plan.sticks], axis=1)
-    np.testing.assert_allclose(joints[-1], commanded[-1], atol=2e-3)
+    commanded = np.concatenate([s.ticks[-1] for s in run.plan.sticks])
+    allowed = np.array([25, 1, 1, 25, 1, 1])  # linear, pitch, yaw of each stick [tick]
+    assert np.all(np.abs(run.present[-1] - commanded) <= allowed), run.present[-1] - commanded
+    # and they decode to the commanded joints within those ticks
+    joints = run.executed_joints(paper_robot).reshape(-1, 6)[-1]
+    per_tick = np.array([1 / s.ticks_per_unit for s in paper_robot.servos.servos])
+    expected = np.concatenate([s.joints[-1] for s in run.plan.sticks])
+    assert np.all(np.abs(joints - expected) <= (allowed + 0.5) * per_tick)
     # a damaged log is refused, naming the field
     doc = json.loads(log.read_text())
     doc["goal"] = doc["goal"][:-1]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull, Delaunay
+from scipy.spatial import Delaunay
 
 from hashi_plan.errors import InputError
 from hashi_plan.kinematics.workspace import analyse_workspace, hull_intersection_volume
@@ -28,7 +28,10 @@ def test_shared_volume_agrees_with_monte_carlo(paper_robot):
     inside = (Delaunay(a).find_simplex(probes) >= 0) & (Delaunay(b).find_simplex(probes) >= 0)
     estimate = inside.mean() * np.prod(hi - lo)
     assert report.shared_volume == pytest.approx(estimate, rel=0.03)
-    assert report.sticks[0].hull_volume == pytest.approx(ConvexHull(a).volume)
+    # each stick's hull by the same probes (not by the convex hull the code computes)
+    for stick, tips in zip(report.sticks, (a, b), strict=True):
+        share = (Delaunay(tips).find_simplex(probes) >= 0).mean()
+        assert stick.hull_volume == pytest.approx(share * np.prod(hi - lo), rel=0.03)
 
 
 def test_without_perturbation_only_tick_rounding_remains(paper_robot):
