@@ -268,6 +268,7 @@ def test_warm_start_after_a_change_reaches_the_changed_optimum(grape_plans, pape
     assert np.all(squeeze(warm) > squeeze(grape_plans["ipopt"]))
 
 
+@pytest.mark.slow
 def test_a_failed_warm_start_is_solved_cold(grape_plans, paper_robot):
     """A seed the warm solve cannot recover from (1000 m of travel, 1000 rad, 1000 N, ...)
     costs a retry from the planner's own guess, not the plan; a seed that is not a number is

@@ -106,6 +106,7 @@ def test_the_kept_solver_and_optis_own_solve_agree(paper_robot):
     np.testing.assert_allclose(kept.x, np.asarray(solution.value(opti.x)).ravel(), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_kept_problem_plans_what_a_fresh_build_plans(planner):
     """Grasps of five items share one built problem; each plan equals the plan of a problem
     built for that item alone, to the solver's tolerance and in as many iterations."""

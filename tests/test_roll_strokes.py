@@ -18,6 +18,7 @@ from hashi_plan.primitives.roll.stroke import solve_roll_problem
 from hashi_plan.verify import verify_plan
 
 
+@pytest.mark.slow
 def test_a_kept_roll_problem_solves_as_one_built_for_its_stroke(paper_robot):
     """A planner keeps one built problem per structure and solves every stroke of it with
     new parameters. Set up and solved for the grape's 50 degrees, then for another item of
@@ -43,6 +44,7 @@ def test_a_kept_roll_problem_solves_as_one_built_for_its_stroke(paper_robot):
         assert solved[0].iterations == solved[1].iterations
 
 
+@pytest.mark.slow
 def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot):
     """About y there is no regrasp (the item would not stand tilted): one stroke or a
     refusal that states the stroke the limits allow."""
@@ -60,6 +62,7 @@ def test_a_turn_beyond_one_stroke_states_the_reachable_angle(paper_robot):
     assert check_plan(plan) == []
 
 
+@pytest.mark.slow
 def test_a_multi_stroke_roll_puts_down_and_regrasps_and_holds_in_mujoco(paper_robot):
     """180 degrees about z is beyond one stroke for the cooked scallop (about 143): several
     strokes, with a put-down and a regrasp between them, in one plan that verifies whole."""
@@ -135,6 +138,7 @@ def test_a_turn_faster_than_the_turn_rate_allows_is_refused_with_its_stroke(pape
     assert 0.95 * options.max_turn_rate < fastest <= options.max_turn_rate
 
 
+@pytest.mark.slow
 def test_a_roll_can_end_with_the_item_set_down_and_let_go(paper_robot):
     """Grasp, roll and put down in one plan: the cooked scallop's 180 degrees about z ends
     with its last stroke's put-down played backwards, the support carrying its weight, the

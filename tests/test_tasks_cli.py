@@ -76,6 +76,7 @@ def test_plan_check_and_refusal_from_the_command_line(tmp_path):
     assert result.returncode == 1 and "sensor" in result.stdout
 
 
+@pytest.mark.slow
 def test_flip_from_the_command_line_plans_checks_verifies_and_refuses(tmp_path):
     out = tmp_path / "flip.json"
     result = _cli("plan", "flip", "--item", "sushi_roll", "--end", "hold", "-o", str(out))
@@ -100,6 +101,7 @@ def test_flip_from_the_command_line_plans_checks_verifies_and_refuses(tmp_path):
     assert json.loads(refused.read_text())["options"]["flip"]["strategy"] == "regrasp"
 
 
+@pytest.mark.slow
 def test_every_primitive_plans_from_a_task_of_its_kind_on_the_command_line(tmp_path):
     """``plan KIND --task`` dispatches on the registry for every primitive: a roll task plans
     its turn (the task's angle and axis), the plan re-checks; a request the primitive cannot

@@ -40,6 +40,7 @@ def test_transport_protocol_holds_in_mujoco(paper_robot):
     assert lifted == pytest.approx(0.25, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_the_rotation_trial_holds_a_round_item_only_if_the_upper_sock_keeps_squeezing(
     paper_robot,
 ):

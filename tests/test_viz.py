@@ -106,6 +106,7 @@ def _screenshot(html, png) -> np.ndarray:
     return matplotlib.image.imread(screenshot_html(html, png, size=(800, 600)))[..., :3]
 
 
+@pytest.mark.slow
 def test_static_html_draws_the_robot_and_the_item_in_chromium(paper_robot, grape_plan, tmp_path):
     """Three pages from one scene: whole, without the robot, without the item. Each part is
     drawn if taking it away changes the rendered picture where it was."""

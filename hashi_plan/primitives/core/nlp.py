@@ -70,7 +70,10 @@ def solve_set_up(
             statuses.append(result.status)
         else:
             unscaled = f", and {statuses[-1]!r} unscaled" if retry else ""
-            raise PlanningError(f"ipopt status {statuses[0]!r}{unscaled}", status=statuses[-1])
+            reached = iteration_limit(result.iterations, iterations)
+            raise PlanningError(
+                f"ipopt status {statuses[0]!r}{unscaled}{reached}", status=statuses[-1]
+            )
     else:
         plugin = {"expand": True, "structure_detection": "auto", "print_time": False}
         options = {**FATROP_OPTIONS, **(fatrop or {}), "max_iter": iterations}
@@ -81,7 +84,8 @@ def solve_set_up(
                 f"fatrop did not start: {last_line(err)}", status="not started"
             ) from err
         if not result.success:
-            raise PlanningError(f"fatrop status {result.status!r}", status=result.status)
+            reached = iteration_limit(result.iterations, iterations)
+            raise PlanningError(f"fatrop status {result.status!r}{reached}", status=result.status)
     record = {
         "name": solver,
         "status": result.status,
@@ -89,6 +93,12 @@ def solve_set_up(
         "solve_time_s": time.perf_counter() - start,
     }
     return result, record
+
+
+def iteration_limit(iterations: int, limit: int) -> str:
+    """What a failed solve's iteration count says: ``" after N iterations, its limit"`` when
+    it stopped there (FATROP's statuses are bare numbers), else nothing."""
+    return f" after {iterations} iterations, its limit" if iterations >= limit else ""
 
 
 def last_line(err: Exception) -> str:

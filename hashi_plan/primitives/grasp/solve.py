@@ -18,6 +18,7 @@ from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.diagnosis import binding_limit
+from hashi_plan.primitives.core.nlp import iteration_limit
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.core.setup import built_problems
@@ -117,7 +118,8 @@ def solve_grasp(
             break
         failed.append((label, result.status))
     else:
-        raise diagnose(robot, problem, failed[-1][1], templates=templates)
+        reached = iteration_limit(result.iterations, problem.options.max_iterations)
+        raise diagnose(robot, problem, failed[-1][1], templates=templates, reached=reached)
     info = {
         "name": problem.options.solver,
         "status": result.status,
@@ -145,7 +147,12 @@ UNITS = {
 
 
 def diagnose(
-    robot: Robot, problem: GraspProblem, status: str, *, templates: dict | None = None
+    robot: Robot,
+    problem: GraspProblem,
+    status: str,
+    *,
+    templates: dict | None = None,
+    reached: str = "",
 ) -> PlanningError:
     """Explain a failed grasp: solve the elastic problem and name the limit that must give.
 
@@ -154,6 +161,8 @@ def diagnose(
         status: the solver's status.
         templates: built problems to take the elastic problem from and keep it in
             (:func:`~hashi_plan.primitives.grasp.problem.build_grasp`'s).
+        reached: how the solve ended beside its status
+            (:func:`~hashi_plan.primitives.core.nlp.iteration_limit`).
 
     Returns:
         The :class:`PlanningError` to raise: the binding limit family, what the best grasp
@@ -162,7 +171,9 @@ def diagnose(
     from dataclasses import replace
 
     item, options = problem.scene.item, problem.options
-    head = f"no grasp of {item.name} within the limits ({options.solver} status {status!r})"
+    head = (
+        f"no grasp of {item.name} within the limits ({options.solver} status {status!r}{reached})"
+    )
     elastic = build_grasp(
         robot,
         item,
