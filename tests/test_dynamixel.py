@@ -169,15 +169,23 @@ def test_a_stream_faster_than_the_bus_is_refused(paper_robot, stream):
 def _interrupt_when(condition, timeout: float = 20.0):
     """While the block runs, interrupt this (main) thread as Ctrl-C does as soon as
     ``condition()`` holds; never after the block (a test that fails inside it must not
-    interrupt the tests after it)."""
+    interrupt the tests after it). The watcher checks and interrupts under a lock that the
+    block's end takes too, so an interrupt is either sent while the block runs or not at all;
+    one sent just as the block returned, and not yet delivered, is taken here."""
     done = threading.Event()
+    lock = threading.Lock()
+    sent = threading.Event()
 
     def watch():
         deadline = time.monotonic() + timeout
-        while not done.is_set() and time.monotonic() < deadline:
-            if condition():
-                _thread.interrupt_main()
-                return
+        while time.monotonic() < deadline:
+            with lock:
+                if done.is_set():
+                    return
+                if condition():
+                    sent.set()
+                    _thread.interrupt_main()
+                    return
             time.sleep(0.001)
 
     thread = threading.Thread(target=watch, daemon=True)
@@ -185,8 +193,15 @@ def _interrupt_when(condition, timeout: float = 20.0):
     try:
         yield
     finally:
-        done.set()
+        with lock:
+            done.set()
         thread.join()
+        if sent.is_set():
+            # a KeyboardInterrupt the block did not take is delivered at the latest at the
+            # next bytecode boundary: take it here, inside the helper
+            with contextlib.suppress(KeyboardInterrupt):
+                for _ in range(100):
+                    time.sleep(0.0001)
 
 
 @pytest.mark.parametrize("on_fault", ["hold", "release"])
@@ -281,3 +296,60 @@ def test_a_silent_endstop_controller_stops_homing(paper_robot, stream, layout):
     finally:
         os.close(mute)
         os.close(idle)
+
+
+def test_homing_by_the_current_times_out_naming_the_axis_and_stops_them(
+    paper_robot, stream, layout
+):
+    """A leadscrew that does not move never draws its stall current: homing by the current
+    gives up at its timeout, names that axis, and leaves both axes without drive."""
+    with XC330Emulator(layout) as emulator:
+        emulator.inject(1, "stall")
+        homing = HomingOptions(method="current", timeout=1.0)
+        with pytest.raises(
+            BusError, match=r"linear servo\(s\) \[1\] did not reach the mechanical stop within 1 s"
+        ):
+            execute_stream(
+                paper_robot, stream, emulator.port, dataclasses.replace(FAST, homing=homing)
+            )
+        assert [emulator.servos[i].get("goal_pwm") for i in emulator.linear] == [0, 0]
+
+
+def test_homing_from_an_axis_already_on_its_switch(paper_robot, stream, layout):
+    """Both platforms power up with their switches closed: homing backs off and finds the
+    closing again, to within the slow approach's resolution (as from below)."""
+    with XC330Emulator(layout, linear_start=0) as emulator:
+        axes = [emulator.servos[i] for i in emulator.linear]
+        assert all(a.switch_closed for a in axes)
+        homing = HomingOptions(endstop_port=emulator.endstop_port)
+        report = execute_stream(
+            paper_robot, stream, emulator.port, dataclasses.replace(FAST, homing=homing)
+        )
+        switches = {a.id: a.switch for a in axes}
+    assert report.completed, report.fault
+    per_mm = paper_robot.servos.servo(0, "linear").ticks_per_unit * 1e-3
+    for servo_id, offset in report.homing_offsets.items():
+        assert abs(offset + switches[servo_id]) <= 0.02 * per_mm
+
+
+def test_a_servo_lost_while_homing_stops_homing_naming_it(paper_robot, stream, layout):
+    """Stick 1's leadscrew stops answering once homing drives it (PWM mode): homing stops
+    with an error naming that servo and when, and the other axis is left without drive."""
+    with XC330Emulator(layout) as emulator:
+        lost = emulator.servos[4]
+
+        def lose_when_driven():
+            deadline = time.monotonic() + 20.0
+            while lost.get("operating_mode") != 16 and time.monotonic() < deadline:
+                time.sleep(0.001)
+            emulator.inject(4, "silent")
+
+        watcher = threading.Thread(target=lose_when_driven, daemon=True)
+        watcher.start()
+        homing = HomingOptions(endstop_port=emulator.endstop_port)
+        with pytest.raises(BusError, match=r"^servo 4: .* while homing"):
+            execute_stream(
+                paper_robot, stream, emulator.port, dataclasses.replace(FAST, homing=homing)
+            )
+        watcher.join(timeout=5.0)
+        assert emulator.servos[1].get("goal_pwm") == 0

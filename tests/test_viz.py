@@ -5,8 +5,10 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
+import selectors
 import signal
 import subprocess
+import time
 import urllib.request
 from pathlib import Path
 
@@ -190,6 +192,25 @@ def test_plot_and_play_commands(grape_plan, sim_log, tmp_path):
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
 
 
+def _lines(process, *, until: bytes, timeout: float):
+    """The lines ``process`` prints on its stdout up to the first holding ``until``, each
+    waited for no longer than what is left of ``timeout`` [s] (a silent process fails the
+    test instead of hanging it)."""
+    deadline = time.monotonic() + timeout
+    with selectors.DefaultSelector() as selector:
+        selector.register(process.stdout, selectors.EVENT_READ)
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0 or not selector.select(timeout=left):
+                pytest.fail(f"no line with {until!r} on stdout within {timeout:g} s")
+            line = process.stdout.readline()
+            if not line:
+                pytest.fail(f"stdout closed before a line with {until!r}")
+            yield line
+            if until in line:
+                return
+
+
 def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
     plan_path = grape_plan.save(tmp_path / "plan.json")
     # As from a terminal, Ctrl-C not ignored: a suite started in the background by a
@@ -202,11 +223,9 @@ def test_play_serves_the_animation_until_ctrl_c(grape_plan, tmp_path):
     )
     try:
         url = None
-        for raw in process.stdout:
+        for raw in _lines(process, until=b"Ctrl-C stops", timeout=60.0):
             found = re.search(r"http://\S+", raw.decode())
             url = url or (found and found.group(0))
-            if b"Ctrl-C stops" in raw:
-                break
         assert url, "no URL printed"
         with urllib.request.urlopen(url, timeout=10) as page:
             assert b"MeshCat" in page.read()

@@ -207,10 +207,18 @@ class XC330Emulator:
         self.close()
 
     def close(self) -> None:
-        """Stop the emulator and close the pseudo-terminal."""
+        """Stop the emulator and close the pseudo-terminals, once its thread has stopped (it
+        wakes every millisecond to look; a descriptor closed under it could be reused by
+        another and read from).
+
+        Raises:
+            RuntimeError: the thread did not stop within 10 s (held by :meth:`held`?).
+        """
         self._stop.set()
         if self._thread.is_alive():
-            self._thread.join(timeout=2.0)
+            self._thread.join(timeout=10.0)
+            if self._thread.is_alive():
+                raise RuntimeError("the emulator's thread did not stop; its ports stay open")
         for fd in (self._master, self._slave, self._endstop_master, self._endstop_slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
