@@ -39,22 +39,19 @@ def layout(paper_robot):
 
 
 def test_a_full_plan_runs_and_the_servos_follow(paper_robot, stream, layout):
-    with XC330Emulator(layout, homed=True) as emulator:
+    """On the emulator's virtual clock each sample (a SYNC WRITE and a SYNC READ) moves the
+    servos on by one period of the stream, whatever the load on the host: every servo then
+    reads within one sample's motion of the goal written a sample earlier, and after the
+    last sample settles on the last goal."""
+    period = 1.0 / stream.rate
+    with XC330Emulator(layout, homed=True, clock="virtual", step=0.5 * period) as emulator:
         report = execute_stream(paper_robot, stream, emulator.port, FAST)
-        deadline = time.monotonic() + 2.0  # the last step takes up to one period to finish
-        while time.monotonic() < deadline:
-            final = [emulator.servos[i].get("present_position") for i in stream.ids]
-            if final == stream.goal[-1].tolist():
-                break
-            time.sleep(0.01)
+        emulator.tick(1.0)
+        final = [emulator.servos[i].get("present_position") for i in stream.ids]
     assert report.completed and report.fault is None and report.sent == len(stream.t)
-    # Each servo keeps within the start tolerance plus one sample's motion of the goal
-    # written a sample earlier (the emulator's scheduling on a loaded machine may cost that).
     step = np.abs(np.diff(stream.goal, axis=0)).max(axis=0)
-    bound = FAST.start_tolerance + step + 1
-    assert np.all(report.tracking_error <= bound), (report.tracking_error, bound)
+    assert np.all(report.tracking_error <= step), (report.tracking_error, step)
     np.testing.assert_array_equal(final, stream.goal[-1])
-    np.testing.assert_allclose(report.present[-1], stream.goal[-1], atol=5)
 
 
 @pytest.mark.parametrize(

@@ -151,8 +151,11 @@ class XC330Emulator:
         homed: start as after homing instead: homing offset set so that the switch reads 0,
             the platform at the switch.
         clock: ``"wall"`` (the servos move with the host's time, as real ones do) or
-            ``"virtual"`` (they move only by :meth:`tick`, so that a test of motion gives the
-            same positions under any load on the host).
+            ``"virtual"`` (they move only by :meth:`tick` and ``step``, so that a test of
+            motion gives the same positions under any load on the host).
+        step: on the virtual clock, how far every instruction packet moves time on [s],
+            before it is answered: a stream's sample (a SYNC WRITE and a SYNC READ) at twice
+            half its period, a poll by so many reads (0: only :meth:`tick` moves it).
 
     Attributes:
         port: the servo bus's pseudo-terminal, for the SDK's ``PortHandler``.
@@ -167,10 +170,13 @@ class XC330Emulator:
         hard_stop_beyond_switch: int = 205,
         homed: bool = False,
         clock: str = "wall",
+        step: float = 0.0,
     ) -> None:
         if clock not in CLOCKS:
             raise ValueError(f"unknown emulator clock {clock!r}; valid: {CLOCKS}")
-        self.clock = clock
+        if step < 0 or (step and clock != "virtual"):
+            raise ValueError(f"step is a virtual clock's, >= 0 [s]; got {step!r} on {clock!r}")
+        self.clock, self.step = clock, float(step)
         self.servos = {i: EmulatedServo(i, model) for i, model in servos.items()}
         self.linear = [i for i in sorted(self.servos) if self.servos[i].model == "XC330-T181"]
         for index, servo_id in enumerate(self.linear):
@@ -313,6 +319,8 @@ class XC330Emulator:
             crc_ok = crc16(raw[:-2]) == (raw[-2] | (raw[-1] << 8))
             body = unstuff(raw[7:-2])
             with self._lock:
+                for servo in self.servos.values() if self.step else ():
+                    servo.advance(self.step)
                 self._arm()
                 replies = self._answer(servo_id, body, crc_ok)
             for reply in replies:
