@@ -132,3 +132,78 @@ def test_robot_build_check_passes_on_the_checked_in_files(capsys):
     # origin 36 mm above the pivot (hashi.toml)
     assert "sensor_torque_range" in out and "125.000 mN m" in out
     assert f"{4.5 * (168 + 36):9.3f} mN m" in out
+
+
+def test_every_error_is_one_line_and_an_exit_status(tmp_path, capsys):
+    """The command line's error boundary: a refused plan and a bad path are bad input (2), a
+    directory given as a plan file too, each one line naming the command and what failed and
+    no class name; --debug shows the error itself."""
+    from hashi_plan.errors import PlanningError
+
+    cases = [
+        (["plan", "grasp", "--item", "tuna_nigiri", "-o", str(tmp_path / "t.json")], "torque"),
+        (["plan", "grasp", "--item", "grape", "-o", "/proc/none/g.json"], "/proc/none"),
+        (["check", str(tmp_path)], "Is a directory"),
+    ]
+    for argv, what in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert len(err.splitlines()) == 1 and err.startswith(f"hashi-plan {argv[0]}: ")
+        assert what in err and "Error:" not in err
+    assert not list(tmp_path.iterdir())  # nothing written, nothing half-written
+    with pytest.raises(PlanningError):
+        main(["--debug", *cases[0][0]])
+
+
+def test_files_are_written_with_the_users_umask(tmp_path):
+    """A plan file is readable as any new file of the user's is (0666 less the umask), not
+    private as the temporary file it was written through."""
+    import os
+    import stat
+
+    from hashi_plan._io import atomic_write_text
+
+    old = os.umask(0o027)
+    try:
+        path = atomic_write_text(tmp_path / "plan.json", "{}")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o640
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--lift", "nan"], "--lift must be a positive height, got nan mm"),
+        (["--lift", "-5"], "--lift must be a positive height, got -5 mm"),
+        (["--friction-margin", "nan"], "--friction-margin must be at least 1, got nan"),
+        (["--friction-margin", "0.5"], "--friction-margin must be at least 1, got 0.5"),
+        (["--transport", "--lift", "40"], "--lift is the lift without transport"),
+    ],
+)
+def test_bad_grasp_numbers_are_refused_in_the_users_units_before_planning(
+    tmp_path, capsys, argv, message
+):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "grasp", "--item", "grape", *argv, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.splitlines()) == 1 and not out.exists()
+
+
+def test_the_library_refuses_non_finite_grasp_options(paper_robot):
+    from hashi_plan.errors import InputError
+    from hashi_plan.items import load_item
+    from hashi_plan.primitives.grasp.problem import GraspOptions
+    from hashi_plan.primitives.grasp.solve import plan_grasp
+
+    grape = load_item("grape")
+    for change, message in (
+        ({"lift": float("nan")}, "lift must be positive"),
+        ({"friction_margin": float("nan")}, "friction_margin must be a finite"),
+        ({"min_squeeze": -0.1}, "min_squeeze must be finite and >= 0"),
+        ({"servo_torque_margin": 1.5}, r"servo_torque_margin must lie in \(0, 1\]"),
+        ({"durations": {"approach": 0.5, "close": 0.0, "squeeze": 0.4}}, "'close' must be"),
+        ({"max_iterations": 0}, "max_iterations must be a whole number"),
+    ):
+        with pytest.raises(InputError, match=message):
+            plan_grasp(paper_robot, grape, GraspOptions(**change))

@@ -1,8 +1,11 @@
 """The ``hashi-plan`` command line.
 
 Sub-commands register themselves through ``add_parser(subparsers)`` functions; each sets
-``func`` to a handler returning the exit status. A :class:`~hashi_plan.errors.HashiPlanError`
-(an unreachable target, a bad file) ends the command with one line on stderr and status 2.
+``func`` to a handler returning the exit status. Every error ends the command with one line
+on stderr naming the command and what failed, and an exit status (:data:`EXIT`): 1 a failure
+(a fault on the bus, a failed verification or check), 2 bad input or an impossible request (a
+refused plan, an unreachable target, a bad file or path), 130 interrupted (Ctrl-C). With
+``--debug`` the traceback is shown instead.
 """
 
 from __future__ import annotations
@@ -13,7 +16,10 @@ import sys
 from collections.abc import Sequence
 
 from hashi_plan import __version__
-from hashi_plan.errors import HashiPlanError
+from hashi_plan.errors import BrowserError, BusError, HashiPlanError
+
+#: The exit statuses of the command line.
+EXIT = {"ok": 0, "failure": 1, "bad input": 2, "interrupted": 130}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Planning and kinematics for the HASHI chopstick gripper.",
     )
     parser.add_argument("--version", action="version", version=f"hashi-plan {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error, not one line"
+    )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (kinematics, workspace, plan, verify, export, run, view, emulator, robot):
         module.add_parser(subparsers)
@@ -47,13 +56,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except HashiPlanError as err:
-        print(f"hashi-plan {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
-        return 2
     except BrokenPipeError:
         # The reader (e.g. `| head`) went away: stop quietly, as Unix tools do.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except (HashiPlanError, OSError, KeyboardInterrupt) as err:
+        if args.debug:
+            raise
+        line, status = _explain(err)
+        print(f"hashi-plan {args.command}: {line}", file=sys.stderr)
+        return status
+
+
+def _explain(err: BaseException) -> tuple[str, int]:
+    """One line and an exit status for an error that ends a command."""
+    if isinstance(err, KeyboardInterrupt):
+        return "interrupted (Ctrl-C); nothing more was written", EXIT["interrupted"]
+    if isinstance(err, BusError | BrowserError):
+        return str(err), EXIT["failure"]
+    if isinstance(err, HashiPlanError):
+        return str(err), EXIT["bad input"]
+    # an OSError: a path that cannot be read or written, a serial port that cannot be opened
+    if err.strerror and err.filename:
+        return f"{err.strerror}: {err.filename}", EXIT["bad input"]
+    return str(err) or type(err).__name__, EXIT["bad input"]
 
 
 def add_profile_option(parser: argparse.ArgumentParser) -> None:

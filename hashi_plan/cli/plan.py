@@ -76,6 +76,12 @@ def _grasp_arguments(parser: argparse.ArgumentParser) -> None:
 def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tuple[Any, dict]:
     from hashi_plan.plan import load_plan
 
+    if args.lift is not None and not (np.isfinite(args.lift) and args.lift > 0):
+        raise InputError(f"--lift must be a positive height, got {args.lift:g} mm")
+    if args.friction_margin is not None and not (
+        np.isfinite(args.friction_margin) and args.friction_margin >= 1
+    ):
+        raise InputError(f"--friction-margin must be at least 1, got {args.friction_margin:g}")
     options = _replace(
         options,
         solver=args.solver,
@@ -87,6 +93,10 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
     )
     if options.rotate and not options.transport:
         raise InputError("--rotate needs --transport (the rotations happen at the top of the lift)")
+    if args.lift is not None and options.transport:
+        raise InputError(
+            "--lift is the lift without transport; the transport protocol lifts 250 mm"
+        )
     if args.warm_start:
         request = {**request, "warm_start": load_plan(args.warm_start)}
     return options, request
@@ -119,6 +129,8 @@ def _roll_changes(args: argparse.Namespace, options: Any, request: dict) -> tupl
     options = _replace(options, duration=args.duration, solver=args.solver)
     request = dict(request)
     if args.angle is not None:
+        if not (np.isfinite(args.angle) and args.angle != 0):
+            raise InputError(f"--angle must be a finite, non-zero turn, got {args.angle:g} deg")
         request["angle"] = float(np.radians(args.angle))
     if args.axis is not None:
         request["axis"] = args.axis

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from hashi_plan.errors import LimitError, PlanningError
+from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import Segment, protocol_segments
 from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
@@ -206,11 +206,15 @@ def grasp_centre_in_gripper(robot: Robot) -> np.ndarray:
 
 
 def check_grasp_options(options: GraspOptions) -> None:
-    """Refuse a solver or friction margin the grasp problem cannot take.
+    """Refuse options the grasp problem cannot take, before anything is built.
 
     Raises:
-        PlanningError: naming the value and the valid choices or bound.
+        InputError: a number not finite or out of its range (naming the option, its value and
+            unit, and the range).
+        PlanningError: an unknown solver or sensor limit, or a friction margin below 1
+            (naming the value and the valid choices or bound).
     """
+    _check_grasp_numbers(options)
     if options.solver not in SOLVERS:
         raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
     if options.friction_margin < 1.0:
@@ -218,6 +222,47 @@ def check_grasp_options(options: GraspOptions) -> None:
     if options.sensor_limit not in SENSOR_LIMITS:
         raise PlanningError(
             f"unknown sensor_limit {options.sensor_limit!r}; valid choices: {SENSOR_LIMITS}"
+        )
+
+
+#: The grasp's options that are lengths or times: finite and positive [m, s].
+_POSITIVE = ("lift", "lift_time", "dt", "motion_dt", "open_distance")
+#: Its shares of a rating: within (0, 1].
+_SHARES = ("servo_speed_margin", "servo_torque_margin", "platform_margin")
+
+
+def _check_grasp_numbers(options: GraspOptions) -> None:
+    """The grasp's numeric options finite and in range (:func:`check_grasp_options`)."""
+    units = {"lift": "m", "lift_time": "s", "dt": "s", "motion_dt": "s", "open_distance": "m"}
+    for name in _POSITIVE:
+        value = getattr(options, name)
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"grasp option {name} must be positive, got {value!r} {units[name]}")
+    for name in _SHARES:
+        value = getattr(options, name)
+        if not (np.isfinite(value) and 0 < value <= 1):
+            raise InputError(f"grasp option {name} must lie in (0, 1], got {value!r}")
+    if not np.isfinite(options.friction_margin):
+        raise InputError(
+            f"friction_margin must be a finite number >= 1, got {options.friction_margin!r}"
+        )
+    for name in ("min_squeeze", "pre_gap", "support_clearance"):
+        value = getattr(options, name)
+        if not (np.isfinite(value) and value >= 0):
+            raise InputError(f"grasp option {name} must be finite and >= 0, got {value!r}")
+    for name in ("support_height", "grasp_yaw"):
+        if not np.isfinite(getattr(options, name)):
+            raise InputError(f"grasp option {name} must be finite, got {getattr(options, name)!r}")
+    if options.item_yaw is not None and not np.isfinite(options.item_yaw):
+        raise InputError(f"item_yaw must be finite or None, got {options.item_yaw!r} rad")
+    for phase, value in options.durations.items():
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"grasp duration {phase!r} must be positive, got {value!r} s")
+    if isinstance(options.max_iterations, bool) or not (
+        isinstance(options.max_iterations, int) and options.max_iterations > 0
+    ):
+        raise InputError(
+            f"max_iterations must be a whole number > 0, got {options.max_iterations!r}"
         )
 
 
