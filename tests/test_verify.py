@@ -89,11 +89,12 @@ def test_a_plan_without_squeeze_drops_the_item(paper_robot, grape):
     plan, _ = grape
     touch = plan.phases.index("squeeze")
     sticks = []
-    for stick in plan.sticks:
+    for index, stick in enumerate(plan.sticks):
         joints = stick.joints.copy()
         joints[touch:, 1:] = joints[touch, 1:]  # horns held at the touch, no squeeze
         joints[touch:, 0] = joints[touch, 0]
-        sticks.append(dataclasses.replace(stick, joints=joints))
+        ticks = paper_robot.joints_to_ticks(index, joints)  # the servos' commands of them
+        sticks.append(dataclasses.replace(stick, joints=joints, ticks=ticks))
     weak = dataclasses.replace(plan, sticks=(sticks[0], sticks[1]))
     result = verify_plan(paper_robot, weak)
     assert not result.passed and result.dropped

@@ -100,17 +100,55 @@ class ServoStream:
         return atomic_write_text(path, text.getvalue())
 
 
-def build_stream(robot: Robot, plan: Plan, rate: float = 100.0) -> ServoStream:
-    """Resample ``plan`` at ``rate`` and convert to checked Dynamixel commands.
+def check_ticks(robot: Robot, plan: Plan) -> None:
+    """Refuse a plan whose ticks are not its joints in ``robot``'s servo units (a file edited
+    by hand, or planned for another robot): the stream is made from the joints.
 
     Raises:
-        InputError: a non-positive rate.
+        InputError: naming the first such knot and servo, and both values.
+    """
+    for stick in (0, 1):
+        expected = np.stack(
+            [
+                robot.servos.servo(stick, role).to_ticks(plan.sticks[stick].joints[:, j])
+                for j, role in enumerate(ROLES)
+            ],
+            axis=1,
+        )
+        wrong = np.argwhere(expected != plan.sticks[stick].ticks)
+        if wrong.size:
+            k, j = (int(v) for v in wrong[0])
+            servo = robot.servos.servo(stick, ROLES[j])
+            raise InputError(
+                f"the plan's ticks are not its joints at t = {plan.t[k]:.3f} s: servo "
+                f"{servo.id} ({ROLES[j]}) has {int(plan.sticks[stick].ticks[k, j])}, its joint "
+                f"gives {int(expected[k, j])} (edited by hand, or planned for another robot?)"
+            )
+
+
+def build_stream(robot: Robot, plan: Plan, rate: float = 100.0) -> ServoStream:
+    """Resample ``plan`` at ``rate`` and convert to checked Dynamixel commands: a sample
+    every period, the last at or after the plan's end, holding its last knot.
+
+    Raises:
+        InputError: a non-positive rate, or one whose period is longer than the plan's
+            longest knot interval (the motion between knots would be lost); ticks that are
+            not the plan's joints (:func:`check_ticks`).
         StreamLimitError: a goal outside the tick limits, or a step faster than the servo.
     """
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"bus rate must be positive, got {rate}")
-    t = np.arange(0.0, plan.t[-1] + 0.5 / rate, 1.0 / rate)
-    t = t[t <= plan.t[-1] + 1e-12]
+    coarsest = float(np.max(np.diff(plan.t)))
+    if 1.0 / rate > coarsest + 1e-9:
+        raise InputError(
+            f"a {rate:g} Hz stream samples every {1e3 / rate:.0f} ms, more than the plan's "
+            f"longest knot interval ({coarsest * 1e3:.0f} ms): the motion between its knots "
+            f"would be lost; use at least {1.0 / coarsest:.0f} Hz"
+        )
+    check_ticks(robot, plan)
+    # every period up to the first at or after the plan's end, which holds its last knot
+    count = int(np.ceil(plan.t[-1] * rate - 1e-9)) + 1
+    t = np.arange(count) / rate
     columns, ids, goals, speeds_limit, per_rev = [], [], [], [], []
     for stick in (0, 1):
         joints = plan.sticks[stick].joints
