@@ -17,13 +17,14 @@ from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.diagnosis import binding_limit
 from hashi_plan.primitives.core.nlp import solve_set_up
+from hashi_plan.primitives.core.plan_record import item_record, plan_geometry
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.sequence import free_motion
 from hashi_plan.primitives.core.setup import NlpResult, built_problems
 from hashi_plan.primitives.flip.problem import FlipOptions, FlipProblem, build_flip
 from hashi_plan.primitives.flip.setup import FlipSetup, contact_joints, flip_setup
 from hashi_plan.primitives.flip.template import FORCE, SUPPORT, TORSION, WHERE
-from hashi_plan.primitives.grasp.assemble import item_record, plan_geometry, plan_limits
+from hashi_plan.primitives.grasp.assemble import plan_limits
 from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
 

@@ -8,14 +8,13 @@ from dataclasses import asdict
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.plan_record import item_record, plan_geometry
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
-from hashi_plan.primitives.core.stick_model import rod_mass
 from hashi_plan.primitives.grasp.knot import FORCE, STICK, SUPPORT, TORSION
 from hashi_plan.primitives.grasp.problem import GraspOptions, grasp_shaft_heights
-from hashi_plan.robot.geometry import SHAFT_HEIGHTS, tip_bending_stiffness
+from hashi_plan.robot.geometry import SHAFT_HEIGHTS
 from hashi_plan.robot.limits import (
     SENSOR_FORCE_LIMIT,
     SENSOR_TORQUE_LIMIT,
@@ -88,64 +87,6 @@ def assemble_plan(
     )
 
 
-def plan_geometry(robot: Robot) -> dict:
-    """The ``geometry`` block of a plan file."""
-    g = robot.geometry
-    m_rod, rod_centre = rod_mass(robot)
-    return {
-        "profile": g.profile,
-        "l_c": g.stick_length,
-        "l_j": g.linkage_length,
-        "l_p": g.pitch_horn_length,
-        "l_y": g.yaw_horn_length,
-        "servo_offset": g.servo_offset,
-        "sock_radius": g.sock_radius,
-        "stick_radius": g.stick_radius,
-        "tip_stiffness": tip_bending_stiffness(g),
-        "ft_sensor_offset": g.ft_sensor_offset,
-        "rod_mass": m_rod,
-        "rod_centre": rod_centre,
-        "sticks": [_stick_geometry(robot, k) for k in (0, 1)],
-    }
-
-
-def _stick_geometry(robot: Robot, stick: int) -> dict:
-    """Per-stick geometry of a plan file: enough to redo the closed-form kinematics and the
-    tick conversion from the file alone."""
-    kin = robot.sticks[stick]
-    horns = {}
-    for horn in (kin.pitch, kin.yaw):
-        horns[horn.name] = {
-            "axis_point": list(horn.axis_point),
-            "axis": list(horn.axis),
-            "zero_dir": list(horn.zero_dir),
-            "length": horn.length,
-            "lever": horn.lever,
-            "linkage": horn.linkage,
-            "branch": horn.branch,
-            "limits": list(horn.limits),
-        }
-    servos = {}
-    for role in ("linear", "pitch", "yaw"):
-        servo = robot.servos.servo(stick, role)
-        servos[role] = {
-            "id": servo.id,
-            "sign": servo.sign,
-            "zero": servo.zero,
-            "tick_min": servo.tick_min,
-            "tick_max": servo.tick_max,
-            "ticks_per_unit": servo.ticks_per_unit,
-        }
-    return {
-        "pivot_in_gripper": robot.pivot_in_gripper(stick).tolist(),
-        "axes": {"pitch": list(kin.pitch.axis), "yaw": list(kin.yaw.axis)},
-        "horns": horns,
-        "branch": kin.branch,
-        "travel_limits": list(kin.travel_limits),
-        "servos": servos,
-    }
-
-
 def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
     """The ``limits`` block: every value the planner enforced; and the sensors' measuring
     ranges, beyond which their readings saturate (``sensor_*_range``)."""
@@ -170,21 +111,4 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         # the grasp's (and its reversal's), likewise [m]
         "grasp_shaft_heights": list(grasp_shaft_heights(robot, scene)),
         "gravity": GRAVITY.tolist(),
-    }
-
-
-def item_record(item: Item) -> dict:
-    """The plan file's ``item`` record of ``item`` (SI units)."""
-    return {
-        "name": item.name,
-        "shape": item.shape,
-        "axis": item.axis,
-        "dimensions": list(item.dimensions),
-        "mass": item.mass,
-        "inertia": list(item.inertia),
-        "friction": item.friction,
-        "support_friction": item.support_friction,
-        "torsional_friction": item.torsional_friction,
-        "contact_stiffness": item.contact_stiffness,
-        "damage_force": item.damage_force,
     }
