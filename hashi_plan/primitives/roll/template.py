@@ -175,14 +175,15 @@ class _Stroke:
         return u, normal, fn, point, dented, dented - self.robot.geometry.sock_radius * normal
 
     def _model(self, knot: KnotView, k: int, i: int):
-        geometry = contact = self.contact(knot, k, i)
+        """Contact ``i``'s geometry at knot ``k`` (:meth:`contact`) and its stick's model."""
+        geometry = self.contact(knot, k, i)
         tau = self.q["patch"] * knot.torsion[i]  # the sock's torsion loads the sensor too
         out = self.fns[i](
             x=knot.x[3 * i : 3 * i + 3],
             xdot=self.rates[k][3 * i : 3 * i + 3],
             f=knot.force[i],
             tau_n=tau,
-            n=contact[1],
+            n=geometry[1],
             g_eff=self.q["gravity"],
         )
         return geometry, out
