@@ -350,3 +350,24 @@ def test_a_servo_lost_while_homing_stops_homing_naming_it(paper_robot, stream, l
             )
         watcher.join(timeout=5.0)
         assert emulator.servos[1].get("goal_pwm") == 0
+
+
+def test_a_servo_that_never_moves_is_a_fault_with_the_default_limits(paper_robot, stream, layout):
+    """Stick 0's yaw horn stalled from the first sample on (it reached the start pose), every
+    option at its default: the
+    stream commands it 40 ticks from its start while it has not moved, and the run stops
+    there naming it (the tracking error, 200 ticks, is more than the horn's whole motion)."""
+    options = dataclasses.replace(FAST, on_fault="release")
+    assert options.stall == 40 and options.tracking_error == 200
+    period = 1.0 / stream.rate
+    with XC330Emulator(layout, homed=True, clock="virtual", step=0.5 * period) as emulator:
+        emulator.inject(3, "stall", after_sync_writes=1)
+        report = execute_stream(paper_robot, stream, emulator.port, options)
+    assert not report.completed and report.fault_servo == 3
+    assert report.fault.startswith("servo 3 does not follow: commanded 40 ticks")
+    yaw = list(stream.ids).index(3)
+    commanded = np.abs(stream.goal[:, yaw] - stream.goal[0, yaw])
+    # the fault comes the sample after the goal 40 ticks away was written
+    assert report.fault_sample == int(np.argmax(commanded >= 40)) + 1
+    # the others follow: stopping is the stall's doing, not theirs
+    assert np.all(np.delete(report.tracking_error, yaw) <= 3)

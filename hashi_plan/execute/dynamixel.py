@@ -48,6 +48,11 @@ class DynamixelOptions:
     Attributes:
         baud: bus rate [bit/s] (the authors' script: 57 600).
         tracking_error: largest allowed |goal - present| [tick] before it counts as a fault.
+        stall: a servo counts as not following (a fault) once the stream has commanded it
+            this many ticks from where it started while it moved less than a quarter of that
+            [tick] (0: not checked). The tracking error alone lets a stalled horn through:
+            the whole approach moves a yaw horn 52-64 ticks, a quarter of the default
+            ``tracking_error``; a servo that lags, as one on a loaded bus does, still moves.
         on_fault: ``"hold"`` keeps torque on at the last goal, ``"release"`` turns it off.
         real_time: pace the samples at the stream's rate (off only for tests on an emulator).
         check_bandwidth: refuse a stream whose cycle does not fit the bus at ``baud``.
@@ -62,6 +67,7 @@ class DynamixelOptions:
     homing: HomingOptions | None = None
     baud: int = 57600
     tracking_error: int = 200
+    stall: int = 40
     on_fault: str = "hold"
     real_time: bool = True
     check_bandwidth: bool = True
@@ -108,6 +114,10 @@ def execute_stream(
             "DynamixelOptions.homing is required: HomingOptions(method='endstop', "
             "endstop_port=...), method='current', or method='none' (already homed)"
         )
+    if isinstance(options.stall, bool) or not (
+        isinstance(options.stall, int) and options.stall >= 0
+    ):
+        raise InputError(f"stall must be a whole number of ticks >= 0, got {options.stall!r}")
     if options.on_fault not in ("hold", "release"):
         raise InputError(f"on_fault must be 'hold' or 'release', got {options.on_fault!r}")
     if options.check_bandwidth and stream.rate > bus_rate_limit(options.baud):
@@ -229,10 +239,25 @@ def _move_to_start(stream, bus: Bus, options, interrupted, timeout: float = 5.0)
         time.sleep(0.01)
 
 
+def _stalled(goal, goal_start, present, present_start, stall: int):
+    """The first servo commanded at least ``stall`` ticks from its start that has moved less
+    than a quarter of that, as ``(column, commanded, moved)``, or ``None``."""
+    if stall <= 0:
+        return None
+    commanded = np.abs(goal - goal_start)
+    moved = np.abs(present - present_start)
+    late = np.flatnonzero((commanded >= stall) & (4 * moved < commanded))
+    if not late.size:
+        return None
+    j = int(late[0])
+    return j, int(commanded[j]), int(moved[j])
+
+
 def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) -> ExecutionReport:
     ids = stream.ids
     present_log, worst = [], np.zeros(len(ids), dtype=np.int64)
     fault, fault_sample, fault_servo, sent = None, None, None, 0
+    first = None
     start = time.monotonic()
     for k in range(len(stream.t)):
         if interrupted():
@@ -288,6 +313,17 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
         reference = stream.goal[max(k - 1, 0)]
         error = np.abs(reference - present)
         worst = np.maximum(worst, error)
+        if first is None:  # where each servo started, as read back at the first sample
+            first = present
+        stalled = _stalled(reference, stream.goal[0], present, first, options.stall)
+        if stalled is not None:
+            j, commanded, moved = stalled
+            fault_servo, fault_sample = int(ids[j]), k
+            fault = (
+                f"servo {ids[j]} does not follow: commanded {commanded} ticks from where it "
+                f"started, it moved {moved}"
+            )
+            break
         if np.any(error > options.tracking_error):
             j = int(np.argmax(error))
             fault_servo = int(ids[j])
