@@ -59,7 +59,7 @@ def test_a_full_plan_runs_and_the_servos_follow(paper_robot, stream, layout):
     [
         ("silent", 2, "no valid answer"),
         ("crc", 6, "no valid answer"),
-        ("hardware", 4, "hardware error"),
+        ("hardware", 4, "hardware error 0x20: overload"),
         ("stall", 3, "tracking error"),
     ],
 )
@@ -371,3 +371,14 @@ def test_a_servo_that_never_moves_is_a_fault_with_the_default_limits(paper_robot
     assert report.fault_sample == int(np.argmax(commanded >= 40)) + 1
     # the others follow: stopping is the stall's doing, not theirs
     assert np.all(np.delete(report.tracking_error, yaw) <= 3)
+
+
+def test_hardware_error_bits_are_named():
+    """The e-Manual's own example, 0x05: input voltage and overheating; the emulator's
+    overload, 0x20; an unknown bit is shown as such."""
+    from hashi_plan.execute.protocol import hardware_error_names
+
+    assert hardware_error_names(0x05) == ["input voltage out of its range", "overheating"]
+    assert hardware_error_names(0x20) == ["overload (a persistent load beyond its maximum output)"]
+    assert hardware_error_names(0x42)[-1] == "unknown bits 0x42"
+    assert hardware_error_names(0) == []

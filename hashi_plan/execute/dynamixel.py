@@ -29,7 +29,13 @@ import numpy as np
 from hashi_plan.errors import BusError, InputError
 from hashi_plan.execute.bus import Bus
 from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
-from hashi_plan.execute.protocol import ADDRESS, MODELS, OPERATING_MODES, signed
+from hashi_plan.execute.protocol import (
+    ADDRESS,
+    MODELS,
+    OPERATING_MODES,
+    hardware_error_names,
+    signed,
+)
 from hashi_plan.execute.report import ExecutionReport
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.robot.model import Robot
@@ -300,7 +306,8 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
             hardware = reader.getData(servo_id, ADDRESS["hardware_error_status"], 1)
             status_error = reader.getError(servo_id)[1] if hasattr(reader, "getError") else 0
             if hardware or status_error:
-                fault = f"servo {servo_id} reports hardware error 0x{hardware:02x}"
+                what = ", ".join(hardware_error_names(hardware)) or "its alert bit"
+                fault = f"servo {servo_id} reports hardware error 0x{hardware:02x}: {what}"
                 fault_servo = servo_id
                 break
             row.append(signed(reader.getData(servo_id, ADDRESS["present_position"], 4)))

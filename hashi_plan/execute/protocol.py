@@ -101,3 +101,23 @@ def signed(value: int, bits: int = 32) -> int:
 
 def word(params: bytes, offset: int) -> int:
     return params[offset] | (params[offset + 1] << 8)
+
+
+#: The bits of the X series' Hardware Error Status (address 70), ROBOTIS e-Manual: each set
+#: bit is a condition the servo shut its torque off for.
+HARDWARE_ERRORS = {
+    0x01: "input voltage out of its range",
+    0x04: "overheating",
+    0x08: "motor encoder malfunction",
+    0x10: "electrical shock or too little power for the motor",
+    0x20: "overload (a persistent load beyond its maximum output)",
+}
+
+
+def hardware_error_names(status: int) -> list[str]:
+    """What the bits of a Hardware Error Status byte say, in bit order (an unknown bit as
+    its value)."""
+    names = [name for bit, name in HARDWARE_ERRORS.items() if status & bit]
+    unknown = status & ~sum(HARDWARE_ERRORS) & 0xFF
+    return names + ([f"unknown bits 0x{unknown:02x}"] if unknown else [])
+
