@@ -132,6 +132,17 @@ def test_robot_build_check_passes_on_the_checked_in_files(capsys):
     # origin 36 mm above the pivot (hashi.toml)
     assert "sensor_torque_range" in out and "125.000 mN m" in out
     assert f"{4.5 * (168 + 36):9.3f} mN m" in out
+    # every entry of the robot file that makes the profile, with its unit and provenance
+    import tomllib
+
+    from hashi_plan.robot.geometry import robots_dir
+
+    doc = tomllib.loads((robots_dir() / "hashi.toml").read_text())
+    entries = {**doc["common"], **doc["profiles"]["as_built"]}
+    entries.pop("description")
+    for key, entry in entries.items():
+        line = next(line for line in out.splitlines() if line.split()[:1] == [key])
+        assert entry["unit"] in line.split() and entry["source"][:40] in line
 
 
 def test_every_error_is_one_line_and_an_exit_status(tmp_path, capsys):

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from hashi_plan.robot.geometry import available_profiles, load_geometry
+from hashi_plan._toml import read_toml
+from hashi_plan.robot.geometry import available_profiles, load_geometry, robots_dir
 from hashi_plan.robot.limits import (
     PROOF_STICK_LENGTH,
     PROOF_TIP_FORCE,
@@ -66,24 +67,31 @@ def _run_build(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The paper's symbols of the quantities that have one (Table I, the authors' script).
+SYMBOLS = {
+    "stick_length": "l_c",
+    "linkage_length": "l_j",
+    "pitch_horn_length": "l_p",
+    "yaw_horn_length": "l_y",
+    "servo_offset": "a",
+    "pivot_height": "z_offset",
+}
+
+
 def _run_info(args: argparse.Namespace) -> int:
     g = load_geometry(args.profile)
     print(f"profile {g.profile!r}")
-    rows = [
-        ("stick_length", "l_c", g.stick_length * 1e3, "mm"),
-        ("linkage_length", "l_j", g.linkage_length * 1e3, "mm"),
-        ("pitch_horn_length", "l_p", g.pitch_horn_length * 1e3, "mm"),
-        ("yaw_horn_length", "l_y", g.yaw_horn_length * 1e3, "mm"),
-        ("servo_offset", "a", g.servo_offset * 1e3, "mm"),
-        ("pivot_height", "z_offset", g.pivot_height * 1e3, "mm"),
-        ("platform_travel", "", g.platform_travel * 1e3, "mm"),
-        ("servo_angle_limit", "", g.servo_angle_limit * 180 / 3.141592653589793, "deg"),
-        ("pivot_spacing", "", g.pivot_spacing * 1e3, "mm"),
-        ("ft_sensor_offset", "", g.ft_sensor_offset * 1e3, "mm"),
-        ("sock_radius", "", g.sock_radius * 1e3, "mm"),
-    ]
-    for key, symbol, value, unit in rows:
-        print(f"  {key:<19} {symbol:<8} {value:9.3f} {unit:<5} {g.sources[key]}")
+    # every entry of the robot file that makes this profile, as the file writes it
+    doc = read_toml(robots_dir() / "hashi.toml", "robot")
+    entries = dict(doc.get("common", {}))
+    entries.update(doc["profiles"][g.profile])
+    entries.pop("description", None)
+    for index, stick in sorted(doc.get("sticks", {}).items()):
+        entries.update({f"stick{index}_{key}": entry for key, entry in stick.items()})
+    for key, entry in entries.items():
+        symbol = SYMBOLS.get(key, "")
+        value = f"{entry['value']:9.3f}"
+        print(f"  {key:<20} {symbol:<8} {value} {entry['unit']:<7} {entry.get('source', '')}")
     sensors = [
         ("sensor_force_range", SENSOR_FORCE_LIMIT, "N", "paper: measuring range per axis"),
         (
@@ -102,5 +110,5 @@ def _run_info(args: argparse.Namespace) -> int:
         ),
     ]
     for key, value, unit, source in sensors:
-        print(f"  {key:<19} {'':<8} {value:9.3f} {unit:<5} {source}")
+        print(f"  {key:<20} {'':<8} {value:9.3f} {unit:<7} {source}")
     return 0
