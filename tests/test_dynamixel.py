@@ -382,3 +382,21 @@ def test_hardware_error_bits_are_named():
     assert hardware_error_names(0x20) == ["overload (a persistent load beyond its maximum output)"]
     assert hardware_error_names(0x42)[-1] == "unknown bits 0x42"
     assert hardware_error_names(0) == []
+
+
+def test_a_servo_that_stalls_midway_is_a_fault(paper_robot, stream, layout):
+    """Stick 1's leadscrew follows for 40 samples (10 ticks), then stops: with the check at
+    20 ticks it is seen following once (20 ticks commanded, 10 moved: a quarter and more),
+    and 20 ticks of command later, not having moved, it stops the run, named."""
+    options = dataclasses.replace(FAST, on_fault="release", stall=20)
+    period = 1.0 / stream.rate
+    linear = list(stream.ids).index(4)
+    travel = np.abs(stream.goal[:, linear] - stream.goal[0, linear])
+    assert travel[40] >= 10 and travel.max() >= 40 + 10  # it moves before and after
+    with XC330Emulator(layout, homed=True, clock="virtual", step=0.5 * period) as emulator:
+        emulator.inject(4, "stall", after_sync_writes=40)
+        report = execute_stream(paper_robot, stream, emulator.port, options)
+    assert not report.completed and report.fault_servo == 4
+    assert "servo 4 does not follow: commanded 20 ticks" in report.fault
+    # the fault comes the sample after the goal 40 ticks from the start was written
+    assert report.fault_sample == int(np.argmax(travel >= 40)) + 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import time
@@ -114,3 +115,46 @@ def test_ctrl_c_on_the_command_line_stops_the_gripper(paper_robot):
     assert process.returncode == 1, (out, err)
     assert b"interrupted while homing" in err and b"Traceback" not in err
     assert pwm == [0, 0] and writes == 0
+
+
+def test_faults_rehearsed_from_the_command_line(tmp_path):
+    """`hashi-plan emulator --fault hw_error:4@30` stands in for a gripper whose servo 4
+    overloads at the 30th sample: `hashi-plan run` on it stops there, exit 1, naming the
+    servo and the error, and keeps the log. A malformed --fault is refused in one line."""
+    import selectors
+
+    bad = subprocess.run(
+        ["hashi-plan", "emulator", "--fault", "smoke:4"], capture_output=True, text=True
+    )
+    assert bad.returncode == 2 and "unknown fault 'smoke'" in bad.stderr
+    emulator = subprocess.Popen(
+        ["hashi-plan", "emulator", "--homed", "--fault", "hw_error:4@30"],
+        stdout=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        printed = b""  # read from the pipe itself: a buffered readline would hide lines
+        with selectors.DefaultSelector() as selector:
+            selector.register(emulator.stdout, selectors.EVENT_READ)
+            while b"\ntry:" not in printed:
+                assert selector.select(timeout=30.0), f"the emulator printed only {printed!r}"
+                chunk = os.read(emulator.stdout.fileno(), 4096)
+                assert chunk, f"the emulator stopped after {printed!r}"
+                printed += chunk
+        lines = printed.decode().splitlines()
+        port = next(line.split()[-1] for line in lines if line.startswith("servo bus:"))
+        assert any("hw_error on servo 4, at sample 30" in line for line in lines)
+        log = tmp_path / "run.json"
+        result = subprocess.run(
+            ["hashi-plan", "run", "grape_lift", "--backend", "dynamixel", "--port", port,
+             "--homing", "none", "--log", str(log)],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        emulator.send_signal(signal.SIGINT)
+        emulator.wait(timeout=30)
+    assert result.returncode == 1, (result.stdout, result.stderr)
+    text = result.stdout + result.stderr
+    assert "servo 4 reports hardware error 0x20: overload" in text
+    run = load_log(log)
+    assert run.outcome["fault_servo"] == 4 and run.outcome["fault_sample"] >= 29

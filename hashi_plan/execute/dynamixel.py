@@ -55,10 +55,11 @@ class DynamixelOptions:
         baud: bus rate [bit/s] (the authors' script: 57 600).
         tracking_error: largest allowed |goal - present| [tick] before it counts as a fault.
         stall: a servo counts as not following (a fault) once the stream has commanded it
-            this many ticks from where it started while it moved less than a quarter of that
-            [tick] (0: not checked). The tracking error alone lets a stalled horn through:
-            the whole approach moves a yaw horn 52-64 ticks, a quarter of the default
-            ``tracking_error``; a servo that lags, as one on a loaded bus does, still moves.
+            this many ticks on from where it was last seen following while it moved less
+            than a quarter of that [tick] (0: not checked; :class:`_StallWatch`). The
+            tracking error alone lets a stalled horn through: the whole approach moves a yaw
+            horn 52-64 ticks, a quarter of the default ``tracking_error``; a servo that
+            lags, as one on a loaded bus does, still moves.
         on_fault: ``"hold"`` keeps torque on at the last goal, ``"release"`` turns it off.
         real_time: pace the samples at the stream's rate (off only for tests on an emulator).
         check_bandwidth: refuse a stream whose cycle does not fit the bus at ``baud``.
@@ -245,25 +246,41 @@ def _move_to_start(stream, bus: Bus, options, interrupted, timeout: float = 5.0)
         time.sleep(0.01)
 
 
-def _stalled(goal, goal_start, present, present_start, stall: int):
-    """The first servo commanded at least ``stall`` ticks from its start that has moved less
-    than a quarter of that, as ``(column, commanded, moved)``, or ``None``."""
-    if stall <= 0:
+class _StallWatch:
+    """A servo that does not follow: each time the stream has commanded it ``stall`` ticks
+    from where it was last seen following, it must have moved at least a quarter of that;
+    then that is where it was last seen following (a servo that lags, as on a loaded bus,
+    still moves; one that is stalled, from the start or midway, does not)."""
+
+    def __init__(self, stall: int) -> None:
+        self.stall = stall
+        self.goal: np.ndarray | None = None
+        self.present: np.ndarray | None = None
+
+    def check(self, goal: np.ndarray, present: np.ndarray):
+        """``(column, commanded, moved)`` of the first servo that does not follow, or
+        ``None``; ``goal`` what the servos can have reached by now, ``present`` where they
+        are."""
+        if self.stall <= 0:
+            return None
+        if self.goal is None:
+            self.goal, self.present = goal.copy(), present.copy()
+        commanded = np.abs(goal - self.goal)
+        moved = np.abs(present - self.present)
+        due = commanded >= self.stall
+        late = np.flatnonzero(due & (4 * moved < commanded))
+        if late.size:
+            j = int(late[0])
+            return j, int(commanded[j]), int(moved[j])
+        self.goal[due], self.present[due] = goal[due], present[due]
         return None
-    commanded = np.abs(goal - goal_start)
-    moved = np.abs(present - present_start)
-    late = np.flatnonzero((commanded >= stall) & (4 * moved < commanded))
-    if not late.size:
-        return None
-    j = int(late[0])
-    return j, int(commanded[j]), int(moved[j])
 
 
 def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) -> ExecutionReport:
     ids = stream.ids
     present_log, worst = [], np.zeros(len(ids), dtype=np.int64)
     fault, fault_sample, fault_servo, sent = None, None, None, 0
-    first = None
+    watch = _StallWatch(options.stall)
     start = time.monotonic()
     for k in range(len(stream.t)):
         if interrupted():
@@ -320,15 +337,13 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
         reference = stream.goal[max(k - 1, 0)]
         error = np.abs(reference - present)
         worst = np.maximum(worst, error)
-        if first is None:  # where each servo started, as read back at the first sample
-            first = present
-        stalled = _stalled(reference, stream.goal[0], present, first, options.stall)
+        stalled = watch.check(reference, present)
         if stalled is not None:
             j, commanded, moved = stalled
             fault_servo, fault_sample = int(ids[j]), k
             fault = (
-                f"servo {ids[j]} does not follow: commanded {commanded} ticks from where it "
-                f"started, it moved {moved}"
+                f"servo {ids[j]} does not follow: commanded {commanded} ticks on from where "
+                f"it last followed, it moved {moved}"
             )
             break
         if np.any(error > options.tracking_error):

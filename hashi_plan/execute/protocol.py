@@ -120,4 +120,3 @@ def hardware_error_names(status: int) -> list[str]:
     names = [name for bit, name in HARDWARE_ERRORS.items() if status & bit]
     unknown = status & ~sum(HARDWARE_ERRORS) & 0xFF
     return names + ([f"unknown bits 0x{unknown:02x}"] if unknown else [])
-
