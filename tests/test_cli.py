@@ -218,3 +218,19 @@ def test_the_library_refuses_non_finite_grasp_options(paper_robot):
     ):
         with pytest.raises(InputError, match=message):
             plan_grasp(paper_robot, grape, GraspOptions(**change))
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["roll", "--item", "grape", "--angle", "30", "--axis", "z", "--duration", "1e5"],
+         "has 1000001 knots; at most 600"),
+        (["flip", "--item", "sushi_roll", "--duration", "1e6"], "knots; at most 600"),
+        (["flip", "--item", "sushi_roll", "--duration", "nan"], "must be positive and finite"),
+    ],
+)  # fmt: skip
+def test_unbounded_in_hand_durations_are_refused_before_any_work(tmp_path, capsys, argv, message):
+    out = tmp_path / "plan.json"
+    assert main(["plan", *argv, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.splitlines()) == 1 and not out.exists()

@@ -18,6 +18,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+#: Most knots a roll stroke or a flip may have: the solver's memory and time grow with them (a
+#: 2 s stroke at 0.1 s knots has 21, a flip about 60; a roll's --duration of 1e5 s asked for a
+#: million knots, and took 2 GB within 20 s).
+MAX_KNOTS = 600
+
 
 @dataclass(frozen=True)
 class NlpResult:

@@ -13,6 +13,7 @@ from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
+from hashi_plan.primitives.core.setup import MAX_KNOTS
 from hashi_plan.primitives.core.stick_model import tree_coordinates
 from hashi_plan.primitives.flip.problem import ENDS, SOLVERS, STRATEGIES, FlipOptions, FlipTrack
 from hashi_plan.primitives.flip.template import FLIP_WEIGHTS
@@ -113,8 +114,15 @@ def check_options(options: FlipOptions) -> None:
     if not 1e-3 <= abs(options.angle) <= np.pi:
         raise InputError(f"flip angle must be within 0.001..pi rad in size, got {options.angle}")
     for name in ("duration", "dt", "squeeze_time", "release_time", "lift_time"):
-        if not getattr(options, name) > 0:
-            raise InputError(f"flip option {name} must be positive, got {getattr(options, name)}")
+        value = getattr(options, name)
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"flip option {name} must be positive and finite, got {value} s")
+    spans = options.duration + options.squeeze_time + options.release_time + options.lift_time
+    if spans / options.dt > MAX_KNOTS:
+        raise InputError(
+            f"a flip of {spans:g} s at {options.dt:g} s knots has {spans / options.dt:.0f} "
+            f"knots; at most {MAX_KNOTS}"
+        )
     weights = options.weights
     if sorted(weights) != sorted(FLIP_WEIGHTS) or not all(
         np.isfinite(w) and w >= 0 for w in weights.values()

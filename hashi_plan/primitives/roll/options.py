@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hashi_plan.errors import InputError, PlanningError
+from hashi_plan.primitives.core.setup import MAX_KNOTS
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.roll.layout import LAYOUTS
 
@@ -115,6 +116,15 @@ def check_roll_options(options: RollOptions) -> None:
         raise InputError(
             f"friction_margin must be >= 1, duration and dt positive; got "
             f"{options.friction_margin}, {options.duration} s and {options.dt} s"
+        )
+    if not (np.isfinite(options.duration) and np.isfinite(options.dt)):
+        raise InputError(
+            f"roll duration and dt must be finite, got {options.duration!r} s and {options.dt!r} s"
+        )
+    if options.duration / options.dt + 1 > MAX_KNOTS:
+        raise InputError(
+            f"a {options.duration:g} s stroke at {options.dt:g} s knots has "
+            f"{options.duration / options.dt + 1:.0f} knots; at most {MAX_KNOTS}"
         )
     if options.solver not in LAYOUTS:
         raise InputError(f"unknown roll solver {options.solver!r}; valid: {tuple(LAYOUTS)}")
