@@ -277,3 +277,16 @@ def test_property_ik_either_round_trips_or_names_a_limit(paper_robot, x, y, dz, 
         assert err.limit and np.isfinite(err.value)
         return
     assert np.linalg.norm(kin.fk(joints) - tip) < 1e-9
+
+
+def test_an_absurd_tip_is_refused_without_overflow(paper_robot):
+    """A tip 1e200 m away is bad input, refused before any arithmetic could overflow (numpy
+    warned of overflows, then the reach check printed 200 digits of millimetres)."""
+    import warnings
+
+    kin = paper_robot.sticks[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for call in (kin.ik, kin.fk):
+            with pytest.raises(InputError, match="within 1000"):
+                call([1e200, 0.0, 0.18])

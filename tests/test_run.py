@@ -158,3 +158,13 @@ def test_faults_rehearsed_from_the_command_line(tmp_path):
     assert "servo 4 reports hardware error 0x20: overload" in text
     run = load_log(log)
     assert run.outcome["fault_servo"] == 4 and run.outcome["fault_sample"] >= 29
+
+
+def test_a_missing_port_and_a_slow_bus_are_refused_before_planning(capsys):
+    base = ["run", "grape_lift", "--backend", "dynamixel", "--homing", "none"]
+    assert main([*base, "--port", "/dev/no_such_adapter"]) == 2
+    out, err = capsys.readouterr()
+    assert "--port /dev/no_such_adapter: no such serial device" in err and "planning" not in out
+    assert main([*base, "--port", "/dev/null", "--baud", "57600"]) == 2
+    out, err = capsys.readouterr()
+    assert "does not fit a 57600 baud bus (at most 10 Hz" in err and "planning" not in out

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
+
+from hashi_plan.errors import InputError
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -50,7 +53,6 @@ def _step(text: str):
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hashi_plan.errors import InputError
     from hashi_plan.execute import build_stream
     from hashi_plan.execute.log import ExecutionLog
     from hashi_plan.robot.model import load_robot
@@ -65,6 +67,8 @@ def _run(args: argparse.Namespace) -> int:
             "--homing endstop needs --endstop-port (the endstop controller's serial device); "
             "or use --homing current, or --homing none if the axes are already homed"
         )
+    if args.backend == "dynamixel":
+        _check_bus(args)  # before planning: a wrong port or a slow bus is known now
     robot = load_robot(args.profile)
     task = load_task(args.task)
     start = _step(f"planning {task.kind} of {task.item.name}")
@@ -149,6 +153,26 @@ def _ik_agrees(robot, plan) -> bool:
     if not agrees:
         print(f"not executed: mink's IK differs by more than {IK_TICKS} tick from the plan's")
     return agrees
+
+
+def _check_bus(args: argparse.Namespace) -> None:
+    """Refuse a serial device that does not exist and a rate the bus cannot carry, before
+    anything is planned.
+
+    Raises:
+        InputError: naming the device, or the rate, the baud and the highest rate it allows.
+    """
+    from hashi_plan.execute.dynamixel import bus_rate_limit
+
+    for flag, device in (("--port", args.port), ("--endstop-port", args.endstop_port)):
+        if device and not os.path.exists(device):
+            raise InputError(f"{flag} {device}: no such serial device")
+    limit = bus_rate_limit(args.baud)
+    if args.rate > limit:
+        raise InputError(
+            f"--rate {args.rate:g} Hz does not fit a {args.baud} baud bus (at most "
+            f"{limit:.0f} Hz for six servos' write and read-back)"
+        )
 
 
 def _run_dynamixel(robot, stream, args):

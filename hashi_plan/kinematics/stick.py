@@ -308,7 +308,15 @@ def _as_points(values: ArrayLike, name: str) -> FloatArray:
         raise InputError(f"{name} must have shape (..., 3), got {array.shape}")
     if not np.all(np.isfinite(array)):
         raise InputError(f"{name} must be finite; got NaN or inf")
+    if np.any(np.abs(array) > _FARTHEST):
+        worst = float(np.max(np.abs(array)))
+        raise InputError(f"{name} must lie within {_FARTHEST:g} (m or rad) of zero; got {worst:g}")
     return array
+
+
+#: The largest coordinate a tip [m] or a joint [m, rad] may have: far beyond any HASHI's reach
+#: and range, small enough that squaring it cannot overflow (1e200 m did, with warnings).
+_FARTHEST = 1e3
 
 
 def _apply_checks(
