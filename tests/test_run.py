@@ -168,3 +168,33 @@ def test_a_missing_port_and_a_slow_bus_are_refused_before_planning(capsys):
     assert main([*base, "--port", "/dev/null", "--baud", "57600"]) == 2
     out, err = capsys.readouterr()
     assert "does not fit a 57600 baud bus (at most 10 Hz" in err and "planning" not in out
+
+
+def test_ctrl_c_while_planning_stops_at_once_and_writes_nothing(tmp_path):
+    """Ctrl-C while the grasp is built or solved (CasADi's IPOPT runs in C++, where Python's
+    SIGINT handler cannot raise, and an exception in a CasADi callback is a failed solve that
+    the grasp's fallback solved again): the command stops within seconds, exit 130, in one
+    line, and writes no log."""
+    import selectors
+
+    log = tmp_path / "run.json"
+    process = subprocess.Popen(
+        ["hashi-plan", "run", "grape_lift", "--log", str(log)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    printed = b""
+    with selectors.DefaultSelector() as selector:
+        selector.register(process.stdout, selectors.EVENT_READ)
+        while b"planning" not in printed:
+            assert selector.select(timeout=60.0), f"nothing printed but {printed!r}"
+            printed += os.read(process.stdout.fileno(), 4096)
+    time.sleep(0.3)  # inside the planning: the build, the solver's setup or its iterations
+    process.send_signal(signal.SIGINT)
+    start = time.monotonic()
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert time.monotonic() - start < 20.0
+    assert err.decode().strip() == "hashi-plan run: interrupted (Ctrl-C); nothing more was written"
+    assert not log.exists()

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hashi_plan.primitives.core.interrupt import REQUESTED, StopOnInterrupt, interruptible
+
 #: Most knots a roll stroke or a flip may have: the solver's memory and time grow with them (a
 #: 2 s stroke at 0.1 s knots has 21, a flip about 60; a roll's --duration of 1e5 s asked for a
 #: million knots, and took 2 GB within 20 s).
@@ -65,6 +67,7 @@ class SetUpNlp:
         self._nlp = {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}
         self._bounds = ca.Function("bounds", [opti.p], [opti.lbg, opti.ubg])
         self._solvers: dict[str, ca.Function] = {}
+        self._interrupt = StopOnInterrupt(self.nx, self.ng, opti.p.numel())
 
     def bounds(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The constraint bounds ``(lbg, ubg)`` at the parameters ``p``."""
@@ -81,6 +84,8 @@ class SetUpNlp:
                 "equality": self._equality,
                 name: {**plugin.get(name, {}), **options},
             }
+            if name == "ipopt":  # Ctrl-C stops it at its next iteration (core/interrupt.py)
+                merged["iteration_callback"] = self._interrupt
             self._solvers[key] = ca.nlpsol("nlp", name, self._nlp, merged)
         return self._solvers[key]
 
@@ -94,17 +99,23 @@ class SetUpNlp:
         p: np.ndarray,
         lam_g0: np.ndarray | None = None,
     ) -> NlpResult:
-        """Solve once from ``x0`` (and ``lam_g0``, if given) at the parameters ``p``; a
-        solver's ``User_Requested_Stop`` is raised as a ``KeyboardInterrupt``, not returned as
-        a failure. (CasADi 3.8's IPOPT does not stop on a Ctrl-C here, in the setup or in the
-        iterations, so that stop comes only from a solver callback; issue 21.)"""
+        """Solve once from ``x0`` (and ``lam_g0``, if given) at the parameters ``p``.
+
+        Raises:
+            KeyboardInterrupt: Ctrl-C during the setup or the solve: IPOPT stops at its next
+                iteration (:class:`~hashi_plan.primitives.core.interrupt.StopOnInterrupt`);
+                a stop is never returned as a failed solve.
+        """
         start = time.perf_counter()
-        solver = self.solver(name, plugin, options)
-        lbg, ubg = self.bounds(p)
-        arguments = {"x0": x0, "p": p, "lbg": lbg, "ubg": ubg}
-        if lam_g0 is not None:
-            arguments["lam_g0"] = lam_g0
-        out = solver(**arguments)
+        with interruptible():  # raises KeyboardInterrupt as it ends, after a Ctrl-C
+            solver = self.solver(name, plugin, options)
+            lbg, ubg = self.bounds(p)
+            arguments = {"x0": x0, "p": p, "lbg": lbg, "ubg": ubg}
+            if lam_g0 is not None:
+                arguments["lam_g0"] = lam_g0
+            out = solver(**arguments)
+            if REQUESTED.is_set():  # an inner block: the outermost raises; stop here
+                raise KeyboardInterrupt
         stats = solver.stats()
         status = str(stats.get("return_status", "unknown"))
         if status == "User_Requested_Stop":

@@ -44,6 +44,7 @@ from dataclasses import replace
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.sequence import concatenate
 from hashi_plan.primitives.flip.problem import FlipOptions
@@ -53,6 +54,7 @@ from hashi_plan.primitives.flip.stroke import flip_stroke
 from hashi_plan.robot.model import Robot
 
 
+@interruptible()  # Ctrl-C anywhere in it stops it, even inside CasADi
 def plan_flip(robot: Robot, item: Item, options: FlipOptions | None = None) -> Plan:
     """Grasp ``item`` where it rests, turn it over on the support (see the module docstring)
     and release it there or lift it, as ``options.end`` asks.

@@ -17,6 +17,7 @@ import numpy as np
 
 from hashi_plan.primitives.core.clearance import item_gap, shaft_allowance
 from hashi_plan.primitives.core.contact import friction_pyramid
+from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.setup import SetUpNlp, equality_flags
@@ -323,6 +324,7 @@ class _Shaped:
     half_extents: object
 
 
+@interruptible()  # Ctrl-C while CasADi builds stops as the build ends
 def build_flip_template(robot: Robot, structure: FlipStructure) -> FlipTemplate:
     """Build a flip's rows and objective for ``structure``, every number a parameter; nothing
     is solved.

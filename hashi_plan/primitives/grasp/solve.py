@@ -18,6 +18,7 @@ from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.diagnosis import binding_limit
+from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.nlp import iteration_limit
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
@@ -38,6 +39,7 @@ from hashi_plan.robot.limits import sensor_limits, usable_limits
 from hashi_plan.robot.model import Robot
 
 
+@interruptible()  # Ctrl-C anywhere in it stops it, even inside CasADi
 def plan_grasp(
     robot: Robot,
     item: Item,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.scene import Scene
 from hashi_plan.primitives.core.setup import SetUpNlp
 from hashi_plan.primitives.core.stick_model import stick_function
@@ -116,6 +117,7 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
     return GraspStructure(kinds, elastic)
 
 
+@interruptible()  # Ctrl-C while CasADi builds stops as the build ends
 def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTemplate:
     """Build the grasp problem of one structure for ``robot``, its numbers parameters."""
     elastic = structure.elastic

@@ -13,6 +13,7 @@ import numpy as np
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.sequence import concatenate
 from hashi_plan.primitives.core.setup import built_problems
@@ -33,6 +34,7 @@ from hashi_plan.primitives.roll.strokes import plan_strokes, set_down
 from hashi_plan.robot.model import Robot
 
 
+@interruptible()  # Ctrl-C anywhere in it stops it, even inside CasADi
 def plan_roll(
     robot: Robot,
     item: Item,

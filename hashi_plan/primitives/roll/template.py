@@ -19,6 +19,7 @@ import numpy as np
 
 from hashi_plan.primitives.core.clearance import shaft_allowance
 from hashi_plan.primitives.core.contact import PYRAMID_FACES
+from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
@@ -321,6 +322,7 @@ class _Stroke:
             rows.equal(ca.dot(slip, t2))
 
 
+@interruptible()  # Ctrl-C while CasADi builds stops as the build ends
 def build_roll_template(robot: Robot, structure: RollStructure) -> RollTemplate:
     """Build a stroke's rows and objective for ``structure``, every number a parameter
     (:func:`roll_parameters`); nothing is solved.
