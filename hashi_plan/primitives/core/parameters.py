@@ -64,3 +64,17 @@ class ParameterLayout:
                 raise InputError(f"parameter {name!r} is not finite: {flat.tolist()}")
             vector[s] = flat
         return vector
+
+
+def check_weights(what: str, weights: Mapping[str, float], names: tuple[str, ...]) -> None:
+    """Refuse objective weights that are not exactly ``names``, each finite and >= 0.
+
+    Raises:
+        InputError: naming ``what`` (``"roll"``, ``"flip"``), the names and what was given.
+    """
+    if sorted(weights) != sorted(names) or not all(
+        np.isfinite(w) and w >= 0 for w in weights.values()
+    ):
+        raise InputError(
+            f"{what} weights must be {names}, each finite and >= 0; got {dict(weights)!r}"
+        )

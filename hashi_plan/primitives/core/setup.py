@@ -50,20 +50,20 @@ class NlpResult:
 
 
 class SetUpNlp:
-    """The NLP of an ``Opti`` problem, with its solvers set up once each.
+    """The NLP of an ``Opti`` problem, with its solvers set up once each; which rows are
+    equalities it reads from ``opti`` (:func:`equality_flags`), as FATROP's structure
+    detection needs them.
 
     Args:
         opti: the built problem; its constraint bounds may depend on its parameters, never on
             its variables. It is not modified; later ``subject_to`` calls are not seen.
-        equality: which rows of ``opti.g`` are equalities, as ``Opti`` tells its solvers
-            (FATROP's structure detection needs it).
     """
 
-    def __init__(self, opti: ca.Opti, equality: list[bool]) -> None:
+    def __init__(self, opti: ca.Opti) -> None:
         self.nx, self.ng = opti.nx, opti.ng
-        if len(equality) != self.ng:
-            raise ValueError(f"{len(equality)} equality flags for {self.ng} constraint rows")
-        self._equality = [bool(e) for e in equality]
+        self._equality = equality_flags(opti)
+        if len(self._equality) != self.ng:  # a kind of constraint equality_flags misreads
+            raise RuntimeError(f"{len(self._equality)} equality flags for {self.ng} rows")
         self._nlp = {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}
         self._bounds = ca.Function("bounds", [opti.p], [opti.lbg, opti.ubg])
         self._solvers: dict[str, ca.Function] = {}

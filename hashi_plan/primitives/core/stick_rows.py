@@ -13,6 +13,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from hashi_plan.primitives.core.rows import Rows
+from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.limits import joint_ranges
+from hashi_plan.robot.model import Robot
 
 #: Least circle-intersection margin of each horn loop [m^2] (``servo_angles``' margins: where
 #: one is negative the linkage cannot reach the horn circle and the loop cannot close).
@@ -71,3 +74,43 @@ def load_rows(
         else:
             rows.within(-bound, value, bound)
     rows.within(-limits.platform_force, platform_force, limits.platform_force)
+
+
+def contact_stick_rows(
+    rows: Rows,
+    robot: Robot,
+    stick: int,
+    out: Mapping,
+    *,
+    travel,
+    contact: tuple,
+    limits: LoadLimits,
+    relax: Mapping | None = None,
+) -> None:
+    r"""Every hardware row of a touching stick at an in-hand knot (the roll's and the flip's):
+    the commanded tip is the touching tip pushed in by the squeeze,
+    :math:`p_{tip} = c - r\nu + f_n (1/k_{item} + 1/k_{rod})\nu` (position servos squeeze
+    through the item's dent and the rod's bending), then :func:`pose_rows` and
+    :func:`load_rows`.
+
+    Args:
+        out: the stick model's named outputs at the knot
+            (:func:`~hashi_plan.primitives.core.stick_model.stick_function`).
+        travel: the platform's travel [m].
+        contact: ``(point, normal, normal_force, item_stiffness)``: the item's surface point
+            [m], the inward normal, the normal force [N], the item's contact stiffness [N/m].
+        limits, relax: as :func:`load_rows` takes them.
+    """
+    point, normal, fn, item_stiffness = contact
+    g = robot.geometry
+    compliance = 1.0 / item_stiffness + 1.0 / tip_bending_stiffness(g)
+    rows.equal(out["tip"], point - g.sock_radius * normal + fn * compliance * normal)
+    pose_rows(rows, joint_ranges(robot.sticks[stick]), travel, out["theta"], out["margins"])
+    load_rows(
+        rows,
+        limits,
+        wrench=out["wrench"],
+        servo_torque=out["servo_torque"],
+        platform_force=out["platform_force"],
+        relax=relax,
+    )

@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import min_jerk
+from hashi_plan.primitives.core.parameters import check_weights
 from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
 from hashi_plan.primitives.core.setup import MAX_KNOTS
 from hashi_plan.primitives.core.stick_model import tree_coordinates
@@ -123,13 +124,7 @@ def check_options(options: FlipOptions) -> None:
             f"a flip of {spans:g} s at {options.dt:g} s knots has {spans / options.dt:.0f} "
             f"knots; at most {MAX_KNOTS}"
         )
-    weights = options.weights
-    if sorted(weights) != sorted(FLIP_WEIGHTS) or not all(
-        np.isfinite(w) and w >= 0 for w in weights.values()
-    ):
-        raise InputError(
-            f"flip weights must be {FLIP_WEIGHTS}, each finite and >= 0; got {weights!r}"
-        )
+    check_weights("flip", options.weights, FLIP_WEIGHTS)
 
 
 def flip_yaw(item: Item) -> float:

@@ -20,11 +20,10 @@ from hashi_plan.primitives.core.contact import friction_pyramid
 from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
-from hashi_plan.primitives.core.setup import SetUpNlp, equality_flags
+from hashi_plan.primitives.core.setup import SetUpNlp
 from hashi_plan.primitives.core.stick_model import stick_function
-from hashi_plan.primitives.core.stick_rows import LoadLimits, load_rows, pose_rows
+from hashi_plan.primitives.core.stick_rows import LoadLimits, contact_stick_rows
 from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
-from hashi_plan.robot.limits import joint_ranges
 from hashi_plan.robot.model import Robot
 
 #: The regular 8-sided pyramid inscribed in the friction cone, as the grasp uses: linear, so
@@ -219,7 +218,19 @@ class _Flip:
             cost += d["dt"] * (q["w_squeeze"] * fn**2 + q["w_tangential"] * ca.sumsqr(tangential))
             if k == 0:
                 continue
-            self._stick_rows(rows, i, state, out, fn, point, normal)
+            contact_stick_rows(
+                rows,
+                self.robot,
+                i,
+                out,
+                travel=state[3 * i],
+                contact=(point, normal, fn, q["stiffness"]),
+                limits=LoadLimits(
+                    q["sensor_force"], q["sensor_torque"], q["horn_torque"], q["platform_force"]
+                ),
+                # the flip's elastic problem relaxes the sensor torque alone
+                relax={"sensor torque": self.relax["sensor torque"]} if self.elastic else None,
+            )
             self._friction_rows(rows, kind, i, d, f, tau, fn)
             rows.at_least(d["base_z"] + ca.dot(d["base_row"], out["tip"]), q["tip_floor"])
             self._shaft_rows(rows, r_gi, p, out, fn)
@@ -227,27 +238,6 @@ class _Flip:
             total_force = total_force + f
             total_moment = total_moment + ca.cross(dented - p, f) + tau * normal
         return cost, total_force, total_moment
-
-    def _stick_rows(self, rows: Rows, i: int, state, out: dict, fn, point, normal) -> None:
-        """The commanded tip (squeezed through the dent and the rod's bending) and the
-        stick's hardware."""
-        q, g = self.q, self.robot.geometry
-        compliance = 1.0 / q["stiffness"] + 1.0 / tip_bending_stiffness(g)
-        rows.equal(out["tip"], point - g.sock_radius * normal + fn * compliance * normal)
-        ranges = joint_ranges(self.robot.sticks[i])
-        pose_rows(rows, ranges, state[3 * i], out["theta"], out["margins"])
-        loads = LoadLimits(
-            q["sensor_force"], q["sensor_torque"], q["horn_torque"], q["platform_force"]
-        )
-        load_rows(
-            rows,
-            loads,
-            wrench=out["wrench"],
-            servo_torque=out["servo_torque"],
-            platform_force=out["platform_force"],
-            # the flip's elastic problem relaxes the sensor torque alone
-            relax={"sensor torque": self.relax["sensor torque"]} if self.elastic else None,
-        )
 
     def _friction_rows(self, rows: Rows, kind: FlipKnot, i: int, d: dict, f, tau, fn) -> None:
         """Contact ``i``'s squeeze, friction pyramid and torsion (sliding where the item
@@ -383,5 +373,5 @@ def build_flip_template(robot: Robot, structure: FlipStructure) -> FlipTemplate:
         nx=opti.nx,
         states=np.asarray(state_index, dtype=float).T.astype(int),
         slack=dict(zip(names, slack_index.tolist(), strict=True)),
-        nlp=SetUpNlp(opti, equality_flags(opti)),
+        nlp=SetUpNlp(opti),
     )

@@ -137,7 +137,6 @@ def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTempla
     slack, copies = {}, []
     relax = ca.DM.zeros(len(SLACK_FAMILIES))
     kinds: dict[KnotKind, KnotRows] = {}  # each kind of knot's rows, built once
-    equality: list[bool] = []  # whether each row of opti.g is an equality, in order
     x_next = opti.variable(NX)
     for k, kind in enumerate(structure.kinds):
         x = x_next
@@ -151,7 +150,6 @@ def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTempla
                 cost += ca.dot(ca.DM([ELASTIC_WEIGHT[name] for name in SLACK_FAMILIES]), relax)
             else:
                 opti.subject_to(copies[-1] == copies[-2])
-            equality += [k > 0] * len(SLACK_FAMILIES)
         u = ca.DM.zeros(NX)
         if not kind.last:
             # FATROP's structure detection wants each stage's gap-closing rows first, then the
@@ -159,7 +157,6 @@ def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTempla
             u = opti.variable(NX)
             x_next = opti.variable(NX)
             opti.subject_to(x_next == x + data[DATA_DT, k] * u)
-            equality += [True] * NX
             us.append(u)
         if kind not in kinds:
             kinds[kind] = build_knot_rows(
@@ -171,7 +168,6 @@ def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTempla
         if eq.shape[0]:
             opti.subject_to(eq == 0)
         opti.subject_to(opti.bounded(lower, ineq, upper))
-        equality += [True] * eq.shape[0] + [False] * ineq.shape[0]
         cost += knot_cost
     opti.minimize(cost)
     # Where each variable lies in opti.x: evaluate the variables at opti.x = 0, 1, 2, ...
@@ -187,5 +183,5 @@ def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTempla
         slack=slack,
         x_index=np.asarray(x_index, dtype=int).T,
         slack_index=np.asarray(slack_index, dtype=int).ravel(),
-        nlp=SetUpNlp(opti, equality),
+        nlp=SetUpNlp(opti),
     )

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hashi_plan.errors import InputError, PlanningError
+from hashi_plan.primitives.core.parameters import check_weights
 from hashi_plan.primitives.core.setup import MAX_KNOTS
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.roll.layout import LAYOUTS
@@ -134,13 +135,7 @@ def check_roll_options(options: RollOptions) -> None:
         raise InputError(f"max_drill_rate must be positive, got {options.max_drill_rate!r} rad/s")
     if not (np.isfinite(options.max_turn_rate) and options.max_turn_rate > 0):
         raise InputError(f"max_turn_rate must be positive, got {options.max_turn_rate!r} rad/s")
-    names = ROLL_WEIGHTS
-    if sorted(options.weights) != sorted(names) or not all(
-        np.isfinite(w) and w >= 0 for w in options.weights.values()
-    ):
-        raise InputError(
-            f"roll weights must be {names}, each finite and >= 0; got {options.weights!r}"
-        )
+    check_weights("roll", options.weights, ROLL_WEIGHTS)
     if not (np.isfinite(options.sensor_margin) and 0.0 <= options.sensor_margin < 1.0):
         raise InputError(
             f"sensor_margin must lie in [0, 1) (a share of the sensor limits), got "

@@ -23,14 +23,13 @@ from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
-from hashi_plan.primitives.core.setup import SetUpNlp, equality_flags
+from hashi_plan.primitives.core.setup import SetUpNlp
 from hashi_plan.primitives.core.stick_model import stick_function
-from hashi_plan.primitives.core.stick_rows import LoadLimits, load_rows, pose_rows
+from hashi_plan.primitives.core.stick_rows import LoadLimits, contact_stick_rows
 from hashi_plan.primitives.roll.layout import KnotView, RollVariables
 from hashi_plan.primitives.roll.options import AXES, ROLL_WEIGHTS
 from hashi_plan.primitives.roll.surface import RollingSurface
 from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
-from hashi_plan.robot.limits import joint_ranges
 from hashi_plan.robot.model import Robot
 
 
@@ -238,21 +237,18 @@ class _Stroke:
         q, g, knot = self.q, self.robot.geometry, self.knots[k]
         f = knot.force[i]
         (_, normal, fn, point, dented, _), out = self.models[k][i]
-        k_rod = tip_bending_stiffness(g)
-        compliance = 1.0 / q["stiffness"] + 1.0 / k_rod
-        rows.equal(out["tip"], point - g.sock_radius * normal + fn * compliance * normal)
-        ranges = joint_ranges(self.robot.sticks[i])
-        pose_rows(rows, ranges, knot.x[3 * i], out["theta"], out["margins"])
-        loads = LoadLimits(
-            q["sensor_force"], q["sensor_torque"], q["horn_torque"], q["platform_force"]
-        )
-        load_rows(
+        contact_stick_rows(
             rows,
-            loads,
-            wrench=out["wrench"],
-            servo_torque=out["servo_torque"],
-            platform_force=out["platform_force"],
+            self.robot,
+            i,
+            out,
+            travel=knot.x[3 * i],
+            contact=(point, normal, fn, q["stiffness"]),
+            limits=LoadLimits(
+                q["sensor_force"], q["sensor_torque"], q["horn_torque"], q["platform_force"]
+            ),
         )
+        k_rod = tip_bending_stiffness(g)
         tangential = f - fn * normal
         rows.within(q["min_normal_force"], fn, q["damage_force"])
         handed = k == self.structure.n_knots - 1 and self.structure.put_down
@@ -380,7 +376,7 @@ def build_roll_template(robot: Robot, structure: RollStructure) -> RollTemplate:
         p=p,
         variables=stroke.layout,
         wrench=wrench,
-        nlp=SetUpNlp(opti, equality_flags(opti)),
+        nlp=SetUpNlp(opti),
     )
 
 
