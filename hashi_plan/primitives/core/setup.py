@@ -131,6 +131,18 @@ class SetUpNlp:
         )
 
 
+def locate(opti: ca.Opti, *expressions, nx: int | None = None) -> list[np.ndarray]:
+    """Where the entries of each expression of ``opti``'s variables lie in ``opti.x``, as
+    integer arrays of the expressions' shapes, found by evaluating them at ``opti.x = 0, 1,
+    2, ...``. Call it once the problem is complete (``Opti`` counts a variable in ``x`` once
+    a row or the objective involves it); ``nx``, ``opti.nx`` if known (``Opti`` bakes the
+    problem to count it: 30 ms a call)."""
+    where = ca.Function("where", [opti.x], list(expressions))
+    values = where(np.arange(opti.nx if nx is None else nx, dtype=float))
+    values = [values] if len(expressions) == 1 else values
+    return [np.asarray(value, dtype=float).astype(int) for value in values]
+
+
 def equality_flags(opti: ca.Opti) -> list[bool]:
     """Which rows of ``opti.g`` are equalities, in order, as ``Opti`` tells its own solvers
     (read from each declared constraint's kind; FATROP's structure detection needs them)."""

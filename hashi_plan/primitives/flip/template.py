@@ -20,7 +20,7 @@ from hashi_plan.primitives.core.contact import friction_pyramid
 from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.parameters import ParameterLayout
 from hashi_plan.primitives.core.rows import Rows
-from hashi_plan.primitives.core.setup import SetUpNlp
+from hashi_plan.primitives.core.setup import SetUpNlp, locate
 from hashi_plan.primitives.core.stick_model import stick_function
 from hashi_plan.primitives.core.stick_rows import LoadLimits, contact_stick_rows
 from hashi_plan.robot.geometry import in_hand_shaft_points, tip_bending_stiffness
@@ -360,18 +360,15 @@ def build_flip_template(robot: Robot, structure: FlipStructure) -> FlipTemplate:
             flip.item_rows(rows, k, d, state, force, moment)
     rows.declare(opti)  # the last stage's
     opti.minimize(cost + sum(ELASTIC_WEIGHT[name] * value for name, value in slack.items()))
-    # where each state and slack lies in opti.x: evaluate them at opti.x = 0, 1, 2, ...
-    names = list(slack)
-    where = ca.Function("where", [opti.x], [ca.horzcat(*states), ca.vertcat(*slack.values())])
-    state_index, slack_index = where(np.arange(opti.nx, dtype=float))
-    slack_index = np.asarray(slack_index, dtype=float).ravel().astype(int)
+    nx = opti.nx  # Opti bakes the problem to count it: 30 ms, so once
+    state_index, slack_index = locate(opti, ca.horzcat(*states), ca.vertcat(*slack.values()), nx=nx)
     return FlipTemplate(
         structure=structure,
         opti=opti,
         shared=shared,
         knot=column,
-        nx=opti.nx,
-        states=np.asarray(state_index, dtype=float).T.astype(int),
-        slack=dict(zip(names, slack_index.tolist(), strict=True)),
+        nx=nx,
+        states=state_index.T,
+        slack=dict(zip(slack, slack_index.ravel().tolist(), strict=True)),
         nlp=SetUpNlp(opti),
     )

@@ -17,7 +17,7 @@ import numpy as np
 
 from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.scene import Scene
-from hashi_plan.primitives.core.setup import SetUpNlp
+from hashi_plan.primitives.core.setup import SetUpNlp, locate
 from hashi_plan.primitives.core.stick_model import stick_function
 from hashi_plan.primitives.grasp.knot import (
     DATA_DT,
@@ -170,9 +170,7 @@ def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTempla
         opti.subject_to(opti.bounded(lower, ineq, upper))
         cost += knot_cost
     opti.minimize(cost)
-    # Where each variable lies in opti.x: evaluate the variables at opti.x = 0, 1, 2, ...
-    where = ca.Function("where", [opti.x], [ca.horzcat(*xs), copies[0] if elastic else ca.MX()])
-    x_index, slack_index = where(np.arange(opti.nx))
+    x_index, slack_index = locate(opti, ca.horzcat(*xs), copies[0] if elastic else ca.MX())
     return GraspTemplate(
         structure=structure,
         opti=opti,
@@ -181,7 +179,7 @@ def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTempla
         x=xs,
         u=us,
         slack=slack,
-        x_index=np.asarray(x_index, dtype=int).T,
-        slack_index=np.asarray(slack_index, dtype=int).ravel(),
+        x_index=x_index.T,
+        slack_index=slack_index.ravel(),
         nlp=SetUpNlp(opti),
     )

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hashi_plan.primitives.core.setup import locate
+
 LAYOUTS = {"ipopt": "compact", "fatrop": "staged"}
 
 
@@ -181,12 +183,11 @@ class RollVariables:
             parts["controls"] = [ca.horzcat(*self.controls)]
         self.nx_total = self.opti.nx  # Opti bakes the problem to count: 30 ms, so once
         names = list(parts)
-        flat = [block for name in names for block in parts[name]]
-        where = ca.Function("where", [self.opti.x], flat)
-        values = iter(where(np.arange(self.nx_total, dtype=float)))
+        flat = (block for name in names for block in parts[name])
+        values = iter(locate(self.opti, *flat, nx=self.nx_total))
         found = {}
         for name in names:
-            blocks = [np.asarray(next(values), dtype=float).T.astype(int) for _ in parts[name]]
+            blocks = [next(values).T for _ in parts[name]]
             found[name] = blocks[0] if len(blocks) == 1 else np.stack(blocks)
         found["torsion"] = found["torsion"].reshape(2, self.n_knots)
         self.where = found
