@@ -14,6 +14,7 @@ properties are assumptions with a one-line rationale each.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,6 +67,12 @@ class Item:
     axis: str = "z"
     description: str = ""
     sources: MappingProxyType[str, str] = field(default_factory=lambda: MappingProxyType({}))
+
+    def __reduce__(self):
+        # a MappingProxyType does not pickle: an item travels (to a batch's workers) with its
+        # sources as a dict
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return (_unpickle_item, (values | {"sources": dict(self.sources)},))
 
     @property
     def half_extents(self) -> NDArray[np.float64]:
@@ -173,6 +180,10 @@ class Item:
         half_body = h[k] - radius
         along = np.clip(p[..., k], -half_body, half_body)
         return r2 + (p[..., k] - along) ** 2 <= radius**2
+
+
+def _unpickle_item(values: dict[str, Any]) -> Item:
+    return Item(**(values | {"sources": MappingProxyType(values["sources"])}))
 
 
 def signed_distance(shape: str, half_extents: ArrayLike, axis: str, point: ArrayLike):
@@ -302,7 +313,40 @@ def load_item(name_or_path: str | Path, directory: str | Path | None = None) -> 
     return _item_from_doc(path, doc)
 
 
-def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
+def item_from_doc(doc: dict[str, Any], where: str) -> Item:
+    """An item from a parsed document of the item file's form, e.g. one line of a batch of
+    requests (:mod:`hashi_plan.batch`): the same keys and ``{ value, unit }`` quantities, their
+    ``source`` and the ``schema`` optional; or ``{"base": NAME, ...}``, the shipped (or file)
+    item ``NAME`` with the quantities given replaced.
+
+    Args:
+        doc: the document.
+        where: where it comes from, for messages (``"requests.jsonl line 3"``).
+
+    Raises:
+        ConfigError: an unknown base item, key or unit, a malformed quantity or shape.
+    """
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{where}: an item must be a name or a table, got {doc!r}")
+    doc = dict(doc)
+    if "base" in doc:
+        base = doc.pop("base")
+        if not isinstance(base, str):
+            raise ConfigError(f"{where}: item base must name an item, got {base!r}")
+        path = Path(base) if base.endswith(".toml") else items_dir() / f"{base}.toml"
+        if not path.is_file():
+            raise ConfigError(f"{where}: unknown item {base!r}; valid items: {available_items()}")
+        base_doc = read_toml(path, "item")
+        unknown = sorted(set(doc) - set(base_doc) - {"name", "description"})
+        if unknown:
+            raise ConfigError(f"{where}: unknown item keys {unknown}")
+        doc = {**base_doc, **doc}
+    doc.setdefault("schema", SCHEMA)
+    doc.setdefault("name", "item")
+    return _item_from_doc(Path(where), doc, sources=False)
+
+
+def _item_from_doc(path: Path, doc: dict[str, Any], *, sources: bool = True) -> Item:
     if doc.get("schema") != SCHEMA:
         raise ConfigError(f"{path}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
     shape = doc.get("shape")
@@ -311,7 +355,7 @@ def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
     axis = doc.get("axis", "z")
     if axis not in AXES:
         raise ConfigError(f"{path}: axis {axis!r}; valid axes: {AXES}")
-    values, sources = {}, {}
+    values, provenance = {}, {}
     for key in (
         "mass",
         "friction",
@@ -320,11 +364,16 @@ def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
         "contact_stiffness",
         "damage_force",
     ):
-        values[key], sources[key] = quantity(path, key, doc.get(key))
+        values[key], provenance[key] = quantity(path, key, doc.get(key), source=sources)
         if not values[key] > 0.0:
             raise ConfigError(f"{path}: {key} must be positive, got {values[key]}")
     dims_entry = doc.get("dimensions")
-    if not isinstance(dims_entry, dict) or len(dims_entry.get("value", [])) != 3:
+    values_ok = isinstance(dims_entry, dict) and isinstance(dims_entry.get("value"), list)
+    if (
+        not values_ok
+        or len(dims_entry["value"]) != 3
+        or not all(_finite(v) for v in dims_entry["value"])
+    ):
         raise ConfigError(f"{path}: dimensions must be {{ value = [x, y, z], unit, source }}")
     factor = UNITS.get(dims_entry.get("unit", ""))
     if factor is None:
@@ -332,7 +381,7 @@ def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
             f"{path}: dimensions unit {dims_entry.get('unit')!r}; valid: {sorted(UNITS)}"
         )
     dims = tuple(float(v) * factor for v in dims_entry["value"])
-    sources["dimensions"] = str(dims_entry.get("source", ""))
+    provenance["dimensions"] = str(dims_entry.get("source", ""))
     if not all(d > 0.0 for d in dims):
         raise ConfigError(f"{path}: dimensions must be positive, got {dims}")
     _check_shape(path, shape, dims, axis)
@@ -350,8 +399,13 @@ def _item_from_doc(path: Path, doc: dict[str, Any]) -> Item:
         damage_force=values["damage_force"],
         axis=axis,
         description=str(doc.get("description", "")),
-        sources=MappingProxyType(sources),
+        sources=MappingProxyType(provenance),
     )
+
+
+def _finite(value: Any) -> bool:
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    return number and math.isfinite(value)
 
 
 def _check_shape(path: Path, shape: str, dims: tuple[float, ...], axis: str) -> None:

@@ -34,7 +34,7 @@ from typing import Any
 from hashi_plan._data import data_dir
 from hashi_plan._toml import quantity, read_toml
 from hashi_plan.errors import ConfigError
-from hashi_plan.items import Item, load_item
+from hashi_plan.items import Item, item_from_doc, load_item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.registry import PRIMITIVES, primitive
@@ -90,26 +90,53 @@ def load_task(path: str | Path) -> Task:
     doc = read_toml(candidate, "task")
     if doc.get("schema") != SCHEMA:
         raise ConfigError(f"{candidate}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
+    return task_from_doc(doc, str(candidate), name=candidate.stem, folder=candidate.parent)
+
+
+def task_from_doc(
+    doc: dict[str, Any], where: str, *, name: str = "", folder: Path | None = None
+) -> Task:
+    """A task from a parsed document of the task file's form (its ``schema`` not checked):
+    a task file's, or one line of a batch of requests (:mod:`hashi_plan.batch`), whose
+    ``item`` may also be a table (:func:`~hashi_plan.items.item_from_doc`).
+
+    Args:
+        doc: the document.
+        where: where it comes from, for messages (a path, ``"requests.jsonl line 3"``).
+        name: the task's name.
+        folder: where an item file the task names relatively lies.
+
+    Raises:
+        ConfigError: as :func:`load_task`.
+    """
+    path = Path(where)
     kind = doc.get("kind")
     if kind not in PRIMITIVES:
-        raise ConfigError(f"{candidate}: kind {kind!r}; valid kinds: {sorted(PRIMITIVES)}")
+        raise ConfigError(f"{where}: kind {kind!r}; valid kinds: {sorted(PRIMITIVES)}")
     item_ref = doc.get("item")
-    if not isinstance(item_ref, str):
-        raise ConfigError(f"{candidate}: item must name an item")
-    item_path = candidate.parent / item_ref
-    item = load_item(item_path if item_path.suffix == ".toml" else item_ref)
-    grasp = _options(candidate, GraspOptions, {**doc.get("pose", {}), **doc.get("options", {})})
+    if isinstance(item_ref, dict):
+        item = item_from_doc(item_ref, where)
+    elif isinstance(item_ref, str):
+        item_path = (folder or Path.cwd()) / item_ref
+        item = load_item(item_path if item_path.suffix == ".toml" else item_ref)
+    else:
+        raise ConfigError(f"{where}: item must name an item")
+    sections = {key: doc.get(key, {}) for key in ("pose", "options", kind)}
+    for key, section in sections.items():
+        if not isinstance(section, dict):
+            raise ConfigError(f"{where}: [{key}] must be a table, got {section!r}")
+    grasp = _options(path, GraspOptions, {**sections["pose"], **sections["options"]})
     options, request = grasp, {}
     spec = PRIMITIVES[kind]
     if spec.options is not GraspOptions:
-        own = dict(doc.get(kind, {}))
-        for name, unit in spec.request:
-            if name not in own:
-                raise ConfigError(f"{candidate}: a {kind} task needs [{kind}] {name} ({unit})")
-            request[name] = _value(candidate, name, own.pop(name))
-        options = _options(candidate, spec.options, own, grasp=grasp)
+        own = dict(sections[kind])
+        for field_name, unit in spec.request:
+            if field_name not in own:
+                raise ConfigError(f"{where}: a {kind} task needs [{kind}] {field_name} ({unit})")
+            request[field_name] = _value(path, field_name, own.pop(field_name))
+        options = _options(path, spec.options, own, grasp=grasp)
     description = str(doc.get("description", ""))
-    return Task(candidate.stem, kind, item, options, request, description)
+    return Task(name, kind, item, options, request, description)
 
 
 def _options(path: Path, cls: type, values: dict, **given: Any) -> Any:
