@@ -25,6 +25,7 @@ EXIT = {"ok": 0, "failure": 1, "bad input": 2, "interrupted": 130}
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     from hashi_plan.cli import (
+        batch,
         calibrate,
         emulator,
         export,
@@ -48,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     commands = (kinematics, workspace, calibrate, plan, verify, export, run, servos, view, emulator)
-    commands += (robot,)
+    commands += (robot, batch)
     for module in commands:
         module.add_parser(subparsers)
     return parser

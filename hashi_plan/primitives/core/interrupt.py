@@ -29,8 +29,12 @@ _DEPTH = [0]  # how many interruptible blocks are open (they nest)
 def interruptible():
     """While inside (in the main thread), SIGINT sets :data:`REQUESTED` instead of raising;
     the outermost block raises ``KeyboardInterrupt`` as it ends if it was set. Elsewhere
-    than in the main thread signals are not delivered, and nothing changes."""
-    if threading.current_thread() is not threading.main_thread():
+    than in the main thread signals are not delivered, and where SIGINT is ignored it stays
+    ignored: nothing changes."""
+    main = threading.current_thread() is threading.main_thread()
+    if not main or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # another thread's, or a process that ignores Ctrl-C (a batch's pool worker: its
+        # parent stops it): nothing to catch
         yield
         return
     outermost = _DEPTH[0] == 0
