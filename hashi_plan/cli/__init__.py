@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
         plan,
         robot,
         run,
+        serve,
         servos,
         verify,
         view,
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     commands = (kinematics, workspace, calibrate, plan, verify, export, run, servos, view, emulator)
-    commands += (robot, batch)
+    commands += (robot, batch, serve)
     for module in commands:
         module.add_parser(subparsers)
     return parser
