@@ -83,6 +83,10 @@ def reachable_samples(robot: hashi_plan.Robot, stick: int, n: int, seed: int) ->
 #: 200 ms; a slow USB path would get the same.
 EMULATOR_LATENCY = 0.25
 EMULATOR_LATENCY_MS = f"{EMULATOR_LATENCY * 1e3:g}"
+#: How long the emulator's tests let the servos take to reach a stream's start [s]: on the
+#: virtual clock they move per transaction, and a loaded host runs those slowly (beside
+#: another suite and two busy processes the default 5 s ran out once, in the fault matrix).
+EMULATOR_START_TIMEOUT = 60.0
 
 
 def interruptible(command: list[str], **kwargs) -> subprocess.Popen:

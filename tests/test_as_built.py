@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import EMULATOR_LATENCY
+from conftest import EMULATOR_LATENCY, EMULATOR_START_TIMEOUT
 
 from hashi_plan.execute import XC330Emulator, build_stream
 from hashi_plan.execute.dynamixel import DynamixelOptions, execute_stream
@@ -38,7 +38,12 @@ def test_the_as_built_robot_plans_verifies_and_streams(as_built, tmp_path):
         np.testing.assert_array_equal(stream.goal[-1, 3 * index : 3 * index + 3], ticks)
     layout = {s.id: s.model for s in as_built.servos.servos}
     homing = HomingOptions(method="none")
-    options = DynamixelOptions(baud=1_000_000, homing=homing, latency=EMULATOR_LATENCY)
+    options = DynamixelOptions(
+        baud=1_000_000,
+        homing=homing,
+        latency=EMULATOR_LATENCY,
+        start_timeout=EMULATOR_START_TIMEOUT,
+    )
     with XC330Emulator(layout, homed=True) as emulator:
         report = execute_stream(as_built, stream, emulator.port, options)
     assert report.completed and report.fault is None and report.sent == len(stream.t)

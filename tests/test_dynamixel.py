@@ -13,7 +13,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import EMULATOR_LATENCY
+from conftest import EMULATOR_LATENCY, EMULATOR_START_TIMEOUT
 
 from hashi_plan import load_robot
 from hashi_plan.errors import InputError
@@ -33,7 +33,10 @@ from hashi_plan.robot.geometry import robots_dir
 # so that these tests are about streaming; homing has its own tests below. The latency
 # allowance is the emulator's (conftest.EMULATOR_LATENCY).
 FAST = DynamixelOptions(
-    baud=1_000_000, homing=HomingOptions(method="none"), latency=EMULATOR_LATENCY
+    baud=1_000_000,
+    homing=HomingOptions(method="none"),
+    latency=EMULATOR_LATENCY,
+    start_timeout=EMULATOR_START_TIMEOUT,
 )
 
 
@@ -184,6 +187,10 @@ def test_a_stream_faster_than_the_bus_is_refused(paper_robot, stream):
         execute_stream(paper_robot, stream, "/dev/null", dataclasses.replace(FAST, baud=57_600))
     with pytest.raises(InputError, match="homing is required"):
         execute_stream(paper_robot, stream, "/dev/null", DynamixelOptions(baud=1_000_000))
+    for wait in (0.0, -1.0, float("nan"), True, 4000.0):
+        with pytest.raises(InputError, match=r"start_timeout must be in \(0, 3600\] s"):
+            bad = dataclasses.replace(FAST, start_timeout=wait)
+            execute_stream(paper_robot, stream, "/dev/null", bad)
 
 
 @contextlib.contextmanager

@@ -13,7 +13,7 @@ import json
 import subprocess
 
 import pytest
-from conftest import EMULATOR_LATENCY, EMULATOR_LATENCY_MS, emulator_process
+from conftest import EMULATOR_LATENCY, EMULATOR_LATENCY_MS, EMULATOR_START_TIMEOUT, emulator_process
 
 from hashi_plan.errors import BusError
 from hashi_plan.execute import XC330Emulator, build_stream
@@ -55,7 +55,12 @@ def _run(paper_robot, stream, phase: str, fault: str, on_fault: str):
     timeout = 2.0 if fault == "stall" else 60.0
     homing = HomingOptions(method="none" if homed else "current", timeout=timeout)
     options = DynamixelOptions(
-        baud=1_000_000, homing=homing, on_fault=on_fault, latency=EMULATOR_LATENCY, real_time=False
+        baud=1_000_000,
+        homing=homing,
+        on_fault=on_fault,
+        latency=EMULATOR_LATENCY,
+        real_time=False,
+        start_timeout=EMULATOR_START_TIMEOUT,
     )
     with XC330Emulator(layout, homed=homed, clock="virtual", step=STEP) as emulator:
         at = 10 if phase == "streaming" else 0

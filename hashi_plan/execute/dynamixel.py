@@ -46,6 +46,10 @@ from hashi_plan.robot.servos import ROLES
 _WRITE_BYTES = 14 + 6 * 13
 _READ_BYTES = 14 + 6 + 6 * (11 + 66)
 
+#: Polls in a row without a tick's change after which a servo short of the start pose is
+#: stalled (:func:`_move_to_start`): 0.3 s or more at its 10 ms pause between polls.
+STUCK_POLLS = 25
+
 
 @dataclass(frozen=True)
 class DynamixelOptions:
@@ -65,6 +69,9 @@ class DynamixelOptions:
         check_bandwidth: refuse a stream whose cycle does not fit the bus at ``baud``.
         start_tolerance: how close every servo must be to the stream's first goal before
             streaming starts [tick].
+        start_timeout: how long the servos may take to get there [s] (wall clock: an
+            emulator on a virtual clock moves them per transaction, which a loaded host runs
+            slowly, so its tests allow more).
         retries: repetitions of a transaction whose status packet was lost before it counts
             as a fault (:mod:`hashi_plan.execute.bus`; 0: the first loss stops the run).
         latency: the adapter's USB latency allowance [s]: a status packet is waited for its
@@ -82,6 +89,7 @@ class DynamixelOptions:
     real_time: bool = True
     check_bandwidth: bool = True
     start_tolerance: int = 4
+    start_timeout: float = 5.0
     retries: int = 2
     latency: float = 0.016
 
@@ -183,6 +191,9 @@ def _check_options(stream: ServoStream, options: DynamixelOptions) -> None:
         isinstance(options.stall, int) and options.stall >= 0
     ):
         raise InputError(f"stall must be a whole number of ticks >= 0, got {options.stall!r}")
+    wait = options.start_timeout
+    if isinstance(wait, bool) or not (isinstance(wait, int | float) and 0 < wait <= 3600):
+        raise InputError(f"start_timeout must be in (0, 3600] s, got {wait!r}")
     latency = options.latency
     if isinstance(latency, bool) or not (isinstance(latency, int | float) and 0 < latency <= 1):
         raise InputError(f"latency must be in (0, 1] s, got {options.latency!r}")
@@ -243,31 +254,55 @@ def _setup(robot: Robot, bus: Bus, homing: str) -> None:
             bus.write(servo.id, 1, ADDRESS["torque_enable"], 1)
 
 
-def _move_to_start(stream, bus: Bus, options, interrupted, timeout: float = 5.0) -> bool:
+def _move_to_start(stream, bus: Bus, options, interrupted) -> bool:
     """Drive every servo to the stream's first goal at its rated speed and wait for it;
-    ``False`` if interrupted (the servos then hold where they are)."""
+    ``False`` if interrupted (the servos then hold where they are).
+
+    A servo short of its goal whose position has not changed over :data:`STUCK_POLLS` polls
+    in a row is stalled: at its rated speed it moves ticks between two polls. That is counted
+    in polls, not seconds, so that an emulator on a virtual clock finds it the same way under
+    any load; ``options.start_timeout`` is the wall clock's backstop.
+
+    Raises:
+        BusError: a servo stalled (naming it), or the start pose not reached in time.
+    """
     doing = "commanding the start pose"
     for j, servo_id in enumerate(stream.ids):
         bus.write(servo_id, 4, ADDRESS["profile_velocity"], 0, doing)  # 0: no speed profile
         bus.write(servo_id, 4, ADDRESS["goal_position"], int(stream.goal[0, j]), doing)
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + options.start_timeout
+    ids, goal = np.asarray(stream.ids), stream.goal[0]
+    last, still = None, np.zeros(len(ids), dtype=int)
     while True:
-        present = [
-            signed(bus.read(i, 4, ADDRESS["present_position"], "moving to the start"))
-            for i in stream.ids
-        ]
-        if np.all(np.abs(np.array(present) - stream.goal[0]) <= options.start_tolerance):
+        present = np.array(
+            [
+                signed(bus.read(i, 4, ADDRESS["present_position"], "moving to the start"))
+                for i in ids
+            ]
+        )
+        away = np.abs(present - goal) > options.start_tolerance
+        if not np.any(away):
             return True
         if interrupted():
-            for servo_id, now in zip(stream.ids, present, strict=True):
-                bus.try_write(servo_id, 4, ADDRESS["goal_position"], now)
+            for servo_id, now in zip(ids, present, strict=True):
+                bus.try_write(int(servo_id), 4, ADDRESS["goal_position"], int(now))
             return False
-        if time.monotonic() > deadline:
-            away = np.abs(np.array(present) - stream.goal[0]) > options.start_tolerance
-            late = [int(i) for i in np.asarray(stream.ids)[away]]
+        if last is not None:
+            still = np.where(away & (present == last), still + 1, 0)
+        last = present
+        stuck = np.flatnonzero(still >= STUCK_POLLS)
+        if stuck.size:
+            j = int(stuck[0])
             raise BusError(
-                f"servo(s) {late} did not reach the start pose within {timeout:g} s: "
-                f"present {present}, goal {stream.goal[0].tolist()}",
+                f"servo {ids[j]} stalled {abs(int(present[j] - goal[j]))} ticks short of the "
+                f"start pose: it did not move over {STUCK_POLLS} polls",
+                servo=int(ids[j]),
+            )
+        if time.monotonic() > deadline:
+            late = [int(i) for i in ids[away]]
+            raise BusError(
+                f"servo(s) {late} did not reach the start pose within "
+                f"{options.start_timeout:g} s: present {present.tolist()}, goal {goal.tolist()}",
                 servo=late[0] if len(late) == 1 else None,
             )
         time.sleep(0.01)
