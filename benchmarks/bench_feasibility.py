@@ -6,6 +6,10 @@ For every shipped item, item yaw (on top of the planner's default: the narrow si
 line) and grasp-line yaw, it asks :meth:`hashi_plan.Planner.feasible` and then plans the grasp
 (lift, the default protocol), and prints the agreement, every disagreement with the planner's
 reason, and the query's and the planner's time per candidate (medians, wall clock here).
+
+Then the vectorised query (:meth:`hashi_plan.Planner.feasible_many`): for each item, 10 000
+candidates (item yaws and grasp lines drawn uniformly, seeded) in one call, timed as the
+median of five calls; candidates per second on one core, per item and over all.
 """
 
 from __future__ import annotations
@@ -56,12 +60,41 @@ def sweep(planner, yaws_deg, grasp_yaws_deg):
     return rows
 
 
+def throughput(planner, n: int = 10_000, repeats: int = 5) -> dict[str, float]:
+    """Candidates per second of one ``feasible_many`` call of ``n`` candidates, per item
+    (the median of ``repeats`` calls)."""
+    rng = np.random.default_rng(0)
+    rates = {}
+    for name in available_items():
+        item = load_item(name)
+        yaws = rng.uniform(-np.pi, np.pi, n)
+        lines = rng.uniform(-0.6, 0.6, n)
+        planner.feasible_many(item, item_yaws=yaws[:10], grasp_yaws=lines[:10])  # warm up
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            planner.feasible_many(item, item_yaws=yaws, grasp_yaws=lines)
+            times.append(time.perf_counter() - start)
+        rates[name] = n / statistics.median(times)
+    return rates
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--yaws", type=float, nargs="+", default=[0.0, 45.0, 90.0])
     parser.add_argument("--grasp-yaws", type=float, nargs="+", default=[0.0, 20.0])
+    parser.add_argument("--no-sweep", action="store_true", help="only the throughput")
     args = parser.parse_args()
-    rows = sweep(hashi_plan.Planner(), args.yaws, args.grasp_yaws)
+    planner = hashi_plan.Planner()
+    rates = throughput(planner)
+    slowest = min(rates, key=rates.get)
+    print(
+        f"feasible_many: {statistics.median(rates.values()):,.0f} candidates/s median over "
+        f"{len(rates)} items (slowest {slowest}: {rates[slowest]:,.0f}/s; target 10,000)"
+    )
+    if args.no_sweep:
+        return
+    rows = sweep(planner, args.yaws, args.grasp_yaws)
     agree = [r for r in rows if r[1].feasible == r[2]]
     print(f"{len(rows)} candidates: agreement {len(agree) / len(rows):.1%}")
     print(

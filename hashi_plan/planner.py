@@ -20,7 +20,7 @@ built (the first call of each structure then builds anew in that process).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from numpy.typing import ArrayLike
 
 from hashi_plan.errors import InputError
 from hashi_plan.items import Item, load_item
@@ -29,6 +29,7 @@ from hashi_plan.primitives.core.scene import Scene
 from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.flip.problem import FlipOptions
 from hashi_plan.primitives.grasp.feasibility import Feasibility, grasp_feasibility
+from hashi_plan.primitives.grasp.feasibility_many import FeasibilityBatch, grasp_feasibility_many
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.registry import primitive
@@ -105,10 +106,21 @@ class Planner:
         return grasp_feasibility(self.robot, _item(item), grasp)
 
     def feasible_many(
-        self, candidates: Iterable[tuple[Item | str, GraspOptions | None]]
-    ) -> list[Feasibility]:
-        """:meth:`feasible` of each ``(item, grasp)`` candidate, in order."""
-        return [self.feasible(item, grasp) for item, grasp in candidates]
+        self,
+        item: Item | str,
+        grasp: GraspOptions | None = None,
+        *,
+        item_yaws: ArrayLike | None = None,
+        grasp_yaws: ArrayLike = 0.0,
+    ) -> FeasibilityBatch:
+        """:meth:`feasible` of a pinch of ``item`` with ``grasp``'s protocol and limits at each
+        pair of item yaw and grasp-line yaw [rad] (arrays that broadcast together; ``None``:
+        the item's default yaw), vectorised: the verdicts, binding limits and least squeezes
+        as arrays (:func:`~hashi_plan.primitives.grasp.feasibility_many.grasp_feasibility_many`),
+        each the one :meth:`feasible` gives that candidate."""
+        return grasp_feasibility_many(
+            self.robot, _item(item), grasp, item_yaws=item_yaws, grasp_yaws=grasp_yaws
+        )
 
     def roll(
         self,

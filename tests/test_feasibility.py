@@ -88,5 +88,3 @@ def test_an_unreachable_start_or_a_missing_grasp_line_names_its_limit(planner, p
         planner.grasp("grape", GraspOptions(open_distance=0.08))
     high = planner.feasible("grape", GraspOptions(support_clearance=0.03))
     assert not high.feasible and high.limit == "grasp line"
-    many = planner.feasible_many([("grape", None), ("raw_scallop", None)])
-    assert [v.feasible for v in many] == [True, False]

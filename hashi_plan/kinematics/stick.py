@@ -108,7 +108,28 @@ class StickKinematics:
         """
         if unreachable not in ("raise", "mask"):
             raise InputError(f"unreachable must be 'raise' or 'mask', got {unreachable!r}")
-        p = _as_points(tip, "tip")
+        q, checks = self._ik_rows(_as_points(tip, "tip"))
+        return _apply_checks(q, checks, unreachable)
+
+    def ik_verdicts(self, tip: ArrayLike) -> tuple[FloatArray, NDArray[np.object_]]:
+        """Tip positions ``(..., 3)`` -> joints of every row (meaningless where unreachable)
+        and, per row, the error :meth:`ik` would raise for that point alone (the class of
+        the first limit it breaks, in :meth:`ik`'s order), or ``None`` where it is
+        reachable: what a vectorised caller needs to name each row's limit.
+
+        Raises:
+            InputError: wrong shape or a non-finite value.
+        """
+        q, checks = self._ik_rows(_as_points(tip, "tip"))
+        failed = np.full(q.shape[:-1], None, dtype=object)
+        for check in reversed(checks):  # the first failing check, in ik's order, is left
+            bad = ~np.broadcast_to(check.ok, failed.shape)
+            failed[bad] = check.error
+        return q, failed
+
+    def _ik_rows(self, p: FloatArray) -> tuple[FloatArray, list[_Check]]:
+        """The closed-form IK of every row, unchecked, and the checks in the order
+        :meth:`ik` reports them."""
         x, y, z = p[..., 0], p[..., 1], p[..., 2]
         lc = self.stick_length
         radial = lc * lc - (x * x + y * y)
@@ -142,8 +163,7 @@ class StickKinematics:
         ]
         # Order matters for the message: a horn angle means nothing where its loop cannot close.
         checks = [reach, travel_check, *linkages, *servo_checks]
-        q = np.stack([travel, theta_p, theta_y], axis=-1)
-        return _apply_checks(q, checks, unreachable)
+        return np.stack([travel, theta_p, theta_y], axis=-1), checks
 
     def reachable(self, tip: ArrayLike) -> NDArray[np.bool_]:
         """Boolean mask of the tip positions ``(..., 3)`` [m] that :meth:`ik` accepts."""

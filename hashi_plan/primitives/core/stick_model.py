@@ -58,7 +58,7 @@ def rod_mass(robot: Robot) -> tuple[float, float]:
 #: Pinocchio translation and the loop closure's derivatives), and a multi-stroke roll builds
 #: some twenty problems on the same robot. Keyed by the robot object's id, with a weak
 #: reference that tells a live robot from a new one at a reused id.
-_FUNCTIONS: dict[int, tuple[weakref.ref, dict[int, ca.Function]]] = {}
+_FUNCTIONS: dict[int, tuple[weakref.ref, dict]] = {}
 
 
 def stick_function(robot: Robot, stick: int) -> ca.Function:
@@ -66,15 +66,40 @@ def stick_function(robot: Robot, stick: int) -> ca.Function:
 
     The function is built once per robot object and shared (CasADi functions are immutable).
     """
+    functions = _functions(robot)
+    if stick not in functions:
+        functions[stick] = _build_stick_function(robot, stick)
+    return functions[stick]
+
+
+def wrench_function(robot: Robot, stick: int) -> ca.Function:
+    """``wrench(x, f, n, g_eff)``: the sensor wrench of :func:`stick_function` alone, with no
+    torsion and the rod at rest, for callers that evaluate it over many columns at once
+    (``wrench_function(robot, 0).map(N)``). Built from the stick function's own expression, so
+    the numbers are its; kept like it, once per robot."""
+    functions = _functions(robot)
+    key = ("wrench", stick)
+    if key not in functions:
+        x, f, n, g_eff = (ca.SX.sym(name, 3) for name in ("x", "f", "n", "g_eff"))
+        outputs = stick_function(robot, stick)(x, ca.SX.zeros(3), f, 0.0, n, g_eff)
+        functions[key] = ca.Function(
+            f"stick{stick}_wrench",
+            [x, f, n, g_eff],
+            [outputs[3]],
+            ["x", "f", "n", "g_eff"],
+            ["wrench"],
+        )
+    return functions[key]
+
+
+def _functions(robot: Robot) -> dict:
+    """The functions kept for ``robot`` (see :data:`_FUNCTIONS`)."""
     key = id(robot)
     entry = _FUNCTIONS.get(key)
     if entry is None or entry[0]() is not robot:
         entry = (weakref.ref(robot, lambda _: _FUNCTIONS.pop(key, None)), {})
         _FUNCTIONS[key] = entry
-    functions = entry[1]
-    if stick not in functions:
-        functions[stick] = _build_stick_function(robot, stick)
-    return functions[stick]
+    return entry[1]
 
 
 def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
