@@ -376,8 +376,11 @@ def test_homing_by_the_current_times_out_naming_the_axis_and_stops_them(
 
 def test_homing_from_an_axis_already_on_its_switch(paper_robot, stream, layout):
     """Both platforms power up with their switches closed: homing backs off and finds the
-    closing again, to within the slow approach's resolution (as from below)."""
-    with XC330Emulator(layout, linear_start=0) as emulator:
+    closing again, to within the slow approach's resolution (as from below). On the virtual
+    clock, as the homing test above: on the wall clock a loaded host let the slow approach
+    run 18 ticks past the switch between two polls."""
+    step = 0.005
+    with XC330Emulator(layout, linear_start=0, clock="virtual", step=step) as emulator:
         axes = [emulator.servos[i] for i in emulator.linear]
         assert all(a.switch_closed for a in axes)
         homing = HomingOptions(endstop_port=emulator.endstop_port)
@@ -386,9 +389,11 @@ def test_homing_from_an_axis_already_on_its_switch(paper_robot, stream, layout):
         )
         switches = {a.id: a.switch for a in axes}
     assert report.completed, report.fault
-    per_mm = paper_robot.servos.servo(0, "linear").ticks_per_unit * 1e-3
+    # the slow approach's motion over one poll's transactions (see the test above)
+    rated = 104.0 / 60.0 * 4096.0  # the T181's no-load speed [tick/s]
+    allowed = rated * (homing.pwm // 8) / 885.0 * step * (1 + 2 * len(axes)) + 1.0
     for servo_id, offset in report.homing_offsets.items():
-        assert abs(offset + switches[servo_id]) <= 0.02 * per_mm
+        assert abs(offset + switches[servo_id]) <= allowed
 
 
 def test_a_servo_lost_while_homing_stops_homing_naming_it(paper_robot, stream, layout):
