@@ -88,3 +88,21 @@ def test_an_unreachable_start_or_a_missing_grasp_line_names_its_limit(planner, p
         planner.grasp("grape", GraspOptions(open_distance=0.08))
     high = planner.feasible("grape", GraspOptions(support_clearance=0.03))
     assert not high.feasible and high.limit == "grasp line"
+
+
+@pytest.mark.slow
+def test_an_item_no_forces_hold_still_is_one_the_planner_cannot_grasp(planner):
+    """The linear program of the tilted normals (an item grasped above its equator, as the
+    flat edamame is): every pose it refuses, the planner refuses too; and it refuses some."""
+    item = load_item("edamame")
+    refused = 0
+    for yaw in np.radians([0.0, 30.0, 45.0, 60.0, 90.0]):
+        for line in np.radians([0.0, 20.0]):
+            options = GraspOptions(item_yaw=default_item_yaw(item) + yaw, grasp_yaw=line)
+            verdict = planner.feasible(item, options)
+            if verdict.feasible or "hold the edamame still" not in verdict.reason:
+                continue
+            refused += 1
+            with pytest.raises(PlanningError):
+                planner.grasp(item, options)
+    assert refused >= 2

@@ -6,7 +6,9 @@ protocol) it places the scene, and refuses it, naming the limit, when:
 
 1. the grasp line misses the item or puts the socks on the support (the scene);
 2. a squeeze along the grasp line leaves a friction cone
-   (:func:`~hashi_plan.primitives.grasp.budget.check_line_in_cones`);
+   (:func:`~hashi_plan.primitives.grasp.budget.check_line_in_cones`), or, where the normals
+   are not both horizontal, no forces in the cones hold the item still against its weight
+   (:func:`~hashi_plan.primitives.grasp.budget.holds_still`, a small linear program);
 3. a tip cannot reach its open, approach or touching point (the closed-form IK: reach,
    platform travel, linkage geometry, servo range);
 4. the squeeze friction needs over the lifted knots (at least ``min_squeeze``) exceeds what
@@ -41,7 +43,13 @@ from hashi_plan.errors import (
 )
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import Scene
-from hashi_plan.primitives.grasp.budget import check_line_in_cones, squeeze_budget
+from hashi_plan.primitives.grasp.budget import (
+    check_line_in_cones,
+    holds_still,
+    line_tilts,
+    resting_load,
+    squeeze_budget,
+)
 from hashi_plan.primitives.grasp.problem import (
     GraspOptions,
     build_scene,
@@ -101,6 +109,12 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
         check_line_in_cones(scene, options)
     except PlanningError as err:
         return _refused("friction cone", str(err))
+    if not line_tilts(scene)[2] and not _holds_still(scene, options):
+        return _refused(
+            "friction cone",
+            f"no forces in the friction cones hold the {item.name} still on this line (its "
+            "normals tilted off the horizontal)",
+        )
     for stick, contact in enumerate(scene.contacts):
         for where, point in (
             ("open", contact.open),
@@ -128,6 +142,19 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
     if shafts is not None:
         return Feasibility(False, "shaft clearance", needed, allowed, shafts)
     return Feasibility(True, None, needed, allowed, f"{needed:.3g} N of {allowed:.3g} N allowed")
+
+
+def _holds_still(scene: Scene, options: GraspOptions) -> bool:
+    """:func:`~hashi_plan.primitives.grasp.budget.holds_still` of the scene's contacts."""
+    margin = options.friction_margin
+    return holds_still(
+        np.array([c.point for c in scene.contacts]),
+        np.array([c.normal for c in scene.contacts]),
+        scene.com_in_gripper,
+        resting_load(scene),
+        scene.item.friction / margin,
+        scene.item.torsional_friction / margin,
+    )
 
 
 def _shaft_refusal(robot: Robot, scene: Scene) -> str | None:

@@ -6,7 +6,9 @@ asks of one candidate, in the same order, and names the same limit
 (``tests/test_feasibility_many.py`` holds the two equal on a seeded sweep):
 
 1. the grasp line misses the item (the same for every yaw: refused all at once);
-2. a squeeze along the line leaves a friction cone (the angles of each contact's normal);
+2. a squeeze along the line leaves a friction cone (the angles of each contact's normal),
+   or no forces in the cones hold the item still (a linear program per row, only for the
+   rows whose normals tilt off the horizontal: the item grasped above its equator);
 3. a tip cannot reach its open, approach or touching point (the closed-form IK's verdict per
    row, :meth:`~hashi_plan.kinematics.stick.StickKinematics.ik_verdicts`);
 4. the squeeze friction needs exceeds what the damage force or the sensors allow (the load
@@ -32,6 +34,7 @@ from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import GRAVITY, GRIPPER_DOWN, Scene, default_item_yaw
 from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
 from hashi_plan.primitives.core.surface import normals, supports, surface_exits
+from hashi_plan.primitives.grasp.budget import holds_still, resting_load
 from hashi_plan.primitives.grasp.feasibility import KINEMATIC_LIMITS, Feasibility
 from hashi_plan.primitives.grasp.knot import SHAFT_POINTS
 from hashi_plan.primitives.grasp.problem import (
@@ -115,7 +118,11 @@ def grasp_feasibility_many(
         return FeasibilityBatch(yaws, lines, np.zeros(n, bool), limit, need, allow)
     contacts = _contacts(robot, item, options, scene, yaws, lines)
     open_ = limit == None  # noqa: E711 (an object array, compared element-wise)
-    limit[open_ & _outside_cones(item, options, contacts)] = "friction cone"
+    outside, level = _outside_cones(item, options, contacts)
+    limit[open_ & outside] = "friction cone"
+    for row in np.flatnonzero((limit == None) & ~level):  # noqa: E711
+        if not _holds_still(scene, options, contacts, row):
+            limit[row] = "friction cone"
     joints = _reach(robot, contacts, limit)
     open_ = limit == None  # noqa: E711
     rows = np.flatnonzero(open_)
@@ -187,9 +194,10 @@ def _contacts(
     return _Contacts(**{k: np.stack(v) for k, v in out.items()}, item_in_gripper=r_gi)
 
 
-def _outside_cones(item: Item, options: GraspOptions, c: _Contacts) -> NDArray[np.bool_]:
+def _outside_cones(item: Item, options: GraspOptions, c: _Contacts):
     """Rows whose squeeze along the line leaves a cone, where both normals are horizontal
-    (:func:`~hashi_plan.primitives.grasp.budget.check_line_in_cones`)."""
+    (:func:`~hashi_plan.primitives.grasp.budget.check_line_in_cones`); and the rows whose
+    normals are."""
     p0, p1 = c.point
     line = (p1 - p0) / np.linalg.norm(p1 - p0, axis=1, keepdims=True)
     angles = [
@@ -199,7 +207,21 @@ def _outside_cones(item: Item, options: GraspOptions, c: _Contacts) -> NDArray[n
     down = GRIPPER_DOWN.T @ GRAVITY / np.linalg.norm(GRAVITY)
     level = np.all(np.abs(c.normal @ down) < 1e-9, axis=0)
     cone = np.arctan(item.friction / options.friction_margin)
-    return level & (np.maximum(*angles) >= cone)
+    return level & (np.maximum(*angles) >= cone), level
+
+
+def _holds_still(scene: Scene, options: GraspOptions, c: _Contacts, row: int) -> bool:
+    """:func:`~hashi_plan.primitives.grasp.budget.holds_still` of one row: a linear program
+    each, for the rows whose normals tilt (an item grasped above its equator)."""
+    margin = options.friction_margin
+    return holds_still(
+        c.point[:, row],
+        c.normal[:, row],
+        scene.com_in_gripper,
+        resting_load(scene),
+        scene.item.friction / margin,
+        scene.item.torsional_friction / margin,
+    )
 
 
 def _reach(robot: Robot, c: _Contacts, limit: NDArray[np.object_]) -> FloatArray:
