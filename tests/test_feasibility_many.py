@@ -153,3 +153,38 @@ def test_the_planner_answers_many_poses_as_arrays(planner):
 def test_bad_yaws_are_refused_with_one_line(planner, yaws, lines):
     with pytest.raises(InputError, match="item_yaws and grasp_yaws must"):
         planner.feasible_many("grape", item_yaws=yaws, grasp_yaws=lines)
+
+
+def test_holding_still_in_closed_form_is_the_linear_programs_verdict():
+    """Random half-turn symmetric contacts around random centres, normals tilted up to 40
+    degrees off the horizontal, random friction: the closed form agrees with HiGHS on every
+    one, and both verdicts occur."""
+    from hashi_plan.primitives.grasp.hold import holds_still, holds_still_many
+
+    rng = np.random.default_rng(2)
+    n = 400
+    com = np.array([0.001, -0.002, 0.15])
+    reach = rng.uniform(0.004, 0.02, n)
+    heading = rng.uniform(-np.pi, np.pi, n)
+    p0 = com + np.column_stack(
+        [reach * np.cos(heading), reach * np.sin(heading), rng.uniform(-0.005, 0.005, n)]
+    )
+    tilt, off = rng.uniform(-0.7, 0.7, n), rng.uniform(-0.6, 0.6, n)
+    inward = np.column_stack(
+        [-np.cos(heading + off) * np.cos(tilt), -np.sin(heading + off) * np.cos(tilt), np.sin(tilt)]
+    )
+    half_turn = np.array([-1.0, -1.0, 1.0])
+    points = np.stack([p0, com + half_turn * (p0 - com)])
+    normals_ = np.stack([inward, half_turn * inward])
+    load = np.array([0.0, 0.0, 0.05])
+    verdicts = holds_still_many(points, normals_, com, load, 0.3, 2.5e-4)
+    for i in range(n):
+        one = holds_still(points[:, i], normals_[:, i], com, load, 0.3, 2.5e-4)
+        assert verdicts[i] == one, i
+    assert 0 < verdicts.sum() < n
+    moved = points.copy()
+    moved[1, :, 0] += 1e-3  # the second contact off its place: no symmetry to use
+    with pytest.raises(ValueError, match="half-turn symmetric"):
+        holds_still_many(moved, normals_, com, load, 0.3, 2.5e-4)
+    with pytest.raises(ValueError, match="vertical load"):
+        holds_still_many(points, normals_, com, np.array([0.01, 0.0, 0.05]), 0.3, 2.5e-4)

@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
@@ -66,79 +65,6 @@ def check_line_in_cones(scene: Scene, options: GraspOptions) -> None:
             needed=angles[stick],
             allowed=cone,
         )
-
-
-#: Sides of the polygon drawn around each smooth friction cone by :func:`holds_still`:
-#: outside the cone, so that a refusal by it is one the cone makes too.
-CONE_SIDES = 16
-
-
-def holds_still(
-    points: np.ndarray,
-    normals: np.ndarray,
-    com: np.ndarray,
-    load: np.ndarray,
-    mu: float,
-    mu_t: float,
-) -> bool:
-    """Whether two contacts can hold the item still against ``load``: forces ``f_i`` in
-    their friction cones and torsions ``|tau_i| <= mu_t f_i . n_i`` with
-    ``f_0 + f_1 = load`` and ``sum (p_i - c) x f_i + tau_i n_i = 0``.
-
-    The grasp's lifted knots ask this of its forces (the last knot, at rest, asks exactly
-    this with ``load = -m g_eff``), so a grasp it refuses cannot be planned. Each smooth cone
-    ``|f_t| <= mu f_n`` is replaced by the polygon of :data:`CONE_SIDES` sides around it,
-    which holds it: a linear program (SciPy's HiGHS), about a millisecond. Where both normals
-    are horizontal, :func:`check_line_in_cones` decides the same in closed form.
-
-    Args:
-        points, normals: the contacts (gripper frame) [m], and their unit normals into the
-            item, ``(2, 3)``.
-        com: the centre of mass [m].
-        load: the force the two contacts carry together [N].
-        mu, mu_t: friction and torsional friction [1, m], with the margin.
-    """
-    equal = np.zeros((6, 8))
-    equal[:3, :3] = equal[:3, 3:6] = np.eye(3)
-    for i in (0, 1):
-        equal[3:, 3 * i : 3 * i + 3] = _cross_matrix(points[i] - com)
-        equal[3:, 6 + i] = normals[i]
-    rows = []
-    spread = mu / np.cos(np.pi / CONE_SIDES)  # the polygon's sides touch the cone
-    for i, normal in enumerate(normals):
-        helper = [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0]
-        t1 = np.cross(normal, helper)
-        t1 /= np.linalg.norm(t1)
-        t2 = np.cross(normal, t1)
-        for angle in np.linspace(0.0, 2.0 * np.pi, CONE_SIDES, endpoint=False):
-            row = np.zeros(8)
-            row[3 * i : 3 * i + 3] = np.cos(angle) * t1 + np.sin(angle) * t2 - spread * normal
-            rows.append(row)
-        for sign in (1.0, -1.0):
-            row = np.zeros(8)
-            row[6 + i] = sign
-            row[3 * i : 3 * i + 3] = -mu_t * normal
-            rows.append(row)
-    result = linprog(
-        np.zeros(8),
-        A_ub=np.array(rows),
-        b_ub=np.zeros(len(rows)),
-        A_eq=equal,
-        b_eq=np.concatenate([load, np.zeros(3)]),
-        bounds=[(None, None)] * 8,
-        method="highs",
-    )
-    return result.status != 2  # 2: infeasible; 0 found forces (nothing else can happen here)
-
-
-def resting_load(scene: Scene) -> np.ndarray:
-    """The force the sticks carry at the grasp's last knot, at rest in the gripper: the
-    item's weight, ``-m R^T g`` (gripper frame) [N]."""
-    return -scene.item.mass * scene.knot_bases[-1].rotation.T @ GRAVITY
-
-
-def _cross_matrix(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 @dataclass(frozen=True)

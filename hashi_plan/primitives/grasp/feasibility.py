@@ -8,7 +8,7 @@ protocol) it places the scene, and refuses it, naming the limit, when:
 2. a squeeze along the grasp line leaves a friction cone
    (:func:`~hashi_plan.primitives.grasp.budget.check_line_in_cones`), or, where the normals
    are not both horizontal, no forces in the cones hold the item still against its weight
-   (:func:`~hashi_plan.primitives.grasp.budget.holds_still`, a small linear program);
+   (:func:`~hashi_plan.primitives.grasp.hold.holds_still`, a small linear program);
 3. a tip cannot reach its open, approach or touching point (the closed-form IK: reach,
    platform travel, linkage geometry, servo range);
 4. the squeeze friction needs over the lifted knots (at least ``min_squeeze``) exceeds what
@@ -43,13 +43,8 @@ from hashi_plan.errors import (
 )
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import Scene
-from hashi_plan.primitives.grasp.budget import (
-    check_line_in_cones,
-    holds_still,
-    line_tilts,
-    resting_load,
-    squeeze_budget,
-)
+from hashi_plan.primitives.grasp.budget import check_line_in_cones, line_tilts, squeeze_budget
+from hashi_plan.primitives.grasp.hold import holds_still, resting_load
 from hashi_plan.primitives.grasp.problem import (
     GraspOptions,
     build_scene,
@@ -145,7 +140,7 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
 
 
 def _holds_still(scene: Scene, options: GraspOptions) -> bool:
-    """:func:`~hashi_plan.primitives.grasp.budget.holds_still` of the scene's contacts."""
+    """:func:`~hashi_plan.primitives.grasp.hold.holds_still` of the scene's contacts."""
     margin = options.friction_margin
     return holds_still(
         np.array([c.point for c in scene.contacts]),

@@ -7,8 +7,9 @@ asks of one candidate, in the same order, and names the same limit
 
 1. the grasp line misses the item (the same for every yaw: refused all at once);
 2. a squeeze along the line leaves a friction cone (the angles of each contact's normal),
-   or no forces in the cones hold the item still (a linear program per row, only for the
-   rows whose normals tilt off the horizontal: the item grasped above its equator);
+   or no forces in the cones hold the item still (for the rows whose normals tilt off the
+   horizontal, the item grasped above its equator,
+   :func:`~hashi_plan.primitives.grasp.hold.holds_still_many`);
 3. a tip cannot reach its open, approach or touching point (the closed-form IK's verdict per
    row, :meth:`~hashi_plan.kinematics.stick.StickKinematics.ik_verdicts`);
 4. the squeeze friction needs exceeds what the damage force or the sensors allow (the load
@@ -34,8 +35,8 @@ from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import GRAVITY, GRIPPER_DOWN, Scene, default_item_yaw
 from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
 from hashi_plan.primitives.core.surface import normals, supports, surface_exits
-from hashi_plan.primitives.grasp.budget import holds_still, resting_load
 from hashi_plan.primitives.grasp.feasibility import KINEMATIC_LIMITS, Feasibility
+from hashi_plan.primitives.grasp.hold import holds_still, holds_still_many, resting_load
 from hashi_plan.primitives.grasp.knot import SHAFT_POINTS
 from hashi_plan.primitives.grasp.problem import (
     GraspOptions,
@@ -120,9 +121,8 @@ def grasp_feasibility_many(
     open_ = limit == None  # noqa: E711 (an object array, compared element-wise)
     outside, level = _outside_cones(item, options, contacts)
     limit[open_ & outside] = "friction cone"
-    for row in np.flatnonzero((limit == None) & ~level):  # noqa: E711
-        if not _holds_still(scene, options, contacts, row):
-            limit[row] = "friction cone"
+    tilted = np.flatnonzero((limit == None) & ~level)  # noqa: E711
+    limit[tilted[~_hold(scene, options, contacts, tilted)]] = "friction cone"
     joints = _reach(robot, contacts, limit)
     open_ = limit == None  # noqa: E711
     rows = np.flatnonzero(open_)
@@ -210,18 +210,22 @@ def _outside_cones(item: Item, options: GraspOptions, c: _Contacts):
     return level & (np.maximum(*angles) >= cone), level
 
 
-def _holds_still(scene: Scene, options: GraspOptions, c: _Contacts, row: int) -> bool:
-    """:func:`~hashi_plan.primitives.grasp.budget.holds_still` of one row: a linear program
-    each, for the rows whose normals tilt (an item grasped above its equator)."""
+def _hold(scene: Scene, options: GraspOptions, c: _Contacts, rows) -> NDArray[np.bool_]:
+    """Which of ``rows`` friction can hold still (:mod:`~hashi_plan.primitives.grasp.hold`):
+    every row in closed form where the grasp has its half-turn symmetry, else one linear
+    program per row."""
     margin = options.friction_margin
-    return holds_still(
-        c.point[:, row],
-        c.normal[:, row],
-        scene.com_in_gripper,
-        resting_load(scene),
-        scene.item.friction / margin,
-        scene.item.torsional_friction / margin,
-    )
+    mu, mu_t = scene.item.friction / margin, scene.item.torsional_friction / margin
+    load, com = resting_load(scene), scene.com_in_gripper
+    if rows.size == 0:
+        return np.zeros(0, dtype=bool)
+    try:
+        return holds_still_many(c.point[:, rows], c.normal[:, rows], com, load, mu, mu_t)
+    except ValueError:
+        return np.array(
+            [holds_still(c.point[:, r], c.normal[:, r], com, load, mu, mu_t) for r in rows],
+            dtype=bool,
+        )
 
 
 def _reach(robot: Robot, c: _Contacts, limit: NDArray[np.object_]) -> FloatArray:
