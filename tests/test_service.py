@@ -86,6 +86,25 @@ def test_a_grasp_is_the_librarys_record_and_plan(server, planner):
         np.testing.assert_array_equal(ours.joints, theirs.joints)
 
 
+def test_the_plan_comes_lean_full_or_not_at_all(server):
+    _, port = server
+    request = json.dumps({"kind": "grasp", "item": "sushi_roll"}).encode()
+    _, lean = ask(port, "POST", "/plan", request)
+    _, full = ask(port, "POST", "/plan?plan=full", request)
+    _, none = ask(port, "POST", "/plan?plan=none", request)
+    assert "nlp_x" not in lean["plan_file"]["solver"]
+    assert len(full["plan_file"]["solver"]["nlp_x"]) > 0
+    assert "plan_file" not in none and none["status"] == "planned"
+    stripped = {
+        k: v for k, v in full["plan_file"]["solver"].items() if k not in ("nlp_x", "nlp_lam_g")
+    }
+    assert {k: v for k, v in stripped.items() if k != "solve_time_s"} == {
+        k: v for k, v in lean["plan_file"]["solver"].items() if k != "solve_time_s"
+    }
+    status, answer = ask(port, "POST", "/plan?plan=most", request)
+    assert status == 400 and "one of ['lean', 'full', 'none']" in answer["reason"]
+
+
 def test_a_refusal_names_its_limit_and_the_feasibility_query_agrees(server, planner):
     _, port = server
     request = {"kind": "grasp", "item": "raw_scallop"}

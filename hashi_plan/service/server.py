@@ -9,7 +9,8 @@ Endpoints (every body JSON):
   ``hashi-request/1``); the answer is its result record (:mod:`hashi_plan.batch.result`) with
   the plan document under ``"plan_file"`` when it is planned. ``200`` for ``planned``,
   ``refused`` and ``failed``; ``400`` for a malformed request (``status`` ``invalid``, the
-  ``reason`` naming the key).
+  ``reason`` naming the key). ``?plan=full`` includes the solver's warm-start vectors,
+  ``?plan=none`` leaves the plan out (:data:`PLAN_DETAIL`).
 - ``POST /feasible``: a grasp request; the answer is the feasibility query's verdict
   (:meth:`hashi_plan.planner.Planner.feasible`): ``feasible``, ``limit``, ``least_squeeze``,
   ``allowed_squeeze`` [N], ``reason``.
@@ -29,6 +30,7 @@ from concurrent.futures import ThreadPoolExecutor
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
+from urllib.parse import parse_qs, urlsplit
 
 from hashi_plan import __version__
 from hashi_plan.batch.request import BatchRequest, parse_line
@@ -37,6 +39,11 @@ from hashi_plan.planner import Planner
 
 #: The largest request body accepted [bytes]: a request is a few hundred bytes.
 MAX_BODY = 1 << 20
+#: What ``POST /plan?plan=...`` returns of a plan: ``lean`` (the default) the plan file
+#: without the solver's warm-start vectors (:data:`WARM_START`, more than half its JSON:
+#: only a later solve in the same process reads them), ``full`` all of it, ``none`` no plan.
+PLAN_DETAIL = ("lean", "full", "none")
+WARM_START = ("nlp_x", "nlp_lam_g")
 
 
 class PlanningService:
@@ -53,9 +60,10 @@ class PlanningService:
         self.queued = 0
         self.served = 0
 
-    def plan(self, request: BatchRequest) -> dict[str, Any]:
-        """The result record of ``request``, with its plan document if planned."""
-        return self._queued(self._plan, request)
+    def plan(self, request: BatchRequest, detail: str = "lean") -> dict[str, Any]:
+        """The result record of ``request``, with its plan document if planned (one of
+        :data:`PLAN_DETAIL`)."""
+        return self._queued(lambda r: self._plan(r, detail), request)
 
     def feasible(self, request: BatchRequest) -> dict[str, Any]:
         """The feasibility verdict of a grasp ``request``."""
@@ -88,11 +96,15 @@ class PlanningService:
                 self.queued -= 1
                 self.served += 1
 
-    def _plan(self, request: BatchRequest) -> dict[str, Any]:
+    def _plan(self, request: BatchRequest, detail: str) -> dict[str, Any]:
         result = execute(self.planner, request)
         record = result.to_record()
-        if result.plan is not None:
-            record["plan_file"] = result.plan.to_dict()
+        if result.plan is not None and detail != "none":
+            document = result.plan.to_dict()
+            if detail == "lean":
+                solver = document["solver"]
+                document["solver"] = {k: v for k, v in solver.items() if k not in WARM_START}
+            record["plan_file"] = document
         return record
 
     def _feasible(self, request: BatchRequest) -> dict[str, Any]:
@@ -135,9 +147,15 @@ def make_server(service: PlanningService, host: str = "127.0.0.1", port: int = 8
                 self._answer(HTTPStatus.NOT_FOUND, _error(f"no such endpoint: GET {self.path}"))
 
         def do_POST(self) -> None:
-            routes = {"/plan": service.plan, "/feasible": service.feasible}
-            if self.path not in routes:
-                self._answer(HTTPStatus.NOT_FOUND, _error(f"no such endpoint: POST {self.path}"))
+            url = urlsplit(self.path)
+            query = parse_qs(url.query)
+            detail = query.get("plan", ["lean"])[-1]
+            if url.path not in ("/plan", "/feasible"):
+                self._answer(HTTPStatus.NOT_FOUND, _error(f"no such endpoint: POST {url.path}"))
+                return
+            if detail not in PLAN_DETAIL or set(query) - {"plan"}:
+                why = f"query {url.query!r}: the one parameter is plan, one of {list(PLAN_DETAIL)}"
+                self._answer(HTTPStatus.BAD_REQUEST, _error(why))
                 return
             body = self._body()
             if body is None:
@@ -145,7 +163,10 @@ def make_server(service: PlanningService, host: str = "127.0.0.1", port: int = 8
             with count_lock:
                 index = next(counter)
             request = parse_line(body, index, where="request")
-            answer = routes[self.path](request)
+            if url.path == "/plan":
+                answer = service.plan(request, detail)
+            else:
+                answer = service.feasible(request)
             bad = answer.get("status") == "invalid"
             self._answer(HTTPStatus.BAD_REQUEST if bad else HTTPStatus.OK, answer)
 
