@@ -23,12 +23,16 @@ def planner(paper_robot):
 
 @pytest.mark.slow
 def test_every_refusal_of_the_query_is_one_the_planner_makes(planner):
-    """Soundness on a seeded sweep (items x yaws x grasp lines): each condition is a
-    necessary one of the planner's problem, so no candidate the query refuses plans; and it
-    names the limit the planner names, where the planner refuses in closed form too."""
+    """Soundness and agreement on a seeded sweep (items x yaws x grasp lines): each
+    condition is a necessary one of the planner's problem, so no candidate the query refuses
+    plans; it names the limit the planner names where the planner refuses in closed form
+    too; and the two verdicts agree on at least 99 % of the candidates, every disagreement
+    printed with the planner's reason (``benchmarks/bench_feasibility.py`` runs a larger
+    grid)."""
     rng = np.random.default_rng(11)
     names = ["grape", "raw_scallop", "tuna_nigiri", "sushi_roll", "potsticker", "edamame"]
-    refused_by_both, disagreements = 0, []
+    names += ["salmon_sashimi", "shrimp_small"]
+    refused_by_both, disagreements, total = 0, [], 0
     for name in names:
         item = load_item(name)
         for _ in range(3):
@@ -39,18 +43,24 @@ def test_every_refusal_of_the_query_is_one_the_planner_makes(planner):
             verdict = planner.feasible(item, options)
             try:
                 planner.grasp(item, options)
-                planned, why = True, ""
+                planned, why, reason = True, "", ""
             except PlanningError as err:
-                planned, why = False, err.limit
+                planned, why, reason = False, err.limit, str(err)
+            total += 1
             assert verdict.feasible or not planned, (name, options, verdict)
             if not verdict.feasible:
                 refused_by_both += 1
                 if why in ("sensor torque", "sensor force", "damage force", "friction cone"):
                     assert verdict.limit == why
             elif not planned:
-                disagreements.append((name, verdict.reason, why))
+                yaw, line = np.degrees(options.item_yaw), np.degrees(options.grasp_yaw)
+                disagreements.append(f"{name} yaw {yaw:.1f} line {line:.1f}: {reason}")
     assert refused_by_both >= 3  # the sweep does test refusals
-    print(f"feasible by the query, refused by the planner: {disagreements}")
+    agreement = 1.0 - len(disagreements) / total
+    print(f"agreement {agreement:.1%} of {total}; feasible by the query, refused by the planner:")
+    for line in disagreements:
+        print(f"  {line}")
+    assert agreement >= 0.99, disagreements
 
 
 def test_the_squeeze_it_reports_is_the_closed_form_refusal_s(planner, paper_robot):
