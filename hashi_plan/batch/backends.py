@@ -54,7 +54,7 @@ def run_processes(
         try:
             yield from _drain(pool, queue, workers, verify, suspects)
         except BaseException:  # Ctrl-C, or the caller stopped iterating: stop the workers now
-            _stop(pool)
+            stop_pool(pool)
             raise
         pool.shutdown(wait=True)
 
@@ -114,7 +114,7 @@ def _result(future: Future, request: BatchRequest) -> BatchResult:
     return lost(request, f"it could not be sent to or from its worker ({error})")
 
 
-def _stop(pool: ProcessPoolExecutor) -> None:
+def stop_pool(pool: ProcessPoolExecutor) -> None:
     """Stop a pool at once: cancel what waits, end the workers mid-solve (they ignore Ctrl-C:
     the parent stops them)."""
     pool.shutdown(wait=False, cancel_futures=True)

@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
         run,
         serve,
         servos,
+        trials,
         verify,
         view,
         workspace,
@@ -50,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     commands = (kinematics, workspace, calibrate, plan, verify, export, run, servos, view, emulator)
-    commands += (robot, batch, serve)
+    commands += (robot, batch, serve, trials)
     for module in commands:
         module.add_parser(subparsers)
     return parser

@@ -38,6 +38,7 @@ class SimRun:
         item_quaternions: the item's orientation (w, x, y, z), ``(T, 4)``.
         wrenches: F/T readings, plan convention (load below the sensor, sensor frame),
             ``(T, 2, 6)`` [N, N m].
+        squeeze: the normal force of each sock's contacts (its touch sensor), ``(T, 2)`` [N].
         joints: actuated joint positions (travel, pitch, yaw) per stick, ``(T, 2, 3)``.
         goals: the joint goals the servos were tracking, ``(T, 2, 3)``.
         timestep: simulation step [s].
@@ -51,6 +52,7 @@ class SimRun:
     joints: NDArray[np.float64]
     goals: NDArray[np.float64]
     timestep: float
+    squeeze: NDArray[np.float64] | None = None
 
 
 def arm_path(plan: Plan, times: NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray]:
@@ -138,6 +140,8 @@ def execute_stream_sim(
     # per stick: force then torque rows of sensordata
     sensor_index = np.array([[*range(a, a + 3), *range(b, b + 3)] for a, b in sensors])
     readings = sensordata[0][:, sensor_index]
+    touch = [model.sensor_adr[model.sensor(name).id] for name in scene.touch]
+    squeeze = sensordata[0][:, touch]
     joints = qpos[:, np.asarray(joint_adr)]
     # MuJoCo reports what the parent exerts on the sensor body; the plan's convention is the
     # load the stick below exerts: the opposite sign.
@@ -151,6 +155,7 @@ def execute_stream_sim(
         joints=joints,
         goals=tracked,
         timestep=dt,
+        squeeze=squeeze,
     )
 
 

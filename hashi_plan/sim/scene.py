@@ -70,14 +70,21 @@ class ServoModel:
     timestep: float = 5e-4
 
 
+#: The touch sensor's sphere around each sock, in sock radii: a contact of the sock lies
+#: on its surface, so a little more than one takes each in.
+TOUCH_REACH = 1.1
+
+
 @dataclass(frozen=True)
 class VerificationScene:
-    """A compiled scene and the names to address it by."""
+    """A compiled scene and the names to address it by (``touch``: each sock's touch
+    sensor, the normal force of its contacts)."""
 
     model: object
     actuators: tuple[tuple[str, str, str], tuple[str, str, str]]
     sensors: tuple[tuple[str, str], tuple[str, str]]
     item_body: str
+    touch: tuple[str, str] = ("s0_touch", "s1_touch")
 
 
 def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScene:
@@ -173,6 +180,17 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         sock.priority = 2
         sock.mass = 0.0
         sock.density = 0.0
+        # a touch sensor over the sock: the normal force of its contacts (the squeeze the
+        # item feels), which no real sensor reads; the trials judge damage by it
+        touch_site = sock_body.add_site()
+        touch_site.name = f"s{stick}_touch_site"
+        touch_site.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        touch_site.size = [TOUCH_REACH * g.sock_radius, 0.0, 0.0]
+        touch = spec.add_sensor()
+        touch.name = f"s{stick}_touch"
+        touch.type = mujoco.mjtSensor.mjSENS_TOUCH
+        touch.objtype = mujoco.mjtObj.mjOBJ_SITE
+        touch.objname = touch_site.name
         site = spec.body(f"s{stick}_ft_sensor").add_site()
         site.name = f"s{stick}_ft_site"
         for kind, suffix in (

@@ -1,0 +1,142 @@
+"""Many trials of one item and protocol: plan once from the belief, run every draw, count.
+
+Trials run in a pool of processes (spawned, each with its own robot, the plan and its
+stream), in the order of their draws; the results do not depend on the worker count (each
+trial is its own simulation, its noise seeded by its draw).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+from collections import Counter
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from hashi_plan.batch.backends import stop_pool
+from hashi_plan.errors import InputError
+from hashi_plan.execute.stream import ServoStream, build_stream
+from hashi_plan.items import Item
+from hashi_plan.plan.schema import Plan
+from hashi_plan.planner import Planner
+from hashi_plan.trials.draws import TrialDraw, draw_trials
+from hashi_plan.trials.trial import PROTOCOLS, TrialResult, run_trial
+
+CONTROLLERS = ("open",)
+
+
+@dataclass(frozen=True)
+class TrialsSummary:
+    """The trials of one item, protocol and controller.
+
+    Attributes:
+        item, protocol, controller: what was tried.
+        seed: the draws' seed.
+        trials: each trial's result, in draw order.
+        plan_squeeze: the plan's own peak normal force [N].
+    """
+
+    item: str
+    protocol: str
+    controller: str
+    seed: int
+    trials: tuple[TrialResult, ...]
+    plan_squeeze: float
+
+    def to_record(self) -> dict:
+        """The summary as JSON (the issue's keys first, then the detail)."""
+        trials = self.trials
+        phases = Counter(t.dropped_phase for t in trials if not t.held)
+        return {
+            "item": self.item,
+            "protocol": self.protocol,
+            "controller": self.controller,
+            "n": len(trials),
+            "held": sum(t.held for t in trials),
+            "dropped": sum(not t.held for t in trials),
+            "damaged": sum(t.damaged for t in trials),
+            "sensor_over": sum(t.sensor_over for t in trials),
+            # the open loop computes nothing per tick: no controller time to report
+            "loop_ms_p50": None,
+            "loop_ms_p99": None,
+            "dropped_by_phase": dict(phases),
+            "peak_squeeze_mean": float(np.mean([t.peak_squeeze for t in trials])),
+            "plan_squeeze": self.plan_squeeze,
+            "seed": self.seed,
+            "trials": [t.to_record() for t in trials],
+        }
+
+
+def run_trials(
+    planner: Planner,
+    item: Item,
+    protocol: str,
+    *,
+    n: int,
+    seed: int,
+    controller: str = "open",
+    workers: int = 1,
+    progress: Callable[[int], None] | None = None,
+) -> TrialsSummary:
+    """Plan ``item`` for ``protocol`` from the belief and run ``n`` drawn trials.
+
+    Raises:
+        InputError: an unknown protocol or controller, bad ``n``, ``seed`` or ``workers``
+            (before anything is planned).
+        PlanningError: the belief's plan is refused.
+    """
+    if protocol not in PROTOCOLS:
+        raise InputError(f"protocol {protocol!r}; valid: {sorted(PROTOCOLS)}")
+    if controller not in CONTROLLERS:
+        raise InputError(f"controller {controller!r}; valid: {list(CONTROLLERS)}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers must be a whole number >= 1, got {workers!r}")
+    draws = draw_trials(n, seed)
+    plan = planner.grasp(item, PROTOCOLS[protocol])
+    stream = build_stream(planner.robot, plan, 100.0)
+    results = _run(planner, plan, stream, draws, workers, progress or (lambda _: None))
+    squeeze = max(
+        float(np.max(np.sum(s.contact_force * s.contact_normal, axis=1))) for s in plan.sticks
+    )
+    return TrialsSummary(item.name, protocol, controller, seed, tuple(results), squeeze)
+
+
+def _run(planner, plan, stream, draws, workers, progress) -> list[TrialResult]:
+    if workers == 1:
+        out = []
+        for draw in draws:
+            out.append(run_trial(planner.robot, plan, stream, draw))
+            progress(1)
+        return out
+    pool = ProcessPoolExecutor(
+        workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_start,
+        initargs=(planner, plan, stream),
+    )
+    try:
+        out = []
+        for result in pool.map(_trial, draws):
+            out.append(result)
+            progress(1)
+    except BaseException:
+        stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    return out
+
+
+_WORKER: list = []
+
+
+def _start(planner: Planner, plan: Plan, stream: ServoStream) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the pool
+    _WORKER[:] = [planner, plan, stream]
+
+
+def _trial(draw: TrialDraw) -> TrialResult:
+    planner, plan, stream = _WORKER
+    return run_trial(planner.robot, plan, stream, draw)
