@@ -10,6 +10,7 @@ failure belongs to.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 
 import ray
@@ -43,10 +44,11 @@ def run_ray(
     """Plan the requests on ``workers`` Ray actors; yield each result as it finishes."""
     started = not ray.is_initialized()
     if started:
+        quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
         if address is None:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            ray.init(num_cpus=workers, include_dashboard=False, **quiet)
         else:
-            ray.init(address=address, log_to_driver=False)
+            ray.init(address=address, **quiet)
     try:
         actor = ray.remote(num_cpus=1)(PlannerActor)
         idle = [actor.remote(planner) for _ in range(workers)]
