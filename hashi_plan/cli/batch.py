@@ -110,8 +110,9 @@ def _table(requests, kept, fresh, elapsed: float, args: argparse.Namespace) -> l
     walls = [timing["wall_s"] for timing in planned if timing.get("wall_s") is not None]
     solves = [timing["solve_s"] for timing in planned if timing.get("solve_s") is not None]
     if fresh and elapsed > 0:
-        workers = "Ray actors" if args.ray else "worker processes"
-        figures = f"  {len(fresh) / elapsed:.2f} requests/s on {args.workers} {workers}"
+        kind = "Ray actor" if args.ray else "worker process"
+        plural = "" if args.workers == 1 else ("s" if args.ray else "es")
+        figures = f"  {len(fresh) / elapsed:.2f} requests/s on {args.workers} {kind}{plural}"
         if walls:
             figures += f"; per plan {statistics.median(walls):.3f} s median"
         if solves:
