@@ -164,6 +164,11 @@ class BusError(HashiPlanError):
         self.phase = phase
 
 
+class SensorError(HashiPlanError):
+    """An F/T sensor gave no sample in time (it stopped answering): a closed loop stops the
+    motion, as for a servo fault."""
+
+
 class BrowserError(HashiPlanError):
     """No Chromium to render a playback with, or it failed."""
 

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from hashi_plan import __version__
-from hashi_plan.errors import BrowserError, BusError, HashiPlanError
+from hashi_plan.errors import BrowserError, BusError, HashiPlanError, SensorError
 
 #: The exit statuses of the command line.
 EXIT = {"ok": 0, "failure": 1, "bad input": 2, "interrupted": 130}
@@ -79,7 +79,7 @@ def _explain(err: BaseException) -> tuple[str, int]:
     """One line and an exit status for an error that ends a command."""
     if isinstance(err, KeyboardInterrupt):
         return "interrupted (Ctrl-C); nothing more was written", EXIT["interrupted"]
-    if isinstance(err, BusError | BrowserError):
+    if isinstance(err, BusError | BrowserError | SensorError):
         return str(err), EXIT["failure"]
     if isinstance(err, HashiPlanError):
         return str(err), EXIT["bad input"]
