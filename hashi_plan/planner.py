@@ -111,13 +111,14 @@ class Planner:
         grasp: GraspOptions | None = None,
         *,
         item_yaws: ArrayLike | None = None,
-        grasp_yaws: ArrayLike = 0.0,
+        grasp_yaws: ArrayLike | None = None,
     ) -> FeasibilityBatch:
         """:meth:`feasible` of a pinch of ``item`` with ``grasp``'s protocol and limits at each
         pair of item yaw and grasp-line yaw [rad] (arrays that broadcast together; ``None``:
-        the item's default yaw), vectorised: the verdicts, binding limits and least squeezes
-        as arrays (:func:`~hashi_plan.primitives.grasp.feasibility_many.grasp_feasibility_many`),
-        each the one :meth:`feasible` gives that candidate."""
+        ``grasp``'s own, or the item's default yaw), vectorised: the verdicts, binding limits
+        and least squeezes as arrays
+        (:func:`~hashi_plan.primitives.grasp.feasibility_many.grasp_feasibility_many`), each
+        the one :meth:`feasible` gives that candidate."""
         return grasp_feasibility_many(
             self.robot, _item(item), grasp, item_yaws=item_yaws, grasp_yaws=grasp_yaws
         )

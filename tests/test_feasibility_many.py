@@ -144,6 +144,12 @@ def test_the_planner_answers_many_poses_as_arrays(planner):
             "grape", GraspOptions(item_yaw=batch.item_yaws[i], grasp_yaw=batch.grasp_yaws[i])
         )
         assert batch.verdict(i).limit == one.limit and batch.feasible[i] == one.feasible
+    # no yaws given: the grasp's own, else the item's default
+    own = planner.feasible_many("grape", GraspOptions(item_yaw=0.3, grasp_yaw=0.1))
+    assert (own.item_yaws.tolist(), own.grasp_yaws.tolist()) == ([0.3], [0.1])
+    default = planner.feasible_many("grape")
+    assert default.item_yaws[0] == default_item_yaw(load_item("grape"))
+    assert default.verdict(0).feasible == planner.feasible("grape").feasible
 
 
 @pytest.mark.parametrize(

@@ -96,17 +96,20 @@ def grasp_feasibility_many(
     options: GraspOptions | None = None,
     *,
     item_yaws: ArrayLike | None = None,
-    grasp_yaws: ArrayLike = 0.0,
+    grasp_yaws: ArrayLike | None = None,
 ) -> FeasibilityBatch:
     """The feasibility of pinching ``item`` with ``options`` at each pair of item yaw and
-    grasp-line yaw [rad] (broadcast together; ``item_yaws`` ``None``: the item's default).
+    grasp-line yaw [rad] (broadcast together; ``None``: the options' own, the item yaw's
+    being the item's default where the options leave it unset).
 
     Raises:
         InputError: invalid options, or yaws that are not finite numbers.
     """
     options = options or GraspOptions()
     check_grasp_options(options)
-    yaws, lines = _candidates(item, item_yaws, grasp_yaws)
+    if item_yaws is None:
+        item_yaws = default_item_yaw(item) if options.item_yaw is None else options.item_yaw
+    yaws, lines = _candidates(item_yaws, options.grasp_yaw if grasp_yaws is None else grasp_yaws)
     n = len(yaws)
     limit = np.full(n, None, dtype=object)
     need, allow = np.full(n, np.nan), np.full(n, np.nan)
@@ -136,8 +139,7 @@ def grasp_feasibility_many(
     return FeasibilityBatch(yaws, lines, limit == None, limit, need, allow)  # noqa: E711
 
 
-def _candidates(item: Item, item_yaws, grasp_yaws) -> tuple[FloatArray, FloatArray]:
-    yaws = default_item_yaw(item) if item_yaws is None else item_yaws
+def _candidates(yaws, grasp_yaws) -> tuple[FloatArray, FloatArray]:
     try:
         yaws, lines = (
             np.asarray(a, dtype=float).ravel()
