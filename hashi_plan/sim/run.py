@@ -24,7 +24,8 @@ from hashi_plan.execute.stream import VELOCITY_UNIT, ServoStream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
-from hashi_plan.sim.scene import ServoModel, build_scene, initial_qpos
+from hashi_plan.sim.scene import ServoModel, build_scene
+from hashi_plan.sim.stepper import addresses, control_spec, records, start_state
 
 
 @dataclass(frozen=True)
@@ -80,16 +81,11 @@ def execute_stream_sim(
     settle_after: float = 0.3,
 ) -> SimRun:
     """Run ``stream`` (built from ``plan``) in MuJoCo along the plan's arm motion."""
-    import mujoco
     from mujoco import rollout
 
-    servo = servo or ServoModel()
-    scene = build_scene(robot, plan, servo)
-    model = scene.model
-    data = mujoco.MjData(model)
-    data.qpos[:] = initial_qpos(robot, scene, plan)
-    mujoco.mj_forward(model, data)
-
+    scene = build_scene(robot, plan, servo or ServoModel())
+    model, where = scene.model, addresses(scene)
+    data, initial = start_state(robot, scene, plan)
     goals_joint = np.stack(
         [robot.ticks_to_joints(k, stream.goal[:, 3 * k : 3 * k + 3]) for k in (0, 1)], axis=1
     )
@@ -97,19 +93,11 @@ def execute_stream_sim(
     per_unit = np.array([[robot.servos.servo(k, r).ticks_per_unit for r in ROLES] for k in (0, 1)])
     ticks_per_s = stream.profile_velocity * VELOCITY_UNIT / 60.0 * robot.servos.ticks_per_revolution
     speed = ticks_per_s.reshape(-1, 2, 3) / per_unit
-    actuators = [[model.actuator(n).id for n in names] for names in scene.actuators]
-    sensors = [[model.sensor_adr[model.sensor(n).id] for n in names] for names in scene.sensors]
-    joint_adr = [
-        [model.joint(a.replace("_servo", "", 1)).qposadr[0] for a in names]
-        for names in scene.actuators
-    ]
-    item = model.body(scene.item_body).id
     dt = model.opt.timestep
     steps = round((plan.t[-1] + settle_after + settle_before) / dt)
     # Everything that does not depend on the simulated state, for all steps at once.
     times = np.arange(steps) * dt - settle_before
-    t_plan = np.clip(times, plan.t[0], plan.t[-1])
-    arm_position, arm_quaternion = arm_path(plan, t_plan)
+    arm_position, arm_quaternion = arm_path(plan, np.clip(times, plan.t[0], plan.t[-1]))
     sample = np.minimum(
         np.floor(np.maximum(times, 0.0) * stream.rate + 1e-9).astype(int), len(stream.t) - 1
     )
@@ -118,44 +106,24 @@ def execute_stream_sim(
     tracked = rate_limited(goals_joint, speed * dt, sample, goals_joint[0])
     ctrl = np.zeros((steps, model.nu))
     for stick in (0, 1):
-        ctrl[:, actuators[stick]] = tracked[:, stick]
-    # Stepped inside MuJoCo's rollout (C++, no Python per step): controls, then the arm's
-    # mocap pose, in the order of the mjtState bits.
-    spec = (
-        mujoco.mjtState.mjSTATE_CTRL
-        | mujoco.mjtState.mjSTATE_MOCAP_POS
-        | mujoco.mjtState.mjSTATE_MOCAP_QUAT
-    )
+        ctrl[:, where.actuators[stick]] = tracked[:, stick]
+    # Stepped inside MuJoCo's rollout (C++, no Python per step).
     control = np.concatenate([ctrl, arm_position, arm_quaternion], axis=1)
-    physics = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    initial = np.empty(mujoco.mj_stateSize(model, physics))
-    mujoco.mj_getState(model, data, initial, physics)
     state, sensordata = rollout.rollout(
-        model, data, initial, control[None], control_spec=int(spec), nstep=steps
+        model, data, initial, control[None], control_spec=control_spec(), nstep=steps
     )
-    qpos = state[0, :, 1 : 1 + model.nq]  # FULLPHYSICS: time, qpos, qvel, act, ...
-    item_adr = model.jnt_qposadr[model.body_jntadr[item]]
-    positions = qpos[:, item_adr : item_adr + 3]
-    quaternions = qpos[:, item_adr + 3 : item_adr + 7]
-    # per stick: force then torque rows of sensordata
-    sensor_index = np.array([[*range(a, a + 3), *range(b, b + 3)] for a, b in sensors])
-    readings = sensordata[0][:, sensor_index]
-    touch = [model.sensor_adr[model.sensor(name).id] for name in scene.touch]
-    squeeze = sensordata[0][:, touch]
-    joints = qpos[:, np.asarray(joint_adr)]
-    # MuJoCo reports what the parent exerts on the sensor body; the plan's convention is the
-    # load the stick below exerts: the opposite sign.
-    readings *= -1.0
+    recorded = records(model, where, state[0], sensordata[0])
+    quaternions = recorded.item_quaternions
     return SimRun(
         times=times,
-        item_positions=positions,
+        item_positions=recorded.item_positions,
         item_quaternion=quaternions[-1] / np.linalg.norm(quaternions[-1]),
         item_quaternions=quaternions,
-        wrenches=readings,
-        joints=joints,
+        wrenches=recorded.wrenches,
+        joints=recorded.joints,
         goals=tracked,
         timestep=dt,
-        squeeze=squeeze,
+        squeeze=recorded.squeeze,
     )
 
 
