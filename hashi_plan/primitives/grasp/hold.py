@@ -35,8 +35,9 @@ def holds_still(
     The grasp's lifted knots ask this of its forces (the last knot, at rest, asks exactly
     this with ``load = -m g_eff``), so a grasp it refuses cannot be planned. Each smooth cone
     ``|f_t| <= mu f_n`` is replaced by the polygon of :data:`CONE_SIDES` sides around it,
-    which holds it: a linear program (SciPy's HiGHS), about a millisecond. Where both normals
-    are horizontal, :func:`check_line_in_cones` decides the same in closed form.
+    which holds it: a linear program (SciPy's HiGHS), about 2 ms. Where both normals are
+    horizontal, the feasibility query asks
+    :func:`~hashi_plan.primitives.grasp.budget.check_line_in_cones` instead, in closed form.
 
     Args:
         points, normals: the contacts (gripper frame) [m], and their unit normals into the
