@@ -8,10 +8,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.control import estimate_contact
+from hashi_plan.control.sensor import SensorModel
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
-from hashi_plan.trials.sensor import SensorModel
 from hashi_plan.verify.simulate import verify_plan
 
 JOINTS = np.array([[0.03, 0.05, -0.2], [0.02, -0.1, 0.15], [0.01, 0.2, 0.1]])

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.control.sensor import COUNTS, SensorModel
 from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
 from hashi_plan.trials import PROTOCOLS, RANGES, TrialDraw, draw_trials, run_trial, run_trials
 from hashi_plan.trials.draws import true_plan
-from hashi_plan.trials.sensor import COUNTS, SensorModel
 from hashi_plan.verify.simulate import verify_plan
 
 

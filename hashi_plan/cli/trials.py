@@ -20,7 +20,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Plan the protocol once from the item file (the belief), then run it in "
         "MuJoCo N times on items whose friction (x0.4-1.3), mass (x0.8-1.2) and contact "
         "stiffness (x0.5-1.5) are drawn around it, resting up to 3 mm and 10 degrees off; "
-        "count what held, dropped (when, which phase), was damaged or overloaded a sensor.",
+        "count what held, dropped (when, which phase), was damaged or overloaded a sensor. "
+        "--controller closed puts the squeeze controller in the loop (the F/T sensors read "
+        "at 1 kHz; more squeeze when the grasp slips, within the damage force and the "
+        "sensors' range).",
     )
     trials.add_argument("--item", required=True, help="item name (scenarios/items/) or file")
     trials.add_argument("--protocol", choices=sorted(PROTOCOLS), default="lift")
@@ -76,4 +79,9 @@ def _run(args: argparse.Namespace) -> int:
         f"  peak squeeze {record['peak_squeeze_mean']:.3f} N mean (the plan's "
         f"{record['plan_squeeze']:.3f} N)"
     )
+    if record["loop_ms_p50"] is not None:
+        print(
+            f"  controller {record['loop_ms_p50']:.2f} ms a period p50, "
+            f"{record['loop_ms_p99']:.2f} ms p99"
+        )
     return EXIT["ok"]

@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hashi_plan.control.sensor import SensorModel
 from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
 from hashi_plan.robot.model import Robot
-from hashi_plan.trials.sensor import SensorModel
 
 FloatArray = NDArray[np.float64]
 
@@ -89,7 +89,9 @@ def estimate_contact(
     n = len(joints)
     gravity = np.broadcast_to(gravity, (n, 3))
     x = tree_coordinates(robot, stick, joints).T
-    wrench = wrench_function(robot, stick).map(n)
+    # one column: the function itself (a map is built anew per call, which costs more than
+    # the evaluation a controller period needs)
+    wrench = wrench_function(robot, stick) if n == 1 else wrench_function(robot, stick).map(n)
     columns = normals.T, gravity.T
     w0 = np.asarray(wrench(x, np.zeros((3, n)), *columns)).T  # (T, 6)
     jacobian = np.stack(

@@ -2,7 +2,7 @@
 and the two sources there are without hardware.
 
 - :class:`RecordedSource`: readings recorded before, as time series (a simulation's, through
-  the sensor chain of :class:`~hashi_plan.trials.sensor.SensorModel`, or an execution log's),
+  the sensor chain of :class:`~hashi_plan.control.sensor.SensorModel`, or an execution log's),
   served as a live sensor would serve them: at each read, the latest sample taken by then.
 - :func:`replay_log`: a ``hashi-log/1`` execution log's readings as such a source.
 

@@ -71,6 +71,52 @@ def arm_path(plan: Plan, times: NDArray[np.float64]) -> tuple[np.ndarray, np.nda
     return position, quaternion
 
 
+@dataclass(frozen=True)
+class Schedule:
+    """What a run of a stream does at each simulation step, known before the first.
+
+    Attributes:
+        times: the steps' times [s] (negative while settling), ``(T,)``.
+        sample: the bus sample each step executes, ``(T,)``.
+        goals: each sample's goal joints, decoded from its ticks, ``(N, 2, 3)``.
+        speed: each sample's joint speed limit from its profile velocities, ``(N, 2, 3)``
+            [m/s, rad/s].
+        arm_position, arm_quaternion: the arm's pose at each step, ``(T, 3)``, ``(T, 4)``.
+    """
+
+    times: NDArray[np.float64]
+    sample: NDArray[np.int_]
+    goals: NDArray[np.float64]
+    speed: NDArray[np.float64]
+    arm_position: NDArray[np.float64]
+    arm_quaternion: NDArray[np.float64]
+
+
+def schedule(
+    robot: Robot,
+    plan: Plan,
+    stream: ServoStream,
+    dt: float,
+    settle_before: float = 0.2,
+    settle_after: float = 0.3,
+) -> Schedule:
+    """The :class:`Schedule` of ``stream`` (built from ``plan``) at steps of ``dt`` [s]."""
+    goals = np.stack(
+        [robot.ticks_to_joints(k, stream.goal[:, 3 * k : 3 * k + 3]) for k in (0, 1)], axis=1
+    )
+    # profile velocity -> joint speed: ticks/s over ticks per joint unit
+    per_unit = np.array([[robot.servos.servo(k, r).ticks_per_unit for r in ROLES] for k in (0, 1)])
+    ticks_per_s = stream.profile_velocity * VELOCITY_UNIT / 60.0 * robot.servos.ticks_per_revolution
+    speed = ticks_per_s.reshape(-1, 2, 3) / per_unit
+    steps = round((plan.t[-1] + settle_after + settle_before) / dt)
+    times = np.arange(steps) * dt - settle_before
+    position, quaternion = arm_path(plan, np.clip(times, plan.t[0], plan.t[-1]))
+    sample = np.minimum(
+        np.floor(np.maximum(times, 0.0) * stream.rate + 1e-9).astype(int), len(stream.t) - 1
+    )
+    return Schedule(times, sample, goals, speed, position, quaternion)
+
+
 def execute_stream_sim(
     robot: Robot,
     plan: Plan,
@@ -86,24 +132,13 @@ def execute_stream_sim(
     scene = build_scene(robot, plan, servo or ServoModel())
     model, where = scene.model, addresses(scene)
     data, initial = start_state(robot, scene, plan)
-    goals_joint = np.stack(
-        [robot.ticks_to_joints(k, stream.goal[:, 3 * k : 3 * k + 3]) for k in (0, 1)], axis=1
-    )
-    # profile velocity -> joint speed: ticks/s over ticks per joint unit
-    per_unit = np.array([[robot.servos.servo(k, r).ticks_per_unit for r in ROLES] for k in (0, 1)])
-    ticks_per_s = stream.profile_velocity * VELOCITY_UNIT / 60.0 * robot.servos.ticks_per_revolution
-    speed = ticks_per_s.reshape(-1, 2, 3) / per_unit
     dt = model.opt.timestep
-    steps = round((plan.t[-1] + settle_after + settle_before) / dt)
-    # Everything that does not depend on the simulated state, for all steps at once.
-    times = np.arange(steps) * dt - settle_before
-    arm_position, arm_quaternion = arm_path(plan, np.clip(times, plan.t[0], plan.t[-1]))
-    sample = np.minimum(
-        np.floor(np.maximum(times, 0.0) * stream.rate + 1e-9).astype(int), len(stream.t) - 1
-    )
+    plan_of = schedule(robot, plan, stream, dt, settle_before, settle_after)
+    times, steps = plan_of.times, len(plan_of.times)
+    arm_position, arm_quaternion = plan_of.arm_position, plan_of.arm_quaternion
     # The servos' profile-velocity limit on the goal does not depend on the simulated state
     # (nothing is fed back), so the tracked goal is computed for all steps before stepping.
-    tracked = rate_limited(goals_joint, speed * dt, sample, goals_joint[0])
+    tracked = rate_limited(plan_of.goals, plan_of.speed * dt, plan_of.sample, plan_of.goals[0])
     ctrl = np.zeros((steps, model.nu))
     for stick in (0, 1):
         ctrl[:, where.actuators[stick]] = tracked[:, stick]

@@ -2,8 +2,8 @@
 planner's belief.
 
 - :mod:`~hashi_plan.trials.draws`: the true item and pose of each trial;
-- :mod:`~hashi_plan.trials.sensor`: the F/T sensors as a controller reads them;
 - :mod:`~hashi_plan.trials.trial`: one trial, judged;
+- :mod:`~hashi_plan.trials.closed`: a trial with the squeeze controller in the loop;
 - :mod:`~hashi_plan.trials.run`: many, in parallel, summarised (``hashi-plan trials``).
 """
 

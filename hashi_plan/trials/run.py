@@ -22,10 +22,12 @@ from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.grasp.budget import squeeze_budget
+from hashi_plan.primitives.grasp.problem import build_scene
 from hashi_plan.trials.draws import TrialDraw, draw_trials
 from hashi_plan.trials.trial import PROTOCOLS, TrialResult, run_trial
 
-CONTROLLERS = ("open",)
+CONTROLLERS = ("open", "closed")
 
 
 @dataclass(frozen=True)
@@ -59,15 +61,20 @@ class TrialsSummary:
             "dropped": sum(not t.held for t in trials),
             "damaged": sum(t.damaged for t in trials),
             "sensor_over": sum(t.sensor_over for t in trials),
-            # the open loop computes nothing per tick: no controller time to report
-            "loop_ms_p50": None,
-            "loop_ms_p99": None,
+            # the open loop computes nothing per period: no controller time to report
+            "loop_ms_p50": _percentile(trials, 50),
+            "loop_ms_p99": _percentile(trials, 99),
             "dropped_by_phase": dict(phases),
             "peak_squeeze_mean": float(np.mean([t.peak_squeeze for t in trials])),
             "plan_squeeze": self.plan_squeeze,
             "seed": self.seed,
             "trials": [t.to_record() for t in trials],
         }
+
+
+def _percentile(trials, q: float) -> float | None:
+    times = [ms for t in trials for ms in t.loop_ms]
+    return float(np.percentile(times, q)) if times else None
 
 
 def run_trials(
@@ -95,27 +102,47 @@ def run_trials(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers must be a whole number >= 1, got {workers!r}")
     draws = draw_trials(n, seed)
-    plan = planner.grasp(item, PROTOCOLS[protocol])
+    options = PROTOCOLS[protocol]
+    plan = planner.grasp(item, options)
     stream = build_stream(planner.robot, plan, 100.0)
-    results = _run(planner, plan, stream, draws, workers, progress or (lambda _: None))
+    # the controller's ceiling: the squeeze the damage force and the sensors' range allow
+    budget = squeeze_budget(planner.robot, build_scene(planner.robot, item, options), options)
+    job = _Job(plan, stream, controller, budget.binding[1])
+    results = _run(planner, job, draws, workers, progress or (lambda _: None))
     squeeze = max(
         float(np.max(np.sum(s.contact_force * s.contact_normal, axis=1))) for s in plan.sticks
     )
     return TrialsSummary(item.name, protocol, controller, seed, tuple(results), squeeze)
 
 
-def _run(planner, plan, stream, draws, workers, progress) -> list[TrialResult]:
+@dataclass(frozen=True)
+class _Job:
+    """What every trial of a run shares: the plan, its stream, the controller and its
+    ceiling [N]."""
+
+    plan: Plan
+    stream: ServoStream
+    controller: str
+    ceiling: float
+
+    def run(self, robot, draw: TrialDraw) -> TrialResult:
+        return run_trial(
+            robot, self.plan, self.stream, draw, controller=self.controller, ceiling=self.ceiling
+        )
+
+
+def _run(planner, job: _Job, draws, workers, progress) -> list[TrialResult]:
     if workers == 1:
         out = []
         for draw in draws:
-            out.append(run_trial(planner.robot, plan, stream, draw))
+            out.append(job.run(planner.robot, draw))
             progress(1)
         return out
     pool = ProcessPoolExecutor(
         workers,
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_start,
-        initargs=(planner, plan, stream),
+        initargs=(planner, job),
     )
     try:
         out = []
@@ -132,11 +159,11 @@ def _run(planner, plan, stream, draws, workers, progress) -> list[TrialResult]:
 _WORKER: list = []
 
 
-def _start(planner: Planner, plan: Plan, stream: ServoStream) -> None:
+def _start(planner: Planner, job: _Job) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the pool
-    _WORKER[:] = [planner, plan, stream]
+    _WORKER[:] = [planner, job]
 
 
 def _trial(draw: TrialDraw) -> TrialResult:
-    planner, plan, stream = _WORKER
-    return run_trial(planner.robot, plan, stream, draw)
+    planner, job = _WORKER
+    return job.run(planner.robot, draw)

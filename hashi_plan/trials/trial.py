@@ -2,8 +2,9 @@
 
 The protocols are the paper's (:data:`PROTOCOLS`): ``lift`` (25 cm), ``transport`` (lift 25
 cm, three 20 cm cycles at 0.2 m/s), ``rotate`` (the transport with the 90 degree turns about
-Y and Z). The controller is ``open`` in this increment: the servos follow the plan's stream,
-nothing reads the sensors back (the closed loop comes next, on the same trials).
+Y and Z). The controller is ``open`` (the servos follow the plan's stream, nothing reads the sensors
+back) or ``closed`` (the squeeze controller of :mod:`hashi_plan.control.squeeze` presses the
+tips deeper when the grasp slips, on the same draws).
 
 A trial's verdicts, from the simulation of the true world:
 
@@ -21,13 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hashi_plan.control.sensor import SensorModel
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.robot.model import Robot
 from hashi_plan.sim.run import execute_stream_sim
+from hashi_plan.trials.closed import closed_loop_run
 from hashi_plan.trials.draws import TrialDraw, true_plan
-from hashi_plan.trials.sensor import SensorModel
 
 #: The paper's protocols as grasp options.
 PROTOCOLS = {
@@ -52,6 +54,7 @@ class TrialResult:
         peak_squeeze: the larger sock's peak normal force [N].
         peak_reading: the largest reported F/T reading per axis over both sensors, ``(6,)``
             [N, N m] (what a controller would have seen).
+        loop_ms: the controller's compute time of each period [ms] (none open-loop).
     """
 
     draw: TrialDraw
@@ -62,12 +65,14 @@ class TrialResult:
     sensor_over: bool
     peak_squeeze: float
     peak_reading: tuple[float, ...]
+    loop_ms: tuple[float, ...] = ()
 
     def to_record(self) -> dict:
         """The trial as JSON."""
         record = dataclasses.asdict(self)
         record["draw"]["offset"] = list(self.draw.offset)
         record["peak_reading"] = list(self.peak_reading)
+        record.pop("loop_ms")  # summarised over the trials, not listed
         return record
 
 
@@ -77,27 +82,49 @@ def run_trial(
     stream: ServoStream,
     draw: TrialDraw,
     sensor: SensorModel | None = None,
+    *,
+    controller: str = "open",
+    ceiling: float | None = None,
 ) -> TrialResult:
-    """Run ``stream`` (of ``plan``) open-loop in MuJoCo on the world of ``draw``."""
+    """Run ``stream`` (of ``plan``) in MuJoCo on the world of ``draw``: open-loop, or with
+    the squeeze controller in the loop (``"closed"``, :mod:`~hashi_plan.trials.closed`;
+    ``ceiling`` the most squeeze it may command [N], by default the item's damage force)."""
     sensor = sensor or SensorModel()
+    if controller == "closed":
+        limit = plan.item["damage_force"] if ceiling is None else ceiling
+        run = closed_loop_run(robot, plan, stream, draw, ceiling=limit, sensor=sensor)
+        return judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches,
+                     sensor, run.loop_ms)  # fmt: skip
     run = execute_stream_sim(robot, true_plan(plan, draw), stream)
-    active = run.times >= 0.0
+    return judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches, sensor)
+
+
+def judge(
+    plan: Plan,
+    draw: TrialDraw,
+    times: np.ndarray,
+    positions: np.ndarray,
+    squeeze: np.ndarray,
+    wrenches: np.ndarray,
+    sensor: SensorModel,
+    loop_ms: tuple[float, ...] = (),
+) -> TrialResult:
+    """The verdicts of one simulated trial (see the module docstring)."""
+    active = times >= 0.0
     planned = np.column_stack(
         [
-            np.interp(np.clip(run.times, plan.t[0], plan.t[-1]), plan.t, plan.object_position[:, i])
+            np.interp(np.clip(times, plan.t[0], plan.t[-1]), plan.t, plan.object_position[:, i])
             for i in range(3)
         ]
     )
-    away = (np.linalg.norm(run.item_positions - planned, axis=1) > DROP_DISTANCE) & active
-    dropped_at = float(run.times[np.argmax(away)]) if np.any(away) else None
+    away = (np.linalg.norm(positions - planned, axis=1) > DROP_DISTANCE) & active
+    dropped_at = float(times[np.argmax(away)]) if np.any(away) else None
     phase = None
     if dropped_at is not None:
         knot = int(np.searchsorted(plan.t, dropped_at, side="right")) - 1
         phase = plan.phases[min(max(knot, 0), len(plan.phases) - 1)]
-    peak = float(np.max(run.squeeze[active])) if np.any(active) else 0.0
-    readings = [
-        sensor.read(run.times[active], run.wrenches[active, k], draw.seed + k)[1] for k in (0, 1)
-    ]
+    peak = float(np.max(squeeze[active])) if np.any(active) else 0.0
+    readings = [sensor.read(times[active], wrenches[active, k], draw.seed + k)[1] for k in (0, 1)]
     seen = np.max(np.abs(np.concatenate(readings)), axis=0)
     return TrialResult(
         draw=draw,
@@ -105,7 +132,8 @@ def run_trial(
         dropped_at=dropped_at,
         dropped_phase=phase,
         damaged=peak > plan.item["damage_force"],
-        sensor_over=sensor.over_range(run.wrenches[active]),
+        sensor_over=sensor.over_range(wrenches[active]),
         peak_squeeze=peak,
         peak_reading=tuple(float(v) for v in seen),
+        loop_ms=tuple(loop_ms),
     )

@@ -1,0 +1,118 @@
+r"""The squeeze controller: more squeeze when the grasp slips, within the damage force and
+the sensors' range, commanded as a deeper press of both tips through the exact IK.
+
+Every bus period (10 ms) while the item is lifted, from the filtered F/T readings and the
+estimator (:mod:`~hashi_plan.control.estimator`):
+
+- **The carried load.** The sticks must carry :math:`F = -m\,g_{eff}` (the belief's mass, the
+  plan's accelerations); they carry :math:`\hat F = \hat f_0 + \hat f_1`. The deficit
+  :math:`d = 1 - \hat F \cdot F / |F|^2` is what friction lets go of: an item slipping down
+  the socks is carried less than its weight.
+- **The friction use.** :math:`u = \max_i |\hat f_{t,i}| / (\mu \hat f_{n,i})` against the
+  belief's friction: close to one, the grasp is near its cone's edge.
+- **The law.** The squeeze target :math:`s` starts at the plan's squeeze at the lift. While
+  a reading is within :data:`HEADROOM` of its sensor's range it only falls. Else, when
+  :math:`d >` :data:`SLIP_DEFICIT` or :math:`u >` :data:`NEAR_EDGE`, it rises by
+  :data:`RAISE` a period, up to :math:`s_{max}`, the least of the damage force and the
+  squeeze the sensors' range allows at the touch (the feasibility query's budget), less
+  :data:`HEADROOM`. When both are low again (:math:`d <` :data:`CARRIED`, :math:`u <`
+  :data:`RELAXED`) it falls back by :data:`LOWER` a period, not below the plan's.
+- **The command.** Each tip is pressed :math:`\delta` further along its contact normal than
+  the plan has it, with :math:`\delta \leftarrow \delta + g\,(s - \hat f_n)/k`, :math:`k` the
+  contact's series stiffness (the item's dent and the rod's bending, the planner's model),
+  :math:`g` = :data:`GAIN`, and :math:`0 \le \delta \le s_{max} / k`; the pressed tip goes
+  through the closed-form IK like every other motion.
+
+The same settings for every item (the issue asks for no per-item tuning).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hashi_plan.control.estimator import estimate_contact
+from hashi_plan.control.sensor import SensorModel
+from hashi_plan.robot.model import Robot
+
+FloatArray = NDArray[np.float64]
+
+#: The carried-load deficit above which the grasp counts as slipping [1].
+SLIP_DEFICIT = 0.15
+#: The friction use above which the grasp counts as near its cone's edge [1].
+NEAR_EDGE = 0.8
+#: Below both of these, the grasp is carried with room to spare [1].
+CARRIED, RELAXED = 0.05, 0.4
+#: How the squeeze target changes a period when slipping, and when relaxed [1].
+RAISE, LOWER = 1.25, 1.0 / 1.02
+#: How much of the force limits the controller keeps clear of [1].
+HEADROOM = 0.9
+#: The fraction of the force error a period turns into press depth [1].
+GAIN = 0.5
+
+
+@dataclass
+class SqueezeController:
+    """The controller's state for one grasp.
+
+    Args:
+        robot: the robot.
+        squeeze: the plan's squeeze at the lift [N] (where the target starts, and its floor).
+        ceiling: the most squeeze allowed [N] (the damage force and the sensors' allowance,
+            before :data:`HEADROOM`).
+        stiffness: the contact's series stiffness [N/m].
+        mu: the belief's friction (without the margin).
+        mass: the belief's mass [kg].
+        sensor: the sensors (their measuring range, and the counts the estimate weighs).
+    """
+
+    robot: Robot
+    squeeze: float
+    ceiling: float
+    stiffness: float
+    mu: float
+    mass: float
+    sensor: SensorModel = field(default_factory=SensorModel)
+    target: float = field(init=False)
+    press: float = field(init=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        self.target = self.squeeze
+
+    @property
+    def most(self) -> float:
+        """The squeeze the target never passes [N]."""
+        return HEADROOM * self.ceiling
+
+    def update(
+        self, joints: FloatArray, readings: FloatArray, normals: FloatArray, gravity: FloatArray
+    ) -> float:
+        """One period: from the measured joints ``(2, 3)``, the filtered readings ``(2, 6)``,
+        the contact normals (gripper frame) ``(2, 3)`` and the apparent gravity (gripper
+        frame) ``(3,)``, the press depth to command [m]."""
+        forces, normal_forces, uses = [], [], []
+        for stick in (0, 1):
+            estimate = estimate_contact(
+                self.robot, stick, joints[stick], readings[stick], normals[stick], gravity,
+                self.mu, self.sensor,
+            )  # fmt: skip
+            forces.append(estimate.force[0])
+            normal_forces.append(estimate.normal[0])
+            uses.append(estimate.friction_use[0])
+        load = -self.mass * np.asarray(gravity)
+        deficit = 1.0 - float(np.sum(forces, axis=0) @ load) / float(load @ load)
+        use = float(np.max(uses))
+        reading = float(np.max(np.abs(readings) / self.sensor.ranges))
+        if reading > HEADROOM:  # a sensor near its range: never more, a little less
+            self.target = max(self.target * LOWER, self.squeeze)
+        elif deficit > SLIP_DEFICIT or use > NEAR_EDGE:
+            self.target = min(self.target * RAISE, self.most)
+        elif deficit < CARRIED and use < RELAXED:
+            self.target = max(self.target * LOWER, self.squeeze)
+        error = self.target - float(np.mean(normal_forces))
+        self.press = float(
+            np.clip(self.press + GAIN * error / self.stiffness, 0.0, self.most / self.stiffness)
+        )
+        return self.press

@@ -1,0 +1,107 @@
+"""The squeeze controller: its law on synthetic readings, its bounds, and in the loop in
+MuJoCo against the open loop on the same draw."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hashi_plan.control.sensor import SensorModel
+from hashi_plan.control.squeeze import HEADROOM, LOWER, RAISE, SqueezeController
+from hashi_plan.execute.stream import build_stream
+from hashi_plan.items import load_item
+from hashi_plan.planner import Planner
+from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
+from hashi_plan.primitives.grasp.budget import squeeze_budget
+from hashi_plan.primitives.grasp.problem import build_scene
+from hashi_plan.trials import PROTOCOLS, TrialDraw, run_trial
+from hashi_plan.trials.closed import closed_loop_run
+
+JOINTS = np.array([[0.02, 0.05, -0.15], [0.02, -0.05, 0.15]])
+NORMALS = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+GRAVITY = np.array([0.0, 0.0, 9.81])  # gripper frame: z down
+MASS = 0.02
+
+
+def _readings(robot, squeeze: float, carried: float) -> np.ndarray:
+    """What the two sensors read (the stick model's wrench) when each contact presses with
+    ``squeeze`` and the two carry ``carried`` of the item's weight between them."""
+    lift = -0.5 * carried * MASS * GRAVITY  # each stick's share, opposing gravity
+    out = []
+    for stick in (0, 1):
+        force = squeeze * NORMALS[stick] + lift
+        x = tree_coordinates(robot, stick, JOINTS[stick])
+        out.append(np.asarray(wrench_function(robot, stick)(x, force, NORMALS[stick], GRAVITY)))
+    return np.array(out).reshape(2, 6)
+
+
+def _controller(robot, ceiling: float = 2.0) -> SqueezeController:
+    return SqueezeController(robot, squeeze=0.3, ceiling=ceiling, stiffness=2000.0, mu=0.5,
+                             mass=MASS)  # fmt: skip
+
+
+def test_a_slipping_grasp_raises_the_target_to_its_ceiling_and_no_further(paper_robot):
+    controller = _controller(paper_robot)
+    targets = []
+    for _ in range(12):  # half the weight carried: slipping
+        controller.update(JOINTS, _readings(paper_robot, 0.3, 0.5), NORMALS, GRAVITY)
+        targets.append(controller.target)
+    expected = np.minimum(0.3 * RAISE ** np.arange(1, 13), HEADROOM * 2.0)
+    np.testing.assert_allclose(targets, expected, rtol=1e-12)
+    assert controller.press <= HEADROOM * 2.0 / 2000.0 + 1e-15
+
+
+def test_a_carried_relaxed_grasp_lowers_the_target_back_to_the_plans(paper_robot):
+    controller = _controller(paper_robot)
+    controller.target = 0.6
+    for _ in range(100):  # fully carried, friction use low: room to spare
+        controller.update(JOINTS, _readings(paper_robot, 0.6, 1.0), NORMALS, GRAVITY)
+    assert controller.target == pytest.approx(0.3)  # the floor: the plan's squeeze
+    controller.target = 0.6
+    controller.update(JOINTS, _readings(paper_robot, 0.6, 1.0), NORMALS, GRAVITY)
+    assert controller.target == pytest.approx(0.6 * LOWER)
+
+
+def test_a_sensor_near_its_range_stops_the_rise(paper_robot):
+    controller = _controller(paper_robot, ceiling=100.0)
+    readings = _readings(paper_robot, 0.3, 0.5)
+    readings[0, 3] = 0.95 * SensorModel().torque_range  # a torque near the range, slipping
+    controller.update(JOINTS, readings, NORMALS, GRAVITY)
+    assert controller.target == pytest.approx(0.3)  # not raised (and not below the plan's)
+
+
+@pytest.fixture(scope="module")
+def lift(paper_robot):
+    planner = Planner(paper_robot)
+    item, options = load_item("sushi_roll"), PROTOCOLS["lift"]
+    plan = planner.grasp(item, options)
+    ceiling = squeeze_budget(paper_robot, build_scene(paper_robot, item, options), options)
+    return plan, build_stream(paper_robot, plan, 100.0), ceiling.binding[1]
+
+
+@pytest.mark.slow
+def test_the_closed_loop_holds_the_sushi_roll_the_open_loop_drops(paper_robot, lift):
+    """Friction at 0.45 of the belief: the plan's squeeze (friction over a margin of two)
+    is too little; the controller finds the grip within the sensors' range."""
+    plan, stream, ceiling = lift
+    draw = TrialDraw(friction=0.45)
+    opened = run_trial(paper_robot, plan, stream, draw)
+    closed = run_trial(paper_robot, plan, stream, draw, controller="closed", ceiling=ceiling)
+    assert not opened.held and closed.held
+    assert closed.peak_squeeze <= ceiling and not closed.sensor_over and not closed.damaged
+    assert len(closed.loop_ms) > 100 and all(np.isfinite(closed.loop_ms))
+
+
+@pytest.mark.slow
+def test_the_controller_never_presses_past_its_ceiling(paper_robot, lift):
+    """Friction at 0.3 of the belief: nothing within the range holds it; the press stops at
+    the ceiling, and no contact force passes it."""
+    plan, stream, ceiling = lift
+    run = closed_loop_run(
+        paper_robot, plan, stream, TrialDraw(friction=0.3), ceiling=ceiling, sensor=SensorModel()
+    )
+    item = plan.item
+    stiffness = 1.0 / (1.0 / item["contact_stiffness"] + 1.0 / plan.geometry["tip_stiffness"])
+    assert run.press.max() <= HEADROOM * ceiling / stiffness + 1e-15
+    assert run.press.max() > 0.0  # it did press
+    assert run.squeeze.max() <= ceiling
