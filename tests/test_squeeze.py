@@ -42,13 +42,24 @@ def _controller(robot, ceiling: float = 2.0) -> SqueezeController:
 
 def test_a_slipping_grasp_raises_the_target_to_its_ceiling_and_no_further(paper_robot):
     controller = _controller(paper_robot)
+    controller.update(JOINTS, _readings(paper_robot, 0.3, 1.0), NORMALS, GRAVITY)  # carried
+    assert controller.target == pytest.approx(0.3)
     targets = []
-    for _ in range(12):  # half the weight carried: slipping
+    for _ in range(12):  # then half as much carried: slipping
         controller.update(JOINTS, _readings(paper_robot, 0.3, 0.5), NORMALS, GRAVITY)
         targets.append(controller.target)
     expected = np.minimum(0.3 * RAISE ** np.arange(1, 13), HEADROOM * 2.0)
     np.testing.assert_allclose(targets, expected, rtol=1e-12)
     assert controller.press <= HEADROOM * 2.0 / 2000.0 + 1e-15
+
+
+def test_an_item_lighter_than_the_belief_is_not_a_slip(paper_robot):
+    """Carried at 0.8 of the belief's weight from the start (a lighter item), and steady:
+    the target stays."""
+    controller = _controller(paper_robot)
+    for _ in range(10):
+        controller.update(JOINTS, _readings(paper_robot, 0.3, 0.8), NORMALS, GRAVITY)
+    assert controller.target == pytest.approx(0.3)
 
 
 def test_a_carried_relaxed_grasp_lowers_the_target_back_to_the_plans(paper_robot):

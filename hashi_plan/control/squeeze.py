@@ -4,10 +4,12 @@ the sensors' range, commanded as a deeper press of both tips through the exact I
 Every bus period (10 ms) while the item is lifted, from the filtered F/T readings and the
 estimator (:mod:`~hashi_plan.control.estimator`):
 
-- **The carried load.** The sticks must carry :math:`F = -m\,g_{eff}` (the belief's mass, the
-  plan's accelerations); they carry :math:`\hat F = \hat f_0 + \hat f_1`. The deficit
-  :math:`d = 1 - \hat F \cdot F / |F|^2` is what friction lets go of: an item slipping down
-  the socks is carried less than its weight.
+- **The carried load.** The sticks carry :math:`\hat F = \hat f_0 + \hat f_1`, so a mass
+  :math:`\hat m = -\hat F \cdot g_{eff} / |g_{eff}|^2` against the plan's accelerations.
+  The most carried so far, :math:`\bar m` (at most :data:`MASS_SPREAD` times the belief's:
+  an item lighter than the belief is carried less from the start, not slipping), gives the
+  deficit :math:`d = 1 - \hat m / \bar m`: an item slipping down the socks is carried less
+  than it was.
 - **The friction use.** :math:`u = \max_i |\hat f_{t,i}| / (\mu \hat f_{n,i})` against the
   belief's friction: close to one, the grasp is near its cone's edge.
 - **The law.** The squeeze target :math:`s` starts at the plan's squeeze at the lift. While
@@ -51,6 +53,8 @@ RAISE, LOWER = 1.25, 1.0 / 1.02
 HEADROOM = 0.9
 #: The fraction of the force error a period turns into press depth [1].
 GAIN = 0.5
+#: The most the carried mass may be over the belief's before it counts as a spike [1].
+MASS_SPREAD = 1.3
 
 
 @dataclass
@@ -77,6 +81,7 @@ class SqueezeController:
     sensor: SensorModel = field(default_factory=SensorModel)
     target: float = field(init=False)
     press: float = field(init=False, default=0.0)
+    carried: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
         self.target = self.squeeze
@@ -101,8 +106,12 @@ class SqueezeController:
             forces.append(estimate.force[0])
             normal_forces.append(estimate.normal[0])
             uses.append(estimate.friction_use[0])
-        load = -self.mass * np.asarray(gravity)
-        deficit = 1.0 - float(np.sum(forces, axis=0) @ load) / float(load @ load)
+        per_kg = -np.asarray(gravity)  # the load per kilogram the sticks carry [N/kg]
+        carried = float(np.sum(forces, axis=0) @ per_kg) / float(per_kg @ per_kg)  # [kg]
+        # the item's mass as carried at best so far: a lighter item than the belief's is
+        # carried less from the start, a slipping one less than it was
+        self.carried = min(max(self.carried, carried), MASS_SPREAD * self.mass)
+        deficit = 1.0 - carried / self.carried if self.carried > 0.0 else 1.0
         use = float(np.max(uses))
         reading = float(np.max(np.abs(readings) / self.sensor.ranges))
         if reading > HEADROOM:  # a sensor near its range: never more, a little less

@@ -12,7 +12,8 @@ A trial's verdicts, from the simulation of the true world:
   some time from the plan's start on (when, and in which phase of the plan); **held**: not;
 - **damaged**: a sock's contacts pressed the item harder than its damage force (their normal
   force, MuJoCo's touch sensor on each sock);
-- **sensor over**: a true F/T reading beyond the measuring range (the converter saturates).
+- **sensor over**: a true F/T reading, averaged over 10 ms as :mod:`hashi_plan.verify`
+  does, beyond the measuring range (the converter saturates).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from hashi_plan.robot.model import Robot
 from hashi_plan.sim.run import execute_stream_sim
 from hashi_plan.trials.closed import closed_loop_run
 from hashi_plan.trials.draws import TrialDraw, true_plan
+from hashi_plan.verify.simulate import VerifyOptions, filtered
 
 #: The paper's protocols as grasp options.
 PROTOCOLS = {
@@ -39,6 +41,9 @@ PROTOCOLS = {
 }
 #: How far the item may be from its planned position and count as held [m].
 DROP_DISTANCE = 0.02
+#: The window the true readings are averaged over before they are held against the range
+#: [s]: verify's (the contact solver's single-step spikes are not loads).
+SENSOR_FILTER = VerifyOptions().sensor_filter
 
 
 @dataclass(frozen=True)
@@ -132,7 +137,7 @@ def judge(
         dropped_at=dropped_at,
         dropped_phase=phase,
         damaged=peak > plan.item["damage_force"],
-        sensor_over=sensor.over_range(wrenches[active]),
+        sensor_over=sensor.over_range(filtered(wrenches, times, SENSOR_FILTER)[active]),
         peak_squeeze=peak,
         peak_reading=tuple(float(v) for v in seen),
         loop_ms=tuple(loop_ms),

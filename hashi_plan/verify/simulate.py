@@ -131,6 +131,21 @@ def verify_plan(
     return dataclasses.replace(verdict, run=run)
 
 
+def filtered(readings: NDArray[np.float64], times: NDArray[np.float64], window: float):
+    """Simulated F/T readings ``(T, 2, 6)`` averaged over ``window`` [s] about each step
+    (``times`` evenly spaced) [N, N m]: the contact solver's single-step spikes are not
+    loads."""
+    steps = max(1, round(window / (times[1] - times[0])))
+    kernel = np.ones(steps) / steps
+    return np.stack(
+        [
+            np.column_stack([np.convolve(readings[:, k, i], kernel, mode="same") for i in range(6)])
+            for k in (0, 1)
+        ],
+        axis=1,
+    )
+
+
 def _judge(plan, options, times, positions, readings, final_quaternion) -> Verification:
     planned = np.column_stack(
         [
@@ -144,14 +159,7 @@ def _judge(plan, options, times, positions, readings, final_quaternion) -> Verif
     final_planned = Rotation.from_quat(plan.object_quaternion[-1], scalar_first=True)
     final_sim = Rotation.from_quat(final_quaternion, scalar_first=True)
     orientation_error = float((final_sim * final_planned.inv()).magnitude())
-    window = max(1, round(options.sensor_filter / (times[1] - times[0])))
-    kernel = np.ones(window) / window
-    wrenches = np.stack(
-        [
-            np.column_stack([np.convolve(readings[:, k, i], kernel, mode="same") for i in range(6)])
-            for k in (0, 1)
-        ]
-    )
+    wrenches = np.transpose(filtered(readings, times, options.sensor_filter), (1, 0, 2))
     active = times >= 0
     peak = np.max(np.abs(wrenches[:, active, :]), axis=1)
     limits = (plan.limits["sensor_force"], plan.limits["sensor_torque"])
