@@ -50,7 +50,7 @@ def test_a_slipping_grasp_raises_the_target_to_its_ceiling_and_no_further(paper_
         targets.append(controller.target)
     expected = np.minimum(0.3 * RAISE ** np.arange(1, 13), HEADROOM * 2.0)
     np.testing.assert_allclose(targets, expected, rtol=1e-12)
-    assert controller.press <= HEADROOM * 2.0 / 2000.0 + 1e-15
+    assert controller.press <= (HEADROOM * 2.0 - 0.3) / 2000.0 + 1e-15
 
 
 def test_an_item_lighter_than_the_belief_is_not_a_slip(paper_robot):
@@ -113,6 +113,8 @@ def test_the_controller_never_presses_past_its_ceiling(paper_robot, lift):
     )
     item = plan.item
     stiffness = 1.0 / (1.0 / item["contact_stiffness"] + 1.0 / plan.geometry["tip_stiffness"])
-    assert run.press.max() <= HEADROOM * ceiling / stiffness + 1e-15
+    lifted = plan.phases.index("lift")
+    squeeze = np.mean([s.contact_force[lifted] @ s.contact_normal[lifted] for s in plan.sticks])
+    assert run.press.max() <= (HEADROOM * ceiling - squeeze) / stiffness + 1e-15
     assert run.press.max() > 0.0  # it did press
     assert run.squeeze.max() <= ceiling

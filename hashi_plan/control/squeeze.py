@@ -22,7 +22,8 @@ estimator (:mod:`~hashi_plan.control.estimator`):
 - **The command.** Each tip is pressed :math:`\delta` further along its contact normal than
   the plan has it, with :math:`\delta \leftarrow \delta + g\,(s - \hat f_n)/k`, :math:`k` the
   contact's series stiffness (the item's dent and the rod's bending, the planner's model),
-  :math:`g` = :data:`GAIN`, and :math:`0 \le \delta \le s_{max} / k`; the pressed tip goes
+  :math:`g` = :data:`GAIN`, and :math:`0 \le \delta \le (0.9\, s_{max} - s_{plan}) / k` (the
+  press adds to the plan's own squeeze :math:`s_{plan}`); the pressed tip goes
   through the closed-form IK like every other motion.
 
 The same settings for every item (the issue asks for no per-item tuning).
@@ -121,7 +122,7 @@ class SqueezeController:
         elif deficit < CARRIED and use < RELAXED:
             self.target = max(self.target * LOWER, self.squeeze)
         error = self.target - float(np.mean(normal_forces))
-        self.press = float(
-            np.clip(self.press + GAIN * error / self.stiffness, 0.0, self.most / self.stiffness)
-        )
+        # the press adds to the plan's own squeeze: together at most the ceiling's share
+        deepest = max(0.0, (self.most - self.squeeze) / self.stiffness)
+        self.press = float(np.clip(self.press + GAIN * error / self.stiffness, 0.0, deepest))
         return self.press

@@ -112,7 +112,10 @@ def _pressed(robot, plan, controller, goal, seen, steps, first, now, sensor, dra
     gravity = base.T @ (GRAVITY - plan.base_accelerations[knot])
     readings = np.array(
         [
-            np.mean(sensor.read(times, records.wrenches[:, k], draw.seed + k)[1], axis=0)
+            # each period and sensor its own noise, reproducible from the draw's seed
+            np.mean(
+                sensor.read(times, records.wrenches[:, k], draw.seed + 2 * first + k)[1], axis=0
+            )
             for k in (0, 1)
         ]
     )
