@@ -52,20 +52,15 @@ def holds_still(
         equal[3:, 3 * i : 3 * i + 3] = _cross_matrix(points[i] - com)
         equal[3:, 6 + i] = normals[i]
     rows = []
-    spread = mu / np.cos(np.pi / CONE_SIDES)  # the polygon's sides touch the cone
-    for i, normal in enumerate(normals):
-        helper = [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0]
-        t1 = np.cross(normal, helper)
-        t1 /= np.linalg.norm(t1)
-        t2 = np.cross(normal, t1)
-        for angle in np.linspace(0.0, 2.0 * np.pi, CONE_SIDES, endpoint=False):
+    for i, cone in enumerate(_cone_rows(normals, mu)):
+        for side in cone:
             row = np.zeros(8)
-            row[3 * i : 3 * i + 3] = np.cos(angle) * t1 + np.sin(angle) * t2 - spread * normal
+            row[3 * i : 3 * i + 3] = side
             rows.append(row)
         for sign in (1.0, -1.0):
             row = np.zeros(8)
             row[6 + i] = sign
-            row[3 * i : 3 * i + 3] = -mu_t * normal
+            row[3 * i : 3 * i + 3] = -mu_t * normals[i]
             rows.append(row)
     result = linprog(
         np.zeros(8),
