@@ -8,9 +8,9 @@ import subprocess
 import numpy as np
 import pytest
 
-from hashi_plan.control import RecordedSource, replay_log
+from hashi_plan.control import RecordedSource
 from hashi_plan.errors import InputError, SensorError
-from hashi_plan.execute.log import load_log
+from hashi_plan.execute.log import load_log, replay_log
 
 
 def _recording(n: int = 50) -> tuple[np.ndarray, np.ndarray]:

@@ -10,9 +10,9 @@ The sensor reads the load on the stick below it (the stick model,
 
 the rod's weight :math:`w_0` and the contact force :math:`f` (stick on item, gripper frame)
 at the contact point :math:`p_c`, :math:`R_S, p_s` the sensor's frame. Both are the stick
-model's own expression (``wrench_function``), evaluated at the stick's measured joints; the
-model is linear in :math:`f`, so :math:`J`'s columns are the wrench of a unit force along each
-axis less :math:`w_0`, exactly.
+model's own expression (``wrench_affine_function``: its value at no force and its Jacobian
+in the force), evaluated at the stick's measured joints; the model is linear in :math:`f`, so
+the two give it exactly.
 
 Six readings, three unknowns: the force is the least-squares solution weighted by each
 channel's resolution (one count: 48.8 mN of force, 0.244 mN m of torque). The torque
@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan.control.sensor import SensorModel
-from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
+from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_affine_function
 from hashi_plan.robot.model import Robot
 
 FloatArray = NDArray[np.float64]
@@ -91,17 +91,18 @@ def estimate_contact(
     x = tree_coordinates(robot, stick, joints).T
     # one column: the function itself (a map is built anew per call, which costs more than
     # the evaluation a controller period needs)
-    wrench = wrench_function(robot, stick) if n == 1 else wrench_function(robot, stick).map(n)
-    columns = normals.T, gravity.T
-    w0 = np.asarray(wrench(x, np.zeros((3, n)), *columns)).T  # (T, 6)
-    jacobian = np.stack(
-        [np.asarray(wrench(x, np.tile(axis, (n, 1)).T, *columns)).T - w0 for axis in np.eye(3)],
-        axis=2,
-    )  # (T, 6, 3): exact, the model being linear in the force
+    affine = wrench_affine_function(robot, stick)
+    if n > 1:
+        affine = affine.map(n)
+    w0, jacobian = affine(x, normals.T, gravity.T)
+    w0 = np.asarray(w0).T  # (T, 6)
+    jacobian = np.asarray(jacobian).reshape(6, n, 3).transpose(1, 0, 2)  # (T, 6, 3)
     weight = 1.0 / sensor.resolution
     lhs = jacobian * weight[None, :, None]
     rhs = (wrenches - w0) * weight[None, :]
-    force = np.stack([np.linalg.lstsq(a, b, rcond=None)[0] for a, b in zip(lhs, rhs, strict=True)])
+    # every row's least squares at once, through its QR factors
+    q, r = np.linalg.qr(lhs)
+    force = np.linalg.solve(r, np.einsum("tij,ti->tj", q, rhs)[..., None])[..., 0]
     normal = np.sum(force * normals, axis=1)
     tangential = np.linalg.norm(force - normal[:, None] * normals, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):

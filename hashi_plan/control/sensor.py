@@ -49,12 +49,15 @@ class SensorModel:
         return np.repeat([self.force_range, self.torque_range], 3)
 
     def read(
-        self, times: NDArray[np.float64], wrenches: NDArray[np.float64], seed: int
+        self,
+        times: NDArray[np.float64],
+        wrenches: NDArray[np.float64],
+        seed: int | np.random.Generator,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """What the sensor reports of true ``wrenches`` ``(T, 6)`` at ``times`` [s]: its
         sample times ``(S,)`` (the first simulation step of each sample period) and readings
         ``(S, 6)``, noisy, whole counts, and at most the range (a saturated converter reads
-        its last count)."""
+        its last count). ``seed`` seeds the noise, or is the generator to draw it from."""
         samples = np.floor(np.asarray(times) * self.rate + 1e-9)
         first = np.flatnonzero(np.diff(samples, prepend=samples[0] - 1.0) > 0.0)
         count = self.resolution

@@ -4,15 +4,19 @@ and the two sources there are without hardware.
 - :class:`RecordedSource`: readings recorded before, as time series (a simulation's, through
   the sensor chain of :class:`~hashi_plan.control.sensor.SensorModel`, or an execution log's),
   served as a live sensor would serve them: at each read, the latest sample taken by then.
-- :func:`replay_log`: a ``hashi-log/1`` execution log's readings as such a source.
+- :func:`~hashi_plan.execute.log.replay_log`: a ``hashi-log/1`` execution log's readings as
+  such a source.
+- :class:`SimulatedSource`: the simulation's, its true wrenches through the sensor chain.
 
 **What a hardware driver must provide.** The HASHI backend's sensors are Resense HEX12s; their
 protocol is not published, so no driver is guessed here. A driver is a class with the
 :class:`ForceTorqueSource` methods: ``read(now)`` returns the time its newest complete sample
-of both sensors was taken (on the same clock as ``now``, the controller's monotonic clock
-[s]) and the two readings ``(2, 6)`` in the plan's convention (the load on the stick below
+of both sensors was taken (on the same clock as ``now``: the stream's, seconds since its
+first sample) and the two readings ``(2, 6)`` in the plan's convention (the load on the stick below
 the sensor, force then torque, in the sensor's frame, the plan file's ``sensor`` frame)
-[N, N m], after the sensor's own calibration and zeroing; it raises
+[N, N m], after the sensor's own calibration and zeroing; ``samples(since, now)`` returns every
+sample taken in ``[since, now)`` (a driver buffers the 1 kHz samples between the loop's 100 Hz
+reads; the loop averages them, as the real sensors' readings are filtered); both raise
 :class:`~hashi_plan.errors.SensorError` when a sensor has given no new sample for longer than
 ``timeout`` (the loop then stops the motion as for a servo fault); and ``close()`` releases
 the port.
@@ -20,14 +24,13 @@ the port.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hashi_plan.control.sensor import SensorModel
 from hashi_plan.errors import InputError, SensorError
-from hashi_plan.execute.log import load_log
 
 FloatArray = NDArray[np.float64]
 
@@ -42,6 +45,15 @@ class ForceTorqueSource(Protocol):
     def read(self, now: float) -> tuple[float, FloatArray]:
         """The newest sample by ``now`` [s]: its time [s] and the readings ``(2, 6)``
         [N, N m].
+
+        Raises:
+            SensorError: no new sample for longer than the source's timeout.
+        """
+        ...
+
+    def samples(self, since: float, now: float) -> tuple[FloatArray, FloatArray]:
+        """Every sample taken in ``[since, now)`` [s]: their times ``(S,)`` and readings
+        ``(S, 2, 6)`` (``S`` may be 0 when no sample fell in so short a window).
 
         Raises:
             SensorError: no new sample for longer than the source's timeout.
@@ -95,19 +107,49 @@ class RecordedSource:
             )
         return float(self.times[index]), self.readings[index].copy()
 
+    def samples(self, since: float, now: float) -> tuple[FloatArray, FloatArray]:
+        """The samples taken in ``[since, now)``."""
+        self.read(now)  # the newest must be recent enough
+        first, end = np.searchsorted(self.times, [since, now], side="left")
+        return self.times[first:end].copy(), self.readings[first:end].copy()
+
     def close(self) -> None:
         """Nothing to release."""
 
 
-def replay_log(path: str | Path, timeout: float = TIMEOUT) -> RecordedSource:
-    """The F/T readings of an execution log (``hashi-log/1``) as a source, one sample per
-    bus sample (a simulated run's; a Dynamixel run's log has none).
+class SimulatedSource:
+    """The simulation's sensors: each bus period's true wrenches, as the simulation recorded
+    them, fed in and read out through the sensor chain (:class:`SensorModel`: 1 kHz, noise,
+    whole counts, saturation), one noise stream per run.
 
-    Raises:
-        ConfigError: the log is missing or malformed (:func:`~hashi_plan.execute.log.load_log`).
-        InputError: it holds no F/T readings.
+    Args:
+        sensor: the measuring chain of each sensor.
+        seed: the noise's seed.
     """
-    log = load_log(path)
-    if log.wrench is None:
-        raise InputError(f"{path}: a {log.backend} log without F/T readings")
-    return RecordedSource(log.t[: len(log.wrench)], log.wrench, timeout)
+
+    def __init__(self, sensor: SensorModel, seed: int) -> None:
+        self.sensor = sensor
+        self.rng = np.random.default_rng(seed)
+        self.times = np.zeros(0)
+        self.readings = np.zeros((0, 2, 6))
+
+    def feed(self, times: FloatArray, wrenches: FloatArray) -> None:
+        """What the simulation recorded over the last period: step times ``(T,)`` [s] and
+        true wrenches ``(T, 2, 6)`` [N, N m]; replaces the samples fed before."""
+        sampled = [self.sensor.read(times, wrenches[:, k], self.rng) for k in (0, 1)]
+        self.times = sampled[0][0]
+        self.readings = np.stack([sampled[0][1], sampled[1][1]], axis=1)
+
+    def read(self, now: float) -> tuple[float, FloatArray]:
+        """The newest sample fed (the simulation never falls silent)."""
+        if len(self.times) == 0:
+            raise SensorError(f"no F/T sample yet at t = {now:.4f} s")
+        return float(self.times[-1]), self.readings[-1].copy()
+
+    def samples(self, since: float, now: float) -> tuple[FloatArray, FloatArray]:
+        """The samples fed that were taken in ``[since, now)``."""
+        keep = (self.times >= since) & (self.times < now)
+        return self.times[keep], self.readings[keep]
+
+    def close(self) -> None:
+        """Nothing to release."""

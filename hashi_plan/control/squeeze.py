@@ -62,6 +62,9 @@ MASS_SPREAD = 1.3
 class SqueezeController:
     """The controller's state for one grasp.
 
+    Its last period's estimates are kept for the loop's trace: ``normal_forces`` [N],
+    ``uses`` [1] (per contact) and ``deficit`` [1].
+
     Args:
         robot: the robot.
         squeeze: the plan's squeeze at the lift [N] (where the target starts, and its floor).
@@ -83,6 +86,9 @@ class SqueezeController:
     target: float = field(init=False)
     press: float = field(init=False, default=0.0)
     carried: float = field(init=False, default=0.0)
+    normal_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
+    uses: tuple[float, float] = field(init=False, default=(0.0, 0.0))
+    deficit: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
         self.target = self.squeeze
@@ -113,6 +119,9 @@ class SqueezeController:
         # carried less from the start, a slipping one less than it was
         self.carried = min(max(self.carried, carried), MASS_SPREAD * self.mass)
         deficit = 1.0 - carried / self.carried if self.carried > 0.0 else 1.0
+        self.normal_forces = (float(normal_forces[0]), float(normal_forces[1]))
+        self.uses = (float(uses[0]), float(uses[1]))
+        self.deficit = deficit
         use = float(np.max(uses))
         reading = float(np.max(np.abs(readings) / self.sensor.ranges))
         if reading > HEADROOM:  # a sensor near its range: never more, a little less

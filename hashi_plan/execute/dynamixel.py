@@ -23,10 +23,11 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hashi_plan.errors import BusError, InputError
+from hashi_plan.errors import BusError, InputError, SensorError
 from hashi_plan.execute.bus import Bus, latency_port
 from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
 from hashi_plan.execute.protocol import (
@@ -37,9 +38,12 @@ from hashi_plan.execute.protocol import (
     signed,
 )
 from hashi_plan.execute.report import ExecutionReport
-from hashi_plan.execute.stream import ServoStream
+from hashi_plan.execute.stream import VELOCITY_UNIT, ServoStream
 from hashi_plan.robot.model import Robot
 from hashi_plan.robot.servos import ROLES
+
+if TYPE_CHECKING:
+    from hashi_plan.control.loop import SqueezeLoop
 
 #: Bytes of one cycle on the wire: sync write of 12 bytes x 6 servos, sync read request, and
 #: six status packets of (error + 66 bytes from address 70 to 135) + framing.
@@ -106,6 +110,7 @@ def execute_stream(
     port_name: str,
     options: DynamixelOptions,
     progress: Callable[[int, int], None] | None = None,
+    loop: SqueezeLoop | None = None,
 ) -> ExecutionReport:
     """Run ``stream`` on the servos at ``port_name``.
 
@@ -115,6 +120,10 @@ def execute_stream(
         port_name: serial device of the bus (a U2D2, or the emulator's pseudo-terminal).
         options: bus, homing and fault settings.
         progress: called as ``progress(done, total)`` after each streamed sample.
+        loop: the closed loop (:class:`~hashi_plan.control.loop.SqueezeLoop`), or ``None``
+            (open loop: the stream's goals as they are). Each sample's goal is then the
+            loop's, from the positions read back at the last sample; a source that falls
+            silent stops the run as a servo fault does (``options.on_fault``).
 
     Raises:
         InputError: invalid options, or a stream faster than the bus allows.
@@ -158,7 +167,8 @@ def execute_stream(
             if not _move_to_start(stream, bus, options, interrupt.is_set):
                 return _stopped(stream, bus, options, "interrupted moving to the start", phase)
             phase = "streaming"
-            report = _stream(stream, bus, writer, reader, options, interrupt.is_set, progress)
+            commands = _Commands(robot, stream, loop)
+            report = _stream(commands, bus, writer, reader, options, interrupt.is_set, progress)
             return dataclasses.replace(
                 report, homing_offsets=offsets, fault_phase=None if report.completed else phase
             )
@@ -338,12 +348,53 @@ class _StallWatch:
         return None
 
 
-def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) -> ExecutionReport:
+class _Commands:
+    """Each sample's goals and profiles: the stream's, or the closed loop's goals with the
+    profile velocity raised where a pressed goal needs more to be reached in the period."""
+
+    def __init__(self, robot: Robot, stream: ServoStream, loop: SqueezeLoop | None) -> None:
+        self.robot, self.stream, self.loop = robot, stream, loop
+        #: [tick per period] -> [0.229 rev/min]
+        self.per_tick = stream.rate * 60.0 / robot.servos.ticks_per_revolution / VELOCITY_UNIT
+        self.sent = np.array(stream.goal[0], dtype=np.int64)  # the last goals written
+        self.written: list[np.ndarray] = []  # every sample's
+
+    def row(self, k: int, present: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """Sample ``k``'s profile acceleration, profile velocity and goal per servo, from the
+        positions read back at the last sample (``None`` before the first).
+
+        Raises:
+            SensorError: the loop's F/T source fell silent.
+        """
+        stream = self.stream
+        acceleration, velocity = stream.profile_acceleration[k], stream.profile_velocity[k]
+        goal = stream.goal[k]
+        if self.loop is not None and present is not None:
+            robot = self.robot
+            joints = [robot.ticks_to_joints(s, goal[3 * s : 3 * s + 3]) for s in (0, 1)]
+            measured = [robot.ticks_to_joints(s, present[3 * s : 3 * s + 3]) for s in (0, 1)]
+            looped = self.loop.command(float(stream.t[k]), np.array(joints), np.array(measured))
+            goal = np.concatenate([robot.joints_to_ticks(s, looped[s]) for s in (0, 1)])
+            needed = np.ceil(np.abs(goal - self.sent) * self.per_tick).astype(np.int64)
+            velocity = np.maximum(velocity, needed)
+        self.sent = np.asarray(goal, dtype=np.int64)
+        return acceleration, velocity, self.sent
+
+    def confirm(self) -> None:
+        """The last row was written."""
+        self.written.append(self.sent)
+
+
+def _stream(
+    commands: _Commands, bus: Bus, writer, reader, options, interrupted, progress
+) -> ExecutionReport:
+    stream = commands.stream
     ids = stream.ids
     present_log, worst = [], np.zeros(len(ids), dtype=np.int64)
     fault, fault_sample, fault_servo, sent = None, None, None, 0
     watch = _StallWatch(options.stall)
     start = time.monotonic()
+    reference = stream.goal[0]  # the goal written a sample earlier: where the servos can be
     for k in range(len(stream.t)):
         if interrupted():
             fault, fault_sample = "interrupted (Ctrl-C)", k
@@ -352,22 +403,21 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
             delay = start + k / stream.rate - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+        try:
+            rows = commands.row(k, present_log[-1] if present_log else None)
+        except SensorError as err:  # stop as for a servo fault: nothing more is written
+            fault, fault_sample = f"F/T sensors: {err}", k
+            break
         writer.clearParam()
         for j, servo_id in enumerate(ids):
-            data = b"".join(
-                int(v).to_bytes(4, "little", signed=True)
-                for v in (
-                    stream.profile_acceleration[k, j],
-                    stream.profile_velocity[k, j],
-                    stream.goal[k, j],
-                )
-            )
+            data = b"".join(int(row[j]).to_bytes(4, "little", signed=True) for row in rows)
             writer.addParam(servo_id, list(data))
         result = writer.txPacket()  # no status packet to lose: not repeated
         if result != bus.ok:
             fault, fault_sample = f"sync write failed: {bus.describe(result)}", k
             break
         sent += 1
+        commands.confirm()
         result = bus.sync_read(reader)
         if result != bus.ok:
             # the SDK's group read stops at the first servo without a valid answer, and
@@ -395,8 +445,6 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
             break
         present = np.array(row, dtype=np.int64)
         present_log.append(present)
-        # the goal written one sample earlier is what the servo can have reached by now
-        reference = stream.goal[max(k - 1, 0)]
         error = np.abs(reference - present)
         worst = np.maximum(worst, error)
         stalled = watch.check(reference, present)
@@ -417,6 +465,7 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
             )
             fault_sample = k
             break
+        reference = rows[2]
         if progress is not None:
             progress(k + 1, len(stream.t))
     if fault and options.on_fault == "release":
@@ -433,4 +482,8 @@ def _stream(stream, bus: Bus, writer, reader, options, interrupted, progress) ->
         repeated=bus.repeated,
         fault_servo=fault_servo,
         interrupted=interrupted(),
+        control=None if commands.loop is None else commands.loop.trace(),
+        commanded=None
+        if commands.loop is None
+        else np.array(commands.written, dtype=np.int64).reshape(-1, len(ids)),
     )

@@ -16,7 +16,13 @@ plotted against it (``hashi-plan plot``). JSON keys:
   start``, ``streaming``, or ``null``), ``tracking_error`` [tick] per servo,
   ``peak_wrench`` (sim) [N, N m], ``repeated`` (dynamixel: transactions repeated after a lost
   status packet)}.
+- ``control``: the closed loop's trace (``null`` open-loop), one row per controlled period:
+  ``t`` [s], ``normal_force`` [N] and ``friction_use`` [1] per contact (``(P, 2)``; a use of
+  -1: no positive normal force), ``deficit`` [1], ``target`` squeeze [N], ``press`` [m],
+  ``loop_ms`` [ms] (:class:`~hashi_plan.control.trace.ControlTrace`).
 - ``plan``: the executed plan's whole document (schema ``hashi-plan/1``).
+
+:func:`replay_log` serves a log's F/T readings as a live sensor's.
 
 Written atomically; loaded with validation.
 """
@@ -32,7 +38,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan._io import atomic_write_text
-from hashi_plan.errors import ConfigError
+from hashi_plan.control.sources import TIMEOUT, RecordedSource
+from hashi_plan.control.trace import ControlTrace
+from hashi_plan.errors import ConfigError, InputError
 from hashi_plan.plan.schema import Plan, PlanFileError, plan_from_dict
 from hashi_plan.robot.model import Robot
 
@@ -56,6 +64,7 @@ class ExecutionLog:
     wrench: NDArray[np.float64] | None = None
     item_position: NDArray[np.float64] | None = None
     item_quaternion: NDArray[np.float64] | None = None
+    control: ControlTrace | None = None
 
     def executed_joints(self, robot: Robot) -> NDArray[np.float64]:
         """The executed joints (travel [m], pitch, yaw [rad]) per sample and stick,
@@ -86,6 +95,7 @@ class ExecutionLog:
             "wrench": listed(self.wrench),
             "item": item,
             "outcome": self.outcome,
+            "control": None if self.control is None else self.control.to_dict(),
             "plan": self.plan.to_dict(),
         }
 
@@ -122,6 +132,7 @@ def load_log(path: str | Path) -> ExecutionLog:
             position = _array(item["position"], (n, 3), "item position")
             quaternion = _array(item["quaternion_wxyz"], (n, 4), "item quaternion_wxyz")
         plan = plan_from_dict(doc["plan"], f"{path}: plan")
+        control = None if doc.get("control") is None else ControlTrace.from_dict(doc["control"])
         return ExecutionLog(
             backend=doc["backend"],
             task=str(doc.get("task", "")),
@@ -135,6 +146,7 @@ def load_log(path: str | Path) -> ExecutionLog:
             wrench=wrench,
             item_position=position,
             item_quaternion=quaternion,
+            control=control,
         )
     except PlanFileError:
         raise
@@ -155,3 +167,17 @@ def _array(value: Any, shape: tuple[int | None, ...], name: str) -> NDArray[np.f
     if not np.all(np.isfinite(array)):
         raise ConfigError(f"{name} holds a non-finite number")
     return array
+
+
+def replay_log(path: str | Path, timeout: float = TIMEOUT) -> RecordedSource:
+    """The F/T readings of an execution log as a source, one sample per bus sample (a
+    simulated run's; a Dynamixel run's log has none).
+
+    Raises:
+        ConfigError: the log is missing or malformed (:func:`load_log`).
+        InputError: it holds no F/T readings.
+    """
+    log = load_log(path)
+    if log.wrench is None:
+        raise InputError(f"{path}: a {log.backend} log without F/T readings")
+    return RecordedSource(log.t[: len(log.wrench)], log.wrench, timeout)

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from hashi_plan.control.loop import ControlTrace
 
 
 @dataclass(frozen=True)
@@ -36,6 +39,9 @@ class ExecutionReport:
         fault_phase: when it stopped: ``"set-up"``, ``"homing"``, ``"moving to the start"``
             or ``"streaming"`` (``None`` if completed).
         interrupted: it stopped because Ctrl-C was pressed.
+        control: the closed loop's trace per controlled period, ``None`` open-loop.
+        commanded: the goals written per sample, ``(sent, 6)`` [tick], where they are not
+            the stream's (the closed loop), else ``None``.
     """
 
     completed: bool
@@ -54,6 +60,8 @@ class ExecutionReport:
     fault_servo: int | None = None
     fault_phase: str | None = None
     interrupted: bool = False
+    control: ControlTrace | None = field(default=None, repr=False)
+    commanded: NDArray[np.int64] | None = field(default=None, repr=False)
 
     @classmethod
     def stopped_before_stream(

@@ -92,6 +92,28 @@ def wrench_function(robot: Robot, stick: int) -> ca.Function:
     return functions[key]
 
 
+def wrench_affine_function(robot: Robot, stick: int) -> ca.Function:
+    """``(w0, J) = affine(x, n, g_eff)``: :func:`wrench_function` as the affine map it is in
+    the contact force, ``wrench = w0 + J f`` (``w0`` the rod's own load ``(6,)``, ``J`` its
+    Jacobian in ``f`` ``(6, 3)``), for an estimator that inverts it; one evaluation instead of
+    four. Built from the same expression, once per robot."""
+    functions = _functions(robot)
+    key = ("wrench_affine", stick)
+    if key not in functions:
+        x, f, n, g_eff = (ca.SX.sym(name, 3) for name in ("x", "f", "n", "g_eff"))
+        wrench = wrench_function(robot, stick)(x, f, n, g_eff)
+        at_rest = ca.substitute(wrench, f, ca.SX.zeros(3))
+        jacobian = ca.substitute(ca.jacobian(wrench, f), f, ca.SX.zeros(3))
+        functions[key] = ca.Function(
+            f"stick{stick}_wrench_affine",
+            [x, n, g_eff],
+            [at_rest, jacobian],
+            ["x", "n", "g_eff"],
+            ["w0", "J"],
+        )
+    return functions[key]
+
+
 def _functions(robot: Robot) -> dict:
     """The functions kept for ``robot`` (see :data:`_FUNCTIONS`)."""
     key = id(robot)

@@ -1,0 +1,173 @@
+"""The closed loop's bus period, the same on every backend.
+
+Each period, from the lift on, :class:`SqueezeLoop`:
+
+1. reads the period's F/T samples from its :class:`~hashi_plan.control.sources.
+   ForceTorqueSource` and averages them (the 1 kHz samples filtered to the bus rate);
+2. hands them, the measured joints and the plan's contact normals and apparent gravity at
+   this knot (both in the gripper frame, worked out once per knot) to the
+   :class:`~hashi_plan.control.squeeze.SqueezeController`, which returns a press depth;
+3. presses each of the stream's tips that deep along its contact normal and takes the joints
+   from the closed-form IK, rounded to the servos' ticks.
+
+Before the lift it passes the stream's goals through. The simulation
+(:func:`~hashi_plan.trials.closed.closed_loop_run`) and the Dynamixel backend
+(:func:`~hashi_plan.execute.dynamixel.execute_stream`) call the same :meth:`SqueezeLoop.
+command`; only the source of the joints and the readings differs. The clock is the stream's:
+seconds since its first sample.
+
+Each period is recorded (:class:`ControlTrace`) for the run's log and its plots, with the
+loop's compute time: from the source's read to the command, on the calling thread.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.control.sensor import SensorModel
+from hashi_plan.control.sources import ForceTorqueSource
+from hashi_plan.control.squeeze import SqueezeController
+from hashi_plan.control.trace import ControlTrace
+from hashi_plan.errors import InputError, LimitError
+from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.core.scene import GRAVITY
+from hashi_plan.robot.model import Robot
+
+FloatArray = NDArray[np.float64]
+
+
+def lift_squeeze(plan: Plan) -> float:
+    """The plan's squeeze at the lift [N]: the mean of its two contacts' normal forces."""
+    knot = plan.phases.index("lift")
+    return float(np.mean([s.contact_force[knot] @ s.contact_normal[knot] for s in plan.sticks]))
+
+
+def contact_stiffness(plan: Plan) -> float:
+    """The series stiffness of a contact [N/m]: the item's dent and the rod's bending, as
+    the planner models them."""
+    return 1.0 / (1.0 / plan.item["contact_stiffness"] + 1.0 / plan.geometry["tip_stiffness"])
+
+
+class SqueezeLoop:
+    """The squeeze controller of ``plan``'s grasp in the loop.
+
+    Args:
+        robot: the robot.
+        plan: the plan the stream was built from (its lift, normals, accelerations, belief).
+        source: the F/T sensors.
+        ceiling: the most squeeze allowed [N] (:class:`SqueezeController`'s).
+        sensor: the sensors' measuring chain (their range and counts).
+
+    Raises:
+        InputError: a plan without a lift, or a ceiling that is not a positive force.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        plan: Plan,
+        source: ForceTorqueSource,
+        *,
+        ceiling: float,
+        sensor: SensorModel | None = None,
+    ) -> None:
+        if "lift" not in plan.phases:
+            raise InputError(f"the closed loop needs a plan with a lift; phases {plan.phases}")
+        if not (np.isfinite(ceiling) and ceiling > 0.0):
+            raise InputError(f"the squeeze ceiling must be a positive force [N], got {ceiling!r}")
+        self.robot, self.plan, self.source = robot, plan, source
+        self.sensor = sensor or SensorModel()
+        item = plan.item
+        self.controller = SqueezeController(
+            robot, lift_squeeze(plan), ceiling, contact_stiffness(plan), item["friction"],
+            item["mass"], self.sensor,
+        )  # fmt: skip
+        self.lift = float(plan.t[plan.phases.index("lift")])
+        base_in_world = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
+        world_normals = np.stack([s.contact_normal for s in plan.sticks], axis=1)  # (K, 2, 3)
+        #: per knot, each contact normal and the apparent gravity in the gripper frame
+        self.normals = np.einsum("kji,ksj->ksi", base_in_world, world_normals)
+        self.gravity = np.einsum("kji,kj->ki", base_in_world, GRAVITY - plan.base_accelerations)
+        #: the normals in each stick's pivot frame, where its IK works
+        mount_from_gripper = [
+            Rotation.from_euler("z", -robot.geometry.mounts[k].yaw).as_matrix() for k in (0, 1)
+        ]
+        self.normals_in_mount = np.stack(
+            [self.normals[:, k] @ mount_from_gripper[k].T for k in (0, 1)], axis=1
+        )
+        self.since: float | None = None
+        self._rows: list[tuple] = []
+
+    def command(self, now: float, goal: FloatArray, measured: FloatArray) -> FloatArray:
+        """This period's goal joints ``(2, 3)``.
+
+        Args:
+            now: the period's start, the stream's clock [s].
+            goal: the stream's goal joints for it ``(2, 3)``.
+            measured: the joints measured at its start ``(2, 3)``.
+
+        Raises:
+            SensorError: the source has fallen silent (stop the motion).
+        """
+        if now < self.lift - 1e-9 or self.since is None:  # (the knot times carry round-off)
+            self.since = now
+            return goal
+        began = time.perf_counter()
+        times, readings = self.source.samples(self.since, now)
+        self.since = now
+        knot = min(int(np.searchsorted(self.plan.t, now, side="right")) - 1, len(self.plan.t) - 1)
+        controller = self.controller
+        if len(times):  # else: no new sample in so short a window, the press stays
+            controller.update(
+                measured, readings.mean(axis=0), self.normals[knot], self.gravity[knot]
+            )
+        pressed = self._pressed(goal, knot, controller.press)
+        self._rows.append(
+            (
+                now,
+                controller.normal_forces,
+                controller.uses,
+                controller.deficit,
+                controller.target,
+                controller.press,
+                1e3 * (time.perf_counter() - began),
+            )
+        )
+        return pressed
+
+    def _pressed(self, goal: FloatArray, knot: int, press: float) -> FloatArray:
+        """``goal`` ``(2, 3)`` with each tip ``press`` [m] deeper along its contact normal,
+        through the IK and rounded to ticks; a stick whose pressed tip is beyond a limit
+        keeps the stream's goal."""
+        pressed = np.array(goal, dtype=float)
+        if press == 0.0:
+            return pressed
+        robot = self.robot
+        for stick in (0, 1):
+            kinematics = robot.sticks[stick]
+            tip_in_mount = kinematics.fk(goal[stick]) + press * self.normals_in_mount[knot, stick]
+            try:
+                joints = kinematics.ik(tip_in_mount)
+                ticks = robot.joints_to_ticks(stick, joints)
+            except LimitError:
+                continue
+            pressed[stick] = robot.ticks_to_joints(stick, ticks)
+        return pressed
+
+    def trace(self) -> ControlTrace:
+        """The periods controlled so far."""
+        rows = self._rows
+        columns = list(zip(*rows, strict=True)) if rows else [()] * 7
+        return ControlTrace(
+            t=np.array(columns[0], dtype=float),
+            normal_force=np.array(columns[1], dtype=float).reshape(-1, 2),
+            friction_use=np.array(columns[2], dtype=float).reshape(-1, 2),
+            deficit=np.array(columns[3], dtype=float),
+            target=np.array(columns[4], dtype=float),
+            press=np.array(columns[5], dtype=float),
+            loop_ms=np.array(columns[6], dtype=float),
+        )

@@ -1,0 +1,81 @@
+"""The closed loop's record of a run, one row per controlled period: what the run log keeps
+(:mod:`hashi_plan.execute.log`'s ``control`` block) and ``hashi-plan plot`` draws."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: The block's keys and each row's shape after the period axis.
+FIELDS = {
+    "t": (),
+    "normal_force": (2,),
+    "friction_use": (2,),
+    "deficit": (),
+    "target": (),
+    "press": (),
+    "loop_ms": (),
+}
+
+
+@dataclass(frozen=True)
+class ControlTrace:
+    """What the loop did, one row per controlled period.
+
+    Attributes:
+        t: the period's start, the stream's clock [s], ``(P,)``.
+        normal_force: each contact's estimated normal force [N], ``(P, 2)``.
+        friction_use: each contact's estimated ``|f_t| / (mu f_n)`` [1], ``(P, 2)``.
+        deficit: the carried-load deficit [1], ``(P,)``.
+        target: the squeeze target [N], ``(P,)``.
+        press: the commanded press depth [m], ``(P,)``.
+        loop_ms: the loop's compute time [ms], ``(P,)``.
+    """
+
+    t: FloatArray
+    normal_force: FloatArray
+    friction_use: FloatArray
+    deficit: FloatArray
+    target: FloatArray
+    press: FloatArray
+    loop_ms: FloatArray
+
+    def to_dict(self) -> dict:
+        """The execution log's ``control`` block (:mod:`hashi_plan.execute.log`)."""
+        use = np.where(np.isfinite(self.friction_use), self.friction_use, -1.0)
+        return {
+            "t": self.t.tolist(),
+            "normal_force": self.normal_force.tolist(),
+            "friction_use": use.tolist(),  # -1: no positive normal force to count against
+            "deficit": self.deficit.tolist(),
+            "target": self.target.tolist(),
+            "press": self.press.tolist(),
+            "loop_ms": self.loop_ms.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any]) -> ControlTrace:
+        """The trace of a log's ``control`` block (:meth:`to_dict`'s).
+
+        Raises:
+            ValueError: a key missing, a row of the wrong shape, or rows of unequal counts.
+        """
+        arrays = {}
+        for name, shape in FIELDS.items():
+            array = np.asarray(doc[name], dtype=float)
+            if array.size == 0:
+                array = array.reshape(0, *shape)
+            if array.shape[1:] != shape:
+                raise ValueError(f"control {name} has rows of shape {array.shape[1:]}, not {shape}")
+            arrays[name] = array
+        counts = {len(a) for a in arrays.values()}
+        if len(counts) != 1:
+            raise ValueError(f"control block's fields have unequal row counts {sorted(counts)}")
+        use = arrays["friction_use"]
+        arrays["friction_use"] = np.where(use < 0.0, np.inf, use)
+        return cls(**arrays)
