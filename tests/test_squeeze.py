@@ -45,12 +45,41 @@ def test_a_slipping_grasp_raises_the_target_to_its_ceiling_and_no_further(paper_
     controller.update(JOINTS, _readings(paper_robot, 0.3, 1.0), NORMALS, GRAVITY)  # carried
     assert controller.target == pytest.approx(0.3)
     targets = []
-    for _ in range(12):  # then half as much carried: slipping
+    for _ in range(30):  # then half as much carried: slipping
         controller.update(JOINTS, _readings(paper_robot, 0.3, 0.5), NORMALS, GRAVITY)
         targets.append(controller.target)
-    expected = np.minimum(0.3 * RAISE ** np.arange(1, 13), HEADROOM * 2.0)
-    np.testing.assert_allclose(targets, expected, rtol=1e-12)
+    steps = np.diff(np.r_[0.3, targets])
+    rises = steps > 0.0
+    # every change a rise by RAISE, but the last, which stops at the ceiling's share
+    ratios = np.r_[0.3, targets][1:][rises] / np.r_[0.3, targets][:-1][rises]
+    np.testing.assert_allclose(ratios[:-1], RAISE, rtol=1e-12)
+    assert np.all(steps >= 0.0) and targets[-1] == pytest.approx(HEADROOM * 2.0)
+    assert max(targets) <= HEADROOM * 2.0
     assert controller.press <= (HEADROOM * 2.0 - 0.3) / 2000.0 + 1e-15
+
+
+def test_one_noisy_period_is_not_a_slip(paper_robot):
+    """The carried load is smoothed: one period reading half the weight (a count's noise on a
+    light item) does not raise the target; the same for three periods in a row does."""
+    controller = _controller(paper_robot)
+    for _ in range(5):
+        controller.update(JOINTS, _readings(paper_robot, 0.3, 1.0), NORMALS, GRAVITY)
+    controller.update(JOINTS, _readings(paper_robot, 0.3, 0.5), NORMALS, GRAVITY)
+    assert controller.target == pytest.approx(0.3)
+    for _ in range(2):
+        controller.update(JOINTS, _readings(paper_robot, 0.3, 0.5), NORMALS, GRAVITY)
+    assert controller.target > 0.3
+
+
+def test_an_item_left_on_the_support_is_a_slip(paper_robot):
+    """Never carried (the sticks slide up past it at the lift-off): against its own record it
+    is not slipping, against the mass the plan carries it is."""
+    quiet, lifting = _controller(paper_robot), _controller(paper_robot)
+    for _ in range(3):
+        quiet.update(JOINTS, _readings(paper_robot, 0.3, 0.0), NORMALS, GRAVITY)
+        lifting.update(JOINTS, _readings(paper_robot, 0.3, 0.0), NORMALS, GRAVITY, MASS)
+    assert quiet.target == pytest.approx(0.3)
+    assert lifting.target == pytest.approx(0.3 * RAISE**3)
 
 
 def test_an_item_lighter_than_the_belief_is_not_a_slip(paper_robot):
@@ -117,4 +146,9 @@ def test_the_controller_never_presses_past_its_ceiling(paper_robot, lift):
     squeeze = np.mean([s.contact_force[lifted] @ s.contact_normal[lifted] for s in plan.sticks])
     assert run.press.max() <= (HEADROOM * ceiling - squeeze) / stiffness + 1e-15
     assert run.press.max() > 0.0  # it did press
-    assert run.squeeze.max() <= ceiling
+    assert run.sim.squeeze.max() <= ceiling
+    # until the lift the loop passes the stream through; then it presses
+    lift = int(np.searchsorted(stream.t, plan.t[lifted] - 1e-9))
+    assert run.commanded.shape == stream.goal.shape
+    np.testing.assert_array_equal(run.commanded[:lift], stream.goal[:lift])
+    assert np.any(run.commanded[lift:] != stream.goal[lift:])

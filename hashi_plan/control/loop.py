@@ -33,17 +33,34 @@ from hashi_plan.control.sources import ForceTorqueSource
 from hashi_plan.control.squeeze import SqueezeController
 from hashi_plan.control.trace import ControlTrace
 from hashi_plan.errors import InputError, LimitError
+from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.scene import GRAVITY
+from hashi_plan.primitives.grasp.budget import squeeze_budget
+from hashi_plan.primitives.grasp.problem import GraspOptions, build_scene
 from hashi_plan.robot.model import Robot
 
 FloatArray = NDArray[np.float64]
+
+#: How long after the plan's lift the item may still lag being carried as planned [s]: the
+#: servos follow their goals a period or two late, and the squeeze takes as long again to
+#: build (the simulated grape, nominal: 40-60 ms). Until then a grasp counts as slipping
+#: only against what it has carried itself.
+LIFT_OFF = 0.1
 
 
 def lift_squeeze(plan: Plan) -> float:
     """The plan's squeeze at the lift [N]: the mean of its two contacts' normal forces."""
     knot = plan.phases.index("lift")
     return float(np.mean([s.contact_force[knot] @ s.contact_normal[knot] for s in plan.sticks]))
+
+
+def squeeze_ceiling(robot: Robot, item: Item, options: GraspOptions) -> float:
+    """The most squeeze the loop may command for ``item`` grasped with ``options`` [N]: the
+    least of its damage force and the squeeze the sensors' measuring range allows at the
+    touch (the feasibility query's budget)."""
+    budget = squeeze_budget(robot, build_scene(robot, item, options), options)
+    return float(budget.binding[1])
 
 
 def contact_stiffness(plan: Plan) -> float:
@@ -91,7 +108,11 @@ class SqueezeLoop:
         world_normals = np.stack([s.contact_normal for s in plan.sticks], axis=1)  # (K, 2, 3)
         #: per knot, each contact normal and the apparent gravity in the gripper frame
         self.normals = np.einsum("kji,ksj->ksi", base_in_world, world_normals)
-        self.gravity = np.einsum("kji,kj->ki", base_in_world, GRAVITY - plan.base_accelerations)
+        apparent = GRAVITY - plan.base_accelerations  # world [m/s^2]
+        self.gravity = np.einsum("kji,kj->ki", base_in_world, apparent)
+        #: per knot, the mass the plan's own contact forces carry [kg]
+        carried = -np.einsum("kj,kj->k", sum(s.contact_force for s in plan.sticks), apparent)
+        self.planned = carried / np.einsum("kj,kj->k", apparent, apparent)
         #: the normals in each stick's pivot frame, where its IK works
         mount_from_gripper = [
             Rotation.from_euler("z", -robot.geometry.mounts[k].yaw).as_matrix() for k in (0, 1)
@@ -100,6 +121,7 @@ class SqueezeLoop:
             [self.normals[:, k] @ mount_from_gripper[k].T for k in (0, 1)], axis=1
         )
         self.since: float | None = None
+        self.reading = np.zeros((2, 6))  # the last period's mean readings [N, N m]
         self._rows: list[tuple] = []
 
     def command(self, now: float, goal: FloatArray, measured: FloatArray) -> FloatArray:
@@ -122,8 +144,11 @@ class SqueezeLoop:
         knot = min(int(np.searchsorted(self.plan.t, now, side="right")) - 1, len(self.plan.t) - 1)
         controller = self.controller
         if len(times):  # else: no new sample in so short a window, the press stays
+            self.reading = readings.mean(axis=0)
+            # the plan's carried mass counts once the lift-off is under way
+            planned = self.planned[knot] if now >= self.lift + LIFT_OFF else 0.0
             controller.update(
-                measured, readings.mean(axis=0), self.normals[knot], self.gravity[knot]
+                measured, self.reading, self.normals[knot], self.gravity[knot], planned
             )
         pressed = self._pressed(goal, knot, controller.press)
         self._rows.append(
@@ -135,6 +160,7 @@ class SqueezeLoop:
                 controller.target,
                 controller.press,
                 1e3 * (time.perf_counter() - began),
+                self.reading,
             )
         )
         return pressed
@@ -161,7 +187,7 @@ class SqueezeLoop:
     def trace(self) -> ControlTrace:
         """The periods controlled so far."""
         rows = self._rows
-        columns = list(zip(*rows, strict=True)) if rows else [()] * 7
+        columns = list(zip(*rows, strict=True)) if rows else [()] * 8
         return ControlTrace(
             t=np.array(columns[0], dtype=float),
             normal_force=np.array(columns[1], dtype=float).reshape(-1, 2),
@@ -170,4 +196,5 @@ class SqueezeLoop:
             target=np.array(columns[4], dtype=float),
             press=np.array(columns[5], dtype=float),
             loop_ms=np.array(columns[6], dtype=float),
+            wrench=np.array(columns[7], dtype=float).reshape(-1, 2, 6),
         )

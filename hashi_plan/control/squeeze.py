@@ -5,11 +5,17 @@ Every bus period (10 ms) while the item is lifted, from the filtered F/T reading
 estimator (:mod:`~hashi_plan.control.estimator`):
 
 - **The carried load.** The sticks carry :math:`\hat F = \hat f_0 + \hat f_1`, so a mass
-  :math:`\hat m = -\hat F \cdot g_{eff} / |g_{eff}|^2` against the plan's accelerations.
-  The most carried so far, :math:`\bar m` (at most :data:`MASS_SPREAD` times the belief's:
-  an item lighter than the belief is carried less from the start, not slipping), gives the
-  deficit :math:`d = 1 - \hat m / \bar m`: an item slipping down the socks is carried less
-  than it was.
+  :math:`\hat m = -\hat F \cdot g_{eff} / |g_{eff}|^2` against the plan's accelerations,
+  smoothed over the periods, :math:`\tilde m \leftarrow \tilde m + a(\hat m - \tilde m)`
+  with :math:`a` = :data:`SMOOTHING` (a time constant of about 35 ms). The vertical load runs
+  along the sticks, where only the force channels see it, at 48.8 mN a count: a 7 g grape
+  weighs under two counts a sensor, and one period's mean scatters by a fifth of it.
+- **The deficit.** :math:`d = 1 - \tilde m / \bar m`, against the larger of the most
+  carried so far and :data:`LIGHTEST` of what the plan's own forces carry at this knot
+  (:math:`m_{plan}`; the belief's mass may be 20 % off, the trials' range), and at most
+  :data:`MASS_SPREAD` times the belief's mass. An item slipping down the socks is carried
+  less than it was; one left on the support at the lift-off is carried less than the plan
+  has it carried.
 - **The friction use.** :math:`u = \max_i |\hat f_{t,i}| / (\mu \hat f_{n,i})` against the
   belief's friction: close to one, the grasp is near its cone's edge.
 - **The law.** The squeeze target :math:`s` starts at the plan's squeeze at the lift. While
@@ -56,6 +62,11 @@ HEADROOM = 0.9
 GAIN = 0.5
 #: The most the carried mass may be over the belief's before it counts as a spike [1].
 MASS_SPREAD = 1.3
+#: The least share of the plan's carried mass an item may weigh and not count as slipping
+#: [1]: the belief's mass may be 20 % high.
+LIGHTEST = 0.8
+#: The share of a period's carried-mass estimate that enters the smoothed one [1].
+SMOOTHING = 0.25
 
 
 @dataclass
@@ -86,6 +97,7 @@ class SqueezeController:
     target: float = field(init=False)
     press: float = field(init=False, default=0.0)
     carried: float = field(init=False, default=0.0)
+    smoothed: float | None = field(init=False, default=None)
     normal_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     uses: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     deficit: float = field(init=False, default=0.0)
@@ -99,11 +111,17 @@ class SqueezeController:
         return HEADROOM * self.ceiling
 
     def update(
-        self, joints: FloatArray, readings: FloatArray, normals: FloatArray, gravity: FloatArray
+        self,
+        joints: FloatArray,
+        readings: FloatArray,
+        normals: FloatArray,
+        gravity: FloatArray,
+        planned: float = 0.0,
     ) -> float:
         """One period: from the measured joints ``(2, 3)``, the filtered readings ``(2, 6)``,
-        the contact normals (gripper frame) ``(2, 3)`` and the apparent gravity (gripper
-        frame) ``(3,)``, the press depth to command [m]."""
+        the contact normals (gripper frame) ``(2, 3)``, the apparent gravity (gripper
+        frame) ``(3,)`` and the mass the plan's forces carry now [kg], the press depth to
+        command [m]."""
         forces, normal_forces, uses = [], [], []
         for stick in (0, 1):
             estimate = estimate_contact(
@@ -115,10 +133,15 @@ class SqueezeController:
             uses.append(estimate.friction_use[0])
         per_kg = -np.asarray(gravity)  # the load per kilogram the sticks carry [N/kg]
         carried = float(np.sum(forces, axis=0) @ per_kg) / float(per_kg @ per_kg)  # [kg]
-        # the item's mass as carried at best so far: a lighter item than the belief's is
-        # carried less from the start, a slipping one less than it was
-        self.carried = min(max(self.carried, carried), MASS_SPREAD * self.mass)
-        deficit = 1.0 - carried / self.carried if self.carried > 0.0 else 1.0
+        if self.smoothed is None:
+            self.smoothed = carried
+        self.smoothed += SMOOTHING * (carried - self.smoothed)
+        # the item's mass as carried at best so far, or as the plan carries it now: a lighter
+        # item than the belief's is carried less from the start, a slipping one less than it
+        # was, one left behind at the lift-off less than the plan has it
+        self.carried = max(self.carried, self.smoothed)
+        reference = min(max(self.carried, LIGHTEST * planned), MASS_SPREAD * self.mass)
+        deficit = 1.0 - self.smoothed / reference if reference > 0.0 else 0.0
         self.normal_forces = (float(normal_forces[0]), float(normal_forces[1]))
         self.uses = (float(uses[0]), float(uses[1]))
         self.deficit = deficit

@@ -20,6 +20,7 @@ FIELDS = {
     "target": (),
     "press": (),
     "loop_ms": (),
+    "wrench": (2, 6),
 }
 
 
@@ -35,6 +36,8 @@ class ControlTrace:
         target: the squeeze target [N], ``(P,)``.
         press: the commanded press depth [m], ``(P,)``.
         loop_ms: the loop's compute time [ms], ``(P,)``.
+        wrench: the F/T readings it acted on, each sensor's mean over the period (force then
+            torque, sensor frame, plan convention) [N, N m], ``(P, 2, 6)``.
     """
 
     t: FloatArray
@@ -44,6 +47,7 @@ class ControlTrace:
     target: FloatArray
     press: FloatArray
     loop_ms: FloatArray
+    wrench: FloatArray
 
     def to_dict(self) -> dict:
         """The execution log's ``control`` block (:mod:`hashi_plan.execute.log`)."""
@@ -56,6 +60,7 @@ class ControlTrace:
             "target": self.target.tolist(),
             "press": self.press.tolist(),
             "loop_ms": self.loop_ms.tolist(),
+            "wrench": self.wrench.tolist(),
         }
 
     @classmethod

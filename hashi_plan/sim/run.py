@@ -162,10 +162,16 @@ def execute_stream_sim(
     )
 
 
-def sim_report(robot: Robot, stream: ServoStream, run: SimRun) -> ExecutionReport:
+def sim_report(
+    robot: Robot,
+    stream: ServoStream,
+    run: SimRun,
+    commanded: NDArray[np.int64] | None = None,
+) -> ExecutionReport:
     """The simulated run of ``stream`` as the report a bus backend gives: per bus sample the
     last simulation step of its period, the joints as ticks, the F/T readings and the item's
-    pose; the peak readings over the executed motion (from the plan's start)."""
+    pose; the peak readings over the executed motion (from the plan's start). ``commanded``:
+    the goals a closed loop wrote per sample [tick] ``(N, 6)``, if not the stream's."""
     index = np.searchsorted(run.times, stream.t, side="right") - 1
     present = np.concatenate(
         [robot.joints_to_ticks(k, run.joints[index, k]) for k in (0, 1)], axis=1
@@ -176,12 +182,15 @@ def sim_report(robot: Robot, stream: ServoStream, run: SimRun) -> ExecutionRepor
         fault_sample=None,
         sent=len(stream.t),
         present=present,
-        tracking_error=np.max(np.abs(present - stream.goal), axis=0),
+        tracking_error=np.max(
+            np.abs(present - (stream.goal if commanded is None else commanded)), axis=0
+        ),
         ids=stream.ids,
         wrench=run.wrenches[index],
         item_position=run.item_positions[index],
         item_quaternion=run.item_quaternions[index],
         peak_wrench=np.max(np.abs(run.wrenches[run.times >= 0]), axis=0),
+        commanded=commanded,
     )
 
 

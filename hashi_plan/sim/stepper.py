@@ -114,6 +114,7 @@ class SteppedSim:
     Attributes:
         timestep: the simulation step [s].
         goal: the servos' tracked goal at the last step, joints ``(2, 3)``.
+        tracked: the tracked goal at each step of the last :meth:`advance`, ``(n, 2, 3)``.
     """
 
     def __init__(
@@ -131,6 +132,7 @@ class SteppedSim:
         self.timestep = float(self.model.opt.timestep)
         start = [plan.sticks[k].joints[0] for k in (0, 1)] if goal is None else goal
         self.goal = np.array(start, dtype=float)
+        self.tracked = self.goal[None].copy()
 
     def advance(
         self,
@@ -163,5 +165,5 @@ class SteppedSim:
         )
         self.state = state[0, -1].copy()
         self.warmstart = self.data.qacc_warmstart.copy()
-        self.goal = tracked[-1]
+        self.goal, self.tracked = tracked[-1], tracked
         return records(self.model, self.where, state[0], sensordata[0])

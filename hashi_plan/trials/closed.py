@@ -1,4 +1,4 @@
-"""A trial with the squeeze controller in the loop: the stepped simulation, the sensors'
+"""A run with the squeeze controller in the loop: the stepped simulation, the sensors'
 chain, and the loop every backend runs (:class:`~hashi_plan.control.loop.SqueezeLoop`), one
 bus period at a time.
 
@@ -17,13 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hashi_plan.control.loop import ControlTrace, SqueezeLoop
+from hashi_plan.control.loop import SqueezeLoop
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.sources import SimulatedSource
+from hashi_plan.control.trace import ControlTrace
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
-from hashi_plan.sim.run import schedule
+from hashi_plan.sim.run import SimRun, schedule
 from hashi_plan.sim.scene import ServoModel
 from hashi_plan.sim.stepper import SteppedSim
 from hashi_plan.trials.draws import TrialDraw, true_plan
@@ -33,14 +34,18 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class ClosedRun:
-    """What a closed-loop trial recorded, one row per step (as
-    :class:`~hashi_plan.sim.run.SimRun`), and the loop's trace per period."""
+    """A closed-loop run.
 
-    times: FloatArray
-    item_positions: FloatArray
-    wrenches: FloatArray
-    squeeze: FloatArray
+    Attributes:
+        sim: what the simulation recorded, one row per step.
+        press: the press depth in force at each step [m], ``(T,)``.
+        commanded: the goals commanded per bus sample [tick], ``(N, 6)``.
+        trace: the loop's record per controlled period.
+    """
+
+    sim: SimRun
     press: FloatArray
+    commanded: NDArray[np.int64]
     trace: ControlTrace
 
     @property
@@ -65,9 +70,9 @@ def closed_loop_run(
     source = SimulatedSource(sensor, draw.seed)
     loop = SqueezeLoop(robot, plan, source, ceiling=ceiling, sensor=sensor)
     period = 1.0 / stream.rate
-    parts, presses = [], []
+    parts, tracked, presses, commanded = [], [], [], []
     starts = np.r_[0, np.flatnonzero(np.diff(steps.sample)) + 1, len(steps.sample)]
-    for first, end in itertools.pairwise(starts):
+    for first, end in itertools.pairwise(starts):  # one bus sample's steps at a time
         k = steps.sample[first]
         goal = steps.goals[k]
         if parts:
@@ -76,13 +81,20 @@ def closed_loop_run(
         parts.append(
             sim.advance(goal, limit, steps.arm_position[first:end], steps.arm_quaternion[first:end])
         )
+        tracked.append(sim.tracked)
         source.feed(steps.times[first:end], parts[-1].wrenches)
         presses.append(np.full(end - first, loop.controller.press))
-    return ClosedRun(
+        commanded.append(np.concatenate([robot.joints_to_ticks(s, goal[s]) for s in (0, 1)]))
+    quaternions = np.concatenate([p.item_quaternions for p in parts])
+    run = SimRun(
         times=steps.times,
         item_positions=np.concatenate([p.item_positions for p in parts]),
+        item_quaternion=quaternions[-1] / np.linalg.norm(quaternions[-1]),
+        item_quaternions=quaternions,
         wrenches=np.concatenate([p.wrenches for p in parts]),
+        joints=np.concatenate([p.joints for p in parts]),
+        goals=np.concatenate(tracked),
+        timestep=sim.timestep,
         squeeze=np.concatenate([p.squeeze for p in parts]),
-        press=np.concatenate(presses),
-        trace=loop.trace(),
     )
+    return ClosedRun(run, np.concatenate(presses), np.array(commanded), loop.trace())

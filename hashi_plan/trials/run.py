@@ -17,13 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from hashi_plan.batch.backends import stop_pool
+from hashi_plan.control.loop import squeeze_ceiling
 from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
-from hashi_plan.primitives.grasp.budget import squeeze_budget
-from hashi_plan.primitives.grasp.problem import build_scene
 from hashi_plan.trials.draws import TrialDraw, draw_trials
 from hashi_plan.trials.trial import PROTOCOLS, TrialResult, run_trial
 
@@ -105,9 +104,7 @@ def run_trials(
     options = PROTOCOLS[protocol]
     plan = planner.grasp(item, options)
     stream = build_stream(planner.robot, plan, 100.0)
-    # the controller's ceiling: the squeeze the damage force and the sensors' range allow
-    budget = squeeze_budget(planner.robot, build_scene(planner.robot, item, options), options)
-    job = _Job(plan, stream, controller, budget.binding[1])
+    job = _Job(plan, stream, controller, squeeze_ceiling(planner.robot, item, options))
     results = _run(planner, job, draws, workers, progress or (lambda _: None))
     squeeze = max(
         float(np.max(np.sum(s.contact_force * s.contact_normal, axis=1))) for s in plan.sticks

@@ -97,9 +97,10 @@ def run_trial(
     sensor = sensor or SensorModel()
     if controller == "closed":
         limit = plan.item["damage_force"] if ceiling is None else ceiling
-        run = closed_loop_run(robot, plan, stream, draw, ceiling=limit, sensor=sensor)
+        closed = closed_loop_run(robot, plan, stream, draw, ceiling=limit, sensor=sensor)
+        run = closed.sim
         return judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches,
-                     sensor, run.loop_ms)  # fmt: skip
+                     sensor, closed.loop_ms)  # fmt: skip
     run = execute_stream_sim(robot, true_plan(plan, draw), stream)
     return judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches, sensor)
 
