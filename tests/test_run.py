@@ -17,6 +17,9 @@ from hashi_plan.cli import main
 from hashi_plan.errors import ConfigError
 from hashi_plan.execute import XC330Emulator
 from hashi_plan.execute.log import load_log
+from hashi_plan.execute.stream import build_stream
+from hashi_plan.viz.frames import frames_from_log
+from hashi_plan.viz.plots import plot_plan
 
 
 def test_run_on_the_sim_backend_writes_a_log(paper_robot, tmp_path, capsys):
@@ -91,6 +94,59 @@ def test_run_on_the_dynamixel_backend_against_the_emulator(paper_robot, tmp_path
     assert run.backend == "dynamixel" and run.outcome["completed"]
     assert final == run.goal[-1].tolist()
     assert run.wrench is None and run.item_position is None  # nothing senses them on a bus
+
+
+def test_the_closed_loop_runs_on_the_sim_and_replayed_on_the_bus(paper_robot, tmp_path, capsys):
+    """``--controller closed`` on the sim logs the loop's trace and the goals it pressed;
+    the same task on the (emulated) servos with that log's F/T readings replayed runs the
+    same loop: each period acts on the replayed sample of the period before it."""
+    sim_path, bus_path = tmp_path / "sim.json", tmp_path / "bus.json"
+    assert main(["run", "grape_lift", "--controller", "closed", "--log", str(sim_path)]) == 0
+    assert "closed loop: 101 periods from t = 1.20 s" in capsys.readouterr().out
+    sim = load_log(sim_path)
+    lift = sim.plan.t[sim.plan.phases.index("lift")]
+    first = int(np.searchsorted(sim.t, lift - 1e-9))
+    np.testing.assert_allclose(sim.control.t, sim.t[first:], atol=1e-12)
+    planned = build_stream(paper_robot, sim.plan).goal
+    np.testing.assert_array_equal(sim.goal[:first], planned[:first])  # open until the lift
+    layout = {s.id: s.model for s in paper_robot.servos.servos}
+    with XC330Emulator(layout, homed=True) as emulator:
+        code = main(
+            [
+                "run", "grape_lift", "--backend", "dynamixel", "--port", emulator.port,
+                "--homing", "none", "--controller", "closed", "--ft-replay", str(sim_path),
+                "--log", str(bus_path), "--latency", EMULATOR_LATENCY_MS,
+            ]
+        )  # fmt: skip
+    assert code == 0, capsys.readouterr()
+    bus = load_log(bus_path)
+    assert bus.outcome["completed"] and bus.wrench is None
+    np.testing.assert_allclose(bus.control.t, sim.control.t, atol=1e-12)
+    # the log's readings are one per bus sample: period k's window holds sample k - 1's
+    np.testing.assert_array_equal(bus.control.wrench, sim.wrench[first - 1 : -1])
+    # played back, the gauges show what the loop measured
+    frames = frames_from_log(paper_robot, bus, fps=100.0)
+    row = int(np.argmin(np.abs(frames.t - bus.control.t[50])))
+    # a frame at a period's start lies halfway between its window's and the next one's
+    window = 0.5 * (bus.control.wrench[50] + bus.control.wrench[51])
+    np.testing.assert_allclose(frames.sensor_wrench[row], window, atol=1e-9)
+    # plotted, the normal-force panel carries the loop's target and estimates
+    lines = {line.get_label(): line for line in plot_plan(bus.plan, bus).axes[0].get_lines()}
+    np.testing.assert_array_equal(
+        lines["squeeze target (closed loop)"].get_ydata(), bus.control.target
+    )
+    estimated = lines["stick 1 estimated"].get_ydata()
+    np.testing.assert_array_equal(estimated, bus.control.normal_force[:, 1])
+
+
+def test_run_refuses_a_closed_loop_it_cannot_run(capsys):
+    assert main(["run", "grape_roll", "--controller", "closed"]) == 2
+    assert "needs a grasp task" in capsys.readouterr().err
+    dynamixel = ["--backend", "dynamixel", "--port", "/dev/null", "--homing", "none"]
+    assert main(["run", "grape_lift", *dynamixel, "--controller", "closed"]) == 2
+    assert "--ft-replay LOG" in capsys.readouterr().err
+    assert main(["run", "grape_lift", "--ft-replay", "x.json"]) == 2
+    assert "needs --backend dynamixel --controller closed" in capsys.readouterr().err
 
 
 def test_run_refuses_impossible_tasks_and_missing_ports(capsys):

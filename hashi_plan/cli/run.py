@@ -52,6 +52,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "loop-closed MuJoCo model; more than one tick apart on any servo stops the run "
         "(default closed_form: the plan's own, no cross-check)",
     )
+    run.add_argument(
+        "--controller",
+        choices=("open", "closed"),
+        default="open",
+        help="closed: the squeeze controller on the F/T sensors in the loop from the lift on "
+        "(grasp tasks; docs/control.md); default open: the stream as planned",
+    )
+    run.add_argument(
+        "--ft-replay",
+        metavar="LOG",
+        help="with --backend dynamixel --controller closed: replay the F/T readings of an "
+        "execution log (a simulated run's); no driver for the HEX12 sensors is included",
+    )
     add_profile_option(run)
     run.set_defaults(func=_run)
 
@@ -79,6 +92,7 @@ def _run(args: argparse.Namespace) -> int:
         _check_bus(args)  # before planning: a wrong port or a slow bus is known now
     robot = robot_from(args)
     task = load_task(args.task)
+    replay = _check_controller(args, task)
     start = _step(f"planning {task.kind} of {task.item.name}")
     plan = task.plan(robot)
     print(f"done ({time.perf_counter() - start:.1f} s, {plan.knots} knots)")
@@ -93,7 +107,11 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     if args.ik == "mink" and not _ik_agrees(robot, plan):
         return 1
-    if args.backend == "sim":
+    if args.backend == "sim" and args.controller == "closed":
+        start = _step("executing on sim, closed loop")
+        report = _run_sim_closed(robot, task, plan, stream)
+        print(f"done ({time.perf_counter() - start:.1f} s)")
+    elif args.backend == "sim":
         start = _step("executing on sim")
         # The verification ran this very stream in the same simulation: that run is the
         # execution (the simulation is deterministic), so it is not repeated.
@@ -107,7 +125,7 @@ def _run(args: argparse.Namespace) -> int:
         )
         start = time.perf_counter()
         try:
-            report = _run_dynamixel(robot, stream, args)
+            report = _run_dynamixel(robot, stream, args, _loop(robot, task, plan, replay))
         except BusError as err:  # before the first sample: still a run, with its log
             phase = err.phase or "set-up"
             report = ExecutionReport.stopped_before_stream(stream.ids, str(err), phase, err.servo)
@@ -124,6 +142,8 @@ def _run(args: argparse.Namespace) -> int:
             f"mN m (limits {plan.limits['sensor_force']:g} N, "
             f"{plan.limits['sensor_torque'] * 1e3:g} mN m)"
         )
+    if report.control is not None:
+        _print_control(report.control)
     if not report.completed:
         where = "" if report.fault_sample is None else f" at sample {report.fault_sample}"
         print(f"  {report.fault}{where}", file=sys.stderr)
@@ -138,19 +158,100 @@ def _log(backend: str, task: str, stream, report, plan):
     """The execution log of a run (whatever ended it)."""
     from hashi_plan.execute.log import ExecutionLog
 
+    goal = stream.goal
+    if report.commanded is not None:  # the closed loop's goals where it wrote them
+        goal = goal.copy()
+        goal[: len(report.commanded)] = report.commanded
     return ExecutionLog(
         backend=backend,
         task=task,
         rate=stream.rate,
         ids=stream.ids,
         t=stream.t,
-        goal=stream.goal,
+        goal=goal,
         present=report.present,
         outcome=report.outcome(),
         plan=plan,
         wrench=report.wrench,
         item_position=report.item_position,
         item_quaternion=report.item_quaternion,
+        control=report.control,
+    )
+
+
+def _check_controller(args: argparse.Namespace, task):
+    """Refuse a closed loop the run cannot have, before anything is planned; the replayed
+    F/T source, if any.
+
+    Raises:
+        InputError: a closed loop on a task without a grasp's lift, on the servos with no
+            F/T source, or a replay without the closed loop.
+        ConfigError: a replay log that cannot be read.
+    """
+    from hashi_plan.execute.log import replay_log
+
+    if args.ft_replay and not (args.controller == "closed" and args.backend == "dynamixel"):
+        raise InputError(
+            "--ft-replay feeds the closed loop on the servos: it needs --backend dynamixel "
+            "--controller closed (the simulation has its own sensors)"
+        )
+    if args.controller == "open":
+        return None
+    if task.kind != "grasp":
+        raise InputError(
+            f"--controller closed needs a grasp task (its lift is where the loop starts); "
+            f"{task.name} is a {task.kind}"
+        )
+    if args.backend == "dynamixel" and not args.ft_replay:
+        raise InputError(
+            "--controller closed on the servos needs F/T readings: no driver for the HEX12 "
+            "sensors is included (docs/control.md says what one provides); --ft-replay LOG "
+            "replays a simulated run's"
+        )
+    return replay_log(args.ft_replay) if args.ft_replay else None
+
+
+def _loop(robot, task, plan, source):
+    """The closed loop of ``plan`` on ``source``, or ``None`` (open loop)."""
+    from hashi_plan.control.loop import SqueezeLoop, squeeze_ceiling
+
+    if source is None:
+        return None
+    ceiling = squeeze_ceiling(robot, task.item, task.options)
+    return SqueezeLoop(robot, plan, source, ceiling=ceiling)
+
+
+def _run_sim_closed(robot, task, plan, stream):
+    """The closed loop in the simulation, on the item as the task describes it (its own
+    sensors: 1 kHz, whole counts, noise of seed 0)."""
+    import dataclasses
+
+    from hashi_plan.control.loop import squeeze_ceiling
+    from hashi_plan.control.sensor import SensorModel
+    from hashi_plan.sim.run import sim_report
+    from hashi_plan.trials.closed import closed_loop_run
+    from hashi_plan.trials.draws import TrialDraw
+
+    ceiling = squeeze_ceiling(robot, task.item, task.options)
+    closed = closed_loop_run(
+        robot, plan, stream, TrialDraw(), ceiling=ceiling, sensor=SensorModel()
+    )
+    report = sim_report(robot, stream, closed.sim, closed.commanded)
+    return dataclasses.replace(report, control=closed.trace)
+
+
+def _print_control(trace) -> None:
+    """One line of what the closed loop did."""
+    import numpy as np
+
+    if len(trace.t) == 0:
+        print("  closed loop: no period controlled (stopped before the lift)")
+        return
+    print(
+        f"  closed loop: {len(trace.t)} periods from t = {trace.t[0]:.2f} s, squeeze target "
+        f"up to {trace.target.max():.3f} N, press up to {trace.press.max() * 1e3:.2f} mm, "
+        f"friction use up to {np.max(trace.friction_use):.2f}; compute per period p50 "
+        f"{np.percentile(trace.loop_ms, 50):.2f} ms, p99 {np.percentile(trace.loop_ms, 99):.2f} ms"
     )
 
 
@@ -197,7 +298,7 @@ def _check_bus(args: argparse.Namespace) -> None:
         )
 
 
-def _run_dynamixel(robot, stream, args):
+def _run_dynamixel(robot, stream, args, loop=None):
     from tqdm import tqdm
 
     from hashi_plan.execute import DynamixelOptions, HomingOptions, execute_stream
@@ -207,6 +308,11 @@ def _run_dynamixel(robot, stream, args):
     # on stderr, and only on a terminal (disable=None): logs and pipes get the report alone
     with tqdm(total=len(stream.t), unit="sample", disable=None, leave=False) as bar:
         report = execute_stream(
-            robot, stream, args.port, options, progress=lambda done, _: bar.update(done - bar.n)
+            robot,
+            stream,
+            args.port,
+            options,
+            progress=lambda done, _: bar.update(done - bar.n),
+            loop=loop,
         )
     return report

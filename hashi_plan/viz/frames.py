@@ -70,7 +70,8 @@ def frames_from_plan(robot: Robot, plan: Plan, fps: float = 30.0) -> Frames:
 def frames_from_log(robot: Robot, log, fps: float = 30.0) -> Frames:
     """Resample an :class:`~hashi_plan.execute.log.ExecutionLog` at ``fps``: the executed
     joints (the read-back ticks), the simulated item pose and F/T readings where the log has
-    them (the sim backend), the plan's otherwise."""
+    them (the sim backend), else the F/T readings the closed loop measured over the periods
+    it controlled (a closed-loop run on the servos), the plan's otherwise."""
     plan = log.plan
     executed = log.executed_joints(robot)
     if len(executed) < 2:
@@ -86,6 +87,14 @@ def frames_from_log(robot: Robot, log, fps: float = 30.0) -> Frames:
         wrench = np.stack([_interp(t, log.t, log.wrench[:, k]) for k in (0, 1)], axis=1)
     else:
         wrench = _plan_wrench(plan, t)
+        trace = log.control
+        if trace is not None and len(trace.t) >= 2:
+            # each period's mean reading stands for the period before its row's time
+            measured = (t >= trace.t[0] - 1.0 / log.rate) & (t <= trace.t[-1])
+            stamps = trace.t - 0.5 / log.rate
+            wrench[measured] = np.stack(
+                [_interp(t[measured], stamps, trace.wrench[:, k]) for k in (0, 1)], axis=1
+            )
     return _frames(robot, plan, t, fps, joints, item, wrench, executed_trail=True)
 
 

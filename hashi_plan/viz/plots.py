@@ -11,8 +11,10 @@
 7. the item's height above its start; 8. its rotation from its start orientation.
 
 With a log, the executed values are overlaid dashed: joints from the read-back ticks, and from
-the sim the F/T readings and the item's pose. Units at this human-facing edge: mm, degrees,
-mN m. matplotlib is imported here only, with the Agg backend unless one is already chosen.
+the sim the F/T readings and the item's pose; with a closed-loop log, also the loop's
+estimated normal forces and friction use (dash-dotted) and its squeeze target. Units at this
+human-facing edge: mm, degrees, mN m. matplotlib is imported here only, with the Agg backend
+unless one is already chosen.
 """
 
 from __future__ import annotations
@@ -172,6 +174,8 @@ def _overlay(ax, plan: Plan, log, robot: Robot | None) -> None:
                 linestyle=(0, (1, 1)),
                 label=f"s{k} Tx run",
             )
+    if log.control is not None:
+        _overlay_control(ax, log.control)
     if log.item_position is not None:
         height = (log.item_position[:, 2] - plan.object_position[0, 2]) * 1e3
         ax["height"].plot(
@@ -186,6 +190,26 @@ def _overlay(ax, plan: Plan, log, robot: Robot | None) -> None:
             linestyle=(0, (1, 1)),
             label="rotation run",
         )
+
+
+def _overlay_control(ax, trace) -> None:
+    """A closed-loop run's trace: each contact's estimated normal force and the commanded
+    squeeze target over the plan's normal forces; the estimated friction use over the
+    plan's."""
+    for k in (0, 1):
+        color = STICK_COLORS[k]
+        ax["normal"].plot(
+            trace.t, trace.normal_force[:, k], color=color, linestyle=(0, (3, 1, 1, 1)),
+            label=f"stick {k} estimated",
+        )  # fmt: skip
+        use = np.where(np.isfinite(trace.friction_use[:, k]), trace.friction_use[:, k], np.nan)
+        ax["cone"].plot(
+            trace.t, use, color=color, linestyle=(0, (3, 1, 1, 1)), label=f"stick {k} estimated"
+        )
+    ax["normal"].step(
+        trace.t, trace.target, where="post", color="black", linewidth=1.0,
+        label="squeeze target (closed loop)",
+    )  # fmt: skip
 
 
 def save_figure(fig, path: str | Path) -> Path:
