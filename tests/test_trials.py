@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.control.loop import squeeze_ceiling
 from hashi_plan.control.sensor import COUNTS, SensorModel
 from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import build_stream
@@ -18,6 +19,7 @@ from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
 from hashi_plan.trials import PROTOCOLS, RANGES, TrialDraw, draw_trials, run_trial, run_trials
 from hashi_plan.trials.draws import true_plan
+from hashi_plan.trials.run import holdable
 from hashi_plan.verify.simulate import verify_plan
 
 
@@ -80,6 +82,22 @@ def test_the_true_world_is_the_plan_with_the_draw_applied(lift):
     np.testing.assert_allclose(turn.as_rotvec(), [0.0, 0.0, 0.1], atol=1e-12)
 
 
+def test_a_draw_is_holdable_while_friction_carries_the_weight_within_the_ceiling(planner):
+    """Two contacts carry the weight by friction alone: holdable while
+    m g (1 + a/g) <= 2 mu f_n with f_n at most the ceiling, so the friction at which it
+    stops being holdable is m g / (2 mu ceiling), a little more for the lift's accelerations
+    (the grape: 0.18 of the belief's)."""
+    grape, options = load_item("grape"), PROTOCOLS["lift"]
+    ceiling = squeeze_ceiling(planner.robot, grape, options)
+    edge = grape.mass * 9.81 / (2.0 * grape.friction * ceiling)
+    verdicts = [
+        holdable(planner, grape, options, TrialDraw(friction=f), ceiling)
+        for f in (0.8 * edge, 0.95 * edge, 1.15 * edge, 1.5 * edge, 1.0)
+    ]
+    assert verdicts == [False, False, True, True, True]
+    assert not holdable(planner, grape, options, TrialDraw(friction=1.5 * edge, mass=1.5), ceiling)
+
+
 @pytest.mark.slow
 def test_the_believed_world_holds_as_verify_says_and_squeezes_as_planned(planner, lift):
     plan, stream = lift
@@ -110,7 +128,7 @@ def test_the_trials_do_not_depend_on_the_worker_count(planner):
     assert one["held"] + one["dropped"] == 4
     for key in ("item", "protocol", "controller", "n", "held", "dropped", "damaged"):
         assert key in one
-    assert {"sensor_over", "loop_ms_p50", "loop_ms_p99"} <= one.keys()
+    assert {"sensor_over", "loop_ms_p50", "loop_ms_p99", "holdable"} <= one.keys()
 
 
 def test_bad_trial_requests_are_one_line_before_anything_is_planned(tmp_path):

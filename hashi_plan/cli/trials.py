@@ -72,6 +72,10 @@ def _run(args: argparse.Namespace) -> int:
     )
     for key in ("held", "dropped", "damaged", "sensor_over"):
         print(f"  {key:<12} {record[key]:>4}")
+    print(
+        f"  holdable     {record['holdable']:>4}  (a squeeze within the range holds the true "
+        f"item; {record['held_of_holdable']} of them held)"
+    )
     if record["dropped_by_phase"]:
         phases = ", ".join(f"{phase} {n}" for phase, n in record["dropped_by_phase"].items())
         print(f"  dropped in: {phases}")

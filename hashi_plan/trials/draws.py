@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.errors import InputError
+from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 
 #: The draws' ranges, each uniform: scale factors on the belief [1], the position offset in
@@ -67,6 +68,18 @@ def draw_trials(n: int, seed: int) -> list[TrialDraw]:
         noise_seed = int(rng.integers(2**31))
         draws.append(TrialDraw(**values, offset=offset, yaw=yaw, seed=noise_seed))
     return draws
+
+
+def true_item(item: Item, draw: TrialDraw) -> Item:
+    """``item`` as it is in the world of ``draw``: friction, mass (and inertia) and contact
+    stiffness scaled, as :func:`true_plan` scales the plan's copy of it."""
+    return dataclasses.replace(
+        item,
+        friction=item.friction * draw.friction,
+        mass=item.mass * draw.mass,
+        inertia=tuple(moment * draw.mass for moment in item.inertia),
+        contact_stiffness=item.contact_stiffness * draw.stiffness,
+    )
 
 
 def true_plan(plan: Plan, draw: TrialDraw) -> Plan:

@@ -7,6 +7,7 @@ trial is its own simulation, its noise seeded by its draw).
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import signal
 from collections import Counter
@@ -23,7 +24,8 @@ from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
-from hashi_plan.trials.draws import TrialDraw, draw_trials
+from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.trials.draws import TrialDraw, draw_trials, true_item
 from hashi_plan.trials.trial import PROTOCOLS, TrialResult, run_trial
 
 CONTROLLERS = ("open", "closed")
@@ -60,6 +62,9 @@ class TrialsSummary:
             "dropped": sum(not t.held for t in trials),
             "damaged": sum(t.damaged for t in trials),
             "sensor_over": sum(t.sensor_over for t in trials),
+            # of the draws any squeeze within the ceiling can hold, how many were held
+            "holdable": sum(bool(t.holdable) for t in trials),
+            "held_of_holdable": sum(t.held and bool(t.holdable) for t in trials),
             # the open loop computes nothing per period: no controller time to report
             "loop_ms_p50": _percentile(trials, 50),
             "loop_ms_p99": _percentile(trials, 99),
@@ -104,12 +109,29 @@ def run_trials(
     options = PROTOCOLS[protocol]
     plan = planner.grasp(item, options)
     stream = build_stream(planner.robot, plan, 100.0)
-    job = _Job(plan, stream, controller, squeeze_ceiling(planner.robot, item, options))
+    ceiling = squeeze_ceiling(planner.robot, item, options)
+    job = _Job(plan, stream, controller, ceiling)
     results = _run(planner, job, draws, workers, progress or (lambda _: None))
+    results = [
+        dataclasses.replace(r, holdable=holdable(planner, item, options, r.draw, ceiling))
+        for r in results
+    ]
     squeeze = max(
         float(np.max(np.sum(s.contact_force * s.contact_normal, axis=1))) for s in plan.sticks
     )
     return TrialsSummary(item.name, protocol, controller, seed, tuple(results), squeeze)
+
+
+def holdable(
+    planner: Planner, item: Item, options: GraspOptions, draw: TrialDraw, ceiling: float
+) -> bool:
+    """Whether a squeeze within ``ceiling`` [N] can hold the true item of ``draw`` through
+    the loads of the grasp ``options`` plan: the feasibility query's least squeeze for it,
+    its friction counted without a margin (the truth needs none). Where it rests (the draw's
+    offset and turn) is not asked: this is what force alone can do."""
+    truth = true_item(item, draw)
+    verdict = planner.feasible(truth, dataclasses.replace(options, friction_margin=1.0))
+    return bool(np.isfinite(verdict.least_squeeze) and verdict.least_squeeze <= ceiling)
 
 
 @dataclass(frozen=True)

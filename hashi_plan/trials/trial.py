@@ -60,6 +60,9 @@ class TrialResult:
         peak_reading: the largest reported F/T reading per axis over both sensors, ``(6,)``
             [N, N m] (what a controller would have seen).
         loop_ms: the controller's compute time of each period [ms] (none open-loop).
+        holdable: whether any squeeze within the controller's ceiling holds the true item
+            through the plan's loads (its friction without a margin, its mass:
+            :func:`~hashi_plan.trials.run.holdable`); ``None`` if not asked.
     """
 
     draw: TrialDraw
@@ -71,6 +74,7 @@ class TrialResult:
     peak_squeeze: float
     peak_reading: tuple[float, ...]
     loop_ms: tuple[float, ...] = ()
+    holdable: bool | None = None
 
     def to_record(self) -> dict:
         """The trial as JSON."""
