@@ -68,7 +68,7 @@ def _run(paper_robot, grasp, layout, source, options=FAST):
 
 def test_replayed_slip_presses_the_tips_along_their_normals(paper_robot, grasp, layout):
     """The replay reads the grasp slipping (the grape carried less than it was), so the loop
-    raises the squeeze to its ceiling. Every goal it wrote is the stream's tip moved the
+    raises the squeeze to its bound. Every goal it wrote is the stream's tip moved the
     loop's press along its contact normal, as the FK of its ticks shows, within a horn
     tick's motion at the tip (0.25 mm); and the press never passes its bound."""
     plan, stream, ceiling, times, readings = grasp
@@ -78,8 +78,11 @@ def test_replayed_slip_presses_the_tips_along_their_normals(paper_robot, grasp, 
     lift = plan.t[plan.phases.index("lift")]
     assert trace.t[0] == pytest.approx(lift, abs=0.5 / stream.rate)
     np.testing.assert_allclose(np.diff(trace.t), 1.0 / stream.rate)
-    deepest = (HEADROOM * ceiling - lift_squeeze(plan)) / contact_stiffness(plan)
-    assert trace.press.max() == pytest.approx(deepest)  # raised all the way
+    # the press's bound: the ceiling's share over the plan's squeeze, and the room the
+    # sensors' range leaves over the knots ahead
+    stiffness = contact_stiffness(plan)
+    deepest = np.minimum(HEADROOM * ceiling - lift_squeeze(plan), trace.allowance) / stiffness
+    assert np.any(np.isclose(trace.press, deepest, rtol=1e-12))  # raised all the way
     assert np.all(trace.press <= deepest + 1e-15) and np.all(trace.target <= HEADROOM * ceiling)
     # each controlled sample k's goal is the stream's goal k pressed
     first = int(np.searchsorted(stream.t, trace.t[0] - 1e-9))

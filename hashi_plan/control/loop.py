@@ -28,9 +28,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.control.headroom import squeeze_allowance
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.sources import ForceTorqueSource
-from hashi_plan.control.squeeze import SqueezeController
+from hashi_plan.control.squeeze import HEADROOM, SqueezeController
 from hashi_plan.control.trace import ControlTrace
 from hashi_plan.errors import InputError, LimitError
 from hashi_plan.items import Item
@@ -47,6 +48,9 @@ FloatArray = NDArray[np.float64]
 #: build (the simulated grape, nominal: 40-60 ms). Until then a grasp counts as slipping
 #: only against what it has carried itself.
 LIFT_OFF = 0.1
+#: How far ahead the loop looks for the sensors' room to squeeze [s]: it lowers a press at
+#: half its error a period, so 0.2 s is ample to have lowered it before the load comes.
+LOOK_AHEAD = 0.2
 
 
 def lift_squeeze(plan: Plan) -> float:
@@ -120,6 +124,10 @@ class SqueezeLoop:
         self.normals_in_mount = np.stack(
             [self.normals[:, k] @ mount_from_gripper[k].T for k in (0, 1)], axis=1
         )
+        #: per knot, the squeeze a press may add with the sensors within their headroom [N]
+        self.allowance = squeeze_allowance(
+            robot, plan, self.normals, self.gravity, HEADROOM, self.sensor
+        )
         self.since: float | None = None
         self.reading = np.zeros((2, 6))  # the last period's mean readings [N, N m]
         self._rows: list[tuple] = []
@@ -143,13 +151,16 @@ class SqueezeLoop:
         self.since = now
         knot = min(int(np.searchsorted(self.plan.t, now, side="right")) - 1, len(self.plan.t) - 1)
         controller = self.controller
+        ahead = int(np.searchsorted(self.plan.t, now + LOOK_AHEAD, side="right"))
+        allowance = float(np.min(self.allowance[knot : max(ahead, knot + 1)]))
         if len(times):  # else: no new sample in so short a window, the press stays
             self.reading = readings.mean(axis=0)
             # the plan's carried mass counts once the lift-off is under way
             planned = self.planned[knot] if now >= self.lift + LIFT_OFF else 0.0
             controller.update(
-                measured, self.reading, self.normals[knot], self.gravity[knot], planned
-            )
+                measured, self.reading, self.normals[knot], self.gravity[knot], planned,
+                allowance,
+            )  # fmt: skip
         pressed = self._pressed(goal, knot, controller.press)
         self._rows.append(
             (
@@ -159,6 +170,7 @@ class SqueezeLoop:
                 controller.deficit,
                 controller.target,
                 controller.press,
+                allowance,
                 1e3 * (time.perf_counter() - began),
                 self.reading,
             )
@@ -187,7 +199,7 @@ class SqueezeLoop:
     def trace(self) -> ControlTrace:
         """The periods controlled so far."""
         rows = self._rows
-        columns = list(zip(*rows, strict=True)) if rows else [()] * 8
+        columns = list(zip(*rows, strict=True)) if rows else [()] * 9
         return ControlTrace(
             t=np.array(columns[0], dtype=float),
             normal_force=np.array(columns[1], dtype=float).reshape(-1, 2),
@@ -195,6 +207,7 @@ class SqueezeLoop:
             deficit=np.array(columns[3], dtype=float),
             target=np.array(columns[4], dtype=float),
             press=np.array(columns[5], dtype=float),
-            loop_ms=np.array(columns[6], dtype=float),
-            wrench=np.array(columns[7], dtype=float).reshape(-1, 2, 6),
+            allowance=np.array(columns[6], dtype=float),
+            loop_ms=np.array(columns[7], dtype=float),
+            wrench=np.array(columns[8], dtype=float).reshape(-1, 2, 6),
         )

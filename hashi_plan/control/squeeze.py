@@ -28,9 +28,11 @@ estimator (:mod:`~hashi_plan.control.estimator`):
 - **The command.** Each tip is pressed :math:`\delta` further along its contact normal than
   the plan has it, with :math:`\delta \leftarrow \delta + g\,(s - \hat f_n)/k`, :math:`k` the
   contact's series stiffness (the item's dent and the rod's bending, the planner's model),
-  :math:`g` = :data:`GAIN`, and :math:`0 \le \delta \le (0.9\, s_{max} - s_{plan}) / k` (the
-  press adds to the plan's own squeeze :math:`s_{plan}`); the pressed tip goes
-  through the closed-form IK like every other motion.
+  :math:`g` = :data:`GAIN`, and :math:`0 \le \delta \le \min(0.9\, s_{max} - s_{plan},
+  a) / k`: the press adds to the plan's own squeeze :math:`s_{plan}`, and at most the
+  allowance :math:`a` the sensors' range leaves over the plan's knots just ahead
+  (:mod:`~hashi_plan.control.headroom`). The pressed tip goes through the closed-form IK
+  like every other motion.
 
 The same settings for every item (the issue asks for no per-item tuning).
 """
@@ -117,11 +119,13 @@ class SqueezeController:
         normals: FloatArray,
         gravity: FloatArray,
         planned: float = 0.0,
+        allowance: float = np.inf,
     ) -> float:
         """One period: from the measured joints ``(2, 3)``, the filtered readings ``(2, 6)``,
         the contact normals (gripper frame) ``(2, 3)``, the apparent gravity (gripper
-        frame) ``(3,)`` and the mass the plan's forces carry now [kg], the press depth to
-        command [m]."""
+        frame) ``(3,)``, the mass the plan's forces carry now [kg] and the squeeze a press may
+        add with the sensors within their headroom over the knots ahead [N]
+        (:mod:`~hashi_plan.control.headroom`), the press depth to command [m]."""
         forces, normal_forces, uses = [], [], []
         for stick in (0, 1):
             estimate = estimate_contact(
@@ -155,6 +159,6 @@ class SqueezeController:
             self.target = max(self.target * LOWER, self.squeeze)
         error = self.target - float(np.mean(normal_forces))
         # the press adds to the plan's own squeeze: together at most the ceiling's share
-        deepest = max(0.0, (self.most - self.squeeze) / self.stiffness)
+        deepest = max(0.0, min(self.most - self.squeeze, allowance) / self.stiffness)
         self.press = float(np.clip(self.press + GAIN * error / self.stiffness, 0.0, deepest))
         return self.press

@@ -19,6 +19,7 @@ FIELDS = {
     "deficit": (),
     "target": (),
     "press": (),
+    "allowance": (),
     "loop_ms": (),
     "wrench": (2, 6),
 }
@@ -35,6 +36,8 @@ class ControlTrace:
         deficit: the carried-load deficit [1], ``(P,)``.
         target: the squeeze target [N], ``(P,)``.
         press: the commanded press depth [m], ``(P,)``.
+        allowance: the squeeze a press could add with the sensors within their headroom
+            over the knots just ahead [N], ``(P,)``.
         loop_ms: the loop's compute time [ms], ``(P,)``.
         wrench: the F/T readings it acted on, each sensor's mean over the period (force then
             torque, sensor frame, plan convention) [N, N m], ``(P, 2, 6)``.
@@ -46,6 +49,7 @@ class ControlTrace:
     deficit: FloatArray
     target: FloatArray
     press: FloatArray
+    allowance: FloatArray
     loop_ms: FloatArray
     wrench: FloatArray
 
@@ -59,6 +63,7 @@ class ControlTrace:
             "deficit": self.deficit.tolist(),
             "target": self.target.tolist(),
             "press": self.press.tolist(),
+            "allowance": self.allowance.tolist(),
             "loop_ms": self.loop_ms.tolist(),
             "wrench": self.wrench.tolist(),
         }
