@@ -1,8 +1,10 @@
 """The closed loop on the Dynamixel backend: the real dynamixel_sdk against the emulator, the
 F/T readings replayed from a simulated run in which the grasp slips, and a sensor that
-stops answering."""
+stops answering; and the loop's trace through the log."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from hashi_plan.control import RecordedSource, SqueezeLoop
 from hashi_plan.control.loop import contact_stiffness, lift_squeeze
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.squeeze import HEADROOM
+from hashi_plan.control.trace import FIELDS, ControlTrace
 from hashi_plan.execute import XC330Emulator, build_stream
 from hashi_plan.execute.dynamixel import DynamixelOptions, execute_stream
 from hashi_plan.execute.homing import HomingOptions
@@ -131,3 +134,33 @@ def test_a_sensor_that_stops_answering_stops_the_motion(paper_robot, grasp, layo
         np.testing.assert_array_equal(held["present_position"], written)
     else:
         assert held["torque_enable"] == [0] * 6
+
+
+def _trace(periods: int) -> ControlTrace:
+    rng = np.random.default_rng(2)
+    use = rng.uniform(0.0, 1.0, (periods, 2))
+    use[1, 0] = np.inf  # no positive normal force that period
+    return ControlTrace(
+        t=np.arange(periods) * 0.01, normal_force=rng.uniform(0, 1, (periods, 2)),
+        friction_use=use, deficit=rng.uniform(0, 1, periods), target=rng.uniform(0, 1, periods),
+        press=rng.uniform(0, 1e-3, periods), allowance=rng.uniform(0, 1, periods),
+        loop_ms=rng.uniform(0, 5, periods), wrench=rng.normal(0, 0.1, (periods, 2, 6)),
+    )  # fmt: skip
+
+
+def test_a_trace_survives_the_log_and_a_damaged_one_is_refused():
+    """The log's control block as JSON and back: every field equal, a use of inf (no
+    positive normal force) kept; a block whose fields disagree in length, or a row of the
+    wrong shape, is refused naming it."""
+    trace = _trace(5)
+    again = ControlTrace.from_dict(json.loads(json.dumps(trace.to_dict(), allow_nan=False)))
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(again, name), getattr(trace, name))
+    doc = trace.to_dict()
+    doc["press"] = doc["press"][:-1]
+    with pytest.raises(ValueError, match="unequal row counts"):
+        ControlTrace.from_dict(doc)
+    doc = trace.to_dict()
+    doc["wrench"] = [row[0] for row in doc["wrench"]]
+    with pytest.raises(ValueError, match="control wrench has rows of shape"):
+        ControlTrace.from_dict(doc)
