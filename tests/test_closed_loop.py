@@ -16,6 +16,7 @@ from hashi_plan.control.loop import contact_stiffness, lift_squeeze
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.squeeze import HEADROOM
 from hashi_plan.control.trace import FIELDS, ControlTrace
+from hashi_plan.errors import ServoLimitError
 from hashi_plan.execute import XC330Emulator, build_stream
 from hashi_plan.execute.dynamixel import DynamixelOptions, execute_stream
 from hashi_plan.execute.homing import HomingOptions
@@ -139,7 +140,7 @@ def test_a_sensor_that_stops_answering_stops_the_motion(paper_robot, grasp, layo
 def _trace(periods: int) -> ControlTrace:
     rng = np.random.default_rng(2)
     use = rng.uniform(0.0, 1.0, (periods, 2))
-    use[1, 0] = np.inf  # no positive normal force that period
+    use[1:2, 0] = np.inf  # no positive normal force that period
     return ControlTrace(
         t=np.arange(periods) * 0.01, normal_force=rng.uniform(0, 1, (periods, 2)),
         friction_use=use, deficit=rng.uniform(0, 1, periods), target=rng.uniform(0, 1, periods),
@@ -164,3 +165,31 @@ def test_a_trace_survives_the_log_and_a_damaged_one_is_refused():
     doc["wrench"] = [row[0] for row in doc["wrench"]]
     with pytest.raises(ValueError, match="control wrench has rows of shape"):
         ControlTrace.from_dict(doc)
+
+
+class _RefusingLoop:
+    """A loop whose estimate refuses the read-back from the given sample on (as the stick
+    model does for joints beyond a limit)."""
+
+    def __init__(self, robot, plan, stream, sample: int) -> None:
+        self.stream, self.sample = stream, sample
+
+    def command(self, now, goal, measured):
+        if now >= self.stream.t[self.sample] - 1e-9:
+            raise ServoLimitError("pitch", 0.5, -0.35, 0.35, "rad")
+        return goal
+
+    def trace(self) -> ControlTrace:
+        return _trace(0)
+
+
+def test_read_back_the_loop_cannot_estimate_from_stops_the_stream(paper_robot, grasp, layout):
+    plan, stream, _, _, _ = grasp
+    loop = _RefusingLoop(paper_robot, plan, stream, sample=130)
+    period = 1.0 / stream.rate
+    with XC330Emulator(layout, homed=True, clock="virtual", step=0.5 * period) as emulator:
+        report = execute_stream(paper_robot, stream, emulator.port, FAST, loop=loop)
+        torque = [emulator.servos[i].get("torque_enable") for i in stream.ids]
+    assert not report.completed and report.fault_sample == 130 and report.sent == 130
+    assert report.fault.startswith("closed loop: pitch")
+    assert torque == [1] * 6  # held, as on_fault says

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hashi_plan.errors import BusError, InputError, SensorError
+from hashi_plan.errors import BusError, InputError, LimitError, SensorError
 from hashi_plan.execute.bus import Bus, latency_port
 from hashi_plan.execute.homing import HomingInterrupted, HomingOptions, home_linear_axes
 from hashi_plan.execute.protocol import (
@@ -365,6 +365,7 @@ class _Commands:
 
         Raises:
             SensorError: the loop's F/T source fell silent.
+            LimitError: the read-back joints are beyond a limit the loop's estimate needs.
         """
         stream = self.stream
         acceleration, velocity = stream.profile_acceleration[k], stream.profile_velocity[k]
@@ -407,6 +408,9 @@ def _stream(
             rows = commands.row(k, present_log[-1] if present_log else None)
         except SensorError as err:  # stop as for a servo fault: nothing more is written
             fault, fault_sample = f"F/T sensors: {err}", k
+            break
+        except LimitError as err:  # read-back joints the loop cannot estimate from
+            fault, fault_sample = f"closed loop: {err}", k
             break
         writer.clearParam()
         for j, servo_id in enumerate(ids):
