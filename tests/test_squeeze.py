@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hashi_plan.control.sensor import SensorModel
-from hashi_plan.control.squeeze import HEADROOM, LOWER, RAISE, SqueezeController
+from hashi_plan.control.squeeze import GAIN, HEADROOM, LOWER, RAISE, SqueezeController
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
@@ -35,9 +35,28 @@ def _readings(robot, squeeze: float, carried: float) -> np.ndarray:
     return np.array(out).reshape(2, 6)
 
 
-def _controller(robot, ceiling: float = 2.0) -> SqueezeController:
-    return SqueezeController(robot, squeeze=0.3, ceiling=ceiling, stiffness=2000.0, mu=0.5,
-                             mass=MASS)  # fmt: skip
+def _controller(robot, ceiling: float = 2.0, lifted: bool = True) -> SqueezeController:
+    """A controller for a 0.3 N grasp; ``lifted``: past its lift-off already (the steady
+    law), else before it."""
+    controller = SqueezeController(robot, squeeze=0.3, ceiling=ceiling, stiffness=2000.0,
+                                   mu=0.5, mass=MASS)  # fmt: skip
+    controller.lifting = lifted
+    return controller
+
+
+def test_the_lift_off_starts_at_the_most_and_before_it_the_press_tracks_the_plan(paper_robot):
+    """Before the lift the target holds at the plan's squeeze and the press closes the gap
+    to it (an item narrower than planned, squeezed 0.2 N where the plan has 0.3 N); at the
+    lift-off the target is the most allowed, and a carried, relaxed grasp then lowers it."""
+    controller = _controller(paper_robot, lifted=False)
+    controller.update(JOINTS, _readings(paper_robot, 0.2, 0.0), NORMALS, GRAVITY, lifted=False)
+    assert controller.target == pytest.approx(0.3)
+    assert controller.press == pytest.approx(GAIN * 0.1 / 2000.0, rel=1e-3)
+    controller.update(JOINTS, _readings(paper_robot, 0.3, 1.0), NORMALS, GRAVITY)
+    assert controller.lifting and controller.target == pytest.approx(HEADROOM * 2.0)
+    for _ in range(3):  # squeezed harder, the friction use is low: relaxed
+        controller.update(JOINTS, _readings(paper_robot, 1.0, 1.0), NORMALS, GRAVITY)
+    assert controller.target == pytest.approx(HEADROOM * 2.0 * LOWER**3)
 
 
 def test_a_slipping_grasp_raises_the_target_to_its_ceiling_and_no_further(paper_robot):

@@ -82,6 +82,9 @@ class SqueezeLoop:
         source: the F/T sensors.
         ceiling: the most squeeze allowed [N] (:class:`SqueezeController`'s).
         sensor: the sensors' measuring chain (their range and counts).
+        lead: how long before the lift the loop starts [s]. Until the lift its target is the
+            plan's squeeze at the lift, and its press only tracks it: an item narrower or
+            softer than planned is squeezed as planned when it leaves the support.
 
     Raises:
         InputError: a plan without a lift, or a ceiling that is not a positive force.
@@ -95,11 +98,14 @@ class SqueezeLoop:
         *,
         ceiling: float,
         sensor: SensorModel | None = None,
+        lead: float = 0.0,
     ) -> None:
         if "lift" not in plan.phases:
             raise InputError(f"the closed loop needs a plan with a lift; phases {plan.phases}")
         if not (np.isfinite(ceiling) and ceiling > 0.0):
             raise InputError(f"the squeeze ceiling must be a positive force [N], got {ceiling!r}")
+        if not (np.isfinite(lead) and lead >= 0.0):
+            raise InputError(f"the loop's lead must be a time >= 0 [s], got {lead!r}")
         self.robot, self.plan, self.source = robot, plan, source
         self.sensor = sensor or SensorModel()
         item = plan.item
@@ -108,6 +114,7 @@ class SqueezeLoop:
             item["mass"], self.sensor,
         )  # fmt: skip
         self.lift = float(plan.t[plan.phases.index("lift")])
+        self.start = self.lift - lead
         base_in_world = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
         world_normals = np.stack([s.contact_normal for s in plan.sticks], axis=1)  # (K, 2, 3)
         #: per knot, each contact normal and the apparent gravity in the gripper frame
@@ -143,7 +150,7 @@ class SqueezeLoop:
         Raises:
             SensorError: the source has fallen silent (stop the motion).
         """
-        if now < self.lift - 1e-9 or self.since is None:  # (the knot times carry round-off)
+        if now < self.start - 1e-9 or self.since is None:  # (the knot times carry round-off)
             self.since = now
             return goal
         began = time.perf_counter()
@@ -159,7 +166,7 @@ class SqueezeLoop:
             planned = self.planned[knot] if now >= self.lift + LIFT_OFF else 0.0
             controller.update(
                 measured, self.reading, self.normals[knot], self.gravity[knot], planned,
-                allowance,
+                allowance, lifted=now >= self.lift - 1e-9,
             )  # fmt: skip
         pressed = self._pressed(goal, knot, controller.press)
         self._rows.append(

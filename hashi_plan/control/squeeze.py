@@ -1,30 +1,36 @@
 r"""The squeeze controller: more squeeze when the grasp slips, within the damage force and
 the sensors' range, commanded as a deeper press of both tips through the exact IK.
 
-Every bus period (10 ms) while the item is lifted, from the filtered F/T readings and the
-estimator (:mod:`~hashi_plan.control.estimator`):
+Every bus period (10 ms), from the filtered F/T readings and the estimator
+(:mod:`~hashi_plan.control.estimator`):
 
 - **The carried load.** The sticks carry :math:`\hat F = \hat f_0 + \hat f_1`, so a mass
   :math:`\hat m = -\hat F \cdot g_{eff} / |g_{eff}|^2` against the plan's accelerations,
   smoothed over the periods, :math:`\tilde m \leftarrow \tilde m + a(\hat m - \tilde m)`
-  with :math:`a` = :data:`SMOOTHING` (a time constant of about 35 ms). The vertical load runs
-  along the sticks, where only the force channels see it, at 48.8 mN a count: a 7 g grape
-  weighs under two counts a sensor, and one period's mean scatters by a fifth of it.
-- **The deficit.** :math:`d = 1 - \tilde m / \bar m`, against the larger of the most
-  carried so far and :data:`LIGHTEST` of what the plan's own forces carry at this knot
-  (:math:`m_{plan}`; the belief's mass may be 20 % off, the trials' range), and at most
-  :data:`MASS_SPREAD` times the belief's mass. An item slipping down the socks is carried
-  less than it was; one left on the support at the lift-off is carried less than the plan
-  has it carried.
+  with :math:`a` = :data:`SMOOTHING` (about 35 ms). The vertical load runs along the
+  sticks, where only the force channels see it, at 48.8 mN a count: a 9 g grape weighs
+  under two counts a sensor.
+- **The deficit.** :math:`d = 1 - \tilde m / \bar m`, against the larger of a slow average
+  of the carried mass (:data:`REFERENCE_SMOOTHING`, about 0.5 s) and :data:`LIGHTEST` of
+  what the plan's own forces carry at this knot (the belief's mass may be 20 % high), at
+  most :data:`MASS_SPREAD` times the belief's. An item slipping down the socks is carried
+  less than it was; one left on the support at the lift-off less than the plan has it. The
+  grasp slips when :math:`d` passes :data:`SLIP_DEFICIT`, or :data:`NOISE_SIGMAS` times the
+  smoothed estimate's noise (the sensors' noise and counts) where that is more.
 - **The friction use.** :math:`u = \max_i |\hat f_{t,i}| / (\mu \hat f_{n,i})` against the
-  belief's friction: close to one, the grasp is near its cone's edge.
-- **The law.** The squeeze target :math:`s` starts at the plan's squeeze at the lift. While
-  a reading is within :data:`HEADROOM` of its sensor's range it only falls. Else, when
-  :math:`d >` :data:`SLIP_DEFICIT` or :math:`u >` :data:`NEAR_EDGE`, it rises by
-  :data:`RAISE` a period, up to :math:`s_{max}`, the least of the damage force and the
-  squeeze the sensors' range allows at the touch (the feasibility query's budget), less
-  :data:`HEADROOM`. When both are low again (:math:`d <` :data:`CARRIED`, :math:`u <`
-  :data:`RELAXED`) it falls back by :data:`LOWER` a period, not below the plan's.
+  belief's friction, smoothed as the load is.
+- **The law.** The squeeze target :math:`s` is the plan's squeeze until the lift. At the
+  lift-off, where the friction is first loaded and items drop, it is the most allowed,
+  :math:`0.9\, s_{max}` (:data:`HEADROOM`; :math:`s_{max}` the least of the damage force and
+  the squeeze the sensors' range allows at the touch). Then:
+
+  - while a reading is within :data:`HEADROOM` of its sensor's range it only falls;
+  - else it rises by :data:`RAISE` a period while the grasp slips or :math:`u >`
+    :data:`NEAR_EDGE`, up to the most;
+  - it falls by :data:`LOWER` a period while the grasp is carried (:math:`d <`
+    :data:`CARRIED`) with :math:`u <` :data:`RELAXED`, not below the plan's squeeze.
+    :data:`RELAXED` is 0.4: the belief's friction may be 2.5 times the truth, and a grasp
+    relaxed to a use of 0.4 still holds an item of that friction.
 - **The command.** Each tip is pressed :math:`\delta` further along its contact normal than
   the plan has it, with :math:`\delta \leftarrow \delta + g\,(s - \hat f_n)/k`, :math:`k` the
   contact's series stiffness (the item's dent and the rod's bending, the planner's model),
@@ -69,6 +75,13 @@ MASS_SPREAD = 1.3
 LIGHTEST = 0.8
 #: The share of a period's carried-mass estimate that enters the smoothed one [1].
 SMOOTHING = 0.25
+#: The same for the reference the deficit is counted against [1] (about 0.5 s).
+REFERENCE_SMOOTHING = 0.02
+#: How many standard deviations of the smoothed estimate's noise a deficit must exceed [1].
+NOISE_SIGMAS = 4.0
+#: The bus period the controller runs at [s], and so the sensor samples each estimate
+#: averages.
+PERIOD = 0.01
 
 
 @dataclass
@@ -98,8 +111,10 @@ class SqueezeController:
     sensor: SensorModel = field(default_factory=SensorModel)
     target: float = field(init=False)
     press: float = field(init=False, default=0.0)
-    carried: float = field(init=False, default=0.0)
     smoothed: float | None = field(init=False, default=None)
+    lifting: bool = field(init=False, default=False)
+    use: float | None = field(init=False, default=None)
+    reference: float | None = field(init=False, default=None)
     normal_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     uses: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     deficit: float = field(init=False, default=0.0)
@@ -120,12 +135,41 @@ class SqueezeController:
         gravity: FloatArray,
         planned: float = 0.0,
         allowance: float = np.inf,
+        lifted: bool = True,
     ) -> float:
         """One period: from the measured joints ``(2, 3)``, the filtered readings ``(2, 6)``,
         the contact normals (gripper frame) ``(2, 3)``, the apparent gravity (gripper
         frame) ``(3,)``, the mass the plan's forces carry now [kg] and the squeeze a press may
         add with the sensors within their headroom over the knots ahead [N]
-        (:mod:`~hashi_plan.control.headroom`), the press depth to command [m]."""
+        (:mod:`~hashi_plan.control.headroom`), the press depth to command [m]. Before the
+        lift (``lifted`` false: the support carries the item) the target holds and the press
+        only tracks it."""
+        forces, normal_forces, uses = self._estimate(joints, readings, normals, gravity)
+        if lifted and not self.lifting:  # the lift-off: the most, until the grasp proves
+            self.lifting, self.target = True, self.most
+            self.smoothed = self.use = None  # what the support carried is no reference
+        slipping = self._slipping(forces, gravity, planned)
+        self.normal_forces = (float(normal_forces[0]), float(normal_forces[1]))
+        self.uses = (float(uses[0]), float(uses[1]))
+        # the friction use, smoothed as the load is (its tangential part is the same load)
+        latest = float(np.max(uses)) if np.all(np.isfinite(uses)) else 1.0
+        self.use = latest if self.use is None else self.use + SMOOTHING * (latest - self.use)
+        reading = float(np.max(np.abs(readings) / self.sensor.ranges))
+        if reading > HEADROOM:  # a sensor near its range: never more, a little less
+            self.target = max(self.target * LOWER, self.squeeze)
+        elif lifted and (slipping or self.use > NEAR_EDGE):
+            self.target = min(self.target * RAISE, self.most)
+        elif lifted and self.deficit < CARRIED and self.use < RELAXED:
+            self.target = max(self.target * LOWER, self.squeeze)
+        error = self.target - float(np.mean(normal_forces))
+        # the press adds to the plan's own squeeze: together at most the ceiling's share
+        deepest = max(0.0, min(self.most - self.squeeze, allowance) / self.stiffness)
+        self.press = float(np.clip(self.press + GAIN * error / self.stiffness, 0.0, deepest))
+        return self.press
+
+    def _estimate(self, joints, readings, normals, gravity) -> tuple[list, list, list]:
+        """Each contact's estimated force (gripper frame) [N], normal force [N] and friction
+        use [1]."""
         forces, normal_forces, uses = [], [], []
         for stick in (0, 1):
             estimate = estimate_contact(
@@ -135,30 +179,34 @@ class SqueezeController:
             forces.append(estimate.force[0])
             normal_forces.append(estimate.normal[0])
             uses.append(estimate.friction_use[0])
+        return forces, normal_forces, uses
+
+    def _slipping(self, forces: list, gravity: FloatArray, planned: float) -> bool:
+        """Whether the carried load's deficit says the grasp slips (and keep the deficit)."""
         per_kg = -np.asarray(gravity)  # the load per kilogram the sticks carry [N/kg]
         carried = float(np.sum(forces, axis=0) @ per_kg) / float(per_kg @ per_kg)  # [kg]
         if self.smoothed is None:
-            self.smoothed = carried
+            self.smoothed = self.reference = carried
         self.smoothed += SMOOTHING * (carried - self.smoothed)
-        # the item's mass as carried at best so far, or as the plan carries it now: a lighter
-        # item than the belief's is carried less from the start, a slipping one less than it
+        self.reference += REFERENCE_SMOOTHING * (carried - self.reference)
+        # the item's mass as carried of late, or as the plan carries it now: a lighter item
+        # than the belief's is carried less from the start, a slipping one less than it
         # was, one left behind at the lift-off less than the plan has it
-        self.carried = max(self.carried, self.smoothed)
-        reference = min(max(self.carried, LIGHTEST * planned), MASS_SPREAD * self.mass)
-        deficit = 1.0 - self.smoothed / reference if reference > 0.0 else 0.0
-        self.normal_forces = (float(normal_forces[0]), float(normal_forces[1]))
-        self.uses = (float(uses[0]), float(uses[1]))
-        self.deficit = deficit
-        use = float(np.max(uses))
-        reading = float(np.max(np.abs(readings) / self.sensor.ranges))
-        if reading > HEADROOM:  # a sensor near its range: never more, a little less
-            self.target = max(self.target * LOWER, self.squeeze)
-        elif deficit > SLIP_DEFICIT or use > NEAR_EDGE:
-            self.target = min(self.target * RAISE, self.most)
-        elif deficit < CARRIED and use < RELAXED:
-            self.target = max(self.target * LOWER, self.squeeze)
-        error = self.target - float(np.mean(normal_forces))
-        # the press adds to the plan's own squeeze: together at most the ceiling's share
-        deepest = max(0.0, min(self.most - self.squeeze, allowance) / self.stiffness)
-        self.press = float(np.clip(self.press + GAIN * error / self.stiffness, 0.0, deepest))
-        return self.press
+        reference = min(max(self.reference, LIGHTEST * planned), MASS_SPREAD * self.mass)
+        if reference <= 0.0:
+            self.deficit = 0.0
+            return False
+        self.deficit = 1.0 - self.smoothed / reference
+        # a deficit within the estimate's noise is no slip (a light item's load is a count
+        # or two of the force channels)
+        return self.deficit > max(SLIP_DEFICIT, NOISE_SIGMAS * self._noise(per_kg) / reference)
+
+    def _noise(self, per_kg: FloatArray) -> float:
+        """The standard deviation of the smoothed carried mass from the sensors' noise and
+        counts [kg]: each of the two force channels along the load averages a period's
+        samples, each sample off by its noise and its rounding (a uniform count)."""
+        count = float(self.sensor.resolution[0])
+        samples = max(1.0, self.sensor.rate * PERIOD)
+        per_period = count * np.hypot(self.sensor.noise, np.sqrt(1.0 / 12.0)) / np.sqrt(samples)
+        smoothed = per_period * np.sqrt(2.0) * np.sqrt(SMOOTHING / (2.0 - SMOOTHING))
+        return float(smoothed / np.linalg.norm(per_kg))
