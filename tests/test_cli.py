@@ -236,3 +236,43 @@ def test_unbounded_in_hand_durations_are_refused_before_any_work(tmp_path, capsy
     assert main(["plan", *argv, "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.splitlines()) == 1 and not out.exists()
+
+
+#: A process that presses Ctrl-C on itself as MuJoCo's import begins (an import hook sends
+#: SIGINT when ``mujoco`` is first looked up), loading the extensions held back or not; it
+#: prints whether the interrupt came, and whether MuJoCo's rollout was loaded by then.
+_CTRL_C_DURING_IMPORT = """
+import importlib, os, signal, sys
+from hashi_plan.cli import SIMULATION, load_extensions
+
+class Press:
+    def find_spec(self, name, path=None, target=None):
+        if name == "mujoco":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, Press())
+try:
+    if sys.argv[1] == "held":
+        load_extensions(SIMULATION)
+    else:
+        for name in SIMULATION:
+            importlib.import_module(name)
+    print("not interrupted")
+except KeyboardInterrupt:
+    print("interrupted", "mujoco.rollout" in sys.modules)
+"""
+
+
+@pytest.mark.parametrize(("how", "printed"), [("held", "interrupted True"),
+                                              ("plain", "interrupted False")])  # fmt: skip
+def test_a_ctrl_c_during_the_extensions_import_arrives_once_they_are_loaded(how, printed):
+    """A Ctrl-C while MuJoCo is being imported breaks its compiled module's initialisation
+    (``ImportError: initialization failed`` on a loaded host: the CLI's traceback that the
+    ten-run test series found). Held back, it arrives after the import, which completes;
+    not held back (the control), it interrupts the import."""
+    result = subprocess.run(
+        ["python", "-c", _CTRL_C_DURING_IMPORT, how], capture_output=True, text=True, timeout=120
+    )
+    assert result.stdout.strip() == printed, result.stderr

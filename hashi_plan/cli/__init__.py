@@ -11,7 +11,9 @@ refused plan, an unreachable target, a bad file or path), 130 interrupted (Ctrl-
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -20,6 +22,14 @@ from hashi_plan.errors import BrowserError, BusError, HashiPlanError, SensorErro
 
 #: The exit statuses of the command line.
 EXIT = {"ok": 0, "failure": 1, "bad input": 2, "interrupted": 130}
+
+#: The compiled extensions every command loads, and those the commands that simulate load
+#: too (a sub-command sets ``extensions``). A Ctrl-C during a compiled module's
+#: initialisation breaks it: MuJoCo's then raises ``ImportError: initialization failed``, a
+#: traceback where the user pressed Ctrl-C. So :func:`main` imports them before the command
+#: runs with SIGINT held back, and a Ctrl-C pressed meanwhile arrives once they are loaded.
+EXTENSIONS = ("casadi", "pinocchio")
+SIMULATION = (*EXTENSIONS, "mujoco", "mujoco.rollout")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,6 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        load_extensions(getattr(args, "extensions", EXTENSIONS))
         return int(args.func(args))
     except BrokenPipeError:
         # The reader (e.g. `| head`) went away: stop quietly, as Unix tools do.
@@ -73,6 +84,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         line, status = _explain(err)
         print(f"hashi-plan {args.command}: {line}", file=sys.stderr)
         return status
+
+
+def load_extensions(names: Sequence[str]) -> None:
+    """Import the compiled modules ``names`` with SIGINT held back (on the main thread; a
+    Ctrl-C pressed meanwhile is raised when they are loaded)."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX: nothing to hold it back with
+        for name in names:
+            importlib.import_module(name)
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        for name in names:
+            importlib.import_module(name)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _explain(err: BaseException) -> tuple[str, int]:

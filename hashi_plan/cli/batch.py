@@ -8,7 +8,7 @@ import sys
 import time
 from collections import Counter
 
-from hashi_plan.cli import EXIT
+from hashi_plan.cli import EXIT, SIMULATION
 from hashi_plan.cli.options import add_profile_option, robot_from
 from hashi_plan.errors import InputError
 
@@ -42,7 +42,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--verify", action="store_true", help="also run each plan in MuJoCo (slower)"
     )
     add_profile_option(batch)
-    batch.set_defaults(func=_run)
+    batch.set_defaults(func=_run, extensions=SIMULATION)  # it steps MuJoCo
 
 
 def _run(args: argparse.Namespace) -> int:

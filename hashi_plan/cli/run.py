@@ -8,7 +8,7 @@ import os
 import sys
 import time
 
-from hashi_plan.cli import EXIT
+from hashi_plan.cli import EXIT, SIMULATION
 from hashi_plan.cli.options import add_profile_option, robot_from
 from hashi_plan.errors import BusError, InputError
 
@@ -66,7 +66,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "execution log (a simulated run's); no driver for the HEX12 sensors is included",
     )
     add_profile_option(run)
-    run.set_defaults(func=_run)
+    run.set_defaults(func=_run, extensions=SIMULATION)  # it steps MuJoCo
 
 
 def _step(text: str):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hashi_plan.cli import EXIT
+from hashi_plan.cli import EXIT, SIMULATION
 from hashi_plan.cli.options import add_profile_option, robot_from
 from hashi_plan.errors import InputError
 
@@ -23,7 +23,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)"
     )
     add_profile_option(serve)
-    serve.set_defaults(func=_run)
+    serve.set_defaults(func=_run, extensions=SIMULATION)  # it steps MuJoCo
 
 
 def _run(args: argparse.Namespace) -> int:

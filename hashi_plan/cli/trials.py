@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from hashi_plan.cli import EXIT
+from hashi_plan.cli import EXIT, SIMULATION
 from hashi_plan.cli.options import add_profile_option, robot_from
 
 
@@ -33,7 +33,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     trials.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     trials.add_argument("--json", action="store_true", help="print one JSON object")
     add_profile_option(trials)
-    trials.set_defaults(func=_run)
+    trials.set_defaults(func=_run, extensions=SIMULATION)  # it steps MuJoCo
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -6,6 +6,7 @@ import argparse
 
 import numpy as np
 
+from hashi_plan.cli import SIMULATION
 from hashi_plan.cli.options import add_profile_option, profile_of, robot_from
 
 
@@ -40,7 +41,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "(default 0.5: the least excess the sensor resolves)",
     )
     add_profile_option(verify)
-    verify.set_defaults(func=_run)
+    verify.set_defaults(func=_run, extensions=SIMULATION)  # it steps MuJoCo
 
 
 def _run(args: argparse.Namespace) -> int:
