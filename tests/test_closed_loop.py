@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.control import RecordedSource, SqueezeLoop
 from hashi_plan.control.loop import contact_stiffness, lift_squeeze
 from hashi_plan.control.sensor import SensorModel
-from hashi_plan.control.squeeze import HEADROOM
+from hashi_plan.control.squeeze import HEADROOM, SHORTFALL
 from hashi_plan.control.trace import FIELDS, ControlTrace
 from hashi_plan.errors import ServoLimitError
 from hashi_plan.execute import XC330Emulator, build_stream
@@ -82,12 +82,14 @@ def test_replayed_slip_presses_the_tips_along_their_normals(paper_robot, grasp, 
     lift = plan.t[plan.phases.index("lift")]
     assert trace.t[0] == pytest.approx(lift, abs=0.5 / stream.rate)
     np.testing.assert_allclose(np.diff(trace.t), 1.0 / stream.rate)
-    # the press's bound: the ceiling's share over the plan's squeeze, and the room the
-    # sensors' range leaves over the knots ahead
+    # the press's bounds: the most less half the plan's squeeze, and the room the readings
+    # leave beyond the present one over the knots ahead
     stiffness = contact_stiffness(plan)
-    deepest = np.minimum(HEADROOM * ceiling - lift_squeeze(plan), trace.allowance) / stiffness
-    assert np.any(np.isclose(trace.press, deepest, rtol=1e-12))  # raised all the way
-    assert np.all(trace.press <= deepest + 1e-15) and np.all(trace.target <= HEADROOM * ceiling)
+    cap = (HEADROOM * ceiling - SHORTFALL * lift_squeeze(plan)) / stiffness
+    before = np.r_[0.0, trace.press[:-1]]
+    bound = np.clip(np.minimum(cap, before + trace.allowance / stiffness), 0.0, None)
+    assert np.all(trace.press <= bound + 1e-15) and np.all(trace.target <= HEADROOM * ceiling)
+    assert np.any(np.isclose(trace.press, bound, rtol=1e-12))  # raised all the way
     # each controlled sample k's goal is the stream's goal k pressed
     first = int(np.searchsorted(stream.t, trace.t[0] - 1e-9))
     worst = 0.0

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hashi_plan.control.sensor import SensorModel
-from hashi_plan.control.squeeze import GAIN, HEADROOM, LOWER, RAISE, SqueezeController
+from hashi_plan.control.squeeze import HEADROOM, LOWER, RAISE, SHORTFALL, SqueezeController
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
@@ -37,26 +37,32 @@ def _readings(robot, squeeze: float, carried: float) -> np.ndarray:
 
 def _controller(robot, ceiling: float = 2.0, lifted: bool = True) -> SqueezeController:
     """A controller for a 0.3 N grasp; ``lifted``: past its lift-off already (the steady
-    law), else before it."""
+    law), else at it."""
     controller = SqueezeController(robot, squeeze=0.3, ceiling=ceiling, stiffness=2000.0,
                                    mu=0.5, mass=MASS)  # fmt: skip
     controller.lifting = lifted
     return controller
 
 
-def test_the_lift_off_starts_at_the_most_and_before_it_the_press_tracks_the_plan(paper_robot):
-    """Before the lift the target holds at the plan's squeeze and the press closes the gap
-    to it (an item narrower than planned, squeezed 0.2 N where the plan has 0.3 N); at the
-    lift-off the target is the most allowed, and a carried, relaxed grasp then lowers it."""
+def test_the_lift_off_starts_at_the_most_and_a_carried_relaxed_grasp_lowers_it(paper_robot):
     controller = _controller(paper_robot, lifted=False)
-    controller.update(JOINTS, _readings(paper_robot, 0.2, 0.0), NORMALS, GRAVITY, lifted=False)
-    assert controller.target == pytest.approx(0.3)
-    assert controller.press == pytest.approx(GAIN * 0.1 / 2000.0, rel=1e-3)
     controller.update(JOINTS, _readings(paper_robot, 0.3, 1.0), NORMALS, GRAVITY)
     assert controller.lifting and controller.target == pytest.approx(HEADROOM * 2.0)
     for _ in range(3):  # squeezed harder, the friction use is low: relaxed
         controller.update(JOINTS, _readings(paper_robot, 1.0, 1.0), NORMALS, GRAVITY)
     assert controller.target == pytest.approx(HEADROOM * 2.0 * LOWER**3)
+
+
+def test_the_press_stops_where_the_readings_reach_their_headroom(paper_robot):
+    """The allowance is the squeeze the readings leave room for beyond the present: the
+    press grows by at most that (in depth, over the contact's stiffness), and gives back
+    what it is past it."""
+    controller = _controller(paper_robot)
+    controller.target = 1.5
+    controller.update(JOINTS, _readings(paper_robot, 0.3, 1.0), NORMALS, GRAVITY, allowance=0.1)
+    assert controller.press == pytest.approx(0.1 / 2000.0)
+    controller.update(JOINTS, _readings(paper_robot, 0.4, 1.0), NORMALS, GRAVITY, allowance=-0.04)
+    assert controller.press == pytest.approx(0.06 / 2000.0)
 
 
 def test_a_slipping_grasp_raises_the_target_to_its_ceiling_and_no_further(paper_robot):
@@ -74,7 +80,7 @@ def test_a_slipping_grasp_raises_the_target_to_its_ceiling_and_no_further(paper_
     np.testing.assert_allclose(ratios[:-1], RAISE, rtol=1e-12)
     assert np.all(steps >= 0.0) and targets[-1] == pytest.approx(HEADROOM * 2.0)
     assert max(targets) <= HEADROOM * 2.0
-    assert controller.press <= (HEADROOM * 2.0 - 0.3) / 2000.0 + 1e-15
+    assert controller.press <= (HEADROOM * 2.0 - SHORTFALL * 0.3) / 2000.0 + 1e-15
 
 
 def test_one_noisy_period_is_not_a_slip(paper_robot):
@@ -163,7 +169,7 @@ def test_the_controller_never_presses_past_its_ceiling(paper_robot, lift):
     stiffness = 1.0 / (1.0 / item["contact_stiffness"] + 1.0 / plan.geometry["tip_stiffness"])
     lifted = plan.phases.index("lift")
     squeeze = np.mean([s.contact_force[lifted] @ s.contact_normal[lifted] for s in plan.sticks])
-    assert run.press.max() <= (HEADROOM * ceiling - squeeze) / stiffness + 1e-15
+    assert run.press.max() <= (HEADROOM * ceiling - SHORTFALL * squeeze) / stiffness + 1e-15
     assert run.press.max() > 0.0  # it did press
     assert run.sim.squeeze.max() <= ceiling
     # until the lift the loop passes the stream through; then it presses

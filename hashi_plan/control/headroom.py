@@ -18,9 +18,12 @@ where :math:`g_i < 0`. The least over both sensors' twelve channels is the squee
 may add there.
 
 The transport's accelerations load the sensors beyond the touch's load: the feasibility
-query's budget holds at the touch, this holds along the whole plan. The loop takes the least
-over the knots just ahead (:data:`~hashi_plan.control.loop.LOOK_AHEAD`), so that it has
-lowered the squeeze before the load comes.
+query's budget holds at the touch, this holds along the whole plan. The loop predicts each
+knot just ahead (:data:`~hashi_plan.control.loop.LOOK_AHEAD`) from what the sensors read now
+and what the plan changes by then, :math:`w = w_{now} + (w_{plan,j} - w_{plan,now})`, and
+takes the least room over them (:func:`room`), so that it has lowered the squeeze before
+the load comes: the real grasp reads what the plan does not (an item resting off the line,
+a softer one, the servos' lag).
 """
 
 from __future__ import annotations
@@ -53,6 +56,19 @@ def squeeze_per_newton(
     return out
 
 
+def room(readings: FloatArray, slope: FloatArray, limit: FloatArray) -> FloatArray:
+    """The most squeeze [N] that may be added to each row's readings ``(..., 2, 6)``, which
+    change by ``slope`` ``(..., 2, 6)`` a newton, with every channel within ``limit``
+    ``(6,)``: negative where a reading is past it already (the squeeze to take off)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(
+            slope > 0.0,
+            (limit - readings) / slope,
+            np.where(slope < 0.0, (-limit - readings) / slope, np.inf),
+        )
+    return bound.reshape(*bound.shape[:-2], -1).min(axis=-1)
+
+
 def squeeze_allowance(
     robot: Robot,
     plan: Plan,
@@ -64,13 +80,6 @@ def squeeze_allowance(
     """The most squeeze a press may add to the plan's at each knot [N], ``(K,)``, every
     reading then within ``headroom`` of its range; 0 where the plan already reads past it."""
     sensor = sensor or SensorModel()
-    limit = headroom * sensor.ranges  # (6,)
     planned = np.stack([s.sensor_wrench for s in plan.sticks], axis=1)  # (K, 2, 6)
     slope = squeeze_per_newton(robot, plan, normals, gravity)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bound = np.where(
-            slope > 0.0,
-            (limit - planned) / slope,
-            np.where(slope < 0.0, (-limit - planned) / slope, np.inf),
-        )
-    return np.maximum(bound.reshape(len(plan.t), -1).min(axis=1), 0.0)
+    return np.maximum(room(planned, slope, headroom * sensor.ranges), 0.0)

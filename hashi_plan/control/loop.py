@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.control.headroom import squeeze_allowance
+from hashi_plan.control.headroom import room, squeeze_per_newton
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.sources import ForceTorqueSource
 from hashi_plan.control.squeeze import HEADROOM, SqueezeController
@@ -82,9 +82,6 @@ class SqueezeLoop:
         source: the F/T sensors.
         ceiling: the most squeeze allowed [N] (:class:`SqueezeController`'s).
         sensor: the sensors' measuring chain (their range and counts).
-        lead: how long before the lift the loop starts [s]. Until the lift its target is the
-            plan's squeeze at the lift, and its press only tracks it: an item narrower or
-            softer than planned is squeezed as planned when it leaves the support.
 
     Raises:
         InputError: a plan without a lift, or a ceiling that is not a positive force.
@@ -98,14 +95,11 @@ class SqueezeLoop:
         *,
         ceiling: float,
         sensor: SensorModel | None = None,
-        lead: float = 0.0,
     ) -> None:
         if "lift" not in plan.phases:
             raise InputError(f"the closed loop needs a plan with a lift; phases {plan.phases}")
         if not (np.isfinite(ceiling) and ceiling > 0.0):
             raise InputError(f"the squeeze ceiling must be a positive force [N], got {ceiling!r}")
-        if not (np.isfinite(lead) and lead >= 0.0):
-            raise InputError(f"the loop's lead must be a time >= 0 [s], got {lead!r}")
         self.robot, self.plan, self.source = robot, plan, source
         self.sensor = sensor or SensorModel()
         item = plan.item
@@ -114,7 +108,6 @@ class SqueezeLoop:
             item["mass"], self.sensor,
         )  # fmt: skip
         self.lift = float(plan.t[plan.phases.index("lift")])
-        self.start = self.lift - lead
         base_in_world = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
         world_normals = np.stack([s.contact_normal for s in plan.sticks], axis=1)  # (K, 2, 3)
         #: per knot, each contact normal and the apparent gravity in the gripper frame
@@ -131,10 +124,9 @@ class SqueezeLoop:
         self.normals_in_mount = np.stack(
             [self.normals[:, k] @ mount_from_gripper[k].T for k in (0, 1)], axis=1
         )
-        #: per knot, the squeeze a press may add with the sensors within their headroom [N]
-        self.allowance = squeeze_allowance(
-            robot, plan, self.normals, self.gravity, HEADROOM, self.sensor
-        )
+        #: per knot, the plan's readings and how a newton of added squeeze changes them
+        self.planned_wrench = np.stack([s.sensor_wrench for s in plan.sticks], axis=1)
+        self.slope = squeeze_per_newton(robot, plan, self.normals, self.gravity)
         self.since: float | None = None
         self.reading = np.zeros((2, 6))  # the last period's mean readings [N, N m]
         self._rows: list[tuple] = []
@@ -150,7 +142,7 @@ class SqueezeLoop:
         Raises:
             SensorError: the source has fallen silent (stop the motion).
         """
-        if now < self.start - 1e-9 or self.since is None:  # (the knot times carry round-off)
+        if now < self.lift - 1e-9 or self.since is None:  # (the knot times carry round-off)
             self.since = now
             return goal
         began = time.perf_counter()
@@ -158,15 +150,15 @@ class SqueezeLoop:
         self.since = now
         knot = min(int(np.searchsorted(self.plan.t, now, side="right")) - 1, len(self.plan.t) - 1)
         controller = self.controller
-        ahead = int(np.searchsorted(self.plan.t, now + LOOK_AHEAD, side="right"))
-        allowance = float(np.min(self.allowance[knot : max(ahead, knot + 1)]))
         if len(times):  # else: no new sample in so short a window, the press stays
             self.reading = readings.mean(axis=0)
+        allowance = self._allowance(knot, now)
+        if len(times):
             # the plan's carried mass counts once the lift-off is under way
             planned = self.planned[knot] if now >= self.lift + LIFT_OFF else 0.0
             controller.update(
                 measured, self.reading, self.normals[knot], self.gravity[knot], planned,
-                allowance, lifted=now >= self.lift - 1e-9,
+                allowance,
             )  # fmt: skip
         pressed = self._pressed(goal, knot, controller.press)
         self._rows.append(
@@ -183,6 +175,17 @@ class SqueezeLoop:
             )
         )
         return pressed
+
+    def _allowance(self, knot: int, now: float) -> float:
+        """The squeeze that may be added to the present one with every reading within its
+        headroom over the knots just ahead [N] (negative: to take off), each knot's readings
+        predicted as the present ones changed as the plan's change
+        (:mod:`~hashi_plan.control.headroom`)."""
+        ahead = max(int(np.searchsorted(self.plan.t, now + LOOK_AHEAD, side="right")), knot + 1)
+        window = slice(knot, ahead)
+        predicted = self.reading + (self.planned_wrench[window] - self.planned_wrench[knot])
+        limit = HEADROOM * self.sensor.ranges
+        return float(np.min(room(predicted, self.slope[window], limit)))
 
     def _pressed(self, goal: FloatArray, knot: int, press: float) -> FloatArray:
         """``goal`` ``(2, 3)`` with each tip ``press`` [m] deeper along its contact normal,

@@ -33,12 +33,14 @@ Every bus period (10 ms), from the filtered F/T readings and the estimator
     relaxed to a use of 0.4 still holds an item of that friction.
 - **The command.** Each tip is pressed :math:`\delta` further along its contact normal than
   the plan has it, with :math:`\delta \leftarrow \delta + g\,(s - \hat f_n)/k`, :math:`k` the
-  contact's series stiffness (the item's dent and the rod's bending, the planner's model),
-  :math:`g` = :data:`GAIN`, and :math:`0 \le \delta \le \min(0.9\, s_{max} - s_{plan},
-  a) / k`: the press adds to the plan's own squeeze :math:`s_{plan}`, and at most the
-  allowance :math:`a` the sensors' range leaves over the plan's knots just ahead
-  (:mod:`~hashi_plan.control.headroom`). The pressed tip goes through the closed-form IK
-  like every other motion.
+  contact's series stiffness (the item's dent and the rod's bending, the planner's model)
+  and :math:`g` = :data:`GAIN`. It is bounded by :math:`0 \le \delta \le \min(0.9\, s_{max}
+  - c\, s_{plan},\ k\delta_{prev} + a)/k`: :math:`c` = :data:`SHORTFALL` lets the press make
+  up a squeeze that falls short of the plan's (an item resting off the line, or softer),
+  and :math:`a` is the squeeze the readings leave room for beyond the present one over the
+  plan's knots just ahead (:mod:`~hashi_plan.control.headroom`; negative when a reading is
+  past its headroom: the press gives it back). The pressed tip goes through the
+  closed-form IK like every other motion.
 
 The same settings for every item (the issue asks for no per-item tuning).
 """
@@ -82,6 +84,10 @@ NOISE_SIGMAS = 4.0
 #: The bus period the controller runs at [s], and so the sensor samples each estimate
 #: averages.
 PERIOD = 0.01
+#: How far short of the plan's the squeeze a grasp achieves may be, and the press make it up
+#: [1]: the press reaches at most the most less this share of the plan's squeeze, the
+#: measured readings bounding it first (an item resting off the line, or softer).
+SHORTFALL = 0.5
 
 
 @dataclass
@@ -135,17 +141,15 @@ class SqueezeController:
         gravity: FloatArray,
         planned: float = 0.0,
         allowance: float = np.inf,
-        lifted: bool = True,
     ) -> float:
         """One period: from the measured joints ``(2, 3)``, the filtered readings ``(2, 6)``,
         the contact normals (gripper frame) ``(2, 3)``, the apparent gravity (gripper
-        frame) ``(3,)``, the mass the plan's forces carry now [kg] and the squeeze a press may
-        add with the sensors within their headroom over the knots ahead [N]
-        (:mod:`~hashi_plan.control.headroom`), the press depth to command [m]. Before the
-        lift (``lifted`` false: the support carries the item) the target holds and the press
-        only tracks it."""
+        frame) ``(3,)``, the mass the plan's forces carry now [kg] and the squeeze that may be
+        added to the present one with the sensors within their headroom over the knots ahead
+        [N] (negative: to take off; :mod:`~hashi_plan.control.headroom`), the press depth to
+        command [m]."""
         forces, normal_forces, uses = self._estimate(joints, readings, normals, gravity)
-        if lifted and not self.lifting:  # the lift-off: the most, until the grasp proves
+        if not self.lifting:  # the lift-off: the most, until the grasp proves
             self.lifting, self.target = True, self.most
             self.smoothed = self.use = None  # what the support carried is no reference
         slipping = self._slipping(forces, gravity, planned)
@@ -157,13 +161,14 @@ class SqueezeController:
         reading = float(np.max(np.abs(readings) / self.sensor.ranges))
         if reading > HEADROOM:  # a sensor near its range: never more, a little less
             self.target = max(self.target * LOWER, self.squeeze)
-        elif lifted and (slipping or self.use > NEAR_EDGE):
+        elif slipping or self.use > NEAR_EDGE:
             self.target = min(self.target * RAISE, self.most)
-        elif lifted and self.deficit < CARRIED and self.use < RELAXED:
+        elif self.deficit < CARRIED and self.use < RELAXED:
             self.target = max(self.target * LOWER, self.squeeze)
         error = self.target - float(np.mean(normal_forces))
         # the press adds to the plan's own squeeze: together at most the ceiling's share
-        deepest = max(0.0, min(self.most - self.squeeze, allowance) / self.stiffness)
+        deepest = min(self.most - SHORTFALL * self.squeeze, self.press * self.stiffness + allowance)
+        deepest = max(0.0, deepest / self.stiffness)
         self.press = float(np.clip(self.press + GAIN * error / self.stiffness, 0.0, deepest))
         return self.press
 
