@@ -271,7 +271,9 @@ def test_a_ctrl_c_during_the_extensions_import_arrives_once_they_are_loaded(how,
     """A Ctrl-C while MuJoCo is being imported breaks its compiled module's initialisation
     (``ImportError: initialization failed`` on a loaded host: the CLI's traceback that the
     ten-run test series found). Held back, it arrives after the import, which completes;
-    not held back (the control), it interrupts the import."""
+    not held back (the control), it interrupts the import. (Held back by a signal mask
+    instead, the same process printed "interrupted False" 25 times in 25: the kernel handed
+    the SIGINT to a thread the mask did not cover.)"""
     result = subprocess.run(
         ["python", "-c", _CTRL_C_DURING_IMPORT, how], capture_output=True, text=True, timeout=120
     )

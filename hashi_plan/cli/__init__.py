@@ -15,6 +15,7 @@ import importlib
 import os
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from hashi_plan import __version__
@@ -27,7 +28,7 @@ EXIT = {"ok": 0, "failure": 1, "bad input": 2, "interrupted": 130}
 #: too (a sub-command sets ``extensions``). A Ctrl-C during a compiled module's
 #: initialisation breaks it: MuJoCo's then raises ``ImportError: initialization failed``, a
 #: traceback where the user pressed Ctrl-C. So :func:`main` imports them before the command
-#: runs with SIGINT held back, and a Ctrl-C pressed meanwhile arrives once they are loaded.
+#: runs with Ctrl-C held back, and a Ctrl-C pressed meanwhile arrives once they are loaded.
 EXTENSIONS = ("casadi", "pinocchio")
 SIMULATION = (*EXTENSIONS, "mujoco", "mujoco.rollout")
 
@@ -87,18 +88,32 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def load_extensions(names: Sequence[str]) -> None:
-    """Import the compiled modules ``names`` with SIGINT held back (on the main thread; a
-    Ctrl-C pressed meanwhile is raised when they are loaded)."""
-    if not hasattr(signal, "pthread_sigmask"):  # not POSIX: nothing to hold it back with
+    """Import the compiled modules ``names`` with Ctrl-C held back: a SIGINT meanwhile is
+    noted, not raised, and raised (or passed to the handler there was) once they are
+    loaded.
+
+    A handler, not a signal mask: a mask holds the signal back from this thread only, and
+    the kernel hands a process's SIGINT to any thread that does not block it (the numerical
+    libraries' worker threads), whose Python handler then raised it inside the import
+    anyway, or lost it (seen in the ten-run series). Python runs a handler on the main
+    thread between bytecodes, so noting it changes nothing in the import.
+    """
+    if threading.current_thread() is not threading.main_thread():  # no handlers to set
         for name in names:
             importlib.import_module(name)
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    pressed: list[object] = []
+    previous = signal.signal(signal.SIGINT, lambda number, frame: pressed.append(frame))
     try:
         for name in names:
             importlib.import_module(name)
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        signal.signal(signal.SIGINT, previous)
+    if pressed and previous is not signal.SIG_IGN:
+        if callable(previous) and previous is not signal.default_int_handler:
+            previous(signal.SIGINT, pressed[-1])
+        else:
+            raise KeyboardInterrupt
 
 
 def _explain(err: BaseException) -> tuple[str, int]:
