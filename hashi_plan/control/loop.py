@@ -156,9 +156,11 @@ class SqueezeLoop:
         if len(times):
             # the plan's carried mass counts once the lift-off is under way
             planned = self.planned[knot] if now >= self.lift + LIFT_OFF else 0.0
+            # just after the lift the plan's own squeeze is still building
+            building = self.controller.squeeze if now < self.lift + LIFT_OFF else 0.0
             controller.update(
                 measured, self.reading, self.normals[knot], self.gravity[knot], planned,
-                allowance,
+                allowance, building,
             )  # fmt: skip
         pressed = self._pressed(goal, knot, controller.press)
         self._rows.append(

@@ -141,13 +141,16 @@ class SqueezeController:
         gravity: FloatArray,
         planned: float = 0.0,
         allowance: float = np.inf,
+        building: float = 0.0,
     ) -> float:
         """One period: from the measured joints ``(2, 3)``, the filtered readings ``(2, 6)``,
         the contact normals (gripper frame) ``(2, 3)``, the apparent gravity (gripper
         frame) ``(3,)``, the mass the plan's forces carry now [kg] and the squeeze that may be
         added to the present one with the sensors within their headroom over the knots ahead
-        [N] (negative: to take off; :mod:`~hashi_plan.control.headroom`), the press depth to
-        command [m]."""
+        [N] (negative: to take off; :mod:`~hashi_plan.control.headroom`) and, while the plan's
+        own squeeze is still building (just after the lift), that squeeze [N], which the press
+        then counts as there: the readings lag it by the servos' and the filter's delay, and
+        a press against them would overshoot it. Returns the press depth to command [m]."""
         forces, normal_forces, uses = self._estimate(joints, readings, normals, gravity)
         if not self.lifting:  # the lift-off: the most, until the grasp proves
             self.lifting, self.target = True, self.most
@@ -165,7 +168,7 @@ class SqueezeController:
             self.target = min(self.target * RAISE, self.most)
         elif self.deficit < CARRIED and self.use < RELAXED:
             self.target = max(self.target * LOWER, self.squeeze)
-        error = self.target - float(np.mean(normal_forces))
+        error = self.target - max(float(np.mean(normal_forces)), building)
         # the press adds to the plan's own squeeze: together at most the ceiling's share
         deepest = min(self.most - SHORTFALL * self.squeeze, self.press * self.stiffness + allowance)
         deepest = max(0.0, deepest / self.stiffness)
