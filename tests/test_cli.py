@@ -7,6 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import interruptible
 
 from hashi_plan.cli import main
 
@@ -274,7 +275,9 @@ def test_a_ctrl_c_during_the_extensions_import_arrives_once_they_are_loaded(how,
     not held back (the control), it interrupts the import. (Held back by a signal mask
     instead, the same process printed "interrupted False" 25 times in 25: the kernel handed
     the SIGINT to a thread the mask did not cover.)"""
-    result = subprocess.run(
-        ["python", "-c", _CTRL_C_DURING_IMPORT, how], capture_output=True, text=True, timeout=120
+    # SIGINT at its default, as from a terminal (a suite run in the background ignores it)
+    process = interruptible(
+        ["python", "-c", _CTRL_C_DURING_IMPORT, how], stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
-    assert result.stdout.strip() == printed, result.stderr
+    out, err = process.communicate(timeout=120)
+    assert out.decode().strip() == printed, err.decode()
