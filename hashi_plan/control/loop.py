@@ -150,17 +150,19 @@ class SqueezeLoop:
         self.since = now
         knot = min(int(np.searchsorted(self.plan.t, now, side="right")) - 1, len(self.plan.t) - 1)
         controller = self.controller
-        if len(times):  # else: no new sample in so short a window, the press stays
+        fresh = len(times) > 0  # else: no new sample in so short a window, the press stays
+        if fresh:
             self.reading = readings.mean(axis=0)
         allowance = self._allowance(knot, now)
-        if len(times):
-            # the plan's carried mass counts once the lift-off is under way
-            planned = self.planned[knot] if now >= self.lift + LIFT_OFF else 0.0
-            # just after the lift the plan's own squeeze is still building
-            building = self.controller.squeeze if now < self.lift + LIFT_OFF else 0.0
+        if fresh:
+            lifting = now < self.lift + LIFT_OFF
             controller.update(
-                measured, self.reading, self.normals[knot], self.gravity[knot], planned,
-                allowance, building,
+                measured, self.reading, self.normals[knot], self.gravity[knot],
+                # the plan's carried mass counts once the lift-off is under way; until then
+                # the plan's own squeeze is still building behind the readings
+                planned=0.0 if lifting else self.planned[knot],
+                allowance=allowance,
+                building=controller.squeeze if lifting else 0.0,
             )  # fmt: skip
         pressed = self._pressed(goal, knot, controller.press)
         self._rows.append(
