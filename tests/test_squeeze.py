@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from hashi_plan.control.sensor import SensorModel
-from hashi_plan.control.squeeze import HEADROOM, LOWER, RAISE, SHORTFALL, SqueezeController
+from hashi_plan.control.squeeze import (
+    HEADROOM,
+    LOWER,
+    RAISE,
+    SHORTFALL,
+    SqueezeController,
+    press_step,
+)
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
@@ -133,6 +140,29 @@ def test_a_sensor_near_its_range_stops_the_rise(paper_robot):
     readings[0, 3] = 0.95 * SensorModel().torque_range  # a torque near the range, slipping
     controller.update(JOINTS, readings, NORMALS, GRAVITY)
     assert controller.target == pytest.approx(0.3)  # not raised (and not below the plan's)
+
+
+@pytest.mark.parametrize("delay", [1, 2, 3])
+@pytest.mark.parametrize("ratio", [0.5, 0.75, 1.0, 1.25, 1.5])
+def test_the_press_settles_on_a_contact_stiffer_or_softer_than_the_belief(delay, ratio):
+    r"""The press against a contact whose stiffness is ``ratio`` times the belief's, seen
+    ``delay`` periods late (the servos and the sensors' window: two in MuJoCo): the squeeze
+    :math:`f_k = f_0 + \rho k \delta_{k-D}` settles on the target, the error shrinking
+    every 40 periods by a factor of ten at least, and never rings up."""
+    stiffness, target, plan = 2000.0, 0.6, 0.3
+    presses = [0.0] * (delay + 1)
+    errors = []
+    for _ in range(200):
+        squeeze = plan + ratio * stiffness * presses[-1 - delay]
+        errors.append(abs(target - squeeze))
+        presses.append(press_step(presses[-1], target - squeeze, stiffness, np.inf))
+    errors = np.array(errors)
+    assert errors[-1] < 1e-6 * errors[0]
+    for start in range(40, 200, 40):  # the envelope over each 40 periods falls tenfold
+        floor = 1e-12  # the rounding of the sums
+        assert errors[start : start + 40].max() <= max(
+            0.1 * errors[start - 40 : start].max(), floor
+        )
 
 
 @pytest.fixture(scope="module")

@@ -68,8 +68,14 @@ CARRIED, RELAXED = 0.05, 0.4
 RAISE, LOWER = 1.25, 1.0 / 1.02
 #: How much of the force limits the controller keeps clear of [1].
 HEADROOM = 0.9
-#: The fraction of the force error a period turns into press depth [1].
-GAIN = 0.5
+#: The fraction of the force error a period turns into press depth [1]. The press and the
+#: squeeze it makes close a loop through the servos and the sensors' window, two periods
+#: late: :math:`\delta_{k+1} = \delta_k + g\,(s - f_0 - \rho k \delta_{k-2})/k`, with
+#: :math:`\rho` the true stiffness over the belief's (0.5-1.5 in the trials). Its poles are
+#: the roots of :math:`z^3 - z^2 + g\rho`: stable while :math:`g\rho < 0.618`, and 0.2
+#: keeps them within 0.87 of the origin over all of :math:`\rho` (0.23 is the best such
+#: bound, 0.85), and stable with a third period's delay too.
+GAIN = 0.2
 #: The most the carried mass may be over the belief's before it counts as a spike [1].
 MASS_SPREAD = 1.3
 #: The least share of the plan's carried mass an item may weigh and not count as slipping
@@ -88,6 +94,13 @@ PERIOD = 0.01
 #: [1]: the press reaches at most the most less this share of the plan's squeeze, the
 #: measured readings bounding it first (an item resting off the line, or softer).
 SHORTFALL = 0.5
+
+
+def press_step(press: float, error: float, stiffness: float, deepest: float) -> float:
+    """The press depth for the next period [m]: ``press`` [m] plus :data:`GAIN` of the
+    squeeze ``error`` [N] over the contact's ``stiffness`` [N/m], within 0 and ``deepest``
+    [m]."""
+    return float(np.clip(press + GAIN * error / stiffness, 0.0, deepest))
 
 
 @dataclass
@@ -172,7 +185,7 @@ class SqueezeController:
         # the press adds to the plan's own squeeze: together at most the ceiling's share
         deepest = min(self.most - SHORTFALL * self.squeeze, self.press * self.stiffness + allowance)
         deepest = max(0.0, deepest / self.stiffness)
-        self.press = float(np.clip(self.press + GAIN * error / self.stiffness, 0.0, deepest))
+        self.press = press_step(self.press, error, self.stiffness, deepest)
         return self.press
 
     def _estimate(self, joints, readings, normals, gravity) -> tuple[list, list, list]:
