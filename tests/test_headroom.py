@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.control.headroom import squeeze_allowance
+from hashi_plan.control.headroom import room, squeeze_per_newton
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.core.scene import GRAVITY
@@ -25,7 +25,9 @@ def test_the_allowance_brings_the_tightest_channel_to_its_headroom(paper_robot, 
     )
     gravity = np.einsum("kji,kj->ki", base, GRAVITY - plan.base_accelerations)
     headroom, sensor = 0.9, SensorModel()
-    allowance = squeeze_allowance(paper_robot, plan, normals, gravity, headroom, sensor)
+    planned = np.stack([s.sensor_wrench for s in plan.sticks], axis=1)  # (K, 2, 6)
+    slope = squeeze_per_newton(paper_robot, plan, normals, gravity)
+    allowance = np.maximum(room(planned, slope, headroom * sensor.ranges), 0.0)
     lifted = plan.phases.index("lift")
     assert np.all(allowance >= 0.0) and np.all(np.isfinite(allowance))
     for k in range(lifted, len(plan.t)):
@@ -44,5 +46,4 @@ def test_the_allowance_brings_the_tightest_channel_to_its_headroom(paper_robot, 
         if allowance[k] > 0.0:
             assert use.max() == pytest.approx(1.0, rel=1e-9)
         else:  # the plan itself reads past the headroom there
-            planned = np.array([s.sensor_wrench[k] for s in plan.sticks])
-            assert np.max(np.abs(planned) / (headroom * sensor.ranges)) >= 1.0 - 1e-12
+            assert np.max(np.abs(planned[k]) / (headroom * sensor.ranges)) >= 1.0 - 1e-12

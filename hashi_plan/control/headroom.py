@@ -31,7 +31,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from hashi_plan.control.sensor import SensorModel
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_affine_function
 from hashi_plan.robot.model import Robot
@@ -67,19 +66,3 @@ def room(readings: FloatArray, slope: FloatArray, limit: FloatArray) -> FloatArr
             np.where(slope < 0.0, (-limit - readings) / slope, np.inf),
         )
     return bound.reshape(*bound.shape[:-2], -1).min(axis=-1)
-
-
-def squeeze_allowance(
-    robot: Robot,
-    plan: Plan,
-    normals: FloatArray,
-    gravity: FloatArray,
-    headroom: float,
-    sensor: SensorModel | None = None,
-) -> FloatArray:
-    """The most squeeze a press may add to the plan's at each knot [N], ``(K,)``, every
-    reading then within ``headroom`` of its range; 0 where the plan already reads past it."""
-    sensor = sensor or SensorModel()
-    planned = np.stack([s.sensor_wrench for s in plan.sticks], axis=1)  # (K, 2, 6)
-    slope = squeeze_per_newton(robot, plan, normals, gravity)
-    return np.maximum(room(planned, slope, headroom * sensor.ranges), 0.0)
