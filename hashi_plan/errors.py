@@ -126,6 +126,10 @@ class PlanningError(HashiPlanError):
         )
 
 
+class ReplanError(PlanningError):
+    """A re-plan that cannot replace the plan in force (its knots are not the plan's)."""
+
+
 class LoopClosureError(HashiPlanError):
     """Gauss-Newton did not close the loops (no assembly near the starting configuration)."""
 

@@ -12,7 +12,8 @@ from conftest import EMULATOR_LATENCY, EMULATOR_START_TIMEOUT
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.control import RecordedSource, SqueezeLoop
-from hashi_plan.control.loop import contact_stiffness, lift_squeeze
+from hashi_plan.control.knots import lift_squeeze
+from hashi_plan.control.loop import contact_stiffness
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.squeeze import HEADROOM, SHORTFALL
 from hashi_plan.control.trace import FIELDS, ControlTrace

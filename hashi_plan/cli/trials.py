@@ -23,7 +23,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "count what held, dropped (when, which phase), was damaged or overloaded a sensor. "
         "--controller closed puts the squeeze controller in the loop (the F/T sensors read "
         "at 1 kHz; more squeeze when the grasp slips, within the damage force and the "
-        "sensors' range).",
+        "sensors' range); --controller replan adds re-planning the rest of the motion when "
+        "the loop's estimates of the item's mass or friction move the belief.",
     )
     trials.add_argument("--item", required=True, help="item name (scenarios/items/) or file")
     trials.add_argument("--protocol", choices=sorted(PROTOCOLS), default="lift")
@@ -83,6 +84,8 @@ def _run(args: argparse.Namespace) -> int:
         f"  peak squeeze {record['peak_squeeze_mean']:.3f} N mean (the plan's "
         f"{record['plan_squeeze']:.3f} N)"
     )
+    if record["replans"]:
+        print(f"  re-plans     {record['replans']:>4}  ({record['replans_followed']} followed)")
     if record["loop_ms_p50"] is not None:
         print(
             f"  controller {record['loop_ms_p50']:.2f} ms a period p50, "

@@ -16,8 +16,13 @@ Before the lift it passes the stream's goals through. The simulation
 command`; only the source of the joints and the readings differs. The clock is the stream's:
 seconds since its first sample.
 
+With a :class:`~hashi_plan.control.replan.Replanner` it also asks for a re-plan of the rest
+of the motion when the controller's estimates of the item's mass or friction have moved the
+belief, and follows the new plan once it is ready (its goals instead of the stream's).
+
 Each period is recorded (:class:`ControlTrace`) for the run's log and its plots, with the
-loop's compute time: from the source's read to the command, on the calling thread.
+loop's compute time: from the period's start to its command, on the calling thread (a
+re-plan's solve runs after it, on the replanner's executor).
 """
 
 from __future__ import annotations
@@ -26,17 +31,18 @@ import time
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
-from hashi_plan.control.headroom import room, squeeze_per_newton
+from hashi_plan.control.headroom import room
+from hashi_plan.control.knots import knot_tables
+from hashi_plan.control.replan import SETTLE, Replanner
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.sources import ForceTorqueSource
 from hashi_plan.control.squeeze import HEADROOM, SqueezeController
 from hashi_plan.control.trace import ControlTrace
 from hashi_plan.errors import InputError, LimitError
+from hashi_plan.execute.stream import ServoStream
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
-from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.grasp.budget import squeeze_budget
 from hashi_plan.primitives.grasp.problem import GraspOptions, build_scene
 from hashi_plan.robot.model import Robot
@@ -48,15 +54,10 @@ FloatArray = NDArray[np.float64]
 #: build (the simulated grape, nominal: 40-60 ms). Until then a grasp counts as slipping
 #: only against what it has carried itself.
 LIFT_OFF = 0.1
-#: How far ahead the loop looks for the sensors' room to squeeze [s]: it lowers a press at
-#: half its error a period, so 0.2 s is ample to have lowered it before the load comes.
+#: How far ahead the loop looks for the sensors' room to squeeze [s]: the press is bounded by
+#: that room at once (not through its gain), and the servos and the readings follow two
+#: periods late, so 0.2 s has it lowered before the load comes.
 LOOK_AHEAD = 0.2
-
-
-def lift_squeeze(plan: Plan) -> float:
-    """The plan's squeeze at the lift [N]: the mean of its two contacts' normal forces."""
-    knot = plan.phases.index("lift")
-    return float(np.mean([s.contact_force[knot] @ s.contact_normal[knot] for s in plan.sticks]))
 
 
 def squeeze_ceiling(robot: Robot, item: Item, options: GraspOptions) -> float:
@@ -82,6 +83,8 @@ class SqueezeLoop:
         source: the F/T sensors.
         ceiling: the most squeeze allowed [N] (:class:`SqueezeController`'s).
         sensor: the sensors' measuring chain (their range and counts).
+        replanner: re-plans the rest of the motion when the estimates move the belief
+            (:mod:`~hashi_plan.control.replan`); ``None``: the plan stays.
 
     Raises:
         InputError: a plan without a lift, or a ceiling that is not a positive force.
@@ -95,6 +98,7 @@ class SqueezeLoop:
         *,
         ceiling: float,
         sensor: SensorModel | None = None,
+        replanner: Replanner | None = None,
     ) -> None:
         if "lift" not in plan.phases:
             raise InputError(f"the closed loop needs a plan with a lift; phases {plan.phases}")
@@ -102,31 +106,15 @@ class SqueezeLoop:
             raise InputError(f"the squeeze ceiling must be a positive force [N], got {ceiling!r}")
         self.robot, self.plan, self.source = robot, plan, source
         self.sensor = sensor or SensorModel()
+        self.replanner = replanner
+        self.tables = knot_tables(robot, plan)
         item = plan.item
         self.controller = SqueezeController(
-            robot, lift_squeeze(plan), ceiling, contact_stiffness(plan), item["friction"],
+            robot, self.tables.squeeze, ceiling, contact_stiffness(plan), item["friction"],
             item["mass"], self.sensor,
         )  # fmt: skip
-        self.lift = float(plan.t[plan.phases.index("lift")])
-        base_in_world = Rotation.from_quat(plan.base_quaternion, scalar_first=True).as_matrix()
-        world_normals = np.stack([s.contact_normal for s in plan.sticks], axis=1)  # (K, 2, 3)
-        #: per knot, each contact normal and the apparent gravity in the gripper frame
-        self.normals = np.einsum("kji,ksj->ksi", base_in_world, world_normals)
-        apparent = GRAVITY - plan.base_accelerations  # world [m/s^2]
-        self.gravity = np.einsum("kji,kj->ki", base_in_world, apparent)
-        #: per knot, the mass the plan's own contact forces carry [kg]
-        carried = -np.einsum("kj,kj->k", sum(s.contact_force for s in plan.sticks), apparent)
-        self.planned = carried / np.einsum("kj,kj->k", apparent, apparent)
-        #: the normals in each stick's pivot frame, where its IK works
-        mount_from_gripper = [
-            Rotation.from_euler("z", -robot.geometry.mounts[k].yaw).as_matrix() for k in (0, 1)
-        ]
-        self.normals_in_mount = np.stack(
-            [self.normals[:, k] @ mount_from_gripper[k].T for k in (0, 1)], axis=1
-        )
-        #: per knot, the plan's readings and how a newton of added squeeze changes them
-        self.planned_wrench = np.stack([s.sensor_wrench for s in plan.sticks], axis=1)
-        self.slope = squeeze_per_newton(robot, plan, self.normals, self.gravity)
+        self.lift = self.tables.lift
+        self._stream: ServoStream | None = None  # a re-plan's goals, once followed
         self.since: float | None = None
         self.reading = np.zeros((2, 6))  # the last period's mean readings [N, N m]
         self._rows: list[tuple] = []
@@ -136,7 +124,7 @@ class SqueezeLoop:
 
         Args:
             now: the period's start, the stream's clock [s].
-            goal: the stream's goal joints for it ``(2, 3)``.
+            goal: the stream's goal joints for it ``(2, 3)`` (a followed re-plan's instead).
             measured: the joints measured at its start ``(2, 3)``.
 
         Raises:
@@ -146,10 +134,13 @@ class SqueezeLoop:
             self.since = now
             return goal
         began = time.perf_counter()
+        self._follow(now)
+        if self._stream is not None:
+            goal = self._replanned_goal(now)
         times, readings = self.source.samples(self.since, now)
         self.since = now
-        knot = min(int(np.searchsorted(self.plan.t, now, side="right")) - 1, len(self.plan.t) - 1)
-        controller = self.controller
+        tables, controller = self.tables, self.controller
+        knot = tables.knot(now)
         fresh = len(times) > 0  # else: no new sample in so short a window, the press stays
         if fresh:
             self.reading = readings.mean(axis=0)
@@ -157,10 +148,10 @@ class SqueezeLoop:
         if fresh:
             lifting = now < self.lift + LIFT_OFF
             controller.update(
-                measured, self.reading, self.normals[knot], self.gravity[knot],
+                measured, self.reading, tables.normals[knot], tables.gravity[knot],
                 # the plan's carried mass counts once the lift-off is under way; until then
                 # the plan's own squeeze is still building behind the readings
-                planned=0.0 if lifting else self.planned[knot],
+                planned=0.0 if lifting else tables.planned[knot],
                 allowance=allowance,
                 building=controller.squeeze if lifting else 0.0,
             )  # fmt: skip
@@ -178,18 +169,52 @@ class SqueezeLoop:
                 self.reading,
             )
         )
+        self._consider(now)  # after the period's time: a re-plan's solve is off the period
         return pressed
+
+    def _consider(self, now: float) -> None:
+        """Ask for a re-plan when the controller's estimates have moved the belief
+        (:mod:`~hashi_plan.control.replan`)."""
+        if self.replanner is None:
+            return
+        controller = self.controller
+        friction = controller.slip_friction()
+        mass = None
+        if not controller.slipping and now >= self.lift + LIFT_OFF + SETTLE:
+            mass = controller.carried_mass()
+        wanted = self.replanner.wanted(mass, friction)
+        if wanted is not None:
+            self.replanner.request(now, *wanted)
+
+    def _follow(self, now: float) -> None:
+        """Follow a re-plan that is ready: its goals, its knots' tables, its belief."""
+        if self.replanner is None:
+            return
+        adopted = self.replanner.poll(now)
+        if adopted is None:
+            return
+        self.tables, self._stream = adopted.tables, adopted.stream
+        item = adopted.plan.item
+        self.controller.replanned(adopted.tables.squeeze, item["friction"], item["mass"])
+
+    def _replanned_goal(self, now: float) -> FloatArray:
+        """The followed re-plan's goal joints at ``now`` ``(2, 3)``: its stream's sample."""
+        stream = self._stream
+        row = min(int(np.searchsorted(stream.t, now + 1e-9, side="right")) - 1, len(stream.t) - 1)
+        ticks = stream.goal[row]
+        return np.array([self.robot.ticks_to_joints(k, ticks[3 * k : 3 * k + 3]) for k in (0, 1)])
 
     def _allowance(self, knot: int, now: float) -> float:
         """The squeeze that may be added to the present one with every reading within its
         headroom over the knots just ahead [N] (negative: to take off), each knot's readings
         predicted as the present ones changed as the plan's change
         (:mod:`~hashi_plan.control.headroom`)."""
-        ahead = max(int(np.searchsorted(self.plan.t, now + LOOK_AHEAD, side="right")), knot + 1)
+        tables = self.tables
+        ahead = max(int(np.searchsorted(tables.t, now + LOOK_AHEAD, side="right")), knot + 1)
         window = slice(knot, ahead)
-        predicted = self.reading + (self.planned_wrench[window] - self.planned_wrench[knot])
+        predicted = self.reading + (tables.planned_wrench[window] - tables.planned_wrench[knot])
         limit = HEADROOM * self.sensor.ranges
-        return float(np.min(room(predicted, self.slope[window], limit)))
+        return float(np.min(room(predicted, tables.slope[window], limit)))
 
     def _pressed(self, goal: FloatArray, knot: int, press: float) -> FloatArray:
         """``goal`` ``(2, 3)`` with each tip ``press`` [m] deeper along its contact normal,
@@ -198,10 +223,10 @@ class SqueezeLoop:
         pressed = np.array(goal, dtype=float)
         if press == 0.0:
             return pressed
-        robot = self.robot
+        robot, normals = self.robot, self.tables.normals_in_mount
         for stick in (0, 1):
             kinematics = robot.sticks[stick]
-            tip_in_mount = kinematics.fk(goal[stick]) + press * self.normals_in_mount[knot, stick]
+            tip_in_mount = kinematics.fk(goal[stick]) + press * normals[knot, stick]
             try:
                 joints = kinematics.ik(tip_in_mount)
                 ticks = robot.joints_to_ticks(stick, joints)

@@ -47,6 +47,7 @@ The same settings for every item (the issue asks for no per-item tuning).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,6 +86,10 @@ LIGHTEST = 0.8
 SMOOTHING = 0.25
 #: The same for the reference the deficit is counted against [1] (about 0.5 s).
 REFERENCE_SMOOTHING = 0.02
+#: The deficit past which the item counts as mostly gone [1]: no friction is measured then.
+GONE = 0.5
+#: The periods back a slipping grasp's friction use is looked for on its cones' edge.
+EDGE_WINDOW = 20
 #: How many standard deviations of the smoothed estimate's noise a deficit must exceed [1].
 NOISE_SIGMAS = 4.0
 #: The bus period the controller runs at [s], and so the sensor samples each estimate
@@ -108,7 +113,7 @@ class SqueezeController:
     """The controller's state for one grasp.
 
     Its last period's estimates are kept for the loop's trace: ``normal_forces`` [N],
-    ``uses`` [1] (per contact) and ``deficit`` [1].
+    ``uses`` [1] (per contact), ``deficit`` [1] and whether it counted as ``slipping``.
 
     Args:
         robot: the robot.
@@ -137,6 +142,8 @@ class SqueezeController:
     normal_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     uses: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     deficit: float = field(init=False, default=0.0)
+    slipping: bool = field(init=False, default=False)
+    recent_uses: deque = field(init=False, default_factory=lambda: deque(maxlen=EDGE_WINDOW))
 
     def __post_init__(self) -> None:
         self.target = self.squeeze
@@ -168,12 +175,13 @@ class SqueezeController:
         if not self.lifting:  # the lift-off: the most, until the grasp proves
             self.lifting, self.target = True, self.most
             self.smoothed = self.use = None  # what the support carried is no reference
-        slipping = self._slipping(forces, gravity, planned)
+        slipping = self.slipping = self._slipping(forces, gravity, planned)
         self.normal_forces = (float(normal_forces[0]), float(normal_forces[1]))
         self.uses = (float(uses[0]), float(uses[1]))
         # the friction use, smoothed as the load is (its tangential part is the same load)
         latest = float(np.max(uses)) if np.all(np.isfinite(uses)) else 1.0
         self.use = latest if self.use is None else self.use + SMOOTHING * (latest - self.use)
+        self.recent_uses.append(self.use)
         reading = float(np.max(np.abs(readings) / self.sensor.ranges))
         if reading > HEADROOM:  # a sensor near its range: never more, a little less
             self.target = max(self.target * LOWER, self.squeeze)
@@ -187,6 +195,37 @@ class SqueezeController:
         deepest = max(0.0, deepest / self.stiffness)
         self.press = press_step(self.press, error, self.stiffness, deepest)
         return self.press
+
+    def carried_mass(self) -> float | None:
+        """The item's mass as the grasp carries it [kg], for a re-plan: the slow average of
+        the carried mass, while it is steady (the fast one within :data:`CARRIED` of it) and
+        a mass (within :data:`MASS_SPREAD` of the belief's either way: past that it is a slip
+        or a spike); ``None`` otherwise."""
+        reference, smoothed = self.reference, self.smoothed
+        if reference is None or smoothed is None or reference <= 0.0:
+            return None
+        steady = abs(smoothed / reference - 1.0) < CARRIED
+        if not steady or not self.mass / MASS_SPREAD <= reference <= MASS_SPREAD * self.mass:
+            return None
+        return reference
+
+    def slip_friction(self) -> float | None:
+        r"""The friction coefficient a slipping grasp has measured [1], for a re-plan. Before
+        it slipped it was carried on its cones' edge, where the friction use counted against
+        the belief's is the truth's share of it: :math:`\hat\mu = \mu \max u`, the most of
+        the smoothed use over the last :data:`EDGE_WINDOW` periods. (Once it slides the use
+        falls: the sliding item is carried less.) ``None`` while the grasp does not slip, or
+        carries less than :data:`GONE` of the item."""
+        if not self.slipping or self.deficit > GONE or not self.recent_uses:
+            return None
+        edge = max(self.recent_uses)
+        return float(edge * self.mu) if np.isfinite(edge) else None
+
+    def replanned(self, squeeze: float, mu: float, mass: float) -> None:
+        """Follow a re-plan: its squeeze at the lift [N] (the target's floor, raised to it
+        if below), and the belief's friction [1] and mass [kg] it planned with."""
+        self.squeeze, self.mu, self.mass = squeeze, mu, mass
+        self.target = max(self.target, squeeze)
 
     def _estimate(self, joints, readings, normals, gravity) -> tuple[list, list, list]:
         """Each contact's estimated force (gripper frame) [N], normal force [N] and friction

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan.control.loop import SqueezeLoop
+from hashi_plan.control.replan import Replan, Replanner
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.sources import SimulatedSource
 from hashi_plan.control.trace import ControlTrace
@@ -41,12 +42,14 @@ class ClosedRun:
         press: the press depth in force at each step [m], ``(T,)``.
         commanded: the goals commanded per bus sample [tick], ``(N, 6)``.
         trace: the loop's record per controlled period.
+        replans: the re-plans asked for, in order (none without a replanner).
     """
 
     sim: SimRun
     press: FloatArray
     commanded: NDArray[np.int64]
     trace: ControlTrace
+    replans: tuple[Replan, ...] = ()
 
     @property
     def loop_ms(self) -> tuple[float, ...]:
@@ -62,13 +65,16 @@ def closed_loop_run(
     *,
     ceiling: float,
     sensor: SensorModel,
+    replanner: Replanner | None = None,
 ) -> ClosedRun:
-    """Run ``plan``'s stream on the world of ``draw`` with the squeeze controller."""
+    """Run ``plan``'s stream on the world of ``draw`` with the squeeze controller (and
+    ``replanner`` re-planning the rest of the motion; its solves inline, so that the run
+    stays reproducible: :mod:`~hashi_plan.control.replan`)."""
     world = true_plan(plan, draw)
     steps = schedule(robot, plan, stream, ServoModel().timestep)
     sim = SteppedSim(robot, world, goal=steps.goals[0])  # the scene's default servos
     source = SimulatedSource(sensor, draw.seed)
-    loop = SqueezeLoop(robot, plan, source, ceiling=ceiling, sensor=sensor)
+    loop = SqueezeLoop(robot, plan, source, ceiling=ceiling, sensor=sensor, replanner=replanner)
     period = 1.0 / stream.rate
     parts, tracked, presses, commanded = [], [], [], []
     starts = np.r_[0, np.flatnonzero(np.diff(steps.sample)) + 1, len(steps.sample)]
@@ -97,4 +103,5 @@ def closed_loop_run(
         timestep=sim.timestep,
         squeeze=np.concatenate([p.squeeze for p in parts]),
     )
-    return ClosedRun(run, np.concatenate(presses), np.array(commanded), loop.trace())
+    replans = () if replanner is None else tuple(replanner.records)
+    return ClosedRun(run, np.concatenate(presses), np.array(commanded), loop.trace(), replans)

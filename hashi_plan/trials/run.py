@@ -19,6 +19,7 @@ import numpy as np
 
 from hashi_plan.batch.backends import stop_pool
 from hashi_plan.control.loop import squeeze_ceiling
+from hashi_plan.control.replan import Replanner
 from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.items import Item
@@ -28,7 +29,7 @@ from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.trials.draws import TrialDraw, draw_trials, true_item
 from hashi_plan.trials.trial import PROTOCOLS, TrialResult, run_trial
 
-CONTROLLERS = ("open", "closed")
+CONTROLLERS = ("open", "closed", "replan")
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,9 @@ class TrialsSummary:
             "loop_ms_p99": _percentile(trials, 99),
             "dropped_by_phase": dict(phases),
             "peak_squeeze_mean": float(np.mean([t.peak_squeeze for t in trials])),
+            # the re-plans the loop asked for, and those it followed (replan only)
+            "replans": sum(len(t.replans) for t in trials),
+            "replans_followed": sum(r.applied is not None for t in trials for r in t.replans),
             "plan_squeeze": self.plan_squeeze,
             "seed": self.seed,
             "trials": [t.to_record() for t in trials],
@@ -110,7 +114,7 @@ def run_trials(
     plan = planner.grasp(item, options)
     stream = build_stream(planner.robot, plan, 100.0)
     ceiling = squeeze_ceiling(planner.robot, item, options)
-    job = _Job(plan, stream, controller, ceiling)
+    job = _Job(item, options, plan, stream, controller, ceiling)
     results = _run(planner, job, draws, workers, progress or (lambda _: None))
     results = [
         dataclasses.replace(r, holdable=holdable(planner, item, options, r.draw, ceiling))
@@ -136,25 +140,30 @@ def holdable(
 
 @dataclass(frozen=True)
 class _Job:
-    """What every trial of a run shares: the plan, its stream, the controller and its
-    ceiling [N]."""
+    """What every trial of a run shares: the belief's item, the protocol's options, the
+    plan, its stream, the controller and its ceiling [N]."""
 
+    item: Item
+    options: GraspOptions
     plan: Plan
     stream: ServoStream
     controller: str
     ceiling: float
 
-    def run(self, robot, draw: TrialDraw) -> TrialResult:
-        return run_trial(
-            robot, self.plan, self.stream, draw, controller=self.controller, ceiling=self.ceiling
-        )
+    def run(self, planner: Planner, draw: TrialDraw) -> TrialResult:
+        replanner = None
+        if self.controller == "replan":  # each trial its own, from the belief's plan
+            replanner = Replanner(planner, self.item, self.options, self.plan)
+        return run_trial(planner.robot, self.plan, self.stream, draw,
+                         controller=self.controller, ceiling=self.ceiling,
+                         replanner=replanner)  # fmt: skip
 
 
 def _run(planner, job: _Job, draws, workers, progress) -> list[TrialResult]:
     if workers == 1:
         out = []
         for draw in draws:
-            out.append(job.run(planner.robot, draw))
+            out.append(job.run(planner, draw))
             progress(1)
         return out
     pool = ProcessPoolExecutor(
@@ -185,4 +194,4 @@ def _start(planner: Planner, job: _Job) -> None:
 
 def _trial(draw: TrialDraw) -> TrialResult:
     planner, job = _WORKER
-    return job.run(planner.robot, draw)
+    return job.run(planner, draw)

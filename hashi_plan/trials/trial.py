@@ -3,8 +3,10 @@
 The protocols are the paper's (:data:`PROTOCOLS`): ``lift`` (25 cm), ``transport`` (lift 25
 cm, three 20 cm cycles at 0.2 m/s), ``rotate`` (the transport with the 90 degree turns about
 Y and Z). The controller is ``open`` (the servos follow the plan's stream, nothing reads the sensors
-back) or ``closed`` (the squeeze controller of :mod:`hashi_plan.control.squeeze` presses the
-tips deeper when the grasp slips, on the same draws).
+back), ``closed`` (the squeeze controller of :mod:`hashi_plan.control.squeeze` presses the
+tips deeper when the grasp slips, on the same draws) or ``replan`` (the same, re-planning the
+rest of the motion when its estimates of the mass or the friction move the belief:
+:mod:`hashi_plan.control.replan`).
 
 A trial's verdicts, from the simulation of the true world:
 
@@ -23,7 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hashi_plan.control.replan import Replan, Replanner
 from hashi_plan.control.sensor import SensorModel
+from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.grasp.problem import GraspOptions
@@ -63,6 +67,7 @@ class TrialResult:
         holdable: whether any squeeze within the controller's ceiling holds the true item
             through the plan's loads (its friction without a margin, its mass:
             :func:`~hashi_plan.trials.run.holdable`); ``None`` if not asked.
+        replans: the re-plans the loop asked for (``replan`` only).
     """
 
     draw: TrialDraw
@@ -75,12 +80,14 @@ class TrialResult:
     peak_reading: tuple[float, ...]
     loop_ms: tuple[float, ...] = ()
     holdable: bool | None = None
+    replans: tuple[Replan, ...] = ()
 
     def to_record(self) -> dict:
         """The trial as JSON."""
         record = dataclasses.asdict(self)
         record["draw"]["offset"] = list(self.draw.offset)
         record["peak_reading"] = list(self.peak_reading)
+        record["replans"] = [r.to_dict() for r in self.replans]
         record.pop("loop_ms")  # summarised over the trials, not listed
         return record
 
@@ -94,17 +101,30 @@ def run_trial(
     *,
     controller: str = "open",
     ceiling: float | None = None,
+    replanner: Replanner | None = None,
 ) -> TrialResult:
     """Run ``stream`` (of ``plan``) in MuJoCo on the world of ``draw``: open-loop, or with
     the squeeze controller in the loop (``"closed"``, :mod:`~hashi_plan.trials.closed`;
-    ``ceiling`` the most squeeze it may command [N], by default the item's damage force)."""
+    ``ceiling`` the most squeeze it may command [N], by default the item's damage force),
+    and with ``replanner`` re-planning (``"replan"``, which needs one)."""
     sensor = sensor or SensorModel()
-    if controller == "closed":
+    if controller == "replan" and replanner is None:
+        raise InputError("the replan controller needs a replanner")
+    if controller in ("closed", "replan"):
         limit = plan.item["damage_force"] if ceiling is None else ceiling
-        closed = closed_loop_run(robot, plan, stream, draw, ceiling=limit, sensor=sensor)
+        closed = closed_loop_run(
+            robot,
+            plan,
+            stream,
+            draw,
+            ceiling=limit,
+            sensor=sensor,
+            replanner=replanner if controller == "replan" else None,
+        )
         run = closed.sim
-        return judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches,
-                     sensor, closed.loop_ms)  # fmt: skip
+        result = judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches,
+                       sensor, closed.loop_ms)  # fmt: skip
+        return dataclasses.replace(result, replans=closed.replans)
     run = execute_stream_sim(robot, true_plan(plan, draw), stream)
     return judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches, sensor)
 

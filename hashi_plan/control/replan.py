@@ -1,0 +1,201 @@
+r"""Re-planning the rest of the motion when what the loop measured of the item has moved the
+belief enough to matter.
+
+From the lift-off on the squeeze controller (:mod:`~hashi_plan.control.squeeze`) estimates two
+of the belief's numbers:
+
+- **The mass**, :math:`\hat m`: its slow average of the carried mass (about 0.5 s), read
+  :data:`SETTLE` after the lift-off, once the squeeze has built and the item is carried,
+  while the grasp does not slip and the average is steady
+  (:meth:`~hashi_plan.control.squeeze.SqueezeController.carried_mass`). It moves the belief
+  when :math:`|\hat m / m - 1| >` :data:`MASS_MOVED`.
+- **The friction**, :math:`\hat\mu = u\,\mu`: while the grasp slips, each contact's
+  tangential load is on its cone's edge, so the friction use :math:`u = |f_t| / (\mu f_n)`
+  counted against the belief's :math:`\mu` measures the true coefficient. It moves the belief
+  when :math:`\hat\mu <` :data:`FRICTION_MOVED` :math:`\mu`; measured, not guessed, it is
+  planned with :data:`MEASURED_MARGIN` instead of the options' margin.
+
+The re-plan is the persistent planner's grasp of the item with those numbers, the same options
+and so the same knots (the protocol fixes the gripper's path), warm-started from the plan in
+force: the same problem structure, solved again (:class:`~hashi_plan.planner.Planner`). Its
+knots up to now are solved again too and not used; from :data:`LATENCY` after the request the
+loop follows the new plan's goals, squeeze and readings. A refusal (no squeeze within the
+limits holds the item as measured) leaves the plan in force, and says why.
+
+The solve runs on an executor: a thread on hardware, so the bus period never waits on it; in
+the simulation, where the clock is the simulation's, inline, taking effect at the same
+:data:`LATENCY` so that a trial stays reproducible.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass
+
+from hashi_plan.control.knots import KnotTables, knot_tables
+from hashi_plan.errors import HashiPlanError, ReplanError
+from hashi_plan.execute.stream import ServoStream, build_stream
+from hashi_plan.items import Item
+from hashi_plan.plan.schema import Plan
+from hashi_plan.planner import Planner
+from hashi_plan.primitives.grasp.problem import GraspOptions
+
+#: How far the estimated mass must be off the belief's to re-plan [1].
+MASS_MOVED = 0.15
+#: The share of the belief's friction below which a measured one re-plans [1].
+FRICTION_MOVED = 0.8
+#: The friction margin a re-plan on a measured friction uses [1] (the issue's 1.3).
+MEASURED_MARGIN = 1.3
+#: How long after the lift-off the mass estimate counts [s]: its average is about 0.5 s.
+SETTLE = 0.5
+#: How long after its request a re-plan takes effect [s]: above the warm-started transport
+#: solve's time (0.1-0.3 s, benchmarks/bench_loop.py).
+LATENCY = 0.5
+#: The most re-plans in one run.
+MOST_REPLANS = 3
+
+
+@dataclass(frozen=True)
+class Replan:
+    """One re-plan.
+
+    Attributes:
+        requested: when the loop asked for it, the stream's clock [s].
+        applied: from when the loop followed it [s]; ``None``: not applied (refused).
+        mass: the belief's mass it planned with [kg].
+        friction: the belief's friction it planned with [1] (before the margin).
+        margin: the friction margin it planned with [1].
+        squeeze: the new plan's squeeze at the lift [N]; ``None`` if refused.
+        solve_s: the re-plan's time, solve and tables [s].
+        reason: why it was refused (``""`` if it was not).
+    """
+
+    requested: float
+    applied: float | None
+    mass: float
+    friction: float
+    margin: float
+    squeeze: float | None
+    solve_s: float
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        """The run log's record of it."""
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Adopted:
+    """A re-planned plan, ready for the loop: its per-knot tables and its stream's goals."""
+
+    plan: Plan
+    tables: KnotTables
+    stream: ServoStream
+
+
+class InlineExecutor(Executor):
+    """Runs each job at submission, on the calling thread (the simulation's re-plans).
+    Hand-written: the standard library has no synchronous executor."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as error:  # the future carries it, as a pool's would
+            future.set_exception(error)
+        return future
+
+
+class Replanner:
+    """Re-plans ``plan`` of ``item`` with ``options`` on ``planner`` when asked.
+
+    Args:
+        planner: the persistent planner (its problems built; used from the executor's thread,
+            and by nothing else meanwhile).
+        item: the belief's item.
+        options: the plan's options.
+        plan: the plan in force.
+        executor: where the solves run (``None``: inline).
+        rate: the stream's bus rate [Hz].
+    """
+
+    def __init__(
+        self,
+        planner: Planner,
+        item: Item,
+        options: GraspOptions,
+        plan: Plan,
+        *,
+        executor: Executor | None = None,
+        rate: float = 100.0,
+    ) -> None:
+        self.planner, self.item, self.options, self.plan = planner, item, options, plan
+        self.rate = rate
+        self.executor = executor or InlineExecutor()
+        self.mass, self.friction = float(item.mass), float(item.friction)
+        self.records: list[Replan] = []
+        self._pending: tuple[float, float, float, float, Future] | None = None
+
+    def wanted(self, mass: float | None, friction: float | None) -> tuple[float, float] | None:
+        """The belief to re-plan with, from a mass estimate [kg] and a friction estimate
+        [1] (``None``: not estimated), or ``None`` when it has not moved enough, a re-plan is
+        in flight, or the run has had its :data:`MOST_REPLANS`."""
+        if self._pending is not None or len(self.records) >= MOST_REPLANS:
+            return None
+        new_mass, new_friction = self.mass, self.friction
+        if mass is not None and abs(mass / self.mass - 1.0) > MASS_MOVED:
+            new_mass = mass
+        if friction is not None and friction < FRICTION_MOVED * self.friction:
+            new_friction = friction
+        if (new_mass, new_friction) == (self.mass, self.friction):
+            return None
+        return new_mass, new_friction
+
+    def request(self, now: float, mass: float, friction: float) -> None:
+        """Start the re-plan with ``mass`` [kg] and ``friction`` [1] at ``now`` [s]."""
+        margin = self.options.friction_margin
+        if friction != self.friction:
+            margin = min(margin, MEASURED_MARGIN)
+        item = dataclasses.replace(self.item, mass=mass, friction=friction)
+        options = dataclasses.replace(self.options, friction_margin=margin)
+        future = self.executor.submit(self._solve, item, options, self.plan)
+        self._pending = (float(now), float(mass), float(friction), margin, future)
+
+    def poll(self, now: float) -> Adopted | None:
+        """The re-planned plan to follow from ``now`` [s], once its :data:`LATENCY` has
+        passed and its solve is done; ``None`` otherwise (a refusal is recorded)."""
+        if self._pending is None:
+            return None
+        requested, mass, friction, margin, future = self._pending
+        if now < requested + LATENCY or not future.done():
+            return None
+        self._pending = None
+        adopted, solve_s, reason = future.result()  # (a bug in the solve raises here)
+        if adopted is None:
+            self.records.append(
+                Replan(requested, None, mass, friction, margin, None, solve_s, reason)
+            )
+            return None
+        self.plan, self.mass, self.friction = adopted.plan, mass, friction
+        self.records.append(
+            Replan(requested, float(now), mass, friction, margin, adopted.tables.squeeze, solve_s)
+        )
+        return adopted
+
+    def _solve(
+        self, item: Item, options: GraspOptions, warm: Plan
+    ) -> tuple[Adopted | None, float, str]:
+        """The re-plan, its time [s], and why it was refused (``None`` and the reason)."""
+        began = time.perf_counter()
+        try:
+            plan = self.planner.grasp(item, options, warm_start=warm)
+            if len(plan.t) != len(warm.t) or plan.phases != warm.phases:
+                raise ReplanError(f"the re-plan has {len(plan.t)} knots, the plan {len(warm.t)}")
+            robot = self.planner.robot
+            stream = build_stream(robot, plan, self.rate)
+            adopted = Adopted(plan, knot_tables(robot, plan), stream)
+        except HashiPlanError as error:  # a refusal: the plan in force stays
+            return None, time.perf_counter() - began, str(error)
+        return adopted, time.perf_counter() - began, ""

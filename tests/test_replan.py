@@ -1,0 +1,156 @@
+"""Re-planning the rest of the motion from the loop's estimates: the estimates against the
+simulated item's truth, the re-plan's squeeze against the static law, the loop following the
+new plan's goals, a refusal leaving everything as it was, and the solve on a thread."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from hashi_plan.control.knots import lift_squeeze
+from hashi_plan.control.loop import squeeze_ceiling
+from hashi_plan.control.replan import (
+    FRICTION_MOVED,
+    LATENCY,
+    MASS_MOVED,
+    MOST_REPLANS,
+    InlineExecutor,
+    Replan,
+    Replanner,
+)
+from hashi_plan.control.sensor import SensorModel
+from hashi_plan.execute.stream import build_stream
+from hashi_plan.items import load_item
+from hashi_plan.planner import Planner
+from hashi_plan.trials import PROTOCOLS, TrialDraw
+from hashi_plan.trials.closed import closed_loop_run
+
+
+@pytest.fixture(scope="module")
+def lift(paper_robot):
+    planner = Planner(paper_robot)
+    item, options = load_item("sushi_roll"), PROTOCOLS["lift"]
+    plan = planner.grasp(item, options)
+    stream = build_stream(paper_robot, plan)
+    return planner, item, options, plan, stream, squeeze_ceiling(paper_robot, item, options)
+
+
+def test_the_belief_moves_past_its_thresholds_only(paper_robot, lift):
+    planner, item, options, plan, _, _ = lift
+    replanner = Replanner(planner, item, options, plan)
+    m, mu = item.mass, item.friction
+    assert replanner.wanted(None, None) is None
+    assert replanner.wanted(m * (1.0 + 0.9 * MASS_MOVED), mu * (FRICTION_MOVED + 0.01)) is None
+    assert replanner.wanted(m * (1.0 + 1.1 * MASS_MOVED), None) == (
+        m * (1.0 + 1.1 * MASS_MOVED),
+        mu,
+    )
+    assert replanner.wanted(m * (1.0 - 1.1 * MASS_MOVED), None) == (
+        m * (1.0 - 1.1 * MASS_MOVED),
+        mu,
+    )
+    assert replanner.wanted(m, 0.5 * mu) == (m, 0.5 * mu)
+    replanner.records.extend([Replan(0.0, None, m, mu, 2.0, None, 0.0, "x")] * MOST_REPLANS)
+    assert replanner.wanted(m, 0.5 * mu) is None  # the run has had its re-plans
+
+
+def test_the_inline_executor_carries_a_jobs_error_as_a_pool_would():
+    def fail():
+        raise KeyError("job")
+
+    future = InlineExecutor().submit(fail)
+    assert future.done() and isinstance(future.exception(), KeyError)
+    assert InlineExecutor().submit(lambda x: 2 * x, 21).result() == 42
+
+
+def _run(paper_robot, lift, draw, replanner=None):
+    _, _, _, plan, stream, ceiling = lift
+    return closed_loop_run(paper_robot, plan, stream, draw, ceiling=ceiling,
+                           sensor=SensorModel(), replanner=replanner)  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mass", [0.8, 1.2])
+def test_a_heavier_or_lighter_item_is_replanned_at_its_measured_mass(paper_robot, lift, mass):
+    """The sushi roll is 20 % heavier or lighter than the belief. The loop measures the
+    mass it carries within 3 % of the simulated item's, and re-plans with it. The new plan's
+    squeeze at the lift is the belief's scaled by the mass, as the static law has it where
+    friction binds (n = m g s / (2 mu)). From the moment it is followed, every goal is the
+    new plan's stream's tip pressed along the new plan's normal (FK of the ticks, within a
+    horn tick's motion at the tip, 0.25 mm)."""
+    planner, item, options, plan, _, _ = lift
+    replanner = Replanner(planner, item, options, plan)
+    run = _run(paper_robot, lift, TrialDraw(mass=mass), replanner)
+    assert len(run.replans) == 1
+    replan = run.replans[0]
+    truth = mass * item.mass
+    assert replan.applied == pytest.approx(replan.requested + LATENCY, abs=0.011)
+    assert replan.mass == pytest.approx(truth, rel=0.03) and replan.friction == item.friction
+    new = replanner.plan
+    assert new.item["mass"] == replan.mass and replan.squeeze == lift_squeeze(new)
+    assert lift_squeeze(new) / lift_squeeze(plan) == pytest.approx(
+        replan.mass / item.mass, rel=0.01
+    )
+    stream = build_stream(paper_robot, new)
+    first = int(np.searchsorted(stream.t, replan.applied - 1e-9))
+    start = int(np.searchsorted(run.trace.t, replan.applied - 1e-9))
+    worst = 0.0
+    for row, k in zip(range(start, len(run.trace.t)), range(first, len(stream.t)), strict=False):
+        knot = min(int(np.searchsorted(new.t, stream.t[k], side="right")) - 1, len(new.t) - 1)
+        base = Rotation.from_quat(new.base_quaternion[knot], scalar_first=True).as_matrix()
+        for stick in (0, 1):
+            kinematics, cols = paper_robot.sticks[stick], slice(3 * stick, 3 * stick + 3)
+            tips = [
+                paper_robot.tip_in_gripper(
+                    stick, kinematics.fk(paper_robot.ticks_to_joints(stick, ticks[k, cols]))
+                )
+                for ticks in (run.commanded, stream.goal)
+            ]
+            normal = base.T @ new.sticks[stick].contact_normal[knot]
+            worst = max(
+                worst, float(np.linalg.norm(tips[0] - tips[1] - run.trace.press[row] * normal))
+            )
+    assert worst < 0.25e-3
+
+
+@pytest.mark.slow
+def test_a_slip_measures_the_friction_and_a_refused_replan_changes_nothing(paper_robot, lift):
+    """Friction at 0.35 of the belief: the grasp slips at the lift-off. The friction its use
+    measured on the cones' edge is the simulated item's within 10 %; planned with it (margin
+    1.3) the grasp needs more squeeze than the sensors' range allows, so the re-plan is
+    refused, saying so, and the run is the one without a replanner, goal for goal."""
+    planner, item, options, plan, _, _ = lift
+    draw = TrialDraw(friction=0.35)
+    replanner = Replanner(planner, item, options, plan)
+    run = _run(paper_robot, lift, draw, replanner)
+    alone = _run(paper_robot, lift, draw)
+    assert len(run.replans) == 1
+    replan = run.replans[0]
+    assert replan.friction == pytest.approx(0.35 * item.friction, rel=0.10)
+    assert replan.margin == 1.3 and replan.applied is None and replan.squeeze is None
+    assert "squeeze" in replan.reason and "sensor" in replan.reason
+    assert replanner.plan is plan
+    np.testing.assert_array_equal(run.commanded, alone.commanded)
+
+
+@pytest.mark.slow
+def test_a_replan_on_a_thread_is_followed_once_done_and_its_latency_passed(paper_robot, lift):
+    """On a thread (as on hardware) the loop's poll returns nothing before the latency,
+    whatever the solve's state, and the new plan once the solve is done after it."""
+    planner, item, options, plan, _, _ = lift
+    with ThreadPoolExecutor(1) as executor:
+        replanner = Replanner(planner, item, options, plan, executor=executor)
+        replanner.request(1.0, 1.2 * item.mass, item.friction)
+        assert replanner.poll(1.0 + 0.99 * LATENCY) is None
+        deadline = time.monotonic() + 120.0  # a bound on the wait, not a timing check
+        adopted = None
+        while not replanner.records and time.monotonic() < deadline:
+            adopted = replanner.poll(1.0 + LATENCY)
+            time.sleep(0.01)
+    assert adopted is not None and adopted.plan.item["mass"] == pytest.approx(1.2 * item.mass)
+    assert replanner.records[-1].applied == 1.0 + LATENCY
+    assert len(adopted.stream.t) == len(build_stream(paper_robot, plan).t)
