@@ -4,6 +4,7 @@ new plan's goals, a refusal leaving everything as it was, and the solve on a thr
 
 from __future__ import annotations
 
+import json
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -19,10 +20,10 @@ from hashi_plan.control.replan import (
     MASS_MOVED,
     MOST_REPLANS,
     InlineExecutor,
-    Replan,
     Replanner,
 )
 from hashi_plan.control.sensor import SensorModel
+from hashi_plan.control.trace import FIELDS, ControlTrace, Replan
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
@@ -67,6 +68,13 @@ def test_the_inline_executor_carries_a_jobs_error_as_a_pool_would():
     assert InlineExecutor().submit(lambda x: 2 * x, 21).result() == 42
 
 
+def test_a_logged_replan_without_its_fields_is_refused_in_one_line():
+    empty = {name: [] for name in FIELDS}
+    assert ControlTrace.from_dict(empty).replans == ()  # a log from before re-planning
+    with pytest.raises(ValueError, match="replans: a record needs exactly the keys"):
+        ControlTrace.from_dict({**empty, "replans": [{"requested": 1.0}]})
+
+
 def _run(paper_robot, lift, draw, replanner=None):
     _, _, _, plan, stream, ceiling = lift
     return closed_loop_run(paper_robot, plan, stream, draw, ceiling=ceiling,
@@ -85,8 +93,10 @@ def test_a_heavier_or_lighter_item_is_replanned_at_its_measured_mass(paper_robot
     planner, item, options, plan, _, _ = lift
     replanner = Replanner(planner, item, options, plan)
     run = _run(paper_robot, lift, TrialDraw(mass=mass), replanner)
-    assert len(run.replans) == 1
-    replan = run.replans[0]
+    assert len(run.trace.replans) == 1
+    replan = run.trace.replans[0]
+    logged = ControlTrace.from_dict(json.loads(json.dumps(run.trace.to_dict())))
+    assert logged.replans == run.trace.replans  # the run log keeps it as it was
     truth = mass * item.mass
     assert replan.applied == pytest.approx(replan.requested + LATENCY, abs=0.011)
     assert replan.mass == pytest.approx(truth, rel=0.03) and replan.friction == item.friction
@@ -128,8 +138,8 @@ def test_a_slip_measures_the_friction_and_a_refused_replan_changes_nothing(paper
     replanner = Replanner(planner, item, options, plan)
     run = _run(paper_robot, lift, draw, replanner)
     alone = _run(paper_robot, lift, draw)
-    assert len(run.replans) == 1
-    replan = run.replans[0]
+    assert len(run.trace.replans) == 1
+    replan = run.trace.replans[0]
     assert replan.friction == pytest.approx(0.35 * item.friction, rel=0.10)
     assert replan.margin == 1.3 and replan.applied is None and replan.squeeze is None
     assert "squeeze" in replan.reason and "sensor" in replan.reason

@@ -8,18 +8,22 @@ import selectors
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import EMULATOR_LATENCY_MS, emulator_process, interruptible
 
 from hashi_plan.cli import main
+from hashi_plan.control.replan import LATENCY
 from hashi_plan.errors import ConfigError
 from hashi_plan.execute import XC330Emulator
 from hashi_plan.execute.log import load_log
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.viz.frames import frames_from_log
 from hashi_plan.viz.plots import plot_plan
+
+ITEMS = Path(__file__).resolve().parents[1] / "scenarios" / "items"
 
 
 def test_run_on_the_sim_backend_writes_a_log(paper_robot, tmp_path, capsys):
@@ -137,6 +141,54 @@ def test_the_closed_loop_runs_on_the_sim_and_replayed_on_the_bus(paper_robot, tm
     )
     estimated = lines["stick 1 estimated"].get_ydata()
     np.testing.assert_array_equal(estimated, bus.control.normal_force[:, 1])
+
+
+def _sushi_lift(folder, mass: float) -> str:
+    """A task lifting a sushi roll of ``mass`` [g] 25 cm in 2 s, written in ``folder``."""
+    item = (ITEMS / "sushi_roll.toml").read_text()
+    (folder / f"sushi_{mass:g}.toml").write_text(
+        item.replace("mass = { value = 25.0,", f"mass = {{ value = {mass:g},")
+    )
+    task = folder / f"lift_{mass:g}.toml"
+    task.write_text(
+        'schema = "hashi-task/1"\nkind = "grasp"\n'
+        f'item = "sushi_{mass:g}.toml"\n'
+        "[options]\n"
+        'lift = { value = 250.0, unit = "mm" }\nlift_time = { value = 2.0, unit = "s" }\n'
+    )
+    return str(task)
+
+
+@pytest.mark.slow
+def test_a_replan_on_the_bus_follows_a_heavier_item_than_believed(tmp_path, capsys):
+    """A 30 g sushi roll's simulated run, replayed on the (emulated) servos for a plan that
+    believes it 25 g: the loop measures the 30 g within 3 % and re-plans on its thread; the
+    log keeps the re-plan, and its plot marks it."""
+    sim_path, bus_path = tmp_path / "sim.json", tmp_path / "bus.json"
+    heavy, believed = _sushi_lift(tmp_path, 30.0), _sushi_lift(tmp_path, 25.0)
+    assert main(["run", heavy, "--controller", "closed", "--log", str(sim_path)]) == 0
+    capsys.readouterr()
+    # the emulator in a process of its own, as the servos are: the re-plan's thread shares
+    # this one's interpreter with the bus loop only
+    with emulator_process("--homed") as (_, port):
+        code = main(
+            [
+                "run", believed, "--backend", "dynamixel", "--port", port,
+                "--homing", "none", "--controller", "replan", "--ft-replay", str(sim_path),
+                "--log", str(bus_path), "--latency", EMULATOR_LATENCY_MS,
+            ]
+        )  # fmt: skip
+    out = capsys.readouterr().out
+    assert code == 0, out
+    replans = load_log(bus_path).control.replans
+    assert len(replans) == 1 and replans[0].applied is not None, replans
+    assert replans[0].applied >= replans[0].requested + LATENCY
+    assert replans[0].mass == pytest.approx(0.030, rel=0.03)
+    assert f"re-plan at t = {replans[0].requested:.2f} s (mass" in out and "followed" in out
+    log = load_log(bus_path)
+    lines = plot_plan(log.plan, log).axes[0].get_lines()
+    marked = [line for line in lines if line.get_label() == "re-plan followed"]
+    assert len(marked) == 1 and marked[0].get_xdata()[0] == replans[0].applied
 
 
 def test_run_refuses_a_closed_loop_it_cannot_run(capsys):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -54,15 +55,17 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     run.add_argument(
         "--controller",
-        choices=("open", "closed"),
+        choices=("open", "closed", "replan"),
         default="open",
         help="closed: the squeeze controller on the F/T sensors in the loop from the lift on "
-        "(grasp tasks; docs/control.md); default open: the stream as planned",
+        "(grasp tasks; docs/control.md); replan: the same, re-planning the rest of the motion "
+        "when its estimates of the item's mass or friction move the belief; default open: "
+        "the stream as planned",
     )
     run.add_argument(
         "--ft-replay",
         metavar="LOG",
-        help="with --backend dynamixel --controller closed: replay the F/T readings of an "
+        help="with --backend dynamixel --controller closed|replan: replay the F/T readings of an "
         "execution log (a simulated run's); no driver for the HEX12 sensors is included",
     )
     add_profile_option(run)
@@ -107,9 +110,11 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     if args.ik == "mink" and not _ik_agrees(robot, plan):
         return 1
-    if args.backend == "sim" and args.controller == "closed":
-        start = _step("executing on sim, closed loop")
-        report = _run_sim_closed(robot, task, plan, stream)
+    if args.backend == "sim" and args.controller != "open":
+        start = _step(
+            f"executing on sim, closed loop{', re-planning' * (args.controller == 'replan')}"
+        )
+        report = _run_sim_closed(robot, task, plan, stream, args.controller == "replan")
         print(f"done ({time.perf_counter() - start:.1f} s)")
     elif args.backend == "sim":
         start = _step("executing on sim")
@@ -124,11 +129,15 @@ def _run(args: argparse.Namespace) -> int:
             flush=True,
         )
         start = time.perf_counter()
-        try:
-            report = _run_dynamixel(robot, stream, args, _loop(robot, task, plan, replay))
-        except BusError as err:  # before the first sample: still a run, with its log
-            phase = err.phase or "set-up"
-            report = ExecutionReport.stopped_before_stream(stream.ids, str(err), phase, err.servo)
+        with _replanner(args, task, plan) as replanner:
+            try:
+                loop = _loop(robot, task, plan, replay, replanner)
+                report = _run_dynamixel(robot, stream, args, loop)
+            except BusError as err:  # before the first sample: still a run, with its log
+                phase = err.phase or "set-up"
+                report = ExecutionReport.stopped_before_stream(
+                    stream.ids, str(err), phase, err.servo
+                )
         verdict_text = "done" if report.completed else "FAULT"
         print(f"  {verdict_text} ({time.perf_counter() - start:.1f} s)")
     tracking = report.tracking_error.tolist()
@@ -190,52 +199,78 @@ def _check_controller(args: argparse.Namespace, task):
     """
     from hashi_plan.execute.log import replay_log
 
-    if args.ft_replay and not (args.controller == "closed" and args.backend == "dynamixel"):
+    if args.ft_replay and not (args.controller != "open" and args.backend == "dynamixel"):
         raise InputError(
             "--ft-replay feeds the closed loop on the servos: it needs --backend dynamixel "
-            "--controller closed (the simulation has its own sensors)"
+            "--controller closed or replan (the simulation has its own sensors)"
         )
     if args.controller == "open":
         return None
     if task.kind != "grasp":
         raise InputError(
-            f"--controller closed needs a grasp task (its lift is where the loop starts); "
+            f"--controller {args.controller} needs a grasp task (its lift is where the loop "
+            f"starts); "
             f"{task.name} is a {task.kind}"
         )
     if args.backend == "dynamixel" and not args.ft_replay:
         raise InputError(
-            "--controller closed on the servos needs F/T readings: no driver for the HEX12 "
-            "sensors is included (docs/control.md says what one provides); --ft-replay LOG "
-            "replays a simulated run's"
+            f"--controller {args.controller} on the servos needs F/T readings: no driver for "
+            "the HEX12 sensors is included (docs/control.md says what one provides); "
+            "--ft-replay LOG replays a simulated run's"
         )
     return replay_log(args.ft_replay) if args.ft_replay else None
 
 
-def _loop(robot, task, plan, source):
-    """The closed loop of ``plan`` on ``source``, or ``None`` (open loop)."""
+def _loop(robot, task, plan, source, replanner=None):
+    """The closed loop of ``plan`` on ``source`` (re-planning with ``replanner``), or
+    ``None`` (open loop)."""
     from hashi_plan.control.loop import SqueezeLoop, squeeze_ceiling
 
     if source is None:
         return None
     ceiling = squeeze_ceiling(robot, task.item, task.options)
-    return SqueezeLoop(robot, plan, source, ceiling=ceiling)
+    return SqueezeLoop(robot, plan, source, ceiling=ceiling, replanner=replanner)
 
 
-def _run_sim_closed(robot, task, plan, stream):
+@contextlib.contextmanager
+def _replanner(args: argparse.Namespace, task, plan):
+    """For ``--controller replan`` on the servos: a replanner on a thread of its own, with a
+    robot and planner of its own (a planner's problems are not shared between threads),
+    prepared before the motion; ``None`` otherwise. The thread is joined on the way out."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hashi_plan.control.replan import Replanner
+    from hashi_plan.planner import Planner
+
+    if args.controller != "replan":
+        yield None
+        return
+    with ThreadPoolExecutor(1, thread_name_prefix="replan") as executor:
+        replanner = Replanner(Planner(robot_from(args)), task.item, task.options, plan,
+                              executor=executor, rate=args.rate)  # fmt: skip
+        start = _step("  preparing the re-planner")
+        replanner.prepare()
+        print(f"done ({time.perf_counter() - start:.1f} s)")
+        yield replanner
+
+
+def _run_sim_closed(robot, task, plan, stream, replan: bool = False):
     """The closed loop in the simulation, on the item as the task describes it (its own
-    sensors: 1 kHz, whole counts, noise of seed 0)."""
+    sensors: 1 kHz, whole counts, noise of seed 0), re-planning inline if ``replan``."""
     import dataclasses
 
     from hashi_plan.control.loop import squeeze_ceiling
+    from hashi_plan.control.replan import Replanner
     from hashi_plan.control.sensor import SensorModel
+    from hashi_plan.planner import Planner
     from hashi_plan.sim.run import sim_report
     from hashi_plan.trials.closed import closed_loop_run
     from hashi_plan.trials.draws import TrialDraw
 
     ceiling = squeeze_ceiling(robot, task.item, task.options)
-    closed = closed_loop_run(
-        robot, plan, stream, TrialDraw(), ceiling=ceiling, sensor=SensorModel()
-    )
+    replanner = Replanner(Planner(robot), task.item, task.options, plan) if replan else None
+    closed = closed_loop_run(robot, plan, stream, TrialDraw(), ceiling=ceiling,
+                             sensor=SensorModel(), replanner=replanner)  # fmt: skip
     report = sim_report(robot, stream, closed.sim, closed.commanded)
     return dataclasses.replace(report, control=closed.trace)
 
@@ -253,6 +288,17 @@ def _print_control(trace) -> None:
         f"friction use up to {np.max(trace.friction_use):.2f}; compute per period p50 "
         f"{np.percentile(trace.loop_ms, 50):.2f} ms, p99 {np.percentile(trace.loop_ms, 99):.2f} ms"
     )
+    for replan in trace.replans:
+        what = (
+            f"followed from t = {replan.applied:.2f} s, squeeze {replan.squeeze:.3f} N"
+            if replan.applied is not None
+            else f"refused: {replan.reason}"
+        )
+        print(
+            f"  re-plan at t = {replan.requested:.2f} s (mass {replan.mass * 1e3:.1f} g, "
+            f"friction {replan.friction:.3f}, margin {replan.margin:g}; "
+            f"{replan.solve_s:.2f} s): {what}"
+        )
 
 
 #: How far mink's goal ticks may lie from the closed form's and the run go on: a tick is the

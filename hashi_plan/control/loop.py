@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from hashi_plan.control.headroom import room
 from hashi_plan.control.knots import knot_tables
-from hashi_plan.control.replan import SETTLE, Replanner
+from hashi_plan.control.replan import Replanner
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.sources import ForceTorqueSource
 from hashi_plan.control.squeeze import HEADROOM, SqueezeController
@@ -179,9 +179,7 @@ class SqueezeLoop:
             return
         controller = self.controller
         friction = controller.slip_friction()
-        mass = None
-        if not controller.slipping and now >= self.lift + LIFT_OFF + SETTLE:
-            mass = controller.carried_mass()
+        mass = None if controller.slipping else controller.carried_mass()
         wanted = self.replanner.wanted(mass, friction)
         if wanted is not None:
             self.replanner.request(now, *wanted)
@@ -249,4 +247,5 @@ class SqueezeLoop:
             allowance=np.array(columns[6], dtype=float),
             loop_ms=np.array(columns[7], dtype=float),
             wrench=np.array(columns[8], dtype=float).reshape(-1, 2, 6),
+            replans=() if self.replanner is None else tuple(self.replanner.records),
         )

@@ -4,9 +4,9 @@ belief enough to matter.
 From the lift-off on the squeeze controller (:mod:`~hashi_plan.control.squeeze`) estimates two
 of the belief's numbers:
 
-- **The mass**, :math:`\hat m`: its slow average of the carried mass (about 0.5 s), read
-  :data:`SETTLE` after the lift-off, once the squeeze has built and the item is carried,
-  while the grasp does not slip and the average is steady
+- **The mass**, :math:`\hat m`: the mean carried mass over 0.5 s, all of it after the
+  lift-off (once the squeeze has built and the item is carried), while the grasp does not
+  slip and the mean is steady
   (:meth:`~hashi_plan.control.squeeze.SqueezeController.carried_mass`). It moves the belief
   when :math:`|\hat m / m - 1| >` :data:`MASS_MOVED`.
 - **The friction**, :math:`\hat\mu = u\,\mu`: while the grasp slips, each contact's
@@ -35,6 +35,7 @@ from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 
 from hashi_plan.control.knots import KnotTables, knot_tables
+from hashi_plan.control.trace import Replan
 from hashi_plan.errors import HashiPlanError, ReplanError
 from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.items import Item
@@ -48,42 +49,11 @@ MASS_MOVED = 0.15
 FRICTION_MOVED = 0.8
 #: The friction margin a re-plan on a measured friction uses [1] (the issue's 1.3).
 MEASURED_MARGIN = 1.3
-#: How long after the lift-off the mass estimate counts [s]: its average is about 0.5 s.
-SETTLE = 0.5
 #: How long after its request a re-plan takes effect [s]: above the warm-started transport
 #: solve's time (0.1-0.3 s, benchmarks/bench_loop.py).
 LATENCY = 0.5
 #: The most re-plans in one run.
 MOST_REPLANS = 3
-
-
-@dataclass(frozen=True)
-class Replan:
-    """One re-plan.
-
-    Attributes:
-        requested: when the loop asked for it, the stream's clock [s].
-        applied: from when the loop followed it [s]; ``None``: not applied (refused).
-        mass: the belief's mass it planned with [kg].
-        friction: the belief's friction it planned with [1] (before the margin).
-        margin: the friction margin it planned with [1].
-        squeeze: the new plan's squeeze at the lift [N]; ``None`` if refused.
-        solve_s: the re-plan's time, solve and tables [s].
-        reason: why it was refused (``""`` if it was not).
-    """
-
-    requested: float
-    applied: float | None
-    mass: float
-    friction: float
-    margin: float
-    squeeze: float | None
-    solve_s: float
-    reason: str = ""
-
-    def to_dict(self) -> dict:
-        """The run log's record of it."""
-        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)
@@ -137,6 +107,19 @@ class Replanner:
         self.mass, self.friction = float(item.mass), float(item.friction)
         self.records: list[Replan] = []
         self._pending: tuple[float, float, float, float, Future] | None = None
+
+    def prepare(self) -> None:
+        """Build, on the executor, what a warm-started solve of this plan needs (a robot's
+        first solve of a structure builds its problem, its first warm start the warm-started
+        solver: seconds), so that a re-plan in the motion costs its solve. Blocks until
+        done.
+
+        Raises:
+            PlanningError: the belief's own plan does not solve again.
+        """
+        self.executor.submit(
+            self.planner.grasp, self.item, self.options, warm_start=self.plan
+        ).result()
 
     def wanted(self, mass: float | None, friction: float | None) -> tuple[float, float] | None:
         """The belief to re-plan with, from a mass estimate [kg] and a friction estimate

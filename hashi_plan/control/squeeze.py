@@ -88,6 +88,8 @@ SMOOTHING = 0.25
 REFERENCE_SMOOTHING = 0.02
 #: The deficit past which the item counts as mostly gone [1]: no friction is measured then.
 GONE = 0.5
+#: The periods a carried-mass estimate for a re-plan averages (0.5 s).
+MASS_WINDOW = 50
 #: The periods back a slipping grasp's friction use is looked for on its cones' edge.
 EDGE_WINDOW = 20
 #: How many standard deviations of the smoothed estimate's noise a deficit must exceed [1].
@@ -143,7 +145,9 @@ class SqueezeController:
     uses: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     deficit: float = field(init=False, default=0.0)
     slipping: bool = field(init=False, default=False)
+    carried: float = field(init=False, default=0.0)
     recent_uses: deque = field(init=False, default_factory=lambda: deque(maxlen=EDGE_WINDOW))
+    recent_masses: deque = field(init=False, default_factory=lambda: deque(maxlen=MASS_WINDOW))
 
     def __post_init__(self) -> None:
         self.target = self.squeeze
@@ -176,6 +180,10 @@ class SqueezeController:
             self.lifting, self.target = True, self.most
             self.smoothed = self.use = None  # what the support carried is no reference
         slipping = self.slipping = self._slipping(forces, gravity, planned)
+        if slipping or planned <= 0.0:  # a slip, or the lift-off still under way: no mass
+            self.recent_masses.clear()
+        else:
+            self.recent_masses.append(self.carried)
         self.normal_forces = (float(normal_forces[0]), float(normal_forces[1]))
         self.uses = (float(uses[0]), float(uses[1]))
         # the friction use, smoothed as the load is (its tangential part is the same load)
@@ -197,17 +205,17 @@ class SqueezeController:
         return self.press
 
     def carried_mass(self) -> float | None:
-        """The item's mass as the grasp carries it [kg], for a re-plan: the slow average of
-        the carried mass, while it is steady (the fast one within :data:`CARRIED` of it) and
-        a mass (within :data:`MASS_SPREAD` of the belief's either way: past that it is a slip
-        or a spike); ``None`` otherwise."""
-        reference, smoothed = self.reference, self.smoothed
-        if reference is None or smoothed is None or reference <= 0.0:
+        """The item's mass as the grasp carries it [kg], for a re-plan: the mean carried mass
+        over the last :data:`MASS_WINDOW` periods, all past the lift-off (the plan's own load
+        counting) and not slipping, while it is steady (the smoothed one within
+        :data:`CARRIED` of it) and a mass (within :data:`MASS_SPREAD` of the belief's either
+        way: past that it is a slip or a spike); ``None`` otherwise."""
+        if len(self.recent_masses) < MASS_WINDOW or self.smoothed is None:
             return None
-        steady = abs(smoothed / reference - 1.0) < CARRIED
-        if not steady or not self.mass / MASS_SPREAD <= reference <= MASS_SPREAD * self.mass:
+        mean = float(np.mean(self.recent_masses))
+        if mean <= 0.0 or abs(self.smoothed / mean - 1.0) >= CARRIED:
             return None
-        return reference
+        return mean if self.mass / MASS_SPREAD <= mean <= MASS_SPREAD * self.mass else None
 
     def slip_friction(self) -> float | None:
         r"""The friction coefficient a slipping grasp has measured [1], for a re-plan. Before
@@ -245,6 +253,7 @@ class SqueezeController:
         """Whether the carried load's deficit says the grasp slips (and keep the deficit)."""
         per_kg = -np.asarray(gravity)  # the load per kilogram the sticks carry [N/kg]
         carried = float(np.sum(forces, axis=0) @ per_kg) / float(per_kg @ per_kg)  # [kg]
+        self.carried = carried
         if self.smoothed is None:
             self.smoothed = self.reference = carried
         self.smoothed += SMOOTHING * (carried - self.smoothed)

@@ -1,8 +1,10 @@
-"""The closed loop's record of a run, one row per controlled period: what the run log keeps
-(:mod:`hashi_plan.execute.log`'s ``control`` block) and ``hashi-plan plot`` draws."""
+"""The closed loop's record of a run, one row per controlled period, and its re-plans: what
+the run log keeps (:mod:`hashi_plan.execute.log`'s ``control`` block) and ``hashi-plan
+plot`` draws."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +28,35 @@ FIELDS = {
 
 
 @dataclass(frozen=True)
+class Replan:
+    """One re-plan of the rest of the motion (:mod:`~hashi_plan.control.replan`).
+
+    Attributes:
+        requested: when the loop asked for it, the stream's clock [s].
+        applied: from when the loop followed it [s]; ``None``: not followed (refused).
+        mass: the belief's mass it planned with [kg].
+        friction: the belief's friction it planned with [1] (before the margin).
+        margin: the friction margin it planned with [1].
+        squeeze: the new plan's squeeze at the lift [N]; ``None`` if refused.
+        solve_s: the re-plan's time, solve and tables [s].
+        reason: why it was refused (``""`` if it was not).
+    """
+
+    requested: float
+    applied: float | None
+    mass: float
+    friction: float
+    margin: float
+    squeeze: float | None
+    solve_s: float
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        """The run log's record of it."""
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
 class ControlTrace:
     """What the loop did, one row per controlled period.
 
@@ -41,6 +72,7 @@ class ControlTrace:
         loop_ms: the loop's compute time [ms], ``(P,)``.
         wrench: the F/T readings it acted on, each sensor's mean over the period (force then
             torque, sensor frame, plan convention) [N, N m], ``(P, 2, 6)``.
+        replans: the re-plans it asked for, in order.
     """
 
     t: FloatArray
@@ -52,6 +84,7 @@ class ControlTrace:
     allowance: FloatArray
     loop_ms: FloatArray
     wrench: FloatArray
+    replans: tuple[Replan, ...] = ()
 
     def to_dict(self) -> dict:
         """The execution log's ``control`` block (:mod:`hashi_plan.execute.log`)."""
@@ -66,6 +99,7 @@ class ControlTrace:
             "allowance": self.allowance.tolist(),
             "loop_ms": self.loop_ms.tolist(),
             "wrench": self.wrench.tolist(),
+            "replans": [r.to_dict() for r in self.replans],
         }
 
     @classmethod
@@ -73,7 +107,9 @@ class ControlTrace:
         """The trace of a log's ``control`` block (:meth:`to_dict`'s).
 
         Raises:
-            ValueError: a key missing, a row of the wrong shape, or rows of unequal counts.
+            ValueError: a key missing, a row of the wrong shape, rows of unequal counts, or a
+                re-plan's record without its fields. (A log from before re-planning has
+                none.)
         """
         arrays = {}
         for name, shape in FIELDS.items():
@@ -88,4 +124,10 @@ class ControlTrace:
             raise ValueError(f"control block's fields have unequal row counts {sorted(counts)}")
         use = arrays["friction_use"]
         arrays["friction_use"] = np.where(use < 0.0, np.inf, use)
-        return cls(**arrays)
+        names = [f.name for f in dataclasses.fields(Replan)]
+        replans = []
+        for record in doc.get("replans", []):
+            if not isinstance(record, dict) or sorted(record) != sorted(names):
+                raise ValueError(f"control replans: a record needs exactly the keys {names}")
+            replans.append(Replan(**record))
+        return cls(**arrays, replans=tuple(replans))

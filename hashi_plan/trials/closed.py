@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan.control.loop import SqueezeLoop
-from hashi_plan.control.replan import Replan, Replanner
+from hashi_plan.control.replan import Replanner
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.sources import SimulatedSource
 from hashi_plan.control.trace import ControlTrace
@@ -41,15 +41,13 @@ class ClosedRun:
         sim: what the simulation recorded, one row per step.
         press: the press depth in force at each step [m], ``(T,)``.
         commanded: the goals commanded per bus sample [tick], ``(N, 6)``.
-        trace: the loop's record per controlled period.
-        replans: the re-plans asked for, in order (none without a replanner).
+        trace: the loop's record per controlled period (and its re-plans).
     """
 
     sim: SimRun
     press: FloatArray
     commanded: NDArray[np.int64]
     trace: ControlTrace
-    replans: tuple[Replan, ...] = ()
 
     @property
     def loop_ms(self) -> tuple[float, ...]:
@@ -103,5 +101,4 @@ def closed_loop_run(
         timestep=sim.timestep,
         squeeze=np.concatenate([p.squeeze for p in parts]),
     )
-    replans = () if replanner is None else tuple(replanner.records)
-    return ClosedRun(run, np.concatenate(presses), np.array(commanded), loop.trace(), replans)
+    return ClosedRun(run, np.concatenate(presses), np.array(commanded), loop.trace())

@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hashi_plan.control.replan import Replan, Replanner
+from hashi_plan.control.replan import Replanner
 from hashi_plan.control.sensor import SensorModel
+from hashi_plan.control.trace import Replan
 from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.plan.schema import Plan
@@ -124,7 +125,7 @@ def run_trial(
         run = closed.sim
         result = judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches,
                        sensor, closed.loop_ms)  # fmt: skip
-        return dataclasses.replace(result, replans=closed.replans)
+        return dataclasses.replace(result, replans=closed.trace.replans)
     run = execute_stream_sim(robot, true_plan(plan, draw), stream)
     return judge(plan, draw, run.times, run.item_positions, run.squeeze, run.wrenches, sensor)
 

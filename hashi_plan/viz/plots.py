@@ -194,8 +194,8 @@ def _overlay(ax, plan: Plan, log, robot: Robot | None) -> None:
 
 def _overlay_control(ax, trace) -> None:
     """A closed-loop run's trace: each contact's estimated normal force and the commanded
-    squeeze target over the plan's normal forces; the estimated friction use over the
-    plan's."""
+    squeeze target over the plan's normal forces, with a line at each re-plan; the estimated
+    friction use over the plan's."""
     for k in (0, 1):
         color = STICK_COLORS[k]
         ax["normal"].plot(
@@ -210,6 +210,17 @@ def _overlay_control(ax, trace) -> None:
         trace.t, trace.target, where="post", color="black", linewidth=1.0,
         label="squeeze target (closed loop)",
     )  # fmt: skip
+    # each re-plan: where the loop followed it, or where it asked for one that was refused
+    labelled = set()
+    for replan in trace.replans:
+        followed = replan.applied is not None
+        label = "re-plan followed" if followed else "re-plan refused"
+        ax["normal"].axvline(
+            replan.applied if followed else replan.requested,
+            color="tab:gray", linestyle="--" if followed else ":", linewidth=1.0,
+            label=None if label in labelled else label,
+        )  # fmt: skip
+        labelled.add(label)
 
 
 def save_figure(fig, path: str | Path) -> Path:
