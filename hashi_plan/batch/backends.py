@@ -115,10 +115,19 @@ def _result(future: Future, request: BatchRequest) -> BatchResult:
 
 
 def stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool at once: cancel what waits, end the workers mid-solve (they ignore Ctrl-C:
-    the parent stops them)."""
-    pool.shutdown(wait=False, cancel_futures=True)
+    """Stop a pool at once: end the workers mid-solve (they ignore Ctrl-C: the parent stops
+    them), drop what waits, and wait for the pool's manager thread to wind up.
+
+    The wait matters at exit: Python 3.11's exit hook for process pools wakes each pool's
+    manager thread through a pipe, unlocked, while that thread may be closing the same pipe,
+    and the race printed ``OSError: [Errno 9] Bad file descriptor`` after a Ctrl-C (fixed in
+    CPython 3.12.8 and 3.13.1, gh-125451). Once the thread has ended, its pipe is closed and
+    marked so, and the hook leaves it alone."""
     for child in multiprocessing.active_children():
         child.terminate()
     for child in multiprocessing.active_children():
         child.join(timeout=5.0)
+    # the workers are gone: the manager thread sees their sentinels, fails what was queued,
+    # closes its pipes and ends; the shutdown joins it (a shutdown that does not wait lets go
+    # of the thread, and nothing could join it after)
+    pool.shutdown(wait=True, cancel_futures=True)
