@@ -46,14 +46,9 @@ def test_the_belief_moves_past_its_thresholds_only(paper_robot, lift):
     m, mu = item.mass, item.friction
     assert replanner.wanted(None, None) is None
     assert replanner.wanted(m * (1.0 + 0.9 * MASS_MOVED), mu * (FRICTION_MOVED + 0.01)) is None
-    assert replanner.wanted(m * (1.0 + 1.1 * MASS_MOVED), None) == (
-        m * (1.0 + 1.1 * MASS_MOVED),
-        mu,
-    )
-    assert replanner.wanted(m * (1.0 - 1.1 * MASS_MOVED), None) == (
-        m * (1.0 - 1.1 * MASS_MOVED),
-        mu,
-    )
+    heavier, lighter = m * (1.0 + 1.1 * MASS_MOVED), m * (1.0 - 1.1 * MASS_MOVED)
+    assert replanner.wanted(heavier, None) == (heavier, mu)
+    assert replanner.wanted(lighter, None) is None  # lighter: its plan's squeeze stays
     assert replanner.wanted(m, 0.5 * mu) == (m, 0.5 * mu)
     replanner.records.extend([Replan(0.0, None, m, mu, 2.0, None, 0.0, "x")] * MOST_REPLANS)
     assert replanner.wanted(m, 0.5 * mu) is None  # the run has had its re-plans
@@ -82,10 +77,22 @@ def _run(paper_robot, lift, draw, replanner=None):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mass", [0.8, 1.2])
-def test_a_heavier_or_lighter_item_is_replanned_at_its_measured_mass(paper_robot, lift, mass):
-    """The sushi roll is 20 % heavier or lighter than the belief. The loop measures the
-    mass it carries within 3 % of the simulated item's, and re-plans with it. The new plan's
+def test_a_lighter_item_keeps_its_plan(paper_robot, lift):
+    """20 % lighter than the belief: no re-plan (its friction is still the guess), and the
+    run is the one without a replanner, goal for goal."""
+    planner, item, options, plan, _, _ = lift
+    replanner = Replanner(planner, item, options, plan)
+    run = _run(paper_robot, lift, TrialDraw(mass=0.8), replanner)
+    assert run.trace.replans == () and replanner.plan is plan
+    alone = _run(paper_robot, lift, TrialDraw(mass=0.8))
+    np.testing.assert_array_equal(run.commanded, alone.commanded)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mass", [1.2, 1.25])
+def test_a_heavier_item_is_replanned_at_its_measured_mass(paper_robot, lift, mass):
+    """The sushi roll is 20 or 25 % heavier than the belief. The loop measures the mass it
+    carries within 3 % of the simulated item's, and re-plans with it. The new plan's
     squeeze at the lift is the belief's scaled by the mass, as the static law has it where
     friction binds (n = m g s / (2 mu)). From the moment it is followed, every goal is the
     new plan's stream's tip pressed along the new plan's normal (FK of the ticks, within a

@@ -8,7 +8,7 @@ of the belief's numbers:
   lift-off (once the squeeze has built and the item is carried), while the grasp does not
   slip and the mean is steady
   (:meth:`~hashi_plan.control.squeeze.SqueezeController.carried_mass`). It moves the belief
-  when :math:`|\hat m / m - 1| >` :data:`MASS_MOVED`.
+  when :math:`\hat m / m - 1 >` :data:`MASS_MOVED`: heavier only (:meth:`Replanner.wanted`).
 - **The friction**, :math:`\hat\mu = u\,\mu`: while the grasp slips, each contact's
   tangential load is on its cone's edge, so the friction use :math:`u = |f_t| / (\mu f_n)`
   counted against the belief's :math:`\mu` measures the true coefficient. It moves the belief
@@ -43,7 +43,7 @@ from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.grasp.problem import GraspOptions
 
-#: How far the estimated mass must be off the belief's to re-plan [1].
+#: How much heavier than the belief's the estimated mass must be to re-plan [1].
 MASS_MOVED = 0.15
 #: The share of the belief's friction below which a measured one re-plans [1].
 FRICTION_MOVED = 0.8
@@ -124,11 +124,16 @@ class Replanner:
     def wanted(self, mass: float | None, friction: float | None) -> tuple[float, float] | None:
         """The belief to re-plan with, from a mass estimate [kg] and a friction estimate
         [1] (``None``: not estimated), or ``None`` when it has not moved enough, a re-plan is
-        in flight, or the run has had its :data:`MOST_REPLANS`."""
+        in flight, or the run has had its :data:`MOST_REPLANS`. A lighter item than believed
+        is not re-planned: its squeeze would fall with its mass while its friction is still
+        the guess, and the plan's margin against that guess is what holds it (a sushi roll
+        at x0.85 mass and x0.43 friction, re-planned at its measured 21.2 g, slipped once the
+        lower squeeze was followed, and dropped before the re-plan at its measured friction
+        took effect; not re-planned, it held)."""
         if self._pending is not None or len(self.records) >= MOST_REPLANS:
             return None
         new_mass, new_friction = self.mass, self.friction
-        if mass is not None and abs(mass / self.mass - 1.0) > MASS_MOVED:
+        if mass is not None and mass > (1.0 + MASS_MOVED) * self.mass:  # heavier only
             new_mass = mass
         if friction is not None and friction < FRICTION_MOVED * self.friction:
             new_friction = friction
