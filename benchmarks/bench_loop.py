@@ -1,7 +1,8 @@
 """The closed loop's compute time per bus period, against the 10 ms period and the issue's
 5 ms p99.
 
-Run: ``python benchmarks/bench_loop.py [--items sushi_roll grape] [--repeats 5]``.
+Run: ``python benchmarks/bench_loop.py [--items sushi_roll grape] [--repeats 5]
+[--beside-replans]``.
 
 For each item: plans its transport, then runs :class:`hashi_plan.control.SqueezeLoop` over
 the stream from the lift on, on readings replayed at 1 kHz (a recording of the sensor chain's
@@ -10,11 +11,20 @@ as the measured joints. Each period is timed by the loop itself (from the source
 the command: the average of the period's samples, the two contact estimates, the law, and
 the pressed tips through the IK and the ticks). Per item, the p50 and p99 over all periods
 of ``--repeats`` runs, wall clock on this machine, one thread.
+
+``--beside-replans``: meanwhile a second thread, with a robot and planner of its own as on
+the servos (:mod:`hashi_plan.control.replan`), re-plans the item's transport back to back,
+warm-started, its mass 20 % up: the loop's times then include sharing the interpreter with a
+re-plan, and the re-plans' own times (median and most) are printed too.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import threading
+import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -50,17 +60,54 @@ def loop_times(planner: Planner, name: str, repeats: int) -> np.ndarray:
     return np.concatenate(out)
 
 
+@contextmanager
+def replanning(name: str):
+    """A thread re-planning ``name``'s transport back to back until the block ends; yields
+    the list its solve times [s] go to."""
+    planner = Planner()  # a robot and planner of its own, as on the servos
+    item, options = load_item(name), PROTOCOLS["transport"]
+    plan = planner.grasp(item, options)
+    heavier = dataclasses.replace(item, mass=1.2 * item.mass)
+    planner.grasp(heavier, options, warm_start=plan)  # the first warm start sets it up
+    times: list[float] = []
+    stop = threading.Event()
+
+    def solve() -> None:
+        while not stop.is_set():
+            began = time.perf_counter()
+            planner.grasp(heavier, options, warm_start=plan)
+            times.append(time.perf_counter() - began)
+
+    thread = threading.Thread(target=solve, name="replan")
+    thread.start()
+    try:
+        yield times
+    finally:
+        stop.set()
+        thread.join()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--items", nargs="+", default=["sushi_roll", "grape", "potsticker"])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--beside-replans", action="store_true")
     args = parser.parse_args()
     planner = Planner()
-    print(f"{'item':<16} {'periods':>8} {'p50 [ms]':>9} {'p99 [ms]':>9} {'max [ms]':>9}")
+    header = f"{'item':<16} {'periods':>8} {'p50 [ms]':>9} {'p99 [ms]':>9} {'max [ms]':>9}"
+    print(header + ("   re-plans, median / most [s]" if args.beside_replans else ""))
     for name in args.items:
-        ms = loop_times(planner, name, args.repeats)
+        solves: list[float] = []
+        if args.beside_replans:
+            with replanning(name) as solves:
+                ms = loop_times(planner, name, args.repeats)
+        else:
+            ms = loop_times(planner, name, args.repeats)
         p50, p99 = np.percentile(ms, [50, 99])
-        print(f"{name:<16} {len(ms):>8} {p50:>9.3f} {p99:>9.3f} {ms.max():>9.3f}")
+        line = f"{name:<16} {len(ms):>8} {p50:>9.3f} {p99:>9.3f} {ms.max():>9.3f}"
+        if solves:
+            line += f"   {len(solves)}, {np.median(solves):.3f} / {max(solves):.3f}"
+        print(line)
 
 
 if __name__ == "__main__":

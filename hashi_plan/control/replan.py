@@ -50,7 +50,9 @@ FRICTION_MOVED = 0.8
 #: The friction margin a re-plan on a measured friction uses [1] (the issue's 1.3).
 MEASURED_MARGIN = 1.3
 #: How long after its request a re-plan takes effect [s]: above the warm-started transport
-#: solve's time (0.1-0.3 s, benchmarks/bench_loop.py).
+#: solve's time (0.2-0.4 s alone; 0.65 s median beside the loop under a load average of 5,
+#: ``benchmarks/bench_loop.py --beside-replans``). Where it takes longer the loop follows
+#: it once done.
 LATENCY = 0.5
 #: The most re-plans in one run.
 MOST_REPLANS = 3
