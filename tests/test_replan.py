@@ -171,3 +171,33 @@ def test_a_replan_on_a_thread_is_followed_once_done_and_its_latency_passed(paper
     assert adopted is not None and adopted.plan.item["mass"] == pytest.approx(1.2 * item.mass)
     assert replanner.records[-1].applied == 1.0 + LATENCY
     assert len(adopted.stream.t) == len(build_stream(paper_robot, plan).t)
+
+
+@pytest.mark.slow
+def test_a_replan_in_flight_stops_when_the_run_ends(paper_robot, lift):
+    """The run ends while a re-plan solves on its thread: ``cancel`` stops the solver at its
+    next iteration and waits; nothing is recorded, and the stop does not outlive it (the
+    next solve, on the same planner, solves)."""
+    planner, item, options, plan, _, _ = lift
+    with ThreadPoolExecutor(1) as executor:
+        replanner = Replanner(planner, item, options, plan, executor=executor)
+        replanner.request(1.0, 1.2 * item.mass, item.friction)
+        future = replanner.in_flight
+        replanner.cancel()
+        assert future.done() and replanner.records == [] and replanner.in_flight is None
+        stopped = future.exception()
+        # stopped mid-solve, or it had finished first: never a failed solve in its place
+        assert stopped is None or isinstance(stopped, KeyboardInterrupt)
+    assert planner.grasp(item, options, warm_start=plan).t.shape == plan.t.shape
+
+
+def test_a_measured_friction_keeps_its_margin_for_the_next_replan(paper_robot, lift):
+    """Once a re-plan has planned with a measured friction (margin 1.3), a later one for the
+    mass alone keeps that margin: the friction is still the measured one."""
+    planner, item, options, plan, _, _ = lift
+    replanner = Replanner(planner, item, options, plan)
+    replanner.request(1.0, item.mass, 0.7 * item.friction)
+    assert replanner.poll(1.0 + LATENCY) is not None
+    replanner.request(2.0, 1.2 * item.mass, replanner.friction)
+    assert replanner.poll(2.0 + LATENCY) is not None
+    assert [r.margin for r in replanner.records] == [1.3, 1.3]

@@ -248,10 +248,13 @@ def _replanner(args: argparse.Namespace, task, plan):
     with ThreadPoolExecutor(1, thread_name_prefix="replan") as executor:
         replanner = Replanner(Planner(robot_from(args)), task.item, task.options, plan,
                               executor=executor, rate=args.rate)  # fmt: skip
-        start = _step("  preparing the re-planner")
-        replanner.prepare()
-        print(f"done ({time.perf_counter() - start:.1f} s)")
-        yield replanner
+        try:
+            start = _step("  preparing the re-planner")
+            replanner.prepare()
+            print(f"done ({time.perf_counter() - start:.1f} s)")
+            yield replanner
+        finally:  # the run has ended (or Ctrl-C): a solve in flight stops, the thread ends
+            replanner.cancel()
 
 
 def _run_sim_closed(robot, task, plan, stream, replan: bool = False):

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from concurrent.futures import Executor, Future
+from concurrent.futures import Executor, Future, wait
 from dataclasses import dataclass
 
 from hashi_plan.control.knots import KnotTables, knot_tables
@@ -41,6 +41,7 @@ from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.core.interrupt import REQUESTED
 from hashi_plan.primitives.grasp.problem import GraspOptions
 
 #: How much heavier than the belief's the estimated mass must be to re-plan [1].
@@ -107,8 +108,14 @@ class Replanner:
         self.rate = rate
         self.executor = executor or InlineExecutor()
         self.mass, self.friction = float(item.mass), float(item.friction)
+        self.margin = float(options.friction_margin)  # MEASURED_MARGIN once friction is
         self.records: list[Replan] = []
         self._pending: tuple[float, float, float, float, Future] | None = None
+
+    @property
+    def in_flight(self) -> Future | None:
+        """The re-plan asked for and not yet followed or recorded, if any."""
+        return None if self._pending is None else self._pending[-1]
 
     def prepare(self) -> None:
         """Build, on the executor, what a warm-started solve of this plan needs (a robot's
@@ -119,9 +126,14 @@ class Replanner:
         Raises:
             PlanningError: the belief's own plan does not solve again.
         """
-        self.executor.submit(
+        future = self.executor.submit(
             self.planner.grasp, self.item, self.options, warm_start=self.plan
-        ).result()
+        )
+        try:
+            future.result()
+        except KeyboardInterrupt:  # Ctrl-C while waiting: stop the solve too
+            _stop(future)
+            raise
 
     def wanted(self, mass: float | None, friction: float | None) -> tuple[float, float] | None:
         """The belief to re-plan with, from a mass estimate [kg] and a friction estimate
@@ -145,8 +157,8 @@ class Replanner:
 
     def request(self, now: float, mass: float, friction: float) -> None:
         """Start the re-plan with ``mass`` [kg] and ``friction`` [1] at ``now`` [s]."""
-        margin = self.options.friction_margin
-        if friction != self.friction:
+        margin = self.margin
+        if friction != self.friction:  # measured, not guessed
             margin = min(margin, MEASURED_MARGIN)
         item = dataclasses.replace(self.item, mass=mass, friction=friction)
         options = dataclasses.replace(self.options, friction_margin=margin)
@@ -168,11 +180,20 @@ class Replanner:
                 Replan(requested, None, mass, friction, margin, None, solve_s, reason)
             )
             return None
-        self.plan, self.mass, self.friction = adopted.plan, mass, friction
+        self.plan, self.mass, self.friction, self.margin = adopted.plan, mass, friction, margin
         self.records.append(
             Replan(requested, float(now), mass, friction, margin, adopted.tables.squeeze, solve_s)
         )
         return adopted
+
+    def cancel(self) -> None:
+        """Stop a re-plan in flight (the run has ended): its solver stops at its next
+        iteration (:data:`~hashi_plan.primitives.core.interrupt.REQUESTED`, which every
+        solver's iteration callback reads), and this waits for it. Nothing is recorded."""
+        if self._pending is None:
+            return
+        future, self._pending = self._pending[-1], None
+        _stop(future)
 
     def _solve(
         self, item: Item, options: GraspOptions, warm: Plan
@@ -189,3 +210,14 @@ class Replanner:
         except HashiPlanError as error:  # a refusal: the plan in force stays
             return None, time.perf_counter() - began, str(error)
         return adopted, time.perf_counter() - began, ""
+
+
+def _stop(future: Future) -> None:
+    """Stop the solve behind ``future`` at its solver's next iteration and wait for it."""
+    if future.done():
+        return
+    REQUESTED.set()
+    try:
+        wait([future])
+    finally:
+        REQUESTED.clear()
