@@ -10,6 +10,7 @@ from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.squeeze import (
     HEADROOM,
     LOWER,
+    MASS_WINDOW,
     RAISE,
     SHORTFALL,
     SqueezeController,
@@ -207,3 +208,23 @@ def test_the_controller_never_presses_past_its_ceiling(paper_robot, lift):
     assert run.commanded.shape == stream.goal.shape
     np.testing.assert_array_equal(run.commanded[:lift], stream.goal[:lift])
     assert np.any(run.commanded[lift:] != stream.goal[lift:])
+
+
+@pytest.mark.parametrize(("carried", "moved"), [(1.02, False), (1.2, True)])
+def test_a_carried_mass_off_the_belief_by_more_than_its_noise_is_measured(
+    paper_robot, carried, moved
+):
+    """Carried at 1.02 or 1.2 times the belief's 20 g, steadily, past the lift-off: the mean
+    over the window is the carried mass (the readings are the stick model's own), given for
+    a re-plan only where it is off the belief's by more than four times the mean's noise
+    (0.73 g: 0.4 g is within it, 4 g is not)."""
+    controller = _controller(paper_robot, ceiling=100.0)
+    readings = _readings(paper_robot, 0.3, carried)
+    for _ in range(MASS_WINDOW - 1):
+        controller.update(JOINTS, readings, NORMALS, GRAVITY, planned=carried * MASS)
+        assert controller.carried_mass() is None  # the window not yet full
+    controller.update(JOINTS, readings, NORMALS, GRAVITY, planned=carried * MASS)
+    if moved:
+        assert controller.carried_mass() == pytest.approx(carried * MASS, rel=1e-6)
+    else:
+        assert controller.carried_mass() is None

@@ -146,6 +146,7 @@ class SqueezeController:
     deficit: float = field(init=False, default=0.0)
     slipping: bool = field(init=False, default=False)
     carried: float = field(init=False, default=0.0)
+    per_kg: FloatArray = field(init=False, default_factory=lambda: np.array([0.0, 0.0, 9.81]))
     recent_uses: deque = field(init=False, default_factory=lambda: deque(maxlen=EDGE_WINDOW))
     recent_masses: deque = field(init=False, default_factory=lambda: deque(maxlen=MASS_WINDOW))
 
@@ -208,12 +209,18 @@ class SqueezeController:
         """The item's mass as the grasp carries it [kg], for a re-plan: the mean carried mass
         over the last :data:`MASS_WINDOW` periods, all past the lift-off (the plan's own load
         counting) and not slipping, while it is steady (the smoothed one within
-        :data:`CARRIED` of it) and a mass (within :data:`MASS_SPREAD` of the belief's either
-        way: past that it is a slip or a spike); ``None`` otherwise."""
+        :data:`CARRIED` of it), off the belief's by more than :data:`NOISE_SIGMAS` times
+        the mean's noise, and a mass (within :data:`MASS_SPREAD` of the belief's either way:
+        past that it is a slip or a spike); ``None`` otherwise."""
         if len(self.recent_masses) < MASS_WINDOW or self.smoothed is None:
             return None
         mean = float(np.mean(self.recent_masses))
         if mean <= 0.0 or abs(self.smoothed / mean - 1.0) >= CARRIED:
+            return None
+        # within the mean's own noise of the belief's it says nothing: an edamame's 0.8 g
+        # is a sixth of a count, and its estimates, re-planned on, crept up by 0.2 g a time
+        noise = self._noise(self.per_kg, 2.0 / (MASS_WINDOW + 1.0))
+        if abs(mean - self.mass) <= NOISE_SIGMAS * noise:
             return None
         return mean if self.mass / MASS_SPREAD <= mean <= MASS_SPREAD * self.mass else None
 
@@ -251,7 +258,7 @@ class SqueezeController:
 
     def _slipping(self, forces: list, gravity: FloatArray, planned: float) -> bool:
         """Whether the carried load's deficit says the grasp slips (and keep the deficit)."""
-        per_kg = -np.asarray(gravity)  # the load per kilogram the sticks carry [N/kg]
+        per_kg = self.per_kg = -np.asarray(gravity)  # the load per kilogram carried [N/kg]
         carried = float(np.sum(forces, axis=0) @ per_kg) / float(per_kg @ per_kg)  # [kg]
         self.carried = carried
         if self.smoothed is None:
@@ -270,12 +277,14 @@ class SqueezeController:
         # or two of the force channels)
         return self.deficit > max(SLIP_DEFICIT, NOISE_SIGMAS * self._noise(per_kg) / reference)
 
-    def _noise(self, per_kg: FloatArray) -> float:
-        """The standard deviation of the smoothed carried mass from the sensors' noise and
-        counts [kg]: each of the two force channels along the load averages a period's
-        samples, each sample off by its noise and its rounding (a uniform count)."""
+    def _noise(self, per_kg: FloatArray, averaged: float = SMOOTHING) -> float:
+        """The standard deviation of the carried mass from the sensors' noise and counts
+        [kg], smoothed by ``averaged`` (the share of a period's estimate that enters it) or,
+        for a mean over ``n`` periods, ``averaged = 2 / (n + 1)`` (the same variance): each
+        of the two force channels along the load averages a period's samples, each sample
+        off by its noise and its rounding (a uniform count)."""
         count = float(self.sensor.resolution[0])
         samples = max(1.0, self.sensor.rate * PERIOD)
         per_period = count * np.hypot(self.sensor.noise, np.sqrt(1.0 / 12.0)) / np.sqrt(samples)
-        smoothed = per_period * np.sqrt(2.0) * np.sqrt(SMOOTHING / (2.0 - SMOOTHING))
+        smoothed = per_period * np.sqrt(2.0) * np.sqrt(averaged / (2.0 - averaged))
         return float(smoothed / np.linalg.norm(per_kg))
