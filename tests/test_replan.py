@@ -4,6 +4,7 @@ new plan's goals, a refusal leaving everything as it was, and the solve on a thr
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -100,8 +101,12 @@ def test_a_heavier_item_is_replanned_at_its_measured_mass(paper_robot, lift, mas
     planner, item, options, plan, _, _ = lift
     replanner = Replanner(planner, item, options, plan)
     run = _run(paper_robot, lift, TrialDraw(mass=mass), replanner)
-    assert len(run.trace.replans) == 1
-    replan = run.trace.replans[0]
+    followed = [r for r in run.trace.replans if r.applied is not None]
+    assert len(followed) == 1
+    replan = followed[0]
+    # a re-plan asked for earlier, within the lift's loads, may have come too near the range
+    refused = [r for r in run.trace.replans if r.applied is None]
+    assert all("of a sensor's range" in r.reason for r in refused)
     logged = ControlTrace.from_dict(json.loads(json.dumps(run.trace.to_dict())))
     assert logged.replans == run.trace.replans  # the run log keeps it as it was
     truth = mass * item.mass
@@ -201,3 +206,30 @@ def test_a_measured_friction_keeps_its_margin_for_the_next_replan(paper_robot, l
     replanner.request(2.0, 1.2 * item.mass, replanner.friction)
     assert replanner.poll(2.0 + LATENCY) is not None
     assert [r.margin for r in replanner.records] == [1.3, 1.3]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("protocol", ["transport", "rotate"])
+def test_a_replan_leaves_the_loop_its_headroom_on_the_sensors(paper_robot, protocol):
+    """A sushi roll 20 % heavier, re-planned 2 s in: a re-plan is followed only if its
+    readings from then on stay within 90 % of the sensors' range (or no nearer than the plan
+    in force's). In the transport they do; in the rotation trials the heavier grasp reads
+    past 90 % (the solve itself says so), and the re-plan is refused, naming the range."""
+    planner, item, options = Planner(paper_robot), load_item("sushi_roll"), PROTOCOLS[protocol]
+    plan = planner.grasp(item, options)
+    ranges = SensorModel().ranges
+    ahead = plan.t >= 2.0
+
+    def nearest(p):
+        return np.max(np.abs(np.stack([s.sensor_wrench[ahead] for s in p.sticks], 1)) / ranges)
+
+    replanner = Replanner(planner, item, options, plan)
+    replanner.request(2.0, 1.2 * item.mass, item.friction)
+    adopted = replanner.poll(2.0 + LATENCY)
+    heavier = planner.grasp(dataclasses.replace(item, mass=1.2 * item.mass), options)
+    if nearest(heavier) <= max(0.9, nearest(plan)):
+        assert adopted is not None and nearest(adopted.plan) <= max(0.9, nearest(plan))
+        assert protocol == "transport"  # as measured; a change here is worth a look
+    else:
+        assert adopted is None and "of a sensor's range" in replanner.records[-1].reason
+        assert protocol == "rotate"

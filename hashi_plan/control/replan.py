@@ -20,7 +20,8 @@ and so the same knots (the protocol fixes the gripper's path), warm-started from
 force: the same problem structure, solved again (:class:`~hashi_plan.planner.Planner`). Its
 knots up to now are solved again too and not used; from :data:`LATENCY` after the request the
 loop follows the new plan's goals, squeeze and readings. A refusal (no squeeze within the
-limits holds the item as measured) leaves the plan in force, and says why.
+limits holds the item as measured, or the new plan's readings would come nearer the sensors'
+range than the loop's headroom and the plan in force) leaves the plan in force, and says why.
 
 The solve runs on an executor: a thread on hardware, so the bus period never waits on it; in
 the simulation, where the clock is the simulation's, inline, taking effect at the same
@@ -34,7 +35,11 @@ import time
 from concurrent.futures import Executor, Future, wait
 from dataclasses import dataclass
 
+import numpy as np
+
 from hashi_plan.control.knots import KnotTables, knot_tables
+from hashi_plan.control.sensor import SensorModel
+from hashi_plan.control.squeeze import HEADROOM
 from hashi_plan.control.trace import Replan
 from hashi_plan.errors import HashiPlanError, ReplanError
 from hashi_plan.execute.stream import ServoStream, build_stream
@@ -92,6 +97,7 @@ class Replanner:
         plan: the plan in force.
         executor: where the solves run (``None``: inline).
         rate: the stream's bus rate [Hz].
+        sensor: the sensors (their range: a re-plan must leave the loop its headroom).
     """
 
     def __init__(
@@ -103,9 +109,10 @@ class Replanner:
         *,
         executor: Executor | None = None,
         rate: float = 100.0,
+        sensor: SensorModel | None = None,
     ) -> None:
         self.planner, self.item, self.options, self.plan = planner, item, options, plan
-        self.rate = rate
+        self.rate, self.sensor = rate, sensor or SensorModel()
         self.executor = executor or InlineExecutor()
         self.mass, self.friction = float(item.mass), float(item.friction)
         self.margin = float(options.friction_margin)  # MEASURED_MARGIN once friction is
@@ -162,7 +169,7 @@ class Replanner:
             margin = min(margin, MEASURED_MARGIN)
         item = dataclasses.replace(self.item, mass=mass, friction=friction)
         options = dataclasses.replace(self.options, friction_margin=margin)
-        future = self.executor.submit(self._solve, item, options, self.plan)
+        future = self.executor.submit(self._solve, item, options, self.plan, now)
         self._pending = (float(now), float(mass), float(friction), margin, future)
 
     def poll(self, now: float) -> Adopted | None:
@@ -186,6 +193,31 @@ class Replanner:
         )
         return adopted
 
+    def _check_headroom(self, plan: Plan, warm: Plan, now: float) -> None:
+        """Refuse a re-plan whose readings from ``now`` [s] on come nearer the sensors'
+        range than :data:`~hashi_plan.control.squeeze.HEADROOM` of it and nearer than the
+        plan in force's. The planner keeps a plan's readings within the range, but the real
+        item reads more than the plan has it, and the loop keeps that headroom for it: a
+        heavier sushi roll re-planned in the rotation trials read up to the range, and three
+        of its trials passed it.
+
+        Raises:
+            ReplanError: the re-plan leaves the sensors less headroom.
+        """
+        ranges = self.sensor.ranges
+        ahead = np.asarray(plan.t) >= now - 1e-9
+
+        def nearest(p: Plan) -> float:
+            readings = np.stack([s.sensor_wrench[ahead] for s in p.sticks], axis=1)
+            return float(np.max(np.abs(readings) / ranges)) if readings.size else 0.0
+
+        new, old = nearest(plan), nearest(warm)
+        if new > max(HEADROOM, old):
+            raise ReplanError(
+                f"the re-plan reads {new:.0%} of a sensor's range, the plan in force "
+                f"{old:.0%}: the loop keeps {HEADROOM:.0%} for the real item's readings"
+            )
+
     def cancel(self) -> None:
         """Stop a re-plan in flight (the run has ended): its solver stops at its next
         iteration (:data:`~hashi_plan.primitives.core.interrupt.REQUESTED`, which every
@@ -196,7 +228,7 @@ class Replanner:
         _stop(future)
 
     def _solve(
-        self, item: Item, options: GraspOptions, warm: Plan
+        self, item: Item, options: GraspOptions, warm: Plan, now: float
     ) -> tuple[Adopted | None, float, str]:
         """The re-plan, its time [s], and why it was refused (``None`` and the reason)."""
         began = time.perf_counter()
@@ -204,6 +236,7 @@ class Replanner:
             plan = self.planner.grasp(item, options, warm_start=warm)
             if len(plan.t) != len(warm.t) or plan.phases != warm.phases:
                 raise ReplanError(f"the re-plan has {len(plan.t)} knots, the plan {len(warm.t)}")
+            self._check_headroom(plan, warm, now)
             robot = self.planner.robot
             stream = build_stream(robot, plan, self.rate)
             adopted = Adopted(plan, knot_tables(robot, plan), stream)
