@@ -79,7 +79,6 @@ def _step(text: str):
 
 def _run(args: argparse.Namespace) -> int:
     from hashi_plan.execute import build_stream
-    from hashi_plan.execute.report import ExecutionReport
     from hashi_plan.sim.run import sim_report
     from hashi_plan.tasks import load_task
     from hashi_plan.verify import VerifyOptions, verify_plan
@@ -123,23 +122,7 @@ def _run(args: argparse.Namespace) -> int:
         report = sim_report(robot, stream, verdict.run)
         print("done (the verification's run of this stream)")
     else:
-        print(
-            f"executing on dynamixel at {args.port}: homing ({args.homing}), then "
-            f"{len(stream.t)} samples at {stream.rate:g} Hz",
-            flush=True,
-        )
-        start = time.perf_counter()
-        with _replanner(args, task, plan) as replanner:
-            try:
-                loop = _loop(robot, task, plan, replay, replanner)
-                report = _run_dynamixel(robot, stream, args, loop)
-            except BusError as err:  # before the first sample: still a run, with its log
-                phase = err.phase or "set-up"
-                report = ExecutionReport.stopped_before_stream(
-                    stream.ids, str(err), phase, err.servo
-                )
-        verdict_text = "done" if report.completed else "FAULT"
-        print(f"  {verdict_text} ({time.perf_counter() - start:.1f} s)")
+        report = _execute_on_servos(robot, task, plan, stream, args, replay)
     tracking = report.tracking_error.tolist()
     print(f"  tracking error per servo {tracking} ticks (ids {list(stream.ids)})")
     if report.repeated:
@@ -161,6 +144,28 @@ def _run(args: argparse.Namespace) -> int:
     if report.interrupted:
         return EXIT["interrupted"]
     return EXIT["ok"] if report.completed else EXIT["failure"]
+
+
+def _execute_on_servos(robot, task, plan, stream, args: argparse.Namespace, replay):
+    """Run ``stream`` on the Dynamixel bus (with the closed loop on ``replay``'s readings,
+    and a re-planner, where asked), printing its progress; the report, whatever ended it."""
+    from hashi_plan.execute.report import ExecutionReport
+
+    print(
+        f"executing on dynamixel at {args.port}: homing ({args.homing}), then "
+        f"{len(stream.t)} samples at {stream.rate:g} Hz",
+        flush=True,
+    )
+    start = time.perf_counter()
+    with _replanner(args, task, plan) as replanner:
+        try:
+            loop = _loop(robot, task, plan, replay, replanner)
+            report = _run_dynamixel(robot, stream, args, loop)
+        except BusError as err:  # before the first sample: still a run, with its log
+            phase = err.phase or "set-up"
+            report = ExecutionReport.stopped_before_stream(stream.ids, str(err), phase, err.servo)
+    print(f"  {'done' if report.completed else 'FAULT'} ({time.perf_counter() - start:.1f} s)")
+    return report
 
 
 def _log(backend: str, task: str, stream, report, plan):
