@@ -20,6 +20,14 @@ Schema ``hashi-task/1``::
     duration = 2.0
     [flip]                              # kind = "flip": any FlipOptions field
     end = "place"
+    [container]                         # optional (a grasp): the box the item sits in
+    width = { value = 40.0, unit = "mm" }            # inner size along world x, y
+    depth = { value = 40.0, unit = "mm" }
+    height = { value = 30.0, unit = "mm" }           # walls above the support
+    wall = { value = 2.0, unit = "mm" }              # optional: thickness (default 2 mm)
+    x = { value = 0.0, unit = "mm" }                 # optional: its centre (default the item's)
+    y = { value = 0.0, unit = "mm" }
+    margin = { value = 2.0, unit = "mm" }            # optional: the sticks' clearance
 
 Angles and lengths carry their units; the library gets SI (radians, metres).
 """
@@ -33,7 +41,8 @@ from typing import Any
 
 from hashi_plan._data import data_dir
 from hashi_plan._toml import quantity, read_toml
-from hashi_plan.errors import ConfigError
+from hashi_plan.container import DEFAULT_MARGIN, DEFAULT_WALL, Container
+from hashi_plan.errors import ConfigError, InputError
 from hashi_plan.items import Item, item_from_doc, load_item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.grasp.problem import GraspOptions
@@ -126,6 +135,8 @@ def task_from_doc(
         if not isinstance(section, dict):
             raise ConfigError(f"{where}: [{key}] must be a table, got {section!r}")
     grasp = _options(path, GraspOptions, {**sections["pose"], **sections["options"]})
+    if "container" in doc:
+        grasp = dataclasses.replace(grasp, container=_container(path, doc["container"]))
     options, request = grasp, {}
     spec = PRIMITIVES[kind]
     if spec.options is not GraspOptions:
@@ -137,6 +148,41 @@ def task_from_doc(
         options = _options(path, spec.options, own, grasp=grasp)
     description = str(doc.get("description", ""))
     return Task(name, kind, item, options, request, description)
+
+
+#: A task's ``[container]``: the keys it must have, and the optional ones with their defaults.
+CONTAINER_KEYS = ("width", "depth", "height")
+CONTAINER_OPTIONAL = {"wall": DEFAULT_WALL, "x": 0.0, "y": 0.0, "margin": DEFAULT_MARGIN}
+
+
+def _container(path: Path, table: Any) -> Container:
+    """A task's ``[container]`` table as a :class:`~hashi_plan.container.Container` (SI).
+
+    Raises:
+        ConfigError: not a table, a key missing or unknown, a value without its unit.
+    """
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [container] must be a table, got {table!r}")
+    unknown = sorted(set(table) - set(CONTAINER_KEYS) - set(CONTAINER_OPTIONAL))
+    missing = [key for key in CONTAINER_KEYS if key not in table]
+    if unknown or missing:
+        raise ConfigError(
+            f"{path}: [container] needs {list(CONTAINER_KEYS)} and may have "
+            f"{sorted(CONTAINER_OPTIONAL)}; unknown {unknown}, missing {missing}"
+        )
+    values = {**CONTAINER_OPTIONAL}
+    for key, entry in table.items():
+        values[key] = quantity(path, f"container.{key}", entry, source=False)[0]
+    try:
+        return Container(
+            inner=(values["width"], values["depth"]),
+            height=values["height"],
+            wall=values["wall"],
+            centre=(values["x"], values["y"]),
+            margin=values["margin"],
+        )
+    except InputError as err:
+        raise ConfigError(f"{path}: {err}") from err
 
 
 def _options(path: Path, cls: type, values: dict, **given: Any) -> Any:

@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.container import Container
 from hashi_plan.plan.check import PATH_TOL, TOL, TURN_TOL, Check, check_plan
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.grasp.problem import GraspOptions
 
 EPS = 1e-3  # how far past or inside a tolerance, as a share of it (or of a unit)
 
@@ -29,6 +31,9 @@ def plans(paper_robot):
         "grasp": planner.grasp("grape"),
         "roll": planner.roll("grape", np.radians(30.0), "z"),
         "flip": planner.flip("sushi_roll"),
+        "container": planner.grasp(
+            "grape", GraspOptions(container=Container(inner=(0.04, 0.04), height=0.03))
+        ),
     }
 
 
@@ -464,6 +469,44 @@ def _moment_balance(plan, past):
     return changed, {(Check.MOMENT_BALANCE, None)}, k
 
 
+def _container(plan, **changes):
+    return _limits(plan, container={**plan.limits["container"], **changes})
+
+
+def _container_wall(plan, past):
+    """The box's inner width just less (or more) than the open socks need: their farthest
+    reach along x from its centre, plus the sock and the margin."""
+    box, over = plan.limits["container"], np.array([p != "transport" for p in plan.phases])
+    needs = [
+        float(np.max(np.abs(s.tip[over, 0] - box["centre"][0]))) + plan.geometry["sock_radius"]
+        for s in plan.sticks
+    ]
+    half = max(needs) + box["margin"] + (-1e-6 if past else 1e-6)
+    fired = {
+        (Check.CONTAINER_WALL, i)
+        for i, need in enumerate(needs)
+        if need + box["margin"] - half > 1e-9
+    }
+    return _container(plan, inner=[2 * half, 1.0]), fired, None
+
+
+def _container_rim(plan, past):
+    """A box as wide as a room, its walls just over (or under) the lower pivot less the margin;
+    the pivots from the sensors' origins, ``ft_sensor_offset`` above them along the rods."""
+    box, over = plan.limits["container"], np.array([p != "transport" for p in plan.phases])
+    offset = plan.geometry["ft_sensor_offset"]
+    pivots = []
+    for s in plan.sticks:
+        axis = Rotation.from_quat(s.sensor_quaternion[over], scalar_first=True).as_matrix()[:, :, 2]
+        pivots.append(float(np.min(s.sensor_origin[over, 2] + offset * axis[:, 2])))
+    rim = min(pivots) - box["margin"] + (1e-6 if past else -1e-6)
+    fired = {
+        (Check.CONTAINER_RIM, i) for i, z in enumerate(pivots) if rim + box["margin"] - z > 1e-9
+    }
+    height = rim - plan.limits["support_height"]
+    return _container(plan, inner=[1.0, 1.0], height=height), fired, None
+
+
 def _least(check, name, phase):
     """The least normal force ``name`` just above (or below) the least active one where
     ``phase`` holds."""
@@ -535,6 +578,8 @@ CASES = {
     "support cone": ("grasp", _support_cone),
     "force balance": ("grasp", _force_balance),
     "moment balance": ("grasp", _moment_balance),
+    "container wall": ("container", _container_wall),
+    "container rim": ("container", _container_rim),
 }
 #: The cases that need the robot (finite differences of its kinematics).
 NEEDS_ROBOT = {"servo torque", "platform force"}

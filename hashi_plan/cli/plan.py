@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from hashi_plan.cli.options import add_profile_option, robot_from
+from hashi_plan.container import Container
 from hashi_plan.errors import InputError
 
 
@@ -71,7 +72,33 @@ def _grasp_arguments(parser: argparse.ArgumentParser) -> None:
         "that range (the readings saturate), up to half the load the paper's hardness test put "
         "on the sensors",
     )
+    parser.add_argument(
+        "--container",
+        metavar="W,D,H",
+        help="the item sits in a box of this inner width, depth and wall height [mm], centred "
+        "on it: the approach comes from above and the sticks keep clear of the walls",
+    )
     parser.add_argument("--warm-start", metavar="PLAN", help="a previous plan of the same problem")
+
+
+def parse_container(text: str) -> Container:
+    """``--container W,D,H`` [mm] as a :class:`~hashi_plan.container.Container` centred on the
+    item (SI units).
+
+    Raises:
+        InputError: not three positive numbers (naming the text).
+    """
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(np.isfinite(v) and v > 0 for v in values):
+        raise InputError(
+            f"--container takes the inner width, depth and wall height in mm as three positive "
+            f"numbers W,D,H, got {text!r}"
+        )
+    width, depth, height = (v * 1e-3 for v in values)
+    return Container(inner=(width, depth), height=height)
 
 
 def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tuple[Any, dict]:
@@ -91,12 +118,14 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
         friction_margin=args.friction_margin,
         sensor_limit=args.sensor_limit,
         lift=None if args.lift is None else args.lift * 1e-3,
+        container=None if args.container is None else parse_container(args.container),
     )
     if options.rotate and not options.transport:
         raise InputError("--rotate needs --transport (the rotations happen at the top of the lift)")
     if args.lift is not None and options.transport:
         raise InputError(
-            "--lift is the lift without transport; the transport protocol lifts 250 mm"
+            "--lift is the lift without transport (in a container: over the rim); the "
+            "transport protocol lifts 250 mm"
         )
     if args.warm_start:
         request = {**request, "warm_start": load_plan(args.warm_start)}
@@ -194,7 +223,8 @@ COMMANDS: dict[str, PlanCommand] = {
     "grasp": PlanCommand(
         help="grasp an item, lift it, optionally transport it",
         description="Approach, close, squeeze and lift an item off the support with the least "
-        "squeeze that friction needs, within the sensor, damage and servo limits.",
+        "squeeze that friction needs, within the sensor, damage and servo limits; with "
+        "--container, from inside a box, coming from above and clear of its walls.",
         arguments=_grasp_arguments,
         changes=_grasp_changes,
         summary=_grasp_summary,

@@ -36,7 +36,8 @@ stored trajectories (world frame):
   radius, less the dent and the rod's bending there (``f_n / contact_stiffness + f_n /
   tip_stiffness`` times the cantilever's profile), from the item (its exact signed distance).
   The grasp's own rows keep those points beyond a plane along the grasp line, which implies
-  this.
+  this. In a container (``limits["container"]``), until the transport: the socks and the rods
+  where they cross the rim's plane inside its walls, the pivots over its rim, by its margin.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from enum import StrEnum
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.container import Container, wall_margins
 from hashi_plan.errors import LimitError, LinkageGeometryError
 from hashi_plan.items import signed_distance
 from hashi_plan.kinematics.horn import Horn
@@ -91,6 +93,8 @@ class Check(StrEnum):
     SENSOR_FORCE = "sensor force limit"
     SENSOR_TORQUE = "sensor torque limit"
     SHAFT_CLEARANCE = "shaft clearance"
+    CONTAINER_WALL = "container wall clearance"
+    CONTAINER_RIM = "container rim clearance"
     SUPPORT_CLEARANCE = "support clearance"
     SOCKS_APART = "socks apart"
     RODS_APART = "rods apart"
@@ -242,6 +246,7 @@ def check_plan(plan: Plan) -> list[Finding]:
         fn = _check_contact(plan, ctx, found, index)
         _check_sensor(plan, ctx, found, index)
         _check_shafts(plan, ctx, found, index, fn)
+        _check_container(plan, ctx, found, index)
         lowest = ctx.lim["support_height"] + ctx.geo["sock_radius"] + ctx.lim["support_clearance"]
         found.report(Check.SUPPORT_CLEARANCE, lowest - stick.tip[:, 2], 1e-9, index)
         f, n = stick.contact_force, stick.contact_normal
@@ -492,6 +497,35 @@ def _check_shafts(plan: Plan, ctx: _Context, found: _Findings, index: int, fn) -
             excess[at] = geo["stick_radius"] - allowance - gap
             detail = f"{height * 1e3:.1f} mm above the tip"
             found.report(Check.SHAFT_CLEARANCE, excess, TOL["position"], index, detail)
+
+
+def _check_container(plan: Plan, ctx: _Context, found: _Findings, index: int) -> None:
+    """A container's walls and rim kept clear (``limits.container``), until the transport:
+    the sock and the rod where it crosses the rim's plane inside the walls by the margin, the
+    pivot over the rim by it (:func:`~hashi_plan.container.wall_margins`)."""
+    record = ctx.lim.get("container")
+    if record is None:
+        return
+    box = Container.from_record(record)
+    over = np.array([phase != "transport" for phase in plan.phases])
+    stick = plan.sticks[index]
+    margins = wall_margins(
+        box,
+        stick.tip[over],
+        _rotations(stick.sensor_quaternion)[over][:, :, 2],
+        rim=box.rim(ctx.lim["support_height"]),
+        sock_radius=ctx.geo["sock_radius"],
+        stick_radius=ctx.geo["stick_radius"],
+        stick_length=ctx.geo["l_c"],
+    )
+    knots = np.flatnonzero(over)
+    for part in ("sock", "rod"):
+        excess = np.full((len(plan.t), 2), -np.inf)
+        excess[knots] = -margins[part]
+        found.report(Check.CONTAINER_WALL, excess, 1e-9, index, part)
+    excess = np.full(len(plan.t), -np.inf)
+    excess[knots] = -margins["pivot"]
+    found.report(Check.CONTAINER_RIM, excess, 1e-9, index, "pivot")
 
 
 def _check_apart(plan: Plan, ctx: _Context, found: _Findings) -> None:

@@ -34,7 +34,10 @@ Top-level keys (arrays have K rows, one per time point):
   ``contact_stiffness`` [N/m], ``damage_force`` [N], ``axis``).
 - ``limits``: every value the planner enforced (``sensor_force`` and ``sensor_torque`` the
   sensor bounds it kept [N, N m] per axis, ``sensor_force_range`` and ``sensor_torque_range``
-  the sensors' measuring ranges, beyond which readings saturate); ``solver``: ``name``, ``status``,
+  the sensors' measuring ranges, beyond which readings saturate; for a grasp in a container,
+  ``container``: its ``inner`` width and depth, ``height``, ``wall`` thickness [m], ``centre``
+  (world x, y) [m] and the ``margin`` the sticks kept from its walls and rim [m]); ``solver``:
+  ``name``, ``status``,
   ``iterations``, ``solve_time_s`` (wall time of the solve, CasADi's setup of the solver,
   about a second, included; ``benchmarks/`` time solves apart from it), and for a grasp
   ``start`` (``cold``, or seeded from a previous plan's ``solution`` or ``states``; after
@@ -344,6 +347,9 @@ RECORD_SHAPES: dict[str, tuple[int, ...] | int] = {
     "limits.gravity": (3,),
     "limits.shaft_heights": -1,
     "limits.grasp_shaft_heights": -1,
+    "limits.container.inner": (2,),
+    "limits.container.centre": (2,),
+    **{f"limits.container.{key}": () for key in ("height", "wall", "margin")},
     **{
         f"limits.{key}": ()
         for key in [

@@ -43,6 +43,8 @@ class SimRun:
         joints: actuated joint positions (travel, pitch, yaw) per stick, ``(T, 2, 3)``.
         goals: the joint goals the servos were tracking, ``(T, 2, 3)``.
         timestep: simulation step [s].
+        wall_touch: the normal force of every contact with a container's walls, ``(T,)`` [N]
+            (``None`` without a container).
     """
 
     times: NDArray[np.float64]
@@ -54,6 +56,7 @@ class SimRun:
     goals: NDArray[np.float64]
     timestep: float
     squeeze: NDArray[np.float64] | None = None
+    wall_touch: NDArray[np.float64] | None = None
 
 
 def arm_path(plan: Plan, times: NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray]:
@@ -159,6 +162,7 @@ def execute_stream_sim(
         goals=tracked,
         timestep=dt,
         squeeze=recorded.squeeze,
+        wall_touch=recorded.wall_touch,
     )
 
 

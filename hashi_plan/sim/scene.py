@@ -9,7 +9,10 @@ Built from the robot's loop-closed MuJoCo spec (the same URDF and site ``connect
   contact pairs take the sock's or the support's friction (geom priority);
 - the six servos as position actuators with the XC330 stall torques (the leadscrew force for
   the platforms); their goal positions are rate-limited to the servo speeds by the simulator;
-- a force and a torque sensor at each stick's F/T sensor frame.
+- a force and a torque sensor at each stick's F/T sensor frame;
+- for a plan in a container (``limits.container``), its four walls on a fixed body, which the
+  socks, the item and every part of the sticks (rods, platforms, horns, linkages) collide with,
+  and a touch sensor over each wall: the verdict fails a run that touches one.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.container import Container
 from hashi_plan.errors import ConfigError
 from hashi_plan.plan.phases import phase_mask
 from hashi_plan.plan.schema import Plan
@@ -85,6 +89,7 @@ class VerificationScene:
     sensors: tuple[tuple[str, str], tuple[str, str]]
     item_body: str
     touch: tuple[str, str] = ("s0_touch", "s1_touch")
+    wall_touch: tuple[str, ...] = ()
 
 
 def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScene:
@@ -214,6 +219,12 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
     floor.solref = [servo.contact_timeconst, 1.0]
     floor.solimp = list(STIFF_CONTACT)
 
+    walls = ()
+    if "container" in plan.limits:
+        walls = _add_container(
+            spec, Container.from_record(plan.limits["container"]), plan.limits["support_height"]
+        )
+
     body = spec.worldbody.add_body()
     body.name = "item"
     body.pos = plan.object_position[0]
@@ -252,7 +263,45 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
     except ValueError as err:
         raise ConfigError(f"MuJoCo cannot compile the verification scene: {err}") from err
     sensors = tuple((f"s{k}_ft_force", f"s{k}_ft_torque") for k in (0, 1))
-    return VerificationScene(model, (actuators[0], actuators[1]), (sensors[0], sensors[1]), "item")
+    return VerificationScene(
+        model, (actuators[0], actuators[1]), (sensors[0], sensors[1]), "item", wall_touch=walls
+    )
+
+
+#: How far each wall's touch sensor reaches past the wall [m]: a contact lies on its surface.
+WALL_TOUCH_REACH = 5e-4
+
+
+def _add_container(spec, box: Container, support_height: float) -> tuple[str, ...]:
+    """The container's four walls on a fixed body, colliding with the sticks (all their parts,
+    given a collision class of their own: ``contype`` 2, touching nothing else), the socks and
+    the item; a touch sensor over each wall. Returns the sensors' names."""
+    import mujoco
+
+    for geom in spec.geoms:
+        if geom.contype == 0 and geom.conaffinity == 0:  # the robot's own, kept out of contact
+            geom.contype = 2
+    body = spec.worldbody.add_body()
+    body.name = "container"
+    walls = box.walls(support_height)
+    names = []
+    for i, (centre, size) in enumerate(walls):
+        wall = body.add_geom()
+        wall.name = f"container_wall{i}"
+        wall.type = mujoco.mjtGeom.mjGEOM_BOX
+        wall.pos, wall.size = centre.tolist(), size.tolist()
+        wall.contype, wall.conaffinity = 1, 3
+        site = body.add_site()
+        site.name = f"container_wall{i}_site"
+        site.type = mujoco.mjtGeom.mjGEOM_BOX
+        site.pos, site.size = centre.tolist(), (size + WALL_TOUCH_REACH).tolist()
+        sensor = spec.add_sensor()
+        sensor.name = f"container_wall{i}_touch"
+        sensor.type = mujoco.mjtSensor.mjSENS_TOUCH
+        sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
+        sensor.objname = site.name
+        names.append(sensor.name)
+    return tuple(names)
 
 
 def _add_spring(body, name: str, axis: np.ndarray, stiffness: float) -> None:

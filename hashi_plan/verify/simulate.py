@@ -65,7 +65,8 @@ class Verification:
     """Outcome of a simulated plan.
 
     Attributes:
-        passed: not dropped, final pose within tolerance, sensor wrench within limits.
+        passed: not dropped, final pose within tolerance, sensor wrench within limits, and
+            nothing touched a container's walls.
         dropped: the item left the grasp (farther than ``drop_distance`` from the plan).
         position_error: final item position error [m].
         orientation_error: final item orientation error [rad].
@@ -128,6 +129,14 @@ def verify_plan(
     verdict = _judge(
         plan, options, run.times, run.item_positions, run.wrenches, run.item_quaternion
     )
+    if run.wall_touch is not None and np.max(run.wall_touch) > 0.0:
+        k = int(np.argmax(run.wall_touch))
+        reason = (
+            f"the container's walls were touched ({run.wall_touch[k]:.3g} N at "
+            f"t = {run.times[k]:.2f} s; the plan keeps every part of the sticks and the item "
+            "off them)"
+        )
+        verdict = dataclasses.replace(verdict, passed=False, reasons=(*verdict.reasons, reason))
     return dataclasses.replace(verdict, run=run)
 
 

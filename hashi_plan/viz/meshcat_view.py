@@ -5,7 +5,8 @@ objects and one animation (meshcat's time slider plays it). What is drawn:
 
 - the URDF's visual geometry of both sticks (platforms, horns, linkages, rods, socks), posed by
   Pinocchio with the loops closed; the base plate;
-- the item with its shape and pose, and the support plane at ``support_height``;
+- the item with its shape and pose, and the support plane at ``support_height`` (and the walls
+  of a container the item sits in);
 - each contact force as an arrow from its point of action, ``force_scale`` metres per newton
   (default 20 mm/N), red;
 - each F/T sensor's six components as bars beside the sensor, each bar's length its share of
@@ -21,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from hashi_plan.container import Container
 from hashi_plan.viz.frames import Frames
 
 ROBOT_COLOR, SOCK_COLOR, ITEM_COLOR = 0x8C99A6, 0xF2F2F2, 0xE8A33D
@@ -69,6 +71,15 @@ def draw_frames(
         mg.Box([0.3, 0.3, 0.004]), mg.MeshLambertMaterial(color=SUPPORT_COLOR, opacity=0.6)
     )
     root["support"].set_transform(_translation([0.0, 0.0, height - 0.002]))
+    if "container" in frames.plan.limits:
+        box = Container.from_record(frames.plan.limits["container"])
+        for i, (centre, half) in enumerate(box.walls(frames.plan.limits["support_height"])):
+            wall = root[f"container/{i}"]
+            wall.set_object(
+                mg.Box((2.0 * half).tolist()),
+                mg.MeshLambertMaterial(color=SUPPORT_COLOR, opacity=0.5, transparent=True),
+            )
+            wall.set_transform(_translation(centre))
     for k in (0, 1):
         arrow = root[f"force/{k}"]
         arrow["shaft"].set_object(

@@ -10,6 +10,10 @@ The contacts lie where the horizontal line along x through the grasp centre leav
 grasp centre is the centre of mass, raised only if the tip spheres would otherwise touch the
 support (thin items such as sashimi). Gravity then has no moment about the grasp line at rest,
 and the sock's torsional friction (soft finger) carries what moments transport adds.
+
+An item in a container (:mod:`~hashi_plan.container`) is approached from above:
+the open tips start over the rim and the arm lowers the gripper through the opening while they
+close to the pre-grasp points, which the walls may bring nearer than ``open_distance``.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.container import Container, check_item_fits, opening_along
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import BaseMotion, BaseState, Segment
@@ -72,11 +77,14 @@ class Scene:
         com_in_gripper: item centre of mass in the gripper frame (constant) [m].
         item_rotation_in_gripper: item-to-gripper rotation (constant).
         contacts: the two contacts (stick 0, stick 1).
-        motion: the base motion over the whole plan (static until the lift).
-        motion_start: time the base starts moving (the lift) [s].
+        motion: the base motion over the whole plan (static until the lift, but for the
+            descent into a container during the approach).
+        motion_start: time the motion's first segment starts [s] (the lift, or 0 with a
+            descent).
         times: knot times [s], shape ``(K,)``.
         phases: phase name of each knot.
         support_height: world z of the support [m].
+        container: the container the item sits in, if any.
     """
 
     item: Item
@@ -90,6 +98,7 @@ class Scene:
     times: NDArray[np.float64]
     phases: tuple[str, ...]
     support_height: float
+    container: Container | None = None
 
     def base(self, t: float) -> BaseState:
         """Gripper state at time ``t`` [s]."""
@@ -130,6 +139,7 @@ def make_scene(
     tilt: float = 0.0,
     line_height: float | None = None,
     centre_xy: tuple[float, float] = (0.0, 0.0),
+    container: Container | None = None,
 ) -> Scene:
     """Place the item, the contacts and the gripper; lay out the knots.
 
@@ -157,6 +167,11 @@ def make_scene(
         line_height: the grasp line's height above the support [m]; ``None`` puts it through
             the centre of mass, raised only as far as the tip spheres need.
         centre_xy: where the centre of mass rests, world x and y [m].
+        container: the container the item sits in (its floor the support), if any.
+
+    Raises:
+        PlanningError: the grasp line misses the item, puts the socks on the support, or the
+            item or the open sticks do not fit in the container (naming the limit).
     """
     rot_item = (
         Rotation.from_euler("x", tilt).as_matrix() @ Rotation.from_euler("z", item_yaw).as_matrix()
@@ -190,6 +205,8 @@ def make_scene(
             f"and {line_offset * 1e3:.2f} mm off the centre, misses the {item.name}",
             limit="grasp line",
         )
+    if container is not None:
+        check_item_fits(container, item, rot_item, com_world)
     contacts = []
     for side in (-1.0, 1.0):
         direction_item = rot_item.T @ (side * line)
@@ -201,6 +218,12 @@ def make_scene(
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(normal, t1)
         touch = point - sock_radius * normal
+        opening = open_distance
+        if container is not None:
+            opening = opening_along(
+                container, base_position + GRIPPER_DOWN @ touch, GRIPPER_DOWN @ normal,
+                sock_radius=sock_radius, pre_gap=pre_gap, wanted=open_distance,
+            )  # fmt: skip
         contacts.append(
             Contact(
                 point,
@@ -208,12 +231,27 @@ def make_scene(
                 (t1, t2),
                 touch,
                 touch - pre_gap * normal,
-                touch - open_distance * normal,
+                touch - opening * normal,
             )
         )
 
-    motion_start = durations["approach"] + durations["close"] + durations["squeeze"]
-    motion = BaseMotion(tuple(base_position), tuple(map(tuple, GRIPPER_DOWN)), segments)
+    approach = durations["approach"]
+    motion_start = approach + durations["close"] + durations["squeeze"]
+    start = base_position
+    if container is not None:
+        # the arm lowers the open sticks through the opening during the approach: they
+        # start with their socks the margin over the rim
+        lowest_touch = min(base_position[2] + (GRIPPER_DOWN @ c.touch)[2] for c in contacts)
+        over = container.rim(support_height) + container.margin + sock_radius
+        rise = max(0.0, over - lowest_touch)
+        start = base_position + [0.0, 0.0, rise]
+        segments = (
+            Segment("translate", approach, displacement=(0.0, 0.0, -rise)),
+            Segment("hold", motion_start - approach),
+            *segments,
+        )
+        motion_start = 0.0
+    motion = BaseMotion(tuple(start), tuple(map(tuple, GRIPPER_DOWN)), segments)
     times, phases = [], []
     start = 0.0
     for phase in ("approach", "close", "squeeze"):
@@ -240,4 +278,5 @@ def make_scene(
         times=np.array(times),
         phases=tuple(phases),
         support_height=support_height,
+        container=container,
     )

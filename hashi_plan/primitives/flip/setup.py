@@ -106,6 +106,8 @@ def check_options(options: FlipOptions) -> None:
     Raises:
         InputError: naming the option, its value and the valid choices or range.
     """
+    if options.grasp.container is not None:
+        raise InputError("a flip turns the item on the open support: it takes no container")
     if options.solver not in SOLVERS:
         raise InputError(f"flip solver must be one of {SOLVERS}, got {options.solver!r}")
     if options.end not in ENDS:

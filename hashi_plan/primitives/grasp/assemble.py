@@ -65,19 +65,32 @@ def assemble_plan(
             )
         )
     r_wi = rotation @ scene.item_rotation_in_gripper
+    item_position = position + rotation @ com_g
+    item_velocity = velocity + np.einsum("kij,kj->ki", rotation, np.cross(omega, com_g))
+    item_acceleration = com_acceleration.copy()
+    # Until the lift the item rests on the support, wherever the arm is (it lowers the
+    # gripper into a container during the approach).
+    resting = np.arange(count) < scene.index("lift")
+    item_position[resting] = scene.com_world
+    item_velocity[resting] = 0.0
+    item_acceleration[resting] = 0.0
     return Plan(
         kind="grasp",
         t=times.copy(),
         phases=scene.phases,
         base_position=position,
         base_quaternion=Rotation.from_matrix(rotation).as_quat(scalar_first=True),
-        object_position=position + rotation @ com_g,
+        object_position=item_position,
         object_quaternion=Rotation.from_matrix(r_wi).as_quat(scalar_first=True),
-        object_velocity=velocity + np.einsum("kij,kj->ki", rotation, np.cross(omega, com_g)),
-        object_acceleration=com_acceleration,
+        object_velocity=item_velocity,
+        object_acceleration=item_acceleration,
         object_angular_velocity=np.einsum("kij,kj->ki", rotation, omega),
         object_angular_acceleration=np.einsum("kij,kj->ki", rotation, alpha),
         support_force=states[:, SUPPORT].copy(),
+        # the gripper moves while the item rests (the descent into a container): the rods'
+        # load is the gripper's acceleration, which the item's no longer tells (as the rows
+        # have it, that of the gripper's point at the item's centre)
+        base_acceleration=None if scene.container is None else com_acceleration,
         sticks=(sticks[0], sticks[1]),
         geometry=plan_geometry(robot),
         item=item_record(item),
@@ -111,4 +124,6 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         # the grasp's (and its reversal's), likewise [m]
         "grasp_shaft_heights": list(grasp_shaft_heights(robot, scene)),
         "gravity": GRAVITY.tolist(),
+        # the walls and rim the sticks kept clear of until the transport, if any
+        **({} if scene.container is None else {"container": scene.container.record()}),
     }

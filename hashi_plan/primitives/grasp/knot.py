@@ -68,7 +68,10 @@ SHAFT_POINTS = 3
 #: and leadscrew limits [N, N m, N m, rad/s, N, m/s]; the sock's and the rod's radius, the
 #: item's height [m] and mass [kg]; the objective's weights; and per contact its point on the
 #: item, its frame (t1, t2, n) as the columns of a 3x3 matrix, and the tip's centre touching
-#: and at the end of the approach [m].
+#: and at the end of the approach [m]. A container's (unused without one): its rim's world
+#: height, the margin kept from it, the sticks' length (pivot to tip), its centre from the
+#: gripper's origin (world x and y, the same at every knot it holds at) and its inner half size
+#: less the margin [m].
 PARAMETERS = ParameterLayout(
     (
         ("start", NX),
@@ -101,8 +104,13 @@ PARAMETERS = ParameterLayout(
                 "stick_radius",
                 "item_height",
                 "mass",
+                "rim",
+                "container_margin",
+                "stick_length",
             )
         ),
+        ("container_centre", 2),
+        ("container_room", 2),
         *((f"w_{name}", 1) for name in WEIGHTS),
         *(
             (f"{part}{stick}", size)
@@ -125,6 +133,7 @@ class KnotKind:
         pressing: after the touch (force in the cones, the tip pushed in).
         lifted: from the lift on (the support carries nothing).
         end_load: the last knot's contact-0 load is pinned.
+        contained: in or over a container: the sticks keep clear of its walls and rim.
     """
 
     first: bool
@@ -134,6 +143,7 @@ class KnotKind:
     pressing: bool
     lifted: bool
     end_load: bool
+    contained: bool = False
 
 
 @dataclass(frozen=True)
@@ -223,6 +233,8 @@ def build_knot_rows(
             reach = side * ca.dot(q["line"], tip - dist * axis - q["com"])
             needed = q["half_width"][stick] + q["stick_radius"] - dent - bend * profile
             rows.at_least(reach - needed + relax["shaft clearance"], 0.0)
+        if kind.contained:
+            container_rows(rows, q, tip, axis, r_wg, data[DATA_BASE_Z], relax)
         if kind.pre:
             rows.equal(tip, q[f"pre{stick}"])
         fn = f_local[2]
@@ -297,3 +309,25 @@ def build_knot_rows(
     )
     bounds = ca.Function("grasp_knot_bounds", [p], [lower, upper], ["p"], ["lower", "upper"])
     return KnotRows(function, bounds)
+
+
+def container_rows(rows: Rows, q: dict, tip, axis, r_wg, base_z, relax: dict) -> None:
+    r"""A stick's rows against a container's walls and rim (:mod:`~hashi_plan.container`,
+    whose :func:`~hashi_plan.container.wall_margins` is their NumPy twin): the sock inside the
+    walls, the rod where it crosses the rim's plane inside them by :math:`r_r / |u_z|`, the
+    pivot over the rim."""
+    tip_w, axis_w = r_wg @ tip, r_wg @ axis  # from the gripper's origin, world axes
+    tip_z = base_z + tip_w[2]
+    offset = tip_w[:2] - q["container_centre"]
+    room = q["container_room"]
+    give = relax["container clearance"]
+    sock_room = room - q["sock_radius"]
+    rows.at_least(sock_room - offset + give, 0.0)
+    rows.at_least(sock_room + offset + give, 0.0)
+    depth = ca.fmax(0.0, (tip_z - q["rim"]) / axis_w[2])
+    crossing = offset - depth * axis_w[:2]
+    rod_room = room - q["stick_radius"] / ca.fabs(axis_w[2])
+    rows.at_least(rod_room - crossing + give, 0.0)
+    rows.at_least(rod_room + crossing + give, 0.0)
+    pivot_z = tip_z - q["stick_length"] * axis_w[2]
+    rows.at_least(pivot_z - q["rim"] - q["container_margin"] + give, 0.0)

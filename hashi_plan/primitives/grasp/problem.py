@@ -26,7 +26,9 @@ Constraints at every knot (all of them the plan file lets a reader re-check):
   model takes the rod's lever arms undeflected (the bending is below a millimetre); zero force
   before the touch;
 - clearance: tip spheres above the support, tips apart, shafts (above the sock) outside the
-  item's extent along the grasp axis over its height, less the dent the sock makes.
+  item's extent along the grasp axis over its height, less the dent the sock makes; in a
+  container, until the transport, the socks and rods inside its walls and the pivots over its
+  rim, by its margin (:mod:`hashi_plan.container`).
 
 Objective: :math:`\sum_k \Delta t_k\,[ w_n (n_0^2 + n_1^2) + w_t \lVert t\rVert^2 + w_\tau
 \tau_n^2 + w_v \lVert v\rVert^2 ]` with the weights of :class:`GraspOptions`: the least
@@ -40,6 +42,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from hashi_plan.container import Container
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import Segment, protocol_segments
@@ -64,6 +67,8 @@ from hashi_plan.robot.limits import SENSOR_LIMITS, sensor_bounds, usable_limits
 from hashi_plan.robot.model import Robot
 
 SOLVERS = ("ipopt", "fatrop")
+#: The paper's protocol lifts the item 0.25 m before its transport [m].
+PROTOCOL_LIFT = 0.25
 
 
 @dataclass(frozen=True)
@@ -75,7 +80,8 @@ class GraspOptions:
         grasp_yaw: yaw of the grasp line in the world [rad] (0: along the gripper's x axis,
             between the pivots); a regrasp after a roll uses the line the roll ended on.
         support_height: world z of the support [m].
-        lift: lift height without transport [m].
+        lift: lift height without transport [m]; in a container, how far the item's bottom
+            rises over the rim.
         lift_time: duration of the lift [s].
         transport: follow the paper's protocol after the lift (lift 0.25 m, three 0.20 m
             cycles at 0.2 m/s); ``rotate`` adds the 90 degree turns about Y and Z.
@@ -112,6 +118,9 @@ class GraspOptions:
             salmon slice in MuJoCo, so beyond the range only grasps are verified.
         solver: ``"ipopt"`` or ``"fatrop"``.
         max_iterations: solver iteration limit.
+        container: the container the item sits in, its floor the support; ``None``: the
+            item rests on the open support. The approach then comes from above, through the
+            opening.
     """
 
     item_yaw: float | None = None
@@ -146,6 +155,7 @@ class GraspOptions:
     sensor_limit: str = "range"
     solver: str = "ipopt"
     max_iterations: int = 500
+    container: Container | None = None
 
 
 @dataclass
@@ -219,6 +229,16 @@ def check_grasp_options(options: GraspOptions) -> None:
         raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
     if options.friction_margin < 1.0:
         raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
+    if options.container is not None and not isinstance(options.container, Container):
+        raise InputError(f"grasp option container must be a Container, got {options.container!r}")
+    if options.transport and options.container is not None:
+        clear = options.container.height + options.container.margin
+        if clear >= PROTOCOL_LIFT:
+            raise PlanningError(
+                f"the protocol's {PROTOCOL_LIFT * 1e3:.0f} mm lift leaves the item in the "
+                f"container: its walls and margin stand {clear * 1e3:.1f} mm",
+                limit="container wall",
+            )
     if options.sensor_limit not in SENSOR_LIMITS:
         raise PlanningError(
             f"unknown sensor_limit {options.sensor_limit!r}; valid choices: {SENSOR_LIMITS}"
@@ -269,9 +289,10 @@ def _check_grasp_numbers(options: GraspOptions) -> None:
 def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     """The grasp scene for ``item`` under ``options``."""
     tcp = grasp_centre_in_gripper(robot)
+    walls = 0.0 if options.container is None else options.container.height
     if options.transport:
         segments = protocol_segments(
-            0.25,
+            PROTOCOL_LIFT,
             translate=0.20,
             speed=0.2,
             cycles=3,
@@ -280,7 +301,8 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
             lift_time=2.0,
         )
     else:
-        segments = (Segment("translate", options.lift_time, displacement=(0.0, 0.0, options.lift)),)
+        rise = options.lift + walls  # in a container: the item's bottom `lift` over the rim
+        segments = (Segment("translate", options.lift_time, displacement=(0.0, 0.0, rise)),)
     yaw = options.item_yaw
     if yaw is None:
         yaw = default_item_yaw(item)
@@ -292,6 +314,7 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
         dt=options.dt,
         motion_dt=options.motion_dt if not options.transport else max(options.motion_dt, 0.1),
         segments=segments,
+        container=options.container,
     )
 
 
@@ -442,6 +465,7 @@ def grasp_parameters(
         "stick_radius": g.stick_radius,
         "item_height": float(item.dimensions[2]),
         "mass": item.mass,
+        **container_parameters(scene, g.stick_length),
         **usable,
         **{f"w_{name}": options.weights[name] for name in WEIGHTS},
     }
@@ -451,6 +475,39 @@ def grasp_parameters(
         values[f"touch{stick}"] = contact.touch
         values[f"pre{stick}"] = contact.pre
     return values
+
+
+def container_parameters(scene: Scene, stick_length: float) -> dict:
+    """The container's values of :data:`~hashi_plan.primitives.grasp.knot.PARAMETERS` (room
+    to spare, and unused, without one).
+
+    Raises:
+        PlanningError: the arm moves sideways while the rows hold (they take the container's
+            centre from the gripper's origin as one number).
+    """
+    box = scene.container
+    if box is None:
+        return {
+            "rim": scene.support_height,
+            "container_margin": 0.0,
+            "stick_length": stick_length,
+            "container_centre": (0.0, 0.0),
+            "container_room": (1.0, 1.0),
+        }
+    held = [
+        b.position[:2]
+        for b, p in zip(scene.knot_bases, scene.phases, strict=True)
+        if p != "transport"
+    ]
+    if np.ptp(np.array(held), axis=0).max() > 1e-9:
+        raise PlanningError("a grasp in a container lifts straight up before any transport")
+    return {
+        "rim": box.rim(scene.support_height),
+        "container_margin": box.margin,
+        "stick_length": stick_length,
+        "container_centre": np.asarray(box.centre) - held[0],
+        "container_room": box.half - box.margin,
+    }
 
 
 def grasp_knot_data(scene: Scene) -> np.ndarray:

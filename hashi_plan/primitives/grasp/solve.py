@@ -146,6 +146,7 @@ UNITS = {
     "damage force": "N",
     "servo torque": "N m",
     "shaft clearance": "m",
+    "container clearance": "m",
 }
 
 
@@ -207,6 +208,12 @@ def diagnose(
         "damage force": item.damage_force,
         "servo torque": usable_limits(robot, options)["horn_torque"],
         "shaft clearance": robot.geometry.stick_radius,
+        # the margin a container's rows keep (the rod's radius sets the scale without one)
+        "container clearance": (
+            problem.scene.container.margin
+            if problem.scene.container is not None and problem.scene.container.margin > 0
+            else robot.geometry.stick_radius
+        ),
     }
     name = binding_limit(slack, limits)
     states = elastic.states(result.x)
@@ -215,6 +222,16 @@ def diagnose(
         return PlanningError(
             head + "; a relaxed problem needs no relaxation, so the failure is "
             "numerical: try the other solver",
+            status=status,
+        )
+    if name == "container clearance":
+        return PlanningError(
+            f"{head}: the container's walls or rim bind; the best grasp brings the sticks "
+            f"{slack[name] * 1e3:.1f} mm nearer to them than the {limits[name] * 1e3:.1f} mm "
+            "margin allows",
+            limit=name,
+            needed=slack[name],
+            allowed=limits[name],
             status=status,
         )
     unit = UNITS[name]

@@ -39,6 +39,7 @@ SLACK_FAMILIES = (
     "damage force",
     "servo torque",
     "shaft clearance",
+    "container clearance",
 )
 ELASTIC_WEIGHT = {
     "sensor force": 1e3,
@@ -46,6 +47,7 @@ ELASTIC_WEIGHT = {
     "damage force": 1e3,
     "servo torque": 1e4,
     "shaft clearance": 1e6,
+    "container clearance": 1e6,
 }
 
 
@@ -102,6 +104,8 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
     """The structure of a grasp in ``scene``: each knot's kind of rows."""
     n_knots = len(scene.times)
     k_pre, k_touch, k_lift = scene.index("close"), scene.index("squeeze"), scene.index("lift")
+    # a container's rows hold until the transport: the arm only lowers and lifts over it
+    over_container = [scene.container is not None and p != "transport" for p in scene.phases]
     kinds = tuple(
         KnotKind(
             first=k == 0,
@@ -111,6 +115,7 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
             pressing=k > k_touch,
             lifted=k >= k_lift,
             end_load=k == n_knots - 1 and end_load,
+            contained=over_container[k],
         )
         for k in range(n_knots)
     )

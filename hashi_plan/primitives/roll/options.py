@@ -110,9 +110,13 @@ def check_roll_options(options: RollOptions) -> None:
     """Refuse options no roll can be built with.
 
     Raises:
-        InputError: a friction margin below 1, a non-positive duration or knot spacing, or an
-            unknown solver (naming the valid ones).
+        InputError: a friction margin below 1, a non-positive duration or knot spacing, an
+            unknown solver (naming the valid ones), or a grasp in a container.
     """
+    if options.grasp.container is not None:
+        raise InputError(
+            "a roll starts from an open-air grasp: a container is planned for grasps only"
+        )
     if options.friction_margin < 1.0 or options.duration <= 0 or options.dt <= 0:
         raise InputError(
             f"friction_margin must be >= 1, duration and dt positive; got "
