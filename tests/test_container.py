@@ -138,8 +138,11 @@ def boxed(paper_robot):
     return Planner(paper_robot).grasp("grape", GraspOptions(container=BOX))
 
 
-def test_a_grape_comes_out_of_its_box_from_above_and_over_the_rim(boxed):
+def test_a_grape_comes_out_of_its_box_from_above_and_over_the_rim(boxed, paper_robot):
     assert check_plan(boxed) == []  # (plan_grasp re-checks too)
+    # the pinch's timeline: the descent happens within the approach
+    pinch = Planner(paper_robot).grasp("grape")
+    assert boxed.phases == pinch.phases and np.array_equal(boxed.t, pinch.t)
     for stick in boxed.sticks:
         # it starts with the socks the margin over the rim, and ends the lift 30 mm over it
         assert stick.tip[0, 2] == pytest.approx(BOX.height + BOX.margin + SOCK, abs=1e-9)

@@ -237,7 +237,7 @@ def make_scene(
 
     approach = durations["approach"]
     motion_start = approach + durations["close"] + durations["squeeze"]
-    start = base_position
+    start, moves = base_position, segments
     if container is not None:
         # the arm lowers the open sticks through the opening during the approach: they
         # start with their socks the margin over the rim
@@ -245,13 +245,13 @@ def make_scene(
         over = container.rim(support_height) + container.margin + sock_radius
         rise = max(0.0, over - lowest_touch)
         start = base_position + [0.0, 0.0, rise]
-        segments = (
+        moves = (
             Segment("translate", approach, displacement=(0.0, 0.0, -rise)),
             Segment("hold", motion_start - approach),
             *segments,
         )
         motion_start = 0.0
-    motion = BaseMotion(tuple(start), tuple(map(tuple, GRIPPER_DOWN)), segments)
+    motion = BaseMotion(tuple(start), tuple(map(tuple, GRIPPER_DOWN)), moves)
     times, phases = [], []
     start = 0.0
     for phase in ("approach", "close", "squeeze"):

@@ -1,0 +1,70 @@
+"""Each grasp strategy's plan time on the persistent planner, against the open-air pinch's.
+
+Run: ``python benchmarks/bench_strategies.py [--repeats 5]``.
+
+Per item and strategy: the median, least and most wall time of ``Planner.grasp`` end to end
+(the scene, the refusals, the kept problem's numbers reset, the solve, the plan's assembly and
+its re-check), after one call that builds the strategy's problem; and the solver's iterations.
+The strategies:
+
+- ``pinch``: the item on the open support;
+- ``container``: the item in a box the sticks must keep clear of, reached from above
+  (:mod:`hashi_plan.container`), its inner size the item's footprint across the grasp plus
+  room to open, the walls as high as the item.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from hashi_plan.container import Container
+from hashi_plan.planner import Planner
+from hashi_plan.primitives.grasp.problem import GraspOptions
+
+#: Each item and the box it is taken from in the ``container`` strategy: inner width (across
+#: the grasp), depth and wall height [m].
+BOXES = {
+    "grape": (0.040, 0.040, 0.030),
+    "sushi_roll": (0.056, 0.060, 0.025),
+    "cooked_scallop": (0.062, 0.062, 0.020),
+    "edamame": (0.034, 0.034, 0.015),
+    "broccoli": (0.076, 0.076, 0.030),
+}
+
+
+def _times(call, repeats: int) -> tuple[float, float, float, int]:
+    """Median, least and most wall time of ``call`` [ms] and its plan's iterations, after a
+    first call that builds the problem."""
+    call()
+    times, iterations = [], 0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        plan = call()
+        times.append(1e3 * (time.perf_counter() - start))
+        iterations = plan.solver["iterations"]
+    return statistics.median(times), min(times), max(times), iterations
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    planner = Planner()
+    print(f"{'item':<16} {'strategy':<10} {'median':>9} {'range':>16} {'iterations':>11}")
+    for item, (width, depth, height) in BOXES.items():
+        box = Container(inner=(width, depth), height=height)
+        for name, options in (
+            ("pinch", GraspOptions()),
+            ("container", GraspOptions(container=box)),
+        ):
+            median, low, high, its = _times(
+                lambda i=item, o=options: planner.grasp(i, o), args.repeats
+            )
+            spread = f"{low:.0f}-{high:.0f} ms"
+            print(f"{item:<16} {name:<10} {median:>6.0f} ms {spread:>16} {its:>11}")
+
+
+if __name__ == "__main__":
+    main()
