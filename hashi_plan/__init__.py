@@ -9,6 +9,7 @@ from hashi_plan.errors import HashiPlanError, LimitError
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:
+    from hashi_plan.container import Container
     from hashi_plan.items import Item, load_item
     from hashi_plan.planner import Planner
     from hashi_plan.primitives.flip.problem import FlipOptions
@@ -25,6 +26,7 @@ _LAZY = {
     "GraspOptions": "hashi_plan.primitives.grasp.problem",
     "RollOptions": "hashi_plan.primitives.roll.problem",
     "FlipOptions": "hashi_plan.primitives.flip.problem",
+    "Container": "hashi_plan.container",
     "Item": "hashi_plan.items",
     "load_item": "hashi_plan.items",
 }
@@ -39,6 +41,7 @@ def __getattr__(name: str):
 
 
 __all__ = [
+    "Container",
     "FlipOptions",
     "GraspOptions",
     "HashiPlanError",
