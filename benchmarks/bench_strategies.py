@@ -10,7 +10,11 @@ The strategies:
 - ``pinch``: the item on the open support;
 - ``container``: the item in a box the sticks must keep clear of, reached from above
   (:mod:`hashi_plan.container`), its inner size the item's footprint across the grasp plus
-  room to open, the walls as high as the item.
+  room to open, the walls as high as the item;
+- ``orthogonal``: the gripper turned a quarter turn, one stick under the item, which rests on
+  a rack of two rails 20 mm apart and 25 mm high (:mod:`hashi_plan.rack`).
+
+A strategy the limits refuse prints the binding limit instead.
 """
 
 from __future__ import annotations
@@ -19,13 +23,18 @@ import argparse
 import statistics
 import time
 
+import numpy as np
+
 from hashi_plan.container import Container
+from hashi_plan.errors import PlanningError
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.rack import Rack
 
 #: Each item and the box it is taken from in the ``container`` strategy: inner width (across
 #: the grasp), depth and wall height [m].
 BOXES = {
+    "raw_scallop": (0.072, 0.072, 0.020),
     "grape": (0.040, 0.040, 0.030),
     "sushi_roll": (0.056, 0.060, 0.025),
     "cooked_scallop": (0.062, 0.062, 0.020),
@@ -52,18 +61,24 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     planner = Planner()
-    print(f"{'item':<16} {'strategy':<10} {'median':>9} {'range':>16} {'iterations':>11}")
+    rack = Rack(slot=0.020, height=0.025)
+    print(f"{'item':<16} {'strategy':<11} {'median':>9} {'range':>16} {'iterations':>11}")
     for item, (width, depth, height) in BOXES.items():
         box = Container(inner=(width, depth), height=height)
         for name, options in (
             ("pinch", GraspOptions()),
             ("container", GraspOptions(container=box)),
+            ("orthogonal", GraspOptions(wrist_tilt=0.5 * np.pi, rack=rack)),
         ):
-            median, low, high, its = _times(
-                lambda i=item, o=options: planner.grasp(i, o), args.repeats
-            )
+            try:
+                median, low, high, its = _times(
+                    lambda i=item, o=options: planner.grasp(i, o), args.repeats
+                )
+            except PlanningError as err:
+                print(f"{item:<16} {name:<11} refused: the {err.limit} limit")
+                continue
             spread = f"{low:.0f}-{high:.0f} ms"
-            print(f"{item:<16} {name:<10} {median:>6.0f} ms {spread:>16} {its:>11}")
+            print(f"{item:<16} {name:<11} {median:>6.0f} ms {spread:>16} {its:>11}")
 
 
 if __name__ == "__main__":

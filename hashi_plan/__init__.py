@@ -15,6 +15,7 @@ if TYPE_CHECKING:
     from hashi_plan.primitives.flip.problem import FlipOptions
     from hashi_plan.primitives.grasp.problem import GraspOptions
     from hashi_plan.primitives.roll.problem import RollOptions
+    from hashi_plan.rack import Rack
     from hashi_plan.robot.model import Robot, load_robot
 
 #: What ``hashi_plan.X`` loads on first use, and from where: the robot's models, SciPy and
@@ -28,6 +29,7 @@ _LAZY = {
     "FlipOptions": "hashi_plan.primitives.flip.problem",
     "Container": "hashi_plan.container",
     "Item": "hashi_plan.items",
+    "Rack": "hashi_plan.rack",
     "load_item": "hashi_plan.items",
 }
 
@@ -48,6 +50,7 @@ __all__ = [
     "Item",
     "LimitError",
     "Planner",
+    "Rack",
     "Robot",
     "RollOptions",
     "__version__",

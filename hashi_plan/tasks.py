@@ -28,6 +28,10 @@ Schema ``hashi-task/1``::
     x = { value = 0.0, unit = "mm" }                 # optional: its centre (default the item's)
     y = { value = 0.0, unit = "mm" }
     margin = { value = 2.0, unit = "mm" }            # optional: the sticks' clearance
+    [rack]                              # optional (a grasp): two rails along x the item rests on
+    slot = { value = 20.0, unit = "mm" }             # the gap between them
+    height = { value = 25.0, unit = "mm" }           # their height over the floor
+    # optional: rail_width (10 mm), length (80 mm), x, y (the slot's centre), margin (2 mm)
 
 Angles and lengths carry their units; the library gets SI (radians, metres).
 """
@@ -47,6 +51,7 @@ from hashi_plan.items import Item, item_from_doc, load_item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.registry import PRIMITIVES, primitive
+from hashi_plan.rack import Rack
 from hashi_plan.robot.model import Robot
 
 SCHEMA = "hashi-task/1"
@@ -135,8 +140,9 @@ def task_from_doc(
         if not isinstance(section, dict):
             raise ConfigError(f"{where}: [{key}] must be a table, got {section!r}")
     grasp = _options(path, GraspOptions, {**sections["pose"], **sections["options"]})
-    if "container" in doc:
-        grasp = dataclasses.replace(grasp, container=_container(path, doc["container"]))
+    for fixture in FIXTURE_KEYS:
+        if fixture in doc:
+            grasp = dataclasses.replace(grasp, **{fixture: _fixture(path, fixture, doc[fixture])})
     options, request = grasp, {}
     spec = PRIMITIVES[kind]
     if spec.options is not GraspOptions:
@@ -150,37 +156,52 @@ def task_from_doc(
     return Task(name, kind, item, options, request, description)
 
 
-#: A task's ``[container]``: the keys it must have, and the optional ones with their defaults.
-CONTAINER_KEYS = ("width", "depth", "height")
-CONTAINER_OPTIONAL = {"wall": DEFAULT_WALL, "x": 0.0, "y": 0.0, "margin": DEFAULT_MARGIN}
+#: A task's ``[container]`` and ``[rack]`` tables: the keys each must have, and the optional
+#: ones with their defaults [m].
+FIXTURE_KEYS = {
+    "container": (
+        ("width", "depth", "height"),
+        {"wall": DEFAULT_WALL, "x": 0.0, "y": 0.0, "margin": DEFAULT_MARGIN},
+    ),
+    "rack": (
+        ("slot", "height"),
+        {"rail_width": 0.010, "length": 0.080, "x": 0.0, "y": 0.0, "margin": DEFAULT_MARGIN},
+    ),
+}
 
 
-def _container(path: Path, table: Any) -> Container:
-    """A task's ``[container]`` table as a :class:`~hashi_plan.container.Container` (SI).
+def _fixture(path: Path, kind: str, table: Any) -> Container | Rack:
+    """A task's ``[container]`` or ``[rack]`` table, every length with its unit, as a
+    :class:`~hashi_plan.container.Container` or :class:`~hashi_plan.rack.Rack` (SI).
 
     Raises:
-        ConfigError: not a table, a key missing or unknown, a value without its unit.
+        ConfigError: not a table, a key missing or unknown, a value without its unit or out of
+            its range.
     """
+    needed, optional = FIXTURE_KEYS[kind]
     if not isinstance(table, dict):
-        raise ConfigError(f"{path}: [container] must be a table, got {table!r}")
-    unknown = sorted(set(table) - set(CONTAINER_KEYS) - set(CONTAINER_OPTIONAL))
-    missing = [key for key in CONTAINER_KEYS if key not in table]
+        raise ConfigError(f"{path}: [{kind}] must be a table, got {table!r}")
+    unknown = sorted(set(table) - set(needed) - set(optional))
+    missing = [key for key in needed if key not in table]
     if unknown or missing:
         raise ConfigError(
-            f"{path}: [container] needs {list(CONTAINER_KEYS)} and may have "
-            f"{sorted(CONTAINER_OPTIONAL)}; unknown {unknown}, missing {missing}"
+            f"{path}: [{kind}] needs {list(needed)} and may have {sorted(optional)}; unknown "
+            f"{unknown}, missing {missing}"
         )
-    values = {**CONTAINER_OPTIONAL}
+    v = {**optional}
     for key, entry in table.items():
-        values[key] = quantity(path, f"container.{key}", entry, source=False)[0]
+        v[key] = quantity(path, f"{kind}.{key}", entry, source=False)[0]
+    centre = (v.pop("x"), v.pop("y"))
     try:
-        return Container(
-            inner=(values["width"], values["depth"]),
-            height=values["height"],
-            wall=values["wall"],
-            centre=(values["x"], values["y"]),
-            margin=values["margin"],
-        )
+        if kind == "container":
+            return Container(
+                inner=(v["width"], v["depth"]),
+                height=v["height"],
+                wall=v["wall"],
+                centre=centre,
+                margin=v["margin"],
+            )
+        return Rack(**v, centre=centre)
     except InputError as err:
         raise ConfigError(f"{path}: {err}") from err
 

@@ -160,7 +160,7 @@ def test_a_grape_comes_out_of_its_box_from_above_and_over_the_rim(boxed, paper_r
 def test_mujoco_holds_the_grape_clear_of_the_walls_and_sees_a_narrower_box_hit(boxed, paper_robot):
     verdict = verify_plan(paper_robot, boxed)
     assert verdict.passed, verdict.reasons
-    assert verdict.run.wall_touch is not None and np.max(verdict.run.wall_touch) == 0.0
+    assert verdict.run.fixture_contacts is not None and verdict.run.fixture_contacts.size == 0
     # the same plan in a box 8 mm narrower: the open socks stand where its walls are
     narrow = {**boxed.limits["container"], "inner": [0.032, 0.040]}
     moved = dataclasses.replace(boxed, limits={**boxed.limits, "container": narrow})
@@ -169,8 +169,8 @@ def test_mujoco_holds_the_grape_clear_of_the_walls_and_sees_a_narrower_box_hit(b
         (Check.CONTAINER_WALL, 1),
     }
     hit = verify_plan(paper_robot, moved)
-    assert not hit.passed and np.max(hit.run.wall_touch) > 0.0
-    assert any("container's walls were touched" in reason for reason in hit.reasons)
+    assert not hit.passed and hit.run.fixture_contacts.size > 0
+    assert any("a stick touched the container's walls" in reason for reason in hit.reasons)
 
 
 def test_impossible_boxes_are_refused_with_the_binding_limit(paper_robot):

@@ -20,6 +20,7 @@ from hashi_plan.container import Container
 from hashi_plan.plan.check import PATH_TOL, TOL, TURN_TOL, Check, check_plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.rack import Rack
 
 EPS = 1e-3  # how far past or inside a tolerance, as a share of it (or of a unit)
 
@@ -33,6 +34,9 @@ def plans(paper_robot):
         "flip": planner.flip("sushi_roll"),
         "container": planner.grasp(
             "grape", GraspOptions(container=Container(inner=(0.04, 0.04), height=0.03))
+        ),
+        "rack": planner.grasp(
+            "raw_scallop", GraspOptions(wrist_tilt=np.pi / 2, rack=Rack(slot=0.02, height=0.025))
         ),
     }
 
@@ -507,6 +511,46 @@ def _container_rim(plan, past):
     return _container(plan, inner=[1.0, 1.0], height=height), fired, None
 
 
+def _pivots(plan, s):
+    """A stick's pivot centres, ``ft_sensor_offset`` down the rod from its sensor's origin."""
+    axis = Rotation.from_quat(s.sensor_quaternion, scalar_first=True).as_matrix()[:, :, 2]
+    return s.sensor_origin + plan.geometry["ft_sensor_offset"] * axis
+
+
+def _rack_slot(plan, past):
+    """The slot just narrower (or wider) than the sticks need: the farthest a sock (at the tip)
+    or the rod (at the pivot) reaches across it, plus the margin."""
+    rack, geo = plan.limits["rack"], plan.geometry
+    needs = [
+        max(
+            float(np.max(np.abs(s.tip[:, 1] - rack["centre"][1]))) + geo["sock_radius"],
+            float(np.max(np.abs(_pivots(plan, s)[:, 1] - rack["centre"][1]))) + geo["stick_radius"],
+        )
+        for s in plan.sticks
+    ]
+    band = max(needs) + (-1e-6 if past else 1e-6)
+    fired = {(Check.RACK_SLOT, i) for i, need in enumerate(needs) if need - band > 1e-9}
+    return _limits(plan, rack={**rack, "slot": 2 * (band + rack["margin"])}), fired, None
+
+
+def _rack_floor(plan, past):
+    """The rails just taller (or shorter) than the lowest sock or rod leaves room for."""
+    rack, geo = plan.limits["rack"], plan.geometry
+    lows = [
+        min(
+            float(np.min(s.tip[:, 2])) - geo["sock_radius"],
+            float(np.min(_pivots(plan, s)[:, 2])) - geo["stick_radius"],
+        )
+        for s in plan.sticks
+    ]
+    floor = min(lows) - rack["margin"] + (1e-6 if past else -1e-6)
+    fired = {
+        (Check.RACK_FLOOR, i) for i, low in enumerate(lows) if floor + rack["margin"] - low > 1e-9
+    }
+    height = plan.limits["support_height"] - floor
+    return _limits(plan, rack={**rack, "height": height}), fired, None
+
+
 def _least(check, name, phase):
     """The least normal force ``name`` just above (or below) the least active one where
     ``phase`` holds."""
@@ -580,6 +624,8 @@ CASES = {
     "moment balance": ("grasp", _moment_balance),
     "container wall": ("container", _container_wall),
     "container rim": ("container", _container_rim),
+    "rack slot": ("rack", _rack_slot),
+    "rack floor": ("rack", _rack_floor),
 }
 #: The cases that need the robot (finite differences of its kinematics).
 NEEDS_ROBOT = {"servo torque", "platform force"}

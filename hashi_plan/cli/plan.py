@@ -21,6 +21,7 @@ import numpy as np
 from hashi_plan.cli.options import add_profile_option, robot_from
 from hashi_plan.container import Container
 from hashi_plan.errors import InputError
+from hashi_plan.rack import Rack
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +79,45 @@ def _grasp_arguments(parser: argparse.ArgumentParser) -> None:
         help="the item sits in a box of this inner width, depth and wall height [mm], centred "
         "on it: the approach comes from above and the sticks keep clear of the walls",
     )
+    parser.add_argument(
+        "--wrist-tilt",
+        type=float,
+        metavar="DEG",
+        help="the arm turns the gripper about the horizontal axis across the grasp line "
+        "(90: the orthogonal grasp, the line vertical, stick 0 under the item; needs --rack)",
+    )
+    parser.add_argument(
+        "--rack",
+        metavar="SLOT,HEIGHT",
+        help="the item rests on two rails along x with a slot of this width between them, this "
+        "high over the floor [mm]: room for a stick to pass under it",
+    )
     parser.add_argument("--warm-start", metavar="PLAN", help="a previous plan of the same problem")
+
+
+def _positive_mm(text: str, flag: str, names: str, count: int) -> list[float]:
+    """``count`` positive numbers in mm, comma-separated, as metres.
+
+    Raises:
+        InputError: naming the flag, what it takes and the text.
+    """
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count or not all(np.isfinite(v) and v > 0 for v in values):
+        raise InputError(f"{flag} takes {names} in mm as {count} positive numbers, got {text!r}")
+    return [v * 1e-3 for v in values]
+
+
+def parse_rack(text: str) -> Rack:
+    """``--rack SLOT,HEIGHT`` [mm] as a :class:`~hashi_plan.rack.Rack` centred under the item.
+
+    Raises:
+        InputError: not two positive numbers (naming the text).
+    """
+    slot, height = _positive_mm(text, "--rack", "the slot's width and the rails' height", 2)
+    return Rack(slot=slot, height=height)
 
 
 def parse_container(text: str) -> Container:
@@ -88,16 +127,9 @@ def parse_container(text: str) -> Container:
     Raises:
         InputError: not three positive numbers (naming the text).
     """
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) != 3 or not all(np.isfinite(v) and v > 0 for v in values):
-        raise InputError(
-            f"--container takes the inner width, depth and wall height in mm as three positive "
-            f"numbers W,D,H, got {text!r}"
-        )
-    width, depth, height = (v * 1e-3 for v in values)
+    width, depth, height = _positive_mm(
+        text, "--container", "the inner width, depth and wall height W,D,H", 3
+    )
     return Container(inner=(width, depth), height=height)
 
 
@@ -119,6 +151,8 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
         sensor_limit=args.sensor_limit,
         lift=None if args.lift is None else args.lift * 1e-3,
         container=None if args.container is None else parse_container(args.container),
+        rack=None if args.rack is None else parse_rack(args.rack),
+        wrist_tilt=None if args.wrist_tilt is None else np.radians(args.wrist_tilt),
     )
     if options.rotate and not options.transport:
         raise InputError("--rotate needs --transport (the rotations happen at the top of the lift)")

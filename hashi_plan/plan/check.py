@@ -37,7 +37,9 @@ stored trajectories (world frame):
   tip_stiffness`` times the cantilever's profile), from the item (its exact signed distance).
   The grasp's own rows keep those points beyond a plane along the grasp line, which implies
   this. In a container (``limits["container"]``), until the transport: the socks and the rods
-  where they cross the rim's plane inside its walls, the pivots over its rim, by its margin.
+  where they cross the rim's plane inside its walls, the pivots over its rim, by its margin; on
+  a rack (``limits["rack"]``), at every knot, the socks and the pivots inside its slot and over
+  its floor (the tips then down to the floor, not the support).
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ from hashi_plan.kinematics.horn import Horn
 from hashi_plan.kinematics.stick import StickKinematics
 from hashi_plan.plan.phases import phase_mask
 from hashi_plan.plan.schema import Plan
+from hashi_plan.rack import Rack, rack_margins
 from hashi_plan.robot.geometry import rod_bend_profile
 
 #: Tolerances of the re-check: positions [m], forces [N], torques [N m], and relative slack on
@@ -95,6 +98,8 @@ class Check(StrEnum):
     SHAFT_CLEARANCE = "shaft clearance"
     CONTAINER_WALL = "container wall clearance"
     CONTAINER_RIM = "container rim clearance"
+    RACK_SLOT = "rack slot clearance"
+    RACK_FLOOR = "rack floor clearance"
     SUPPORT_CLEARANCE = "support clearance"
     SOCKS_APART = "socks apart"
     RODS_APART = "rods apart"
@@ -247,7 +252,11 @@ def check_plan(plan: Plan) -> list[Finding]:
         _check_sensor(plan, ctx, found, index)
         _check_shafts(plan, ctx, found, index, fn)
         _check_container(plan, ctx, found, index)
-        lowest = ctx.lim["support_height"] + ctx.geo["sock_radius"] + ctx.lim["support_clearance"]
+        _check_rack(plan, ctx, found, index)
+        floor = ctx.lim["support_height"]
+        if "rack" in ctx.lim:  # the sticks may pass under the item, down to the rack's floor
+            floor = Rack.from_record(ctx.lim["rack"]).floor(floor)
+        lowest = floor + ctx.geo["sock_radius"] + ctx.lim["support_clearance"]
         found.report(Check.SUPPORT_CLEARANCE, lowest - stick.tip[:, 2], 1e-9, index)
         f, n = stick.contact_force, stick.contact_normal
         total_force = total_force + f
@@ -526,6 +535,29 @@ def _check_container(plan: Plan, ctx: _Context, found: _Findings, index: int) ->
     excess = np.full(len(plan.t), -np.inf)
     excess[knots] = -margins["pivot"]
     found.report(Check.CONTAINER_RIM, excess, 1e-9, index, "pivot")
+
+
+def _check_rack(plan: Plan, ctx: _Context, found: _Findings, index: int) -> None:
+    """A rack's rails and floor kept clear (``limits.rack``), at every knot: the sock at the
+    tip and the rod at the pivot inside the slot, both over the floor, by the margin
+    (:func:`~hashi_plan.rack.rack_margins`). The pivot is ``ft_sensor_offset`` below the
+    sensor's origin along the rod."""
+    record = ctx.lim.get("rack")
+    if record is None:
+        return
+    stick = plan.sticks[index]
+    axis = _rotations(stick.sensor_quaternion)[:, :, 2]
+    margins = rack_margins(
+        Rack.from_record(record),
+        stick.tip,
+        stick.sensor_origin + ctx.geo["ft_sensor_offset"] * axis,
+        support_height=ctx.lim["support_height"],
+        sock_radius=ctx.geo["sock_radius"],
+        stick_radius=ctx.geo["stick_radius"],
+    )
+    found.report(Check.RACK_SLOT, -margins["sock"], 1e-9, index, "sock")
+    found.report(Check.RACK_SLOT, -margins["rod"], 1e-9, index, "rod at the pivot")
+    found.report(Check.RACK_FLOOR, -margins["floor"], 1e-9, index)
 
 
 def _check_apart(plan: Plan, ctx: _Context, found: _Findings) -> None:

@@ -36,7 +36,9 @@ Top-level keys (arrays have K rows, one per time point):
   sensor bounds it kept [N, N m] per axis, ``sensor_force_range`` and ``sensor_torque_range``
   the sensors' measuring ranges, beyond which readings saturate; for a grasp in a container,
   ``container``: its ``inner`` width and depth, ``height``, ``wall`` thickness [m], ``centre``
-  (world x, y) [m] and the ``margin`` the sticks kept from its walls and rim [m]); ``solver``:
+  (world x, y) [m] and the ``margin`` the sticks kept from its walls and rim [m]; for a grasp
+  on a rack, ``rack``: its ``slot`` width, rails' ``height``, ``rail_width`` and ``length``,
+  the slot's ``centre`` (world x, y) and the ``margin`` [m]); ``solver``:
   ``name``, ``status``,
   ``iterations``, ``solve_time_s`` (wall time of the solve, CasADi's setup of the solver,
   about a second, included; ``benchmarks/`` time solves apart from it), and for a grasp
@@ -350,6 +352,8 @@ RECORD_SHAPES: dict[str, tuple[int, ...] | int] = {
     "limits.container.inner": (2,),
     "limits.container.centre": (2,),
     **{f"limits.container.{key}": () for key in ("height", "wall", "margin")},
+    "limits.rack.centre": (2,),
+    **{f"limits.rack.{key}": () for key in ("slot", "height", "rail_width", "length", "margin")},
     **{
         f"limits.{key}": ()
         for key in [

@@ -43,8 +43,9 @@ class SimRun:
         joints: actuated joint positions (travel, pitch, yaw) per stick, ``(T, 2, 3)``.
         goals: the joint goals the servos were tracking, ``(T, 2, 3)``.
         timestep: simulation step [s].
-        wall_touch: the normal force of every contact with a container's walls, ``(T,)`` [N]
-            (``None`` without a container).
+        fixture_contacts: the times at which a stick touched a container's walls or a
+            rack's rails [s], checked every :data:`FIXTURE_CHECK_STEPS` steps (empty: never;
+            ``None``: the scene has none).
     """
 
     times: NDArray[np.float64]
@@ -56,7 +57,7 @@ class SimRun:
     goals: NDArray[np.float64]
     timestep: float
     squeeze: NDArray[np.float64] | None = None
-    wall_touch: NDArray[np.float64] | None = None
+    fixture_contacts: NDArray[np.float64] | None = None
 
 
 def arm_path(plan: Plan, times: NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray]:
@@ -162,8 +163,42 @@ def execute_stream_sim(
         goals=tracked,
         timestep=dt,
         squeeze=recorded.squeeze,
-        wall_touch=recorded.wall_touch,
+        fixture_contacts=fixture_contacts(scene, state[0], times),
     )
+
+
+#: How often a run is searched for a stick touching a fixture [steps] (1 ms at 2 kHz).
+FIXTURE_CHECK_STEPS = 2
+
+
+def fixture_contacts(scene, states: np.ndarray, times: np.ndarray) -> np.ndarray | None:
+    """The times [s] at which any part of a stick (its rod, platform, horns, linkages, or its
+    sock) is in contact with one of ``scene``'s fixtures, from the rollout's full physics
+    ``states`` (``(T, ...)``) recomputed by MuJoCo's collision detection every
+    :data:`FIXTURE_CHECK_STEPS` steps; ``None`` for a scene without fixtures. (A touch sensor
+    would not tell a stick's contact from the item's resting on a rail.)"""
+    import mujoco
+
+    if not scene.fixtures:
+        return None
+    model = scene.model
+    fixtures = {model.geom(name).id for name in scene.fixtures}
+    item = model.body(scene.item_body).id
+    sticks = {
+        g for g in range(model.ngeom) if model.geom_bodyid[g] not in (0, item) and g not in fixtures
+    }
+    data = mujoco.MjData(model)
+    physics = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    touched = []
+    for k in range(0, len(states), FIXTURE_CHECK_STEPS):
+        mujoco.mj_setState(model, data, states[k], physics)
+        mujoco.mj_fwdPosition(model, data)
+        for contact in data.contact[: data.ncon]:
+            pair = {int(contact.geom1), int(contact.geom2)}
+            if pair & fixtures and pair & sticks and contact.dist < 0.0:
+                touched.append(times[k])
+                break
+    return np.asarray(touched)
 
 
 def sim_report(

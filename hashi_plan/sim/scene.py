@@ -12,7 +12,9 @@ Built from the robot's loop-closed MuJoCo spec (the same URDF and site ``connect
 - a force and a torque sensor at each stick's F/T sensor frame;
 - for a plan in a container (``limits.container``), its four walls on a fixed body, which the
   socks, the item and every part of the sticks (rods, platforms, horns, linkages) collide with,
-  and a touch sensor over each wall: the verdict fails a run that touches one.
+  so that a plan clipping one is disturbed as a real one would be (and a run in which a stick
+  touches one fails its verdict); for a plan on a rack (``limits.rack``), likewise its two
+  rails, the item resting on their tops, the support plane moved down to the floor beneath.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from hashi_plan.container import Container
 from hashi_plan.errors import ConfigError
 from hashi_plan.plan.phases import phase_mask
 from hashi_plan.plan.schema import Plan
+from hashi_plan.rack import Rack
 from hashi_plan.robot.configuration import actuated_configuration, close_loops, joint_index
 from hashi_plan.robot.model import ACTUATED, Robot
 from hashi_plan.robot.mujoco_model import robot_spec
@@ -89,7 +92,7 @@ class VerificationScene:
     sensors: tuple[tuple[str, str], tuple[str, str]]
     item_body: str
     touch: tuple[str, str] = ("s0_touch", "s1_touch")
-    wall_touch: tuple[str, ...] = ()
+    fixtures: tuple[str, ...] = ()
 
 
 def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScene:
@@ -212,18 +215,14 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
     floor.name = "support"
     floor.type = mujoco.mjtGeom.mjGEOM_PLANE
     floor.size = [1.0, 1.0, 0.01]
-    floor.pos = [0.0, 0.0, plan.limits["support_height"]]
+    floor.pos = [0.0, 0.0, _floor_height(plan.limits)]
     floor.friction = [item["support_friction"], item["torsional_friction"], 1e-5]
     floor.priority = 2
     floor.condim = 4
     floor.solref = [servo.contact_timeconst, 1.0]
     floor.solimp = list(STIFF_CONTACT)
 
-    walls = ()
-    if "container" in plan.limits:
-        walls = _add_container(
-            spec, Container.from_record(plan.limits["container"]), plan.limits["support_height"]
-        )
+    fixtures = _add_fixtures(spec, plan.limits)
 
     body = spec.worldbody.add_body()
     body.name = "item"
@@ -264,44 +263,53 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         raise ConfigError(f"MuJoCo cannot compile the verification scene: {err}") from err
     sensors = tuple((f"s{k}_ft_force", f"s{k}_ft_torque") for k in (0, 1))
     return VerificationScene(
-        model, (actuators[0], actuators[1]), (sensors[0], sensors[1]), "item", wall_touch=walls
+        model,
+        (actuators[0], actuators[1]),
+        (sensors[0], sensors[1]),
+        "item",
+        fixtures=fixtures,
     )
 
 
-#: How far each wall's touch sensor reaches past the wall [m]: a contact lies on its surface.
-WALL_TOUCH_REACH = 5e-4
+def _add_fixtures(spec, limits: dict) -> tuple[str, ...]:
+    """A plan's container walls or rack rails as boxes on a fixed body (see
+    :func:`_add_fixture`). Returns the boxes' geom names."""
+    support = limits["support_height"]
+    if "container" in limits:
+        walls = Container.from_record(limits["container"]).walls(support)
+        return _add_fixture(spec, "container", walls)
+    if "rack" in limits:
+        return _add_fixture(spec, "rack", Rack.from_record(limits["rack"]).rails(support))
+    return ()
 
 
-def _add_container(spec, box: Container, support_height: float) -> tuple[str, ...]:
-    """The container's four walls on a fixed body, colliding with the sticks (all their parts,
-    given a collision class of their own: ``contype`` 2, touching nothing else), the socks and
-    the item; a touch sensor over each wall. Returns the sensors' names."""
+def _add_fixture(spec, name: str, boxes) -> tuple[str, ...]:
+    """Boxes ``(centre, half size)`` on a fixed body, colliding with the socks, the item and
+    every part of the sticks (given a collision class of their own, ``contype`` 2, that touches
+    nothing else). Returns their geom names."""
     import mujoco
 
     for geom in spec.geoms:
         if geom.contype == 0 and geom.conaffinity == 0:  # the robot's own, kept out of contact
             geom.contype = 2
     body = spec.worldbody.add_body()
-    body.name = "container"
-    walls = box.walls(support_height)
+    body.name = name
     names = []
-    for i, (centre, size) in enumerate(walls):
-        wall = body.add_geom()
-        wall.name = f"container_wall{i}"
-        wall.type = mujoco.mjtGeom.mjGEOM_BOX
-        wall.pos, wall.size = centre.tolist(), size.tolist()
-        wall.contype, wall.conaffinity = 1, 3
-        site = body.add_site()
-        site.name = f"container_wall{i}_site"
-        site.type = mujoco.mjtGeom.mjGEOM_BOX
-        site.pos, site.size = centre.tolist(), (size + WALL_TOUCH_REACH).tolist()
-        sensor = spec.add_sensor()
-        sensor.name = f"container_wall{i}_touch"
-        sensor.type = mujoco.mjtSensor.mjSENS_TOUCH
-        sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
-        sensor.objname = site.name
-        names.append(sensor.name)
+    for i, (centre, size) in enumerate(boxes):
+        box = body.add_geom()
+        box.name = f"{name}_box{i}"
+        box.type = mujoco.mjtGeom.mjGEOM_BOX
+        box.pos, box.size = centre.tolist(), size.tolist()
+        box.contype, box.conaffinity = 1, 3
+        names.append(box.name)
     return tuple(names)
+
+
+def _floor_height(limits: dict) -> float:
+    """The plane under everything: the support, or a rack's floor beneath its rails [m]."""
+    if "rack" in limits:
+        return Rack.from_record(limits["rack"]).floor(limits["support_height"])
+    return limits["support_height"]
 
 
 def _add_spring(body, name: str, axis: np.ndarray, stiffness: float) -> None:

@@ -31,7 +31,6 @@ class Addresses:
     wrench: NDArray[np.int_]  # (2, 6) sensordata rows: force then torque, per stick
     touch: NDArray[np.int_]  # (2,) sensordata rows of the socks' touch sensors
     item: int  # qpos address of the item's free joint
-    walls: NDArray[np.int_]  # (W,) sensordata rows of a container's walls' touch sensors
 
 
 def addresses(scene: VerificationScene) -> Addresses:
@@ -47,8 +46,7 @@ def addresses(scene: VerificationScene) -> Addresses:
     touch = [model.sensor_adr[model.sensor(name).id] for name in scene.touch]
     body = model.body(scene.item_body).id
     item = int(model.jnt_qposadr[model.body_jntadr[body]])
-    walls = np.array([model.sensor_adr[model.sensor(n).id] for n in scene.wall_touch], dtype=int)
-    return Addresses(*(np.asarray(a) for a in (actuators, joints, wrench, touch)), item, walls)
+    return Addresses(*(np.asarray(a) for a in (actuators, joints, wrench, touch)), item)
 
 
 @dataclass(frozen=True)
@@ -61,7 +59,6 @@ class Records:
     wrenches: FloatArray
     squeeze: FloatArray
     joints: FloatArray
-    wall_touch: FloatArray | None = None
 
 
 def records(model, where: Addresses, state: FloatArray, sensordata: FloatArray) -> Records:
@@ -75,7 +72,6 @@ def records(model, where: Addresses, state: FloatArray, sensordata: FloatArray) 
         wrenches=-sensordata[:, where.wrench],
         squeeze=sensordata[:, where.touch],
         joints=qpos[:, where.joints],
-        wall_touch=sensordata[:, where.walls].sum(axis=1) if where.walls.size else None,
     )
 
 

@@ -19,7 +19,7 @@ from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.model import Robot
-from hashi_plan.sim.run import execute_stream_sim
+from hashi_plan.sim.run import FIXTURE_CHECK_STEPS, execute_stream_sim
 from hashi_plan.sim.scene import ServoModel
 
 #: Counts of the F/T sensor's converter over its full range, -limit to +limit per axis (10-bit;
@@ -66,7 +66,7 @@ class Verification:
 
     Attributes:
         passed: not dropped, final pose within tolerance, sensor wrench within limits, and
-            nothing touched a container's walls.
+            no stick touched a container's walls or a rack's rails.
         dropped: the item left the grasp (farther than ``drop_distance`` from the plan).
         position_error: final item position error [m].
         orientation_error: final item orientation error [rad].
@@ -129,12 +129,12 @@ def verify_plan(
     verdict = _judge(
         plan, options, run.times, run.item_positions, run.wrenches, run.item_quaternion
     )
-    if run.wall_touch is not None and np.max(run.wall_touch) > 0.0:
-        k = int(np.argmax(run.wall_touch))
+    if run.fixture_contacts is not None and run.fixture_contacts.size:
+        what = "rack's rails" if "rack" in plan.limits else "container's walls"
         reason = (
-            f"the container's walls were touched ({run.wall_touch[k]:.3g} N at "
-            f"t = {run.times[k]:.2f} s; the plan keeps every part of the sticks and the item "
-            "off them)"
+            f"a stick touched the {what} from t = {run.fixture_contacts[0]:.2f} s (for "
+            f"{run.fixture_contacts.size * FIXTURE_CHECK_STEPS * run.timestep:.3f} s; the plan "
+            "keeps every part of the sticks off them)"
         )
         verdict = dataclasses.replace(verdict, passed=False, reasons=(*verdict.reasons, reason))
     return dataclasses.replace(verdict, run=run)

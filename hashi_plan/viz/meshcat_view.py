@@ -6,7 +6,8 @@ objects and one animation (meshcat's time slider plays it). What is drawn:
 - the URDF's visual geometry of both sticks (platforms, horns, linkages, rods, socks), posed by
   Pinocchio with the loops closed; the base plate;
 - the item with its shape and pose, and the support plane at ``support_height`` (and the walls
-  of a container the item sits in);
+  of a container the item sits in, or the rails of a rack it rests on, the plane then their
+  floor);
 - each contact force as an arrow from its point of action, ``force_scale`` metres per newton
   (default 20 mm/N), red;
 - each F/T sensor's six components as bars beside the sensor, each bar's length its share of
@@ -23,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hashi_plan.container import Container
+from hashi_plan.rack import Rack
 from hashi_plan.viz.frames import Frames
 
 ROBOT_COLOR, SOCK_COLOR, ITEM_COLOR = 0x8C99A6, 0xF2F2F2, 0xE8A33D
@@ -67,19 +69,25 @@ def draw_frames(
     root["item"]["shape"].set_object(geometry, mg.MeshLambertMaterial(color=ITEM_COLOR))
     root["item"]["shape"].set_transform(fixed)
     height = float(frames.plan.options.get("support_height", 0.0))
+    limits = frames.plan.limits
+    boxes = []  # a container's walls or a rack's rails, and the rack's floor under the support
+    if "container" in limits:
+        boxes = list(Container.from_record(limits["container"]).walls(limits["support_height"]))
+    if "rack" in limits:
+        rack = Rack.from_record(limits["rack"])
+        boxes = list(rack.rails(limits["support_height"]))
+        height = rack.floor(limits["support_height"])
     root["support"].set_object(
         mg.Box([0.3, 0.3, 0.004]), mg.MeshLambertMaterial(color=SUPPORT_COLOR, opacity=0.6)
     )
     root["support"].set_transform(_translation([0.0, 0.0, height - 0.002]))
-    if "container" in frames.plan.limits:
-        box = Container.from_record(frames.plan.limits["container"])
-        for i, (centre, half) in enumerate(box.walls(frames.plan.limits["support_height"])):
-            wall = root[f"container/{i}"]
-            wall.set_object(
-                mg.Box((2.0 * half).tolist()),
-                mg.MeshLambertMaterial(color=SUPPORT_COLOR, opacity=0.5, transparent=True),
-            )
-            wall.set_transform(_translation(centre))
+    for i, (centre, half) in enumerate(boxes):
+        fixture = root[f"fixture/{i}"]
+        fixture.set_object(
+            mg.Box((2.0 * half).tolist()),
+            mg.MeshLambertMaterial(color=SUPPORT_COLOR, opacity=0.5, transparent=True),
+        )
+        fixture.set_transform(_translation(centre))
     for k in (0, 1):
         arrow = root[f"force/{k}"]
         arrow["shaft"].set_object(

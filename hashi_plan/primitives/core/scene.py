@@ -29,6 +29,7 @@ from hashi_plan.container import Container, check_item_fits, opening_along
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import BaseMotion, BaseState, Segment
+from hashi_plan.rack import Rack
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 GRIPPER_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -85,6 +86,7 @@ class Scene:
         phases: phase name of each knot.
         support_height: world z of the support [m].
         container: the container the item sits in, if any.
+        rack: the rack the item rests on, if any.
     """
 
     item: Item
@@ -99,6 +101,7 @@ class Scene:
     phases: tuple[str, ...]
     support_height: float
     container: Container | None = None
+    rack: Rack | None = None
 
     def base(self, t: float) -> BaseState:
         """Gripper state at time ``t`` [s]."""
@@ -109,6 +112,12 @@ class Scene:
         """The gripper's state at each knot (:meth:`base` at :attr:`times`), sampled once:
         the rows' data, the closed-form refusals and the plan's assembly all read it."""
         return tuple(self.base(t) for t in self.times)
+
+    @property
+    def arm_approaches(self) -> bool:
+        """Whether the arm moves the gripper into the grasp during the approach (into a
+        container, or along a rack's slot) while the item rests."""
+        return self.container is not None or self.rack is not None
 
     def index(self, phase: str) -> int:
         """First knot of a phase."""
@@ -140,6 +149,8 @@ def make_scene(
     line_height: float | None = None,
     centre_xy: tuple[float, float] = (0.0, 0.0),
     container: Container | None = None,
+    wrist_tilt: float = 0.0,
+    rack: Rack | None = None,
 ) -> Scene:
     """Place the item, the contacts and the gripper; lay out the knots.
 
@@ -168,6 +179,11 @@ def make_scene(
             the centre of mass, raised only as far as the tip spheres need.
         centre_xy: where the centre of mass rests, world x and y [m].
         container: the container the item sits in (its floor the support), if any.
+        wrist_tilt: the arm's turn of the gripper about the horizontal axis across the grasp
+            line [rad], which tilts the line and the sticks alike (a quarter turn: the line
+            vertical, stick 0 under the item).
+        rack: the rack the item rests on (its rails' tops the support), if any: the lower
+            stick may pass under the item, down to the floor beneath the rails.
 
     Raises:
         PlanningError: the grasp line misses the item, puts the socks on the support, or the
@@ -178,7 +194,8 @@ def make_scene(
     )
     down_in_item = rot_item.T @ np.array([0.0, 0.0, -1.0])
     com_world = np.array([*centre_xy, support_height + item.support(down_in_item)])
-    lowest = support_height + sock_radius + support_clearance
+    floor = support_height if rack is None else rack.floor(support_height)
+    lowest = floor + sock_radius + support_clearance
     if line_height is None:  # raise the grasp line only if the tip spheres would touch
         height = max(com_world[2], lowest)
     elif line_height + support_height >= lowest:
@@ -192,12 +209,16 @@ def make_scene(
             needed=lowest - support_height,
             allowed=line_height,
         )
-    line = np.array([np.cos(grasp_yaw), np.sin(grasp_yaw), 0.0])
-    across = np.array([-line[1], line[0], 0.0])
+    level = np.array([np.cos(grasp_yaw), np.sin(grasp_yaw), 0.0])
+    across = np.array([-level[1], level[0], 0.0])
+    # the arm turns the gripper about the horizontal axis across the grasp line
+    tilted = Rotation.from_rotvec(-wrist_tilt * across).as_matrix()
+    r_wg = tilted @ GRIPPER_DOWN
+    line = tilted @ level
     centre_world = com_world + [0.0, 0.0, height - com_world[2]] + line_offset * across
-    base_position = centre_world - GRIPPER_DOWN @ tcp_in_gripper
-    r_gi = GRIPPER_DOWN.T @ rot_item
-    com_g = GRIPPER_DOWN.T @ (com_world - base_position)
+    base_position = centre_world - r_wg @ tcp_in_gripper
+    r_gi = r_wg.T @ rot_item
+    com_g = r_wg.T @ (com_world - base_position)
     centre_item = rot_item.T @ (centre_world - com_world)
     if not item.contains(centre_item):
         raise PlanningError(
@@ -207,6 +228,8 @@ def make_scene(
         )
     if container is not None:
         check_item_fits(container, item, rot_item, com_world)
+    if container is not None and rack is not None:
+        raise PlanningError("an item sits in a container or on a rack, not both", limit="scene")
     contacts = []
     for side in (-1.0, 1.0):
         direction_item = rot_item.T @ (side * line)
@@ -221,7 +244,7 @@ def make_scene(
         opening = open_distance
         if container is not None:
             opening = opening_along(
-                container, base_position + GRIPPER_DOWN @ touch, GRIPPER_DOWN @ normal,
+                container, base_position + r_wg @ touch, r_wg @ normal,
                 sock_radius=sock_radius, pre_gap=pre_gap, wanted=open_distance,
             )  # fmt: skip
         contacts.append(
@@ -235,23 +258,34 @@ def make_scene(
             )
         )
 
+    if rack is None:
+        _check_socks_over_support(contacts, r_wg, base_position, lowest)
     approach = durations["approach"]
     motion_start = approach + durations["close"] + durations["squeeze"]
     start, moves = base_position, segments
+    shift = None  # the arm's move into the grasp during the approach, if any
+    if rack is not None:
+        # it slides the sticks in along themselves, under and over the item: they start with
+        # their socks the rack's margin short of the item's near side
+        along = r_wg[:, 2]  # the sticks' direction, pivot to tip
+        near = com_world @ along - item.support(rot_item.T @ -along)
+        first = min((base_position + r_wg @ c.open) @ along for c in contacts)
+        shift = max(0.0, first - near + sock_radius + rack.margin) * along
     if container is not None:
-        # the arm lowers the open sticks through the opening during the approach: they
-        # start with their socks the margin over the rim
-        lowest_touch = min(base_position[2] + (GRIPPER_DOWN @ c.touch)[2] for c in contacts)
+        # it lowers the open sticks through the opening: they start with their socks the
+        # margin over the rim
+        lowest_touch = min(base_position[2] + (r_wg @ c.touch)[2] for c in contacts)
         over = container.rim(support_height) + container.margin + sock_radius
-        rise = max(0.0, over - lowest_touch)
-        start = base_position + [0.0, 0.0, rise]
+        shift = np.array([0.0, 0.0, -max(0.0, over - lowest_touch)])
+    if shift is not None:
+        start = base_position - shift
         moves = (
-            Segment("translate", approach, displacement=(0.0, 0.0, -rise)),
+            Segment("translate", approach, displacement=tuple(shift)),
             Segment("hold", motion_start - approach),
             *segments,
         )
         motion_start = 0.0
-    motion = BaseMotion(tuple(start), tuple(map(tuple, GRIPPER_DOWN)), moves)
+    motion = BaseMotion(tuple(start), tuple(map(tuple, r_wg)), moves)
     times, phases = [], []
     start = 0.0
     for phase in ("approach", "close", "squeeze"):
@@ -279,4 +313,27 @@ def make_scene(
         phases=tuple(phases),
         support_height=support_height,
         container=container,
+        rack=rack,
     )
+
+
+def _check_socks_over_support(
+    contacts: list[Contact], r_wg: NDArray, base_position: NDArray, lowest: float
+) -> None:
+    """Refuse a touch that puts a sock into the support (an orthogonal grasp of an item on a
+    flat support: the lower stick would have to be under it).
+
+    Raises:
+        PlanningError: ``limit="support clearance"``, naming how deep.
+    """
+    for stick, contact in enumerate(contacts):
+        z = float(base_position[2] + (r_wg @ contact.touch)[2])
+        if z < lowest - 1e-12:
+            raise PlanningError(
+                f"stick {stick}'s sock would touch the item {(lowest - z) * 1e3:.2f} mm below "
+                "the lowest its centre may go over the support: a grasp with the sticks under "
+                "the item needs room beneath it (a rack)",
+                limit="support clearance",
+                needed=lowest,
+                allowed=z,
+            )

@@ -87,10 +87,10 @@ def assemble_plan(
         object_angular_velocity=np.einsum("kij,kj->ki", rotation, omega),
         object_angular_acceleration=np.einsum("kij,kj->ki", rotation, alpha),
         support_force=states[:, SUPPORT].copy(),
-        # the gripper moves while the item rests (the descent into a container): the rods'
+        # the gripper moves while the item rests (into a container, along a rack): the rods'
         # load is the gripper's acceleration, which the item's no longer tells (as the rows
         # have it, that of the gripper's point at the item's centre)
-        base_acceleration=None if scene.container is None else com_acceleration,
+        base_acceleration=com_acceleration if scene.arm_approaches else None,
         sticks=(sticks[0], sticks[1]),
         geometry=plan_geometry(robot),
         item=item_record(item),
@@ -126,4 +126,6 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         "gravity": GRAVITY.tolist(),
         # the walls and rim the sticks kept clear of until the transport, if any
         **({} if scene.container is None else {"container": scene.container.record()}),
+        # the rack the item rested on, whose slot and floor the sticks kept in and over
+        **({} if scene.rack is None else {"rack": scene.rack.record()}),
     }

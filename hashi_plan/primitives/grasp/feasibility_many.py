@@ -107,6 +107,12 @@ def grasp_feasibility_many(
     """
     options = options or GraspOptions()
     check_grasp_options(options)
+    if options.container is not None or options.rack is not None or options.wrist_tilt != 0.0:
+        # its closed forms place the contacts of a level gripper over an open support
+        raise InputError(
+            "feasible_many answers for the open-air pinch: options with a container, a rack "
+            "or a wrist tilt go to Planner.feasible or Planner.grasp"
+        )
     if item_yaws is None:
         item_yaws = default_item_yaw(item) if options.item_yaw is None else options.item_yaw
     yaws, lines = _candidates(item_yaws, options.grasp_yaw if grasp_yaws is None else grasp_yaws)

@@ -71,7 +71,8 @@ SHAFT_POINTS = 3
 #: and at the end of the approach [m]. A container's (unused without one): its rim's world
 #: height, the margin kept from it, the sticks' length (pivot to tip), its centre from the
 #: gripper's origin (world x and y, the same at every knot it holds at) and its inner half size
-#: less the margin [m].
+#: less the margin [m]. A rack's (likewise): its slot's centre across it from the gripper's
+#: origin (world y), the slot's half width less the margin, its floor plus the margin [m].
 PARAMETERS = ParameterLayout(
     (
         ("start", NX),
@@ -111,6 +112,9 @@ PARAMETERS = ParameterLayout(
         ),
         ("container_centre", 2),
         ("container_room", 2),
+        ("rack_centre", 1),
+        ("rack_band", 1),
+        ("rack_floor", 1),
         *((f"w_{name}", 1) for name in WEIGHTS),
         *(
             (f"{part}{stick}", size)
@@ -134,6 +138,7 @@ class KnotKind:
         lifted: from the lift on (the support carries nothing).
         end_load: the last knot's contact-0 load is pinned.
         contained: in or over a container: the sticks keep clear of its walls and rim.
+        racked: by a rack: the sticks keep inside its slot and over its floor.
     """
 
     first: bool
@@ -144,6 +149,7 @@ class KnotKind:
     lifted: bool
     end_load: bool
     contained: bool = False
+    racked: bool = False
 
 
 @dataclass(frozen=True)
@@ -235,6 +241,8 @@ def build_knot_rows(
             rows.at_least(reach - needed + relax["shaft clearance"], 0.0)
         if kind.contained:
             container_rows(rows, q, tip, axis, r_wg, data[DATA_BASE_Z], relax)
+        if kind.racked:
+            rack_rows(rows, q, tip, axis, r_wg, data[DATA_BASE_Z], relax)
         if kind.pre:
             rows.equal(tip, q[f"pre{stick}"])
         fn = f_local[2]
@@ -331,3 +339,18 @@ def container_rows(rows: Rows, q: dict, tip, axis, r_wg, base_z, relax: dict) ->
     rows.at_least(rod_room + crossing + give, 0.0)
     pivot_z = tip_z - q["stick_length"] * axis_w[2]
     rows.at_least(pivot_z - q["rim"] - q["container_margin"] + give, 0.0)
+
+
+def rack_rows(rows: Rows, q: dict, tip, axis, r_wg, base_z, relax: dict) -> None:
+    r"""A stick's rows against a rack's rails and floor (:mod:`~hashi_plan.rack`, whose
+    :func:`~hashi_plan.rack.rack_margins` is their NumPy twin): the sock at the tip and the rod
+    at the pivot inside the slot's band, both over the floor."""
+    tip_w = r_wg @ tip  # from the gripper's origin, world axes
+    pivot_w = r_wg @ (tip - q["stick_length"] * axis)
+    give = relax["rack clearance"]
+    for point, radius in ((tip_w, q["sock_radius"]), (pivot_w, q["stick_radius"])):
+        across = point[1] - q["rack_centre"]
+        room = q["rack_band"] - radius
+        rows.at_least(room - across + give, 0.0)
+        rows.at_least(room + across + give, 0.0)
+        rows.at_least(base_z + point[2] - radius - q["rack_floor"] + give, 0.0)

@@ -62,6 +62,7 @@ from hashi_plan.primitives.grasp.template import (
     build_grasp_template,
     grasp_structure,
 )
+from hashi_plan.rack import Rack
 from hashi_plan.robot.geometry import rod_bend_profile, rod_length, tip_bending_stiffness
 from hashi_plan.robot.limits import SENSOR_LIMITS, sensor_bounds, usable_limits
 from hashi_plan.robot.model import Robot
@@ -121,6 +122,13 @@ class GraspOptions:
         container: the container the item sits in, its floor the support; ``None``: the
             item rests on the open support. The approach then comes from above, through the
             opening.
+        wrist_tilt: the arm's turn of the gripper about the horizontal axis across the grasp
+            line [rad], within +-pi/2: the sticks and the grasp line tilt alike. A quarter turn
+            is the orthogonal grasp: the line vertical, stick 0 under the item, which rests on
+            ``rack`` so that there is room beneath it; the lower contact's normal then carries
+            the weight, and friction almost nothing.
+        rack: the rack the item rests on, its rails' tops the support: the lower stick slides
+            in along the slot between them, under the item.
     """
 
     item_yaw: float | None = None
@@ -156,6 +164,8 @@ class GraspOptions:
     solver: str = "ipopt"
     max_iterations: int = 500
     container: Container | None = None
+    wrist_tilt: float = 0.0
+    rack: Rack | None = None
 
 
 @dataclass
@@ -229,6 +239,14 @@ def check_grasp_options(options: GraspOptions) -> None:
         raise PlanningError(f"unknown solver {options.solver!r}; valid solvers: {SOLVERS}")
     if options.friction_margin < 1.0:
         raise PlanningError(f"friction_margin must be >= 1, got {options.friction_margin}")
+    if not (np.isfinite(options.wrist_tilt) and abs(options.wrist_tilt) <= 0.5 * np.pi):
+        raise InputError(
+            f"wrist_tilt must lie within +-90 deg, got {np.degrees(options.wrist_tilt):g} deg"
+        )
+    if options.rack is not None and not isinstance(options.rack, Rack):
+        raise InputError(f"grasp option rack must be a Rack, got {options.rack!r}")
+    if options.rack is not None and options.grasp_yaw != 0.0:
+        raise InputError("a rack's slot runs along world x: a grasp on it takes grasp_yaw 0")
     if options.container is not None and not isinstance(options.container, Container):
         raise InputError(f"grasp option container must be a Container, got {options.container!r}")
     if options.transport and options.container is not None:
@@ -315,6 +333,8 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
         motion_dt=options.motion_dt if not options.transport else max(options.motion_dt, 0.1),
         segments=segments,
         container=options.container,
+        wrist_tilt=options.wrist_tilt,
+        rack=options.rack,
     )
 
 
@@ -456,7 +476,7 @@ def grasp_parameters(
         "compliance": 1.0 / item.contact_stiffness + 1.0 / k_rod,
         "contact_stiffness": item.contact_stiffness,
         "rod_stiffness": k_rod,
-        "lowest_tip": scene.support_height + g.sock_radius + options.support_clearance,
+        "lowest_tip": floor_height(scene) + g.sock_radius + options.support_clearance,
         "min_squeeze": options.min_squeeze,
         "damage_force": item.damage_force,
         "sensor_force_bound": force_bound,
@@ -466,6 +486,7 @@ def grasp_parameters(
         "item_height": float(item.dimensions[2]),
         "mass": item.mass,
         **container_parameters(scene, g.stick_length),
+        **rack_parameters(scene),
         **usable,
         **{f"w_{name}": options.weights[name] for name in WEIGHTS},
     }
@@ -507,6 +528,29 @@ def container_parameters(scene: Scene, stick_length: float) -> dict:
         "stick_length": stick_length,
         "container_centre": np.asarray(box.centre) - held[0],
         "container_room": box.half - box.margin,
+    }
+
+
+def floor_height(scene: Scene) -> float:
+    """The lowest a stick may reach: the support, or a rack's floor beneath it [m]."""
+    return scene.support_height if scene.rack is None else scene.rack.floor(scene.support_height)
+
+
+def rack_parameters(scene: Scene) -> dict:
+    """The rack's values of :data:`~hashi_plan.primitives.grasp.knot.PARAMETERS` (room to
+    spare, and unused, without one): its slot's centre across it from the gripper's origin
+    (the arm never moves across it), the slot's half width less the margin, and its floor
+    over which the sticks keep the margin [m]."""
+    rack = scene.rack
+    if rack is None:
+        return {"rack_centre": 0.0, "rack_band": 1.0, "rack_floor": scene.support_height - 1.0}
+    across = {round(float(b.position[1]), 12) for b in scene.knot_bases}
+    if len(across) != 1:
+        raise PlanningError("a grasp on a rack never moves the arm across its slot")
+    return {
+        "rack_centre": rack.centre[1] - across.pop(),
+        "rack_band": 0.5 * rack.slot - rack.margin,
+        "rack_floor": rack.floor(scene.support_height) + rack.margin,
     }
 
 
@@ -555,6 +599,9 @@ def grasp_shaft_heights(robot: Robot, scene: Scene) -> tuple[float, ...]:
 
 
 def _item_top_above_contacts(scene: Scene) -> float:
-    """Height of the item's top above the grasp line [m] (G's z points down)."""
+    """How far the item reaches up the sticks past the grasp line [m] (G's z points down, along
+    the sticks): the top of an upright item under level sticks, the far side of one held
+    across tilted sticks."""
     contact_above_com = scene.com_in_gripper[2] - scene.contacts[0].point[2]
-    return float(0.5 * scene.item.dimensions[2] - contact_above_com)
+    up_the_sticks = scene.item_rotation_in_gripper.T @ np.array([0.0, 0.0, -1.0])
+    return float(scene.item.support(up_the_sticks) - contact_above_com)

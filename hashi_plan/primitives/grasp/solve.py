@@ -147,6 +147,7 @@ UNITS = {
     "servo torque": "N m",
     "shaft clearance": "m",
     "container clearance": "m",
+    "rack clearance": "m",
 }
 
 
@@ -214,6 +215,11 @@ def diagnose(
             if problem.scene.container is not None and problem.scene.container.margin > 0
             else robot.geometry.stick_radius
         ),
+        "rack clearance": (
+            problem.scene.rack.margin
+            if problem.scene.rack is not None and problem.scene.rack.margin > 0
+            else robot.geometry.stick_radius
+        ),
     }
     name = binding_limit(slack, limits)
     states = elastic.states(result.x)
@@ -224,9 +230,12 @@ def diagnose(
             "numerical: try the other solver",
             status=status,
         )
-    if name == "container clearance":
+    if name in ("container clearance", "rack clearance"):
+        where = (
+            "container's walls or rim" if name == "container clearance" else "rack's rails or floor"
+        )
         return PlanningError(
-            f"{head}: the container's walls or rim bind; the best grasp brings the sticks "
+            f"{head}: the {where} bind; the best grasp brings the sticks "
             f"{slack[name] * 1e3:.1f} mm nearer to them than the {limits[name] * 1e3:.1f} mm "
             "margin allows",
             limit=name,

@@ -40,6 +40,7 @@ SLACK_FAMILIES = (
     "servo torque",
     "shaft clearance",
     "container clearance",
+    "rack clearance",
 )
 ELASTIC_WEIGHT = {
     "sensor force": 1e3,
@@ -48,6 +49,7 @@ ELASTIC_WEIGHT = {
     "servo torque": 1e4,
     "shaft clearance": 1e6,
     "container clearance": 1e6,
+    "rack clearance": 1e6,
 }
 
 
@@ -116,6 +118,7 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
             lifted=k >= k_lift,
             end_load=k == n_knots - 1 and end_load,
             contained=over_container[k],
+            racked=scene.rack is not None,
         )
         for k in range(n_knots)
     )

@@ -1,0 +1,130 @@
+r"""A rack the item rests on: two rails with a slot between them, for the sticks to pass under.
+
+An orthogonal grasp (the arm turns the gripper a quarter turn, so that the grasp line is
+vertical, one stick under the item and one over it) needs room beneath the item for the lower
+stick. A rack gives it: two rails along world x, their tops the support the item rests on, a
+slot of width :math:`w` between them centred at :math:`y = c_y`, and a floor :math:`h` below
+their tops. The lower stick slides along the slot, under the item, from its end.
+
+What the sticks keep clear of, by a margin :math:`m`, at every knot:
+
+- **the rails**: each stick's sock and rod inside the slot's band, :math:`|y - c_y| \le
+  w/2 - m - r` (:math:`r` the sock's radius at the tip centre, the rod's at the pivot). The
+  band is a slab, convex, so the rod between the two stays inside it if both ends do. The band
+  is taken as reaching along the whole stick and above the rails' tops: conservative where the
+  rails end or a stick is over them, exact where it matters, beside the item.
+- **the floor**: the tip centre :math:`r_s` and the pivot :math:`r_r` over it, by the margin.
+
+The arm never moves across the slot (its insertion runs along the sticks, the lift up, the
+transport along world x), so the band's centre is one number from the gripper's origin at
+every knot. NumPy here (:func:`rack_margins`), CasADi in the grasp's knot rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hashi_plan.errors import InputError
+
+#: The clearance the sticks keep from the rails and the floor by default [m].
+DEFAULT_MARGIN = 0.002
+
+
+@dataclass(frozen=True)
+class Rack:
+    """Two rails along world x with a slot between them; their tops are the support.
+
+    Attributes:
+        slot: the gap between the rails [m].
+        height: the rails' height over the floor beneath them [m].
+        rail_width: each rail's width [m] (drawn and simulated; the rows need only the slot).
+        length: the rails' length along world x [m] (likewise).
+        centre: where the slot's middle lies under the item, world x and y [m].
+        margin: the least gap a stick keeps from a rail and the floor [m].
+    """
+
+    slot: float
+    height: float
+    rail_width: float = 0.010
+    length: float = 0.080
+    centre: tuple[float, float] = (0.0, 0.0)
+    margin: float = DEFAULT_MARGIN
+
+    def __post_init__(self) -> None:
+        for name in ("slot", "height", "rail_width", "length"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"rack {name} must be positive, got {value * 1e3!r} mm")
+        if not (np.isfinite(self.margin) and self.margin >= 0):
+            raise InputError(f"rack margin must be >= 0, got {self.margin * 1e3!r} mm")
+        if len(self.centre) != 2 or not np.all(np.isfinite(self.centre)):
+            raise InputError(f"rack centre must be two finite numbers, got {self.centre!r}")
+
+    def floor(self, support_height: float) -> float:
+        """World height of the floor under the rails [m]."""
+        return support_height - self.height
+
+    def rails(self, support_height: float) -> tuple[tuple[NDArray, NDArray], ...]:
+        """The two rails as boxes ``(centre, half size)``, world [m]."""
+        cx, cy = self.centre
+        offset = 0.5 * (self.slot + self.rail_width)
+        z = support_height - 0.5 * self.height
+        half = np.array([0.5 * self.length, 0.5 * self.rail_width, 0.5 * self.height])
+        return tuple((np.array([cx, cy + side * offset, z]), half) for side in (-1.0, 1.0))
+
+    def record(self) -> dict:
+        """The plan file's ``limits.rack``: every number in SI units."""
+        return {
+            "slot": float(self.slot),
+            "height": float(self.height),
+            "rail_width": float(self.rail_width),
+            "length": float(self.length),
+            "centre": [float(v) for v in self.centre],
+            "margin": float(self.margin),
+        }
+
+    @classmethod
+    def from_record(cls, record: dict) -> Rack:
+        """The rack a plan file's ``limits.rack`` describes."""
+        return cls(
+            slot=float(record["slot"]),
+            height=float(record["height"]),
+            rail_width=float(record["rail_width"]),
+            length=float(record["length"]),
+            centre=(float(record["centre"][0]), float(record["centre"][1])),
+            margin=float(record["margin"]),
+        )
+
+
+def rack_margins(
+    rack: Rack,
+    tip: NDArray,
+    pivot: NDArray,
+    *,
+    support_height: float,
+    sock_radius: float,
+    stick_radius: float,
+) -> dict[str, NDArray[np.float64]]:
+    """How far each part of a stick keeps inside its allowed region [m]; negative: too close.
+
+    Args:
+        rack: the rack.
+        tip, pivot: tip and pivot centres ``(K, 3)``, world [m].
+        support_height: the rails' tops [m].
+        sock_radius, stick_radius: [m].
+
+    Returns:
+        ``"sock"``, ``"rod"``: the room the sock (at the tip) and the rod (at the pivot) keep to
+        the nearer rail ``(K,)``; ``"floor"`` ``(K, 2)``: the tip's and the pivot's over the
+        floor.
+    """
+    tip, pivot = np.atleast_2d(tip), np.atleast_2d(pivot)
+    band = 0.5 * rack.slot - rack.margin
+    sock = band - sock_radius - np.abs(tip[:, 1] - rack.centre[1])
+    rod = band - stick_radius - np.abs(pivot[:, 1] - rack.centre[1])
+    floor = rack.floor(support_height) + rack.margin
+    over = np.column_stack([tip[:, 2] - sock_radius - floor, pivot[:, 2] - stick_radius - floor])
+    return {"sock": sock, "rod": rod, "floor": over}
