@@ -126,6 +126,20 @@ class PlanningError(HashiPlanError):
         )
 
 
+class StrategyError(PlanningError):
+    """Every grasp strategy ``strategy="auto"`` tried was refused.
+
+    Attributes:
+        refusals: each strategy's refusal, in the order tried.
+        limit, needed, allowed: the first strategy's.
+    """
+
+    def __init__(self, message: str, refusals: dict[str, PlanningError]) -> None:
+        first = next(iter(refusals.values()))
+        super().__init__(message, limit=first.limit, needed=first.needed, allowed=first.allowed)
+        self.refusals = dict(refusals)
+
+
 class ReplanError(PlanningError):
     """A re-plan that cannot replace the plan in force (its knots are not the plan's)."""
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hashi_plan.errors import InputError, PlanningError
+from hashi_plan.errors import InputError, PlanningError, StrategyError
 from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.core.rows import Rows
@@ -132,7 +132,7 @@ def test_the_pinch_refuses_the_scallop_and_a_flat_support_refuses_the_orthogonal
 
 def test_the_command_line_and_the_task_file_take_a_rack(tmp_path):
     task = load_task("raw_scallop_rack")
-    assert task.options.rack == RACK and task.options.wrist_tilt == pytest.approx(np.pi / 2)
+    assert task.options.rack == RACK and task.options.strategy == "orthogonal"
     out = tmp_path / "rack.json"
     command = ["hashi-plan", "plan", "grasp", "--item", "raw_scallop", "--wrist-tilt", "90"]
     run = subprocess.run(
@@ -147,3 +147,38 @@ def test_the_command_line_and_the_task_file_take_a_rack(tmp_path):
         run.stderr
     )
     assert not (tmp_path / "bad.json").exists()
+
+
+def test_auto_takes_the_first_strategy_that_plans_and_else_lists_each_refusal(paper_robot):
+    planner = Planner(paper_robot)
+    auto = GraspOptions(strategy="auto", rack=RACK)
+    scallop = planner.grasp("raw_scallop", auto)  # the pinch refused, the orthogonal plans
+    assert scallop.options["strategy"] == "orthogonal"
+    assert scallop.options["wrist_tilt"] == pytest.approx(np.pi / 2)
+    grape = planner.grasp("grape", auto)  # the pinch first: a grape held top and bottom rolls
+    assert grape.options["strategy"] == "pinch" and grape.options["wrist_tilt"] == 0.0
+    rolled = verify_plan(paper_robot, planner.grasp("grape", ORTHOGONAL))
+    assert rolled.dropped  # why the pinch comes first
+    with pytest.raises(StrategyError, match="no strategy grasps tuna_nigiri") as tuna:
+        planner.grasp("tuna_nigiri", auto)
+    assert list(tuna.value.refusals) == ["pinch", "orthogonal"]
+    assert {e.limit for e in tuna.value.refusals.values()} == {"sensor torque"}
+    with pytest.raises(StrategyError) as bare:
+        planner.grasp("raw_scallop", GraspOptions(strategy="auto"))  # no rack
+    assert bare.value.refusals["orthogonal"].limit == "scene"
+    with pytest.raises(InputError, match="chooses the wrist's tilt"):
+        planner.grasp("raw_scallop", GraspOptions(strategy="orthogonal", wrist_tilt=0.3))
+    with pytest.raises(InputError, match="unknown grasp strategy"):
+        planner.grasp("raw_scallop", GraspOptions(strategy="lasso"))
+
+
+@pytest.mark.slow
+def test_the_frozen_scallop_transports_off_a_rack(paper_robot):
+    """The paper's failure (lubricious, 30 g): the pinch needs 2.5 N; the lower sock's normal
+    carries it through the paper's transport instead, within the range, held in MuJoCo."""
+    options = dataclasses.replace(ORTHOGONAL, transport=True)
+    plan = Planner(paper_robot).grasp("frozen_scallop", options)
+    peak = max(float(np.abs(s.sensor_wrench[:, 3:]).max()) for s in plan.sticks)
+    assert peak <= plan.limits["sensor_torque_range"]
+    verdict = verify_plan(paper_robot, plan)
+    assert verdict.passed, verdict.reasons

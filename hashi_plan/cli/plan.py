@@ -80,6 +80,13 @@ def _grasp_arguments(parser: argparse.ArgumentParser) -> None:
         "on it: the approach comes from above and the sticks keep clear of the walls",
     )
     parser.add_argument(
+        "--strategy",
+        choices=("auto", "pinch", "orthogonal"),
+        help="pinch (default): the socks' friction holds it; orthogonal: a quarter turn, one "
+        "stick under it (needs --rack); auto: the first of them that plans, else each one's "
+        "binding limit",
+    )
+    parser.add_argument(
         "--wrist-tilt",
         type=float,
         metavar="DEG",
@@ -153,6 +160,7 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
         container=None if args.container is None else parse_container(args.container),
         rack=None if args.rack is None else parse_rack(args.rack),
         wrist_tilt=None if args.wrist_tilt is None else np.radians(args.wrist_tilt),
+        strategy=args.strategy,
     )
     if options.rotate and not options.transport:
         raise InputError("--rotate needs --transport (the rotations happen at the top of the lift)")
@@ -171,8 +179,10 @@ def _grasp_summary(plan: Any, item: Any, request: dict) -> list[str]:
         float(np.max(np.einsum("ki,ki->k", s.contact_force, s.contact_normal))) for s in plan.sticks
     )
     torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+    strategy = plan.options.get("strategy", "pinch")
     return [
-        f"planned {plan.kind} of {item.name}: {plan.knots} knots over {plan.t[-1]:.2f} s, "
+        f"planned {plan.kind} ({strategy}) of {item.name}: {plan.knots} knots over "
+        f"{plan.t[-1]:.2f} s, "
         f"{plan.solver['name']} {plan.solver['status']} in {plan.solver['iterations']} "
         f"iterations, {plan.solver['solve_time_s'] * 1e3:.0f} ms",
         f"  peak squeeze {squeeze:.3f} N (damage {item.damage_force:g} N); peak sensor torque "

@@ -129,6 +129,10 @@ class GraspOptions:
             the weight, and friction almost nothing.
         rack: the rack the item rests on, its rails' tops the support: the lower stick slides
             in along the slot between them, under the item.
+        strategy: how the gripper takes the item
+            (:mod:`~hashi_plan.primitives.grasp.strategy`): ``"pinch"`` (the default, tilted
+            by ``wrist_tilt``), ``"orthogonal"`` (a quarter turn, off a rack) or ``"auto"``
+            (the first of them that plans). A plan records the one that made it.
     """
 
     item_yaw: float | None = None
@@ -166,6 +170,7 @@ class GraspOptions:
     container: Container | None = None
     wrist_tilt: float = 0.0
     rack: Rack | None = None
+    strategy: str = "pinch"
 
 
 @dataclass

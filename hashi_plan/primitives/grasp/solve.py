@@ -35,6 +35,12 @@ from hashi_plan.primitives.grasp.problem import (
     check_grasp_options,
 )
 from hashi_plan.primitives.grasp.solvers import cold_attempts, solver_options, warm_solver_options
+from hashi_plan.primitives.grasp.strategy import (
+    AUTO_ORDER,
+    check_strategy,
+    refusal,
+    strategy_options,
+)
 from hashi_plan.primitives.grasp.template import SLACK_FAMILIES
 from hashi_plan.robot.limits import sensor_limits, usable_limits
 from hashi_plan.robot.model import Robot
@@ -64,6 +70,17 @@ def plan_grasp(
     """
     options = options or GraspOptions()
     check_grasp_options(options)
+    check_strategy(options)
+    if options.strategy == "auto":
+        refusals = {}
+        for name in AUTO_ORDER:  # the first strategy that plans, re-checked
+            try:
+                concrete = strategy_options(options, name)
+                return plan_grasp(robot, item, concrete, warm_start=warm_start, scene=scene)
+            except PlanningError as err:
+                refusals[name] = err
+        raise refusal(item.name, refusals)
+    options = strategy_options(options, options.strategy)
     if scene is None:
         scene = build_scene(robot, item, options)
     # the closed-form refusals need the scene only, not the NLP

@@ -1,0 +1,70 @@
+"""Grasp strategies: how the gripper takes the item, on the grasp's one problem.
+
+A strategy sets the options that differ between ways of taking the same item from the same
+scene; every one is then the grasp's problem, rows and re-check:
+
+- ``"pinch"``: the open-air pinch, the gripper as the options tilt it (level by default): the
+  socks' friction carries the weight.
+- ``"orthogonal"``: the gripper a quarter turn about the horizontal axis across the grasp line,
+  the line vertical, stick 0 under the item: its sock's normal carries the weight. The item
+  must rest on a rack (:mod:`hashi_plan.rack`) for the lower stick to pass under it.
+- ``"auto"``: each of :data:`AUTO_ORDER` in turn; the first whose plan passes its re-check is
+  the plan, else a :class:`~hashi_plan.errors.StrategyError` lists each one's refusal. The
+  pinch comes first: it takes round items, which a top-and-bottom grasp lets roll (a grape
+  so held dropped in MuJoCo).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hashi_plan.errors import InputError, PlanningError, StrategyError
+from hashi_plan.primitives.grasp.problem import GraspOptions
+
+STRATEGIES = ("auto", "pinch", "orthogonal")
+#: The order ``"auto"`` tries the strategies in.
+AUTO_ORDER = ("pinch", "orthogonal")
+#: The orthogonal grasp's wrist tilt [rad].
+QUARTER_TURN = 0.5 * np.pi
+
+
+def check_strategy(options: GraspOptions) -> None:
+    """Refuse an unknown strategy, or a wrist tilt a strategy sets itself.
+
+    Raises:
+        InputError: naming the strategy and the valid ones, or the tilt.
+    """
+    if options.strategy not in STRATEGIES:
+        raise InputError(f"unknown grasp strategy {options.strategy!r}; valid: {STRATEGIES}")
+    if options.strategy != "pinch" and options.wrist_tilt not in (0.0, QUARTER_TURN):
+        raise InputError(
+            f"strategy {options.strategy!r} chooses the wrist's tilt; it takes no wrist_tilt "
+            f"(got {np.degrees(options.wrist_tilt):g} deg)"
+        )
+
+
+def strategy_options(options: GraspOptions, strategy: str) -> GraspOptions:
+    """The options of one concrete strategy (``"pinch"`` or ``"orthogonal"``).
+
+    Raises:
+        PlanningError: the scene cannot take it (an orthogonal grasp without a rack), with
+            ``limit="scene"``.
+    """
+    if strategy == "orthogonal":
+        if options.rack is None:
+            raise PlanningError(
+                "an orthogonal grasp puts a stick under the item: it needs the item on a rack",
+                limit="scene",
+            )
+        return dataclasses.replace(options, strategy=strategy, wrist_tilt=QUARTER_TURN)
+    tilt = 0.0 if options.strategy != "pinch" else options.wrist_tilt
+    return dataclasses.replace(options, strategy=strategy, wrist_tilt=tilt)
+
+
+def refusal(item: str, refusals: dict[str, PlanningError]) -> StrategyError:
+    """The error of an ``"auto"`` grasp every strategy refused: one line naming each one's
+    binding limit, in the order tried."""
+    parts = "; ".join(f"{name}: {err}" for name, err in refusals.items())
+    return StrategyError(f"no strategy grasps {item} ({parts})", refusals)
