@@ -14,7 +14,9 @@ The strategies:
 - ``orthogonal``: the gripper turned a quarter turn, one stick under the item, which rests on
   a rack of two rails 20 mm apart and 25 mm high (:mod:`hashi_plan.rack`).
 
-A strategy the limits refuse prints the binding limit instead.
+A strategy the limits refuse prints the binding limit instead. Last, the push
+(``Planner.push``, closed form: statics and IK, no solve) of the salmon slice by 30 mm, for
+comparison with the grasps' solves.
 """
 
 from __future__ import annotations
@@ -79,6 +81,9 @@ def main() -> None:
                 continue
             spread = f"{low:.0f}-{high:.0f} ms"
             print(f"{item:<16} {name:<11} {median:>6.0f} ms {spread:>16} {its:>11}")
+    median, low, high, _ = _times(lambda: planner.push("salmon_sashimi", 0.030), args.repeats)
+    spread = f"{low:.0f}-{high:.0f} ms"
+    print(f"{'salmon_sashimi':<16} {'push 30 mm':<11} {median:>6.0f} ms {spread:>16} {0:>11}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from hashi_plan.planner import Planner
     from hashi_plan.primitives.flip.problem import FlipOptions
     from hashi_plan.primitives.grasp.problem import GraspOptions
+    from hashi_plan.primitives.push.problem import PushOptions
     from hashi_plan.primitives.roll.problem import RollOptions
     from hashi_plan.rack import Rack
     from hashi_plan.robot.model import Robot, load_robot
@@ -25,6 +26,7 @@ _LAZY = {
     "load_robot": "hashi_plan.robot.model",
     "Planner": "hashi_plan.planner",
     "GraspOptions": "hashi_plan.primitives.grasp.problem",
+    "PushOptions": "hashi_plan.primitives.push.problem",
     "RollOptions": "hashi_plan.primitives.roll.problem",
     "FlipOptions": "hashi_plan.primitives.flip.problem",
     "Container": "hashi_plan.container",
@@ -50,6 +52,7 @@ __all__ = [
     "Item",
     "LimitError",
     "Planner",
+    "PushOptions",
     "Rack",
     "Robot",
     "RollOptions",

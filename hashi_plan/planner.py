@@ -32,6 +32,7 @@ from hashi_plan.primitives.grasp.feasibility import Feasibility, grasp_feasibili
 from hashi_plan.primitives.grasp.feasibility_many import FeasibilityBatch, grasp_feasibility_many
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.grasp.solve import plan_grasp
+from hashi_plan.primitives.push.problem import PushOptions
 from hashi_plan.primitives.registry import primitive
 from hashi_plan.primitives.roll.problem import RollOptions
 from hashi_plan.robot.calibration import Calibration
@@ -145,6 +146,11 @@ class Planner:
         planner's built problems (one per structure: each knot's contact modes, the item's
         shape)."""
         return primitive("flip").plan(self.robot, _item(item), options)
+
+    def push(self, item: Item | str, distance: float, options: PushOptions | None = None) -> Plan:
+        """Push ``item`` across the support by ``distance`` [m] along ``options.direction``
+        (:func:`~hashi_plan.primitives.push.solve.plan_push`: statics and IK, no solve)."""
+        return primitive("push").plan(self.robot, _item(item), options, distance=distance)
 
     def plan(self, kind: str, item: Item | str, options=None, **request) -> Plan:
         """Plan the primitive ``kind`` (:data:`~hashi_plan.primitives.registry.PRIMITIVES`)

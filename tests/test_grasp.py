@@ -142,7 +142,8 @@ def test_the_grasps_shafts_are_rechecked_from_the_file(grape_plans):
     """The file records where the grasp keeps its shafts out of the item; the re-check finds
     a shaft thicker than the gap there, by the excess thickness, through the grasp's phases."""
     grasp_line = {name for name, phase in PLAN_PHASES.items() if phase.grasp_line}
-    assert grasp_line == set(GRASP_SCENE_PHASES) | set(REVERSED.values())
+    # the grasp's, its reversal's, and the push's (whose sock's rod is held so too)
+    assert grasp_line == set(GRASP_SCENE_PHASES) | set(REVERSED.values()) | {"push"}
     plan = grape_plans["ipopt"]
     heights = plan.limits["grasp_shaft_heights"]
     assert heights[0] == pytest.approx(plan.geometry["sock_radius"]) and heights[-1] > heights[0]

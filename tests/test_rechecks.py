@@ -17,9 +17,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.container import Container
+from hashi_plan.items import load_item
 from hashi_plan.plan.check import PATH_TOL, TOL, TURN_TOL, Check, check_plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.push.problem import PushOptions
+from hashi_plan.primitives.push.solve import plan_push
 from hashi_plan.rack import Rack
 
 EPS = 1e-3  # how far past or inside a tolerance, as a share of it (or of a unit)
@@ -35,6 +38,7 @@ def plans(paper_robot):
         "container": planner.grasp(
             "grape", GraspOptions(container=Container(inner=(0.04, 0.04), height=0.03))
         ),
+        "push": plan_push(planner.robot, load_item("salmon_sashimi"), PushOptions(), distance=0.03),
         "rack": planner.grasp(
             "raw_scallop", GraspOptions(wrist_tilt=np.pi / 2, rack=Rack(slot=0.02, height=0.025))
         ),
@@ -551,6 +555,18 @@ def _rack_floor(plan, past):
     return _limits(plan, rack={**rack, "height": height}), fired, None
 
 
+def _sliding_friction(plan, past):
+    """The item's support friction believed a little higher than the plan's sliding force: the
+    mismatch is the same at every moving knot, just past (or inside) the force tolerance."""
+    mu, normal = plan.item["support_friction"], float(np.max(plan.support_force[:, 2]))
+    excess = TOL["force"] * (1 + EPS if past else 0.5)
+    return (
+        _item(plan, support_friction=mu + excess / normal),
+        {(Check.SLIDING_FRICTION, None)},
+        None,
+    )
+
+
 def _least(check, name, phase):
     """The least normal force ``name`` just above (or below) the least active one where
     ``phase`` holds."""
@@ -624,6 +640,7 @@ CASES = {
     "moment balance": ("grasp", _moment_balance),
     "container wall": ("container", _container_wall),
     "container rim": ("container", _container_rim),
+    "sliding friction": ("push", _sliding_friction),
     "rack slot": ("rack", _rack_slot),
     "rack floor": ("rack", _rack_floor),
 }

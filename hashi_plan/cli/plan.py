@@ -263,6 +263,51 @@ def _flip_summary(plan: Any, item: Any, request: dict) -> list[str]:
 
 
 #: The ``hashi-plan plan`` sub-commands, one per primitive of the registry.
+def _push_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--distance", type=float, metavar="MM", help="how far [mm]")
+    parser.add_argument(
+        "--direction", type=float, metavar="DEG", help="heading of the push in the world [deg]"
+    )
+    parser.add_argument(
+        "--turn", type=float, metavar="DEG", help="heading change of the item [deg] (only 0)"
+    )
+    parser.add_argument("--duration", type=float, help="push time [s] (default 2)")
+
+
+def _push_changes(args: argparse.Namespace, options: Any, request: dict) -> tuple[Any, dict]:
+    if args.solver is not None:
+        raise InputError(
+            "a push is planned in closed form (statics and IK): --solver does not apply"
+        )
+    for name in ("distance", "direction", "turn", "duration"):
+        value = getattr(args, name)
+        if value is not None and not np.isfinite(value):
+            raise InputError(f"--{name} must be a finite number, got {value:g}")
+    options = _replace(
+        options,
+        duration=args.duration,
+        direction=None if args.direction is None else float(np.radians(args.direction)),
+        turn=None if args.turn is None else float(np.radians(args.turn)),
+    )
+    request = dict(request)
+    if args.distance is not None:
+        request["distance"] = args.distance * 1e-3
+    return options, request
+
+
+def _push_summary(plan: Any, item: Any, request: dict) -> list[str]:
+    force = float(np.max(np.linalg.norm(plan.sticks[0].contact_force, axis=1)))
+    torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+    return [
+        f"planned push of {item.name} by {request['distance'] * 1e3:g} mm at "
+        f"{np.degrees(plan.options['direction']):g} deg: {plan.knots} knots over "
+        f"{plan.t[-1]:.2f} s ({plan.solver['name']}, {plan.solver['solve_time_s'] * 1e3:.0f} ms)",
+        f"  peak push {force:.3f} N (the support's sliding friction and the item's inertia); "
+        f"peak sensor torque {torque * 1e3:.1f} mN m "
+        f"(limit {plan.limits['sensor_torque'] * 1e3:g})",
+    ]
+
+
 COMMANDS: dict[str, PlanCommand] = {
     "grasp": PlanCommand(
         help="grasp an item, lift it, optionally transport it",
@@ -294,6 +339,16 @@ COMMANDS: dict[str, PlanCommand] = {
         arguments=_flip_arguments,
         changes=_flip_changes,
         summary=_flip_summary,
+    ),
+    "push": PlanCommand(
+        help="push an item across the support by a distance with one sock",
+        description="Push the item across the support by --distance along --direction, "
+        "quasi-static: one sock behind it at its centre of mass, the arm carrying the gripper, "
+        "the other stick clear above. A push the contact's friction, tipping, reach or the "
+        "limits forbid exits with status 2 and names the binding limit.",
+        arguments=_push_arguments,
+        changes=_push_changes,
+        summary=_push_summary,
     ),
 }
 

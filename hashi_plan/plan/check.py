@@ -21,7 +21,7 @@ stored trajectories (world frame):
 - torsion: within the static soft-finger cone, or, where a flip spins the item against the
   sock, the sliding friction moment :math:`-\\mu_t f_n\\,\\mathrm{sign}(\\omega\\cdot n)`;
 - support: a cone while it carries the item, zero from the lift on, acting at
-  ``support_point``;
+  ``support_point``; where the item slides on it (a push), its sliding friction;
 - item Newton-Euler: ``m (a - g) = sum f`` and
   ``sum (p - c) x f + tau n = I_w alpha + omega x I_w omega``;
 - sensor wrench: recomputed from the contact force, the sensor pose and the rod's apparent
@@ -106,6 +106,7 @@ class Check(StrEnum):
     SUPPORT_AFTER_LIFT = "support force after lift-off"
     SUPPORT_NORMAL = "support normal force >= 0"
     SUPPORT_CONE = "support friction cone"
+    SLIDING_FRICTION = "sliding friction on the support"
     FORCE_BALANCE = "item force balance"
     MOMENT_BALANCE = "item moment balance"
 
@@ -570,14 +571,26 @@ def _check_apart(plan: Plan, ctx: _Context, found: _Findings) -> None:
 
 
 def _check_support(plan: Plan, ctx: _Context, found: _Findings) -> None:
-    """The support: nothing from the lift on, pushing up, within its friction cone."""
+    """The support: nothing from the lift on, pushing up, within its friction cone (with the
+    margin); where the item slides on it, its friction the sliding one, the item's support
+    friction times the normal force against the item's velocity (within the cone without the
+    margin where the item is at rest)."""
     fs = plan.support_force
     lifted = phase_mask(plan.phases, "lifted")
     after = np.where(lifted, np.linalg.norm(fs, axis=1), 0.0)
     found.report(Check.SUPPORT_AFTER_LIFT, after, TOL["force"])
     found.report(Check.SUPPORT_NORMAL, -fs[:, 2], TOL["force"])
-    cone = np.linalg.norm(fs[:, :2], axis=1) - ctx.mu_s * fs[:, 2]
+    sliding = phase_mask(plan.phases, "sliding")
+    mu_s = ctx.item["support_friction"]
+    cone = np.linalg.norm(fs[:, :2], axis=1) - np.where(sliding, mu_s, ctx.mu_s) * fs[:, 2]
     found.report(Check.SUPPORT_CONE, cone, TOL["force"])
+    speed = np.linalg.norm(plan.object_velocity[:, :2], axis=1)
+    moving = sliding & (speed > 1e-9)
+    along = plan.object_velocity[:, :2] / np.where(speed > 1e-9, speed, 1.0)[:, None]
+    kinetic = fs[:, :2] + mu_s * fs[:, 2:3] * along
+    found.report(
+        Check.SLIDING_FRICTION, np.where(moving, np.linalg.norm(kinetic, axis=1), 0.0), TOL["force"]
+    )
 
 
 def common_spin(plan: Plan) -> np.ndarray:

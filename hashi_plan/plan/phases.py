@@ -17,7 +17,7 @@ from hashi_plan.errors import PlanFileError
 
 @dataclass(frozen=True)
 class Phase:
-    """One phase of a plan.
+    r"""One phase of a plan.
 
     Attributes:
         name: as the plan file spells it.
@@ -33,6 +33,8 @@ class Phase:
             base acceleration means zero, not the item's.
         rolling: a roll stroke: the base stays put and the rods' common spin is bounded.
         turning: a flip's turn on the support: the socks slide in torsion.
+        sliding: the item slides on the support: its friction there is the sliding one,
+            :math:`\mu_s` times the normal force against the item's motion.
     """
 
     name: str
@@ -44,6 +46,7 @@ class Phase:
     base_at_rest: bool = False
     rolling: bool = False
     turning: bool = False
+    sliding: bool = False
 
 
 #: Every phase a plan may hold, by name.
@@ -88,6 +91,12 @@ PHASES: dict[str, Phase] = {
         ),
         Phase("pick", "a flipped item's weight taken off the support", base_at_rest=True),
         Phase("transit", "the sticks move touching nothing, the item resting"),
+        Phase(
+            "push",
+            "a sock pushes the item across the support, on which it slides",
+            grasp_line=True,
+            sliding=True,
+        ),
     )
 }
 

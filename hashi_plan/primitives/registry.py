@@ -18,6 +18,7 @@ from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.flip.problem import FlipOptions
 from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.push.problem import PushOptions
 from hashi_plan.primitives.roll.problem import RollOptions
 from hashi_plan.robot.model import Robot
 
@@ -78,6 +79,13 @@ PRIMITIVES: dict[str, Primitive] = {
             (),
             "hashi_plan.primitives.flip.solve:plan_flip",
             "grasp the item and turn it over on the support, then release or hold it",
+        ),
+        Primitive(
+            "push",
+            PushOptions,
+            (("distance", "m"),),
+            "hashi_plan.primitives.push.solve:plan_push",
+            "push the item across the support with one sock, the arm carrying the gripper",
         ),
     )
 }
