@@ -15,7 +15,8 @@ of ``--repeats`` runs, wall clock on this machine, one thread.
 ``--beside-replans``: meanwhile a second thread, with a robot and planner of its own as on
 the servos (:mod:`hashi_plan.control.replan`), re-plans the item's transport back to back,
 warm-started, its mass 20 % up: the loop's times then include sharing the interpreter with a
-re-plan, and the re-plans' own times (median and most) are printed too.
+re-plan, and the re-plans' own times (median and most) are printed too, with how many the
+limits refused (the potsticker 20 % heavier needs more than the sensors' range).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 from hashi_plan.control import RecordedSource, SqueezeLoop
 from hashi_plan.control.loop import squeeze_ceiling
 from hashi_plan.control.sensor import SensorModel
+from hashi_plan.errors import PlanningError
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
@@ -63,25 +65,36 @@ def loop_times(planner: Planner, name: str, repeats: int) -> np.ndarray:
 @contextmanager
 def replanning(name: str):
     """A thread re-planning ``name``'s transport back to back until the block ends; yields
-    the list its solve times [s] go to."""
+    the list its solve times [s] go to, and the count of re-plans the limits refused (their
+    time includes the elastic diagnosis that names the binding limit, as a replanner's)."""
     planner = Planner()  # a robot and planner of its own, as on the servos
     item, options = load_item(name), PROTOCOLS["transport"]
     plan = planner.grasp(item, options)
     heavier = dataclasses.replace(item, mass=1.2 * item.mass)
-    planner.grasp(heavier, options, warm_start=plan)  # the first warm start sets it up
     times: list[float] = []
+    refused = [0]
+
+    def replan() -> None:
+        began = time.perf_counter()
+        try:
+            planner.grasp(heavier, options, warm_start=plan)
+        except PlanningError:
+            refused[0] += 1
+        times.append(time.perf_counter() - began)
+
+    replan()  # the first warm start sets it up
+    times.clear()
+    refused[0] = 0
     stop = threading.Event()
 
     def solve() -> None:
         while not stop.is_set():
-            began = time.perf_counter()
-            planner.grasp(heavier, options, warm_start=plan)
-            times.append(time.perf_counter() - began)
+            replan()
 
     thread = threading.Thread(target=solve, name="replan")
     thread.start()
     try:
-        yield times
+        yield times, refused
     finally:
         stop.set()
         thread.join()
@@ -98,8 +111,9 @@ def main() -> None:
     print(header + ("   re-plans, median / most [s]" if args.beside_replans else ""))
     for name in args.items:
         solves: list[float] = []
+        refused = [0]
         if args.beside_replans:
-            with replanning(name) as solves:
+            with replanning(name) as (solves, refused):
                 ms = loop_times(planner, name, args.repeats)
         else:
             ms = loop_times(planner, name, args.repeats)
@@ -107,6 +121,7 @@ def main() -> None:
         line = f"{name:<16} {len(ms):>8} {p50:>9.3f} {p99:>9.3f} {ms.max():>9.3f}"
         if solves:
             line += f"   {len(solves)}, {np.median(solves):.3f} / {max(solves):.3f}"
+            line += f" ({refused[0]} refused)" if refused[0] else ""
         print(line)
 
 
