@@ -103,7 +103,7 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
         )
         along = float(load @ axis)
         across = float(np.linalg.norm(load - along * axis))
-        value = 0.5 * (across / mu + abs(along))
+        value = max(0.5 * (across / mu + abs(along)), abs(along) + options.min_squeeze)
         if value > needed:
             needed, when = value, float(t)
     sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
@@ -133,7 +133,9 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
 
     Needed: once the support lets go, the sticks carry ``F = -m g_eff``. Its part across the
     grasp axis is carried by friction, at most ``(mu/s)(n0 + n1)``, and its part along the axis
-    is ``n0 - n1``, so the larger normal force is at least ``(|F_perp| s / mu + |F_par|) / 2``.
+    is ``n0 - n1``, so the larger normal force is at least ``(|F_perp| s / mu + |F_par|) / 2``;
+    and, the smaller being at least ``min_squeeze``, at least ``|F_par| + min_squeeze`` (what
+    binds when the line is vertical: the lower sock carries the weight and the upper's squeeze).
     Allowed: the squeeze at which the sensor torque (or force) of a pure normal force reaches its
     limit at the touching pose, the item's damage force. The allowance ignores the tangential
     forces' own sensor load, so it is an upper bound: a grasp refused here is impossible.

@@ -268,7 +268,9 @@ def _budget(robot, scene: Scene, options: GraspOptions, c: _Contacts, joints, ro
     axis = c.normal[1][rows]
     along = axis @ loads.T  # (M, K)
     across = np.linalg.norm(loads[None] - along[..., None] * axis[:, None, :], axis=2)
-    needed = np.maximum(np.max(0.5 * (across / mu + np.abs(along)), axis=1, initial=0.0), 0.0)
+    # as squeeze_budget: friction across the line, and the smaller normal's least squeeze
+    bound = np.maximum(0.5 * (across / mu + np.abs(along)), np.abs(along) + options.min_squeeze)
+    needed = np.maximum(np.max(bound, axis=1, initial=0.0), 0.0)
     sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
     allowed = np.full((3, len(rows)), np.inf)
     allowed[0] = item.damage_force
