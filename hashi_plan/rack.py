@@ -6,7 +6,8 @@ stick. A rack gives it: two rails along world x, their tops the support the item
 slot of width :math:`w` between them centred at :math:`y = c_y`, and a floor :math:`h` below
 their tops. The lower stick slides along the slot, under the item, from its end.
 
-What the sticks keep clear of, by a margin :math:`m`, at every knot:
+What the sticks keep clear of, by a margin :math:`m`, at every knot until the transport (by
+then the lift has carried them straight up, clear):
 
 - **the rails**: each stick's sock and rod inside the slot's band, :math:`|y - c_y| \le
   w/2 - m - r` (:math:`r` the sock's radius at the tip centre, the rod's at the pivot). The
@@ -15,9 +16,9 @@ What the sticks keep clear of, by a margin :math:`m`, at every knot:
   rails end or a stick is over them, exact where it matters, beside the item.
 - **the floor**: the tip centre :math:`r_s` and the pivot :math:`r_r` over it, by the margin.
 
-The arm never moves across the slot (its insertion runs along the sticks, the lift up, the
-transport along world x), so the band's centre is one number from the gripper's origin at
-every knot. NumPy here (:func:`rack_margins`), CasADi in the grasp's knot rows.
+The arm does not move across the slot until the transport (its insertion runs along the
+sticks, the lift straight up), so the band's centre is one number from the gripper's origin
+at every knot the rows hold at. NumPy here (:func:`rack_margins`), CasADi in the grasp's knot rows.
 """
 
 from __future__ import annotations

@@ -38,8 +38,8 @@ stored trajectories (world frame):
   The grasp's own rows keep those points beyond a plane along the grasp line, which implies
   this. In a container (``limits["container"]``), until the transport: the socks and the rods
   where they cross the rim's plane inside its walls, the pivots over its rim, by its margin; on
-  a rack (``limits["rack"]``), at every knot, the socks and the pivots inside its slot and over
-  its floor (the tips then down to the floor, not the support).
+  a rack (``limits["rack"]``), until the transport, the socks and the pivots inside its slot
+  and over its floor (the tips then down to the floor, not the support).
 """
 
 from __future__ import annotations

@@ -42,13 +42,14 @@ def check_container(plan: Plan, ctx: CheckContext, found: Findings, index: int) 
 
 
 def check_rack(plan: Plan, ctx: CheckContext, found: Findings, index: int) -> None:
-    """A rack's rails and floor kept clear (``limits.rack``), at every knot: the sock at the
-    tip and the rod at the pivot inside the slot, both over the floor, by the margin
+    """A rack's rails and floor kept clear (``limits.rack``), until the transport: the sock at
+    the tip and the rod at the pivot inside the slot, both over the floor, by the margin
     (:func:`~hashi_plan.rack.rack_margins`). The pivot is ``ft_sensor_offset`` below the
     sensor's origin along the rod."""
     record = ctx.lim.get("rack")
     if record is None:
         return
+    over = np.array([phase != "transport" for phase in plan.phases])
     stick = plan.sticks[index]
     axis = rotations(stick.sensor_quaternion)[:, :, 2]
     margins = rack_margins(
@@ -59,6 +60,7 @@ def check_rack(plan: Plan, ctx: CheckContext, found: Findings, index: int) -> No
         sock_radius=ctx.geo["sock_radius"],
         stick_radius=ctx.geo["stick_radius"],
     )
-    found.report(Check.RACK_SLOT, -margins["sock"], 1e-9, index, "sock")
-    found.report(Check.RACK_SLOT, -margins["rod"], 1e-9, index, "rod at the pivot")
-    found.report(Check.RACK_FLOOR, -margins["floor"], 1e-9, index)
+    for part, detail in (("sock", "sock"), ("rod", "rod at the pivot")):
+        found.report(Check.RACK_SLOT, np.where(over, -margins[part], -np.inf), 1e-9, index, detail)
+    floor = np.where(over[:, None], -margins["floor"], -np.inf)
+    found.report(Check.RACK_FLOOR, floor, 1e-9, index)

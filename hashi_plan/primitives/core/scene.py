@@ -13,7 +13,11 @@ and the sock's torsional friction (soft finger) carries what moments transport a
 
 An item in a container (:mod:`~hashi_plan.container`) is approached from above:
 the open tips start over the rim and the arm lowers the gripper through the opening while they
-close to the pre-grasp points, which the walls may bring nearer than ``open_distance``.
+close to the pre-grasp points, which the walls may bring nearer than ``open_distance``. A
+``wrist_tilt`` turns the gripper, and with it the grasp line, about the horizontal axis across
+the line (a quarter turn: the line vertical, stick 0 under the item); an item on a rack
+(:mod:`~hashi_plan.rack`) is then approached along the sticks, the lower one in the rack's
+slot.
 """
 
 from __future__ import annotations
@@ -79,9 +83,9 @@ class Scene:
         item_rotation_in_gripper: item-to-gripper rotation (constant).
         contacts: the two contacts (stick 0, stick 1).
         motion: the base motion over the whole plan (static until the lift, but for the
-            descent into a container during the approach).
-        motion_start: time the motion's first segment starts [s] (the lift, or 0 with a
-            descent).
+            arm's move into the grasp during the approach: into a container, along a rack).
+        motion_start: time the motion's first segment starts [s] (the lift, or 0 when the
+            arm moves during the approach).
         times: knot times [s], shape ``(K,)``.
         phases: phase name of each knot.
         support_height: world z of the support [m].

@@ -53,14 +53,18 @@ def floor_height(scene: Scene) -> float:
 def rack_parameters(scene: Scene) -> dict:
     """The rack's values of :data:`~hashi_plan.primitives.grasp.knot.PARAMETERS` (room to
     spare, and unused, without one): its slot's centre across it from the gripper's origin
-    (the arm never moves across it), the slot's half width less the margin, and its floor
-    over which the sticks keep the margin [m]."""
+    (the arm does not move across it until the transport, when the rows end), the slot's half
+    width less the margin, and its floor over which the sticks keep the margin [m]."""
     rack = scene.rack
     if rack is None:
         return {"rack_centre": 0.0, "rack_band": 1.0, "rack_floor": scene.support_height - 1.0}
-    across = {round(float(b.position[1]), 12) for b in scene.knot_bases}
+    across = {
+        round(float(b.position[1]), 12)
+        for b, phase in zip(scene.knot_bases, scene.phases, strict=True)
+        if phase != "transport"
+    }
     if len(across) != 1:
-        raise PlanningError("a grasp on a rack never moves the arm across its slot")
+        raise PlanningError("a grasp on a rack moves the arm along its slot and up, not across")
     return {
         "rack_centre": rack.centre[1] - across.pop(),
         "rack_band": 0.5 * rack.slot - rack.margin,

@@ -106,8 +106,11 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
     """The structure of a grasp in ``scene``: each knot's kind of rows."""
     n_knots = len(scene.times)
     k_pre, k_touch, k_lift = scene.index("close"), scene.index("squeeze"), scene.index("lift")
-    # a container's rows hold until the transport: the arm only lowers and lifts over it
-    over_container = [scene.container is not None and p != "transport" for p in scene.phases]
+    # a container's and a rack's rows hold until the transport: the arm only moves into the
+    # grasp and lifts straight up over them
+    before_transport = [p != "transport" for p in scene.phases]
+    over_container = [scene.container is not None and b for b in before_transport]
+    over_rack = [scene.rack is not None and b for b in before_transport]
     kinds = tuple(
         KnotKind(
             first=k == 0,
@@ -118,7 +121,7 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
             lifted=k >= k_lift,
             end_load=k == n_knots - 1 and end_load,
             contained=over_container[k],
-            racked=scene.rack is not None,
+            racked=over_rack[k],
         )
         for k in range(n_knots)
     )
