@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from hashi_plan.batch.request import parse_request
 from hashi_plan.errors import InputError, PlanningError, StrategyError
 from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.planner import Planner
@@ -182,3 +183,22 @@ def test_the_frozen_scallop_transports_off_a_rack(paper_robot):
     assert peak <= plan.limits["sensor_torque_range"]
     verdict = verify_plan(paper_robot, plan)
     assert verdict.passed, verdict.reasons
+
+
+def test_a_batch_request_carries_a_rack_or_a_container_and_a_push_refuses_them(paper_robot):
+    mm = lambda v: {"value": v, "unit": "mm"}  # noqa: E731
+    rack = parse_request(
+        {"kind": "grasp", "item": "raw_scallop", "rack": {"slot": mm(20), "height": mm(25)}}, 1
+    )
+    assert rack.error is None and rack.task.options.rack == RACK
+    box = {"width": mm(40), "depth": mm(40), "height": mm(30)}
+    boxed = parse_request({"kind": "grasp", "item": "grape", "container": box}, 2)
+    assert boxed.error is None and boxed.task.options.container.inner == (0.04, 0.04)
+    lid = parse_request({"kind": "grasp", "item": "grape", "lid": True}, 3)
+    assert "unknown keys ['lid']" in lid.error
+    push = parse_request(
+        {"kind": "push", "item": "salmon_sashimi", "push": {"distance": mm(30)}, "rack": {
+            "slot": mm(20), "height": mm(25)}}, 4,
+    )  # fmt: skip
+    with pytest.raises(InputError, match="a push slides the item on the open support"):
+        push.task.plan(paper_robot)

@@ -10,8 +10,9 @@ Schema ``hashi-request/1``, the task file's form (:mod:`hashi_plan.tasks`) as JS
 - ``item``: a shipped item's name, an item file, or a table of the item file's form
   (:func:`~hashi_plan.items.item_from_doc`: ``{"base": "grape", "mass": {"value": 12,
   "unit": "g"}}`` is the grape 12 g heavy);
-- ``pose``, ``options`` and the primitive's own table (``roll``, ``flip``) as in a task file:
-  numbers in SI units, or ``{"value", "unit"}``;
+- ``pose``, ``options``, a grasp's ``container`` or ``rack`` and the primitive's own table
+  (``roll``, ``flip``, ``push``) as in a task file: numbers in SI units, or
+  ``{"value", "unit"}``;
 - ``id``: the caller's name for it, returned with its result (optional); ``schema``
   (optional) and ``description``.
 
@@ -31,12 +32,13 @@ from typing import Any
 from hashi_plan.errors import ConfigError, HashiPlanError, InputError
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.primitives.registry import PRIMITIVES
-from hashi_plan.tasks import Task, task_from_doc
+from hashi_plan.tasks import FIXTURE_KEYS, Task, task_from_doc
 
 SCHEMA = "hashi-request/1"
 
-#: The keys a request may have beside the primitive's own table.
-KEYS = ("schema", "kind", "item", "pose", "options", "id", "description")
+#: The keys a request may have beside the primitive's own table (a grasp's ``container`` or
+#: ``rack`` table as in a task file, :data:`~hashi_plan.tasks.FIXTURE_KEYS`).
+KEYS = ("schema", "kind", "item", "pose", "options", "id", "description", *FIXTURE_KEYS)
 
 
 @dataclass(frozen=True)

@@ -80,7 +80,8 @@ def check_push(options: PushOptions, distance: float) -> None:
     """Refuse a push no plan can be built for, before any work.
 
     Raises:
-        InputError: a number not finite or out of its range (naming it, its value and unit).
+        InputError: a number not finite or out of its range (naming it, its value and unit),
+            or a container, rack or wrist tilt in its grasp options.
         PlanningError: a turn (``limit="push turn"``).
     """
     if not (np.isfinite(distance) and 0.0 < distance <= 0.2):
@@ -94,6 +95,11 @@ def check_push(options: PushOptions, distance: float) -> None:
     for name in ("direction", "turn"):
         if not np.isfinite(getattr(options, name)):
             raise InputError(f"push {name} must be finite, got {getattr(options, name)!r} rad")
+    grasp = options.grasp
+    if grasp.container is not None or grasp.rack is not None or grasp.wrist_tilt != 0.0:
+        raise InputError(
+            "a push slides the item on the open support: it takes no container, rack or wrist tilt"
+        )
     if options.turn != 0.0:
         raise PlanningError(
             f"a push that turns the item ({np.degrees(options.turn):g} deg) is not planned: it "
