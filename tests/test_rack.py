@@ -167,6 +167,13 @@ def test_auto_takes_the_first_strategy_that_plans_and_else_lists_each_refusal(pa
     with pytest.raises(StrategyError) as bare:
         planner.grasp("raw_scallop", GraspOptions(strategy="auto"))  # no rack
     assert bare.value.refusals["orthogonal"].limit == "scene"
+    # the feasibility query answers by the strategy too: the plan's squeeze, the same refusals
+    on_rack = planner.feasible("raw_scallop", auto)
+    assert on_rack.feasible and on_rack.least_squeeze == pytest.approx(
+        float(np.max(scallop.sticks[0].contact_force[:, 2])), rel=1e-3
+    )
+    assert not planner.feasible("tuna_nigiri", auto).feasible
+    assert planner.feasible("raw_scallop", GraspOptions(strategy="orthogonal")).limit == "scene"
     with pytest.raises(InputError, match="chooses the wrist's tilt"):
         planner.grasp("raw_scallop", GraspOptions(strategy="orthogonal", wrist_tilt=0.3))
     with pytest.raises(InputError, match="unknown grasp strategy"):

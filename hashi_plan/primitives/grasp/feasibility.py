@@ -28,6 +28,7 @@ candidates where the two disagree.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -53,6 +54,7 @@ from hashi_plan.primitives.grasp.problem import (
     grasp_line,
     grasp_shaft_heights,
 )
+from hashi_plan.primitives.grasp.strategy import AUTO_ORDER, check_strategy, strategy_options
 from hashi_plan.robot.model import Robot
 
 #: The limit a kinematic refusal names, by the error the closed-form IK raises.
@@ -88,13 +90,27 @@ class Feasibility:
 
 
 def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = None) -> Feasibility:
-    """Whether a pinch of ``item`` with ``options`` meets the grasp's necessary conditions.
+    """Whether a grasp of ``item`` with ``options`` meets the grasp's necessary conditions, by
+    its strategy (``"auto"``: the first of them that does, else the pinch's refusal).
 
     Raises:
         InputError: invalid options (as :func:`~hashi_plan.primitives.grasp.solve.plan_grasp`).
     """
     options = options or GraspOptions()
     check_grasp_options(options)
+    check_strategy(options)
+    if options.strategy == "auto":  # as plan_grasp: feasible if one of them is
+        verdicts = []
+        for name in AUTO_ORDER:
+            verdict = grasp_feasibility(robot, item, dataclasses.replace(options, strategy=name))
+            if verdict.feasible:
+                return verdict
+            verdicts.append(verdict)
+        return verdicts[0]
+    try:
+        options = strategy_options(options, options.strategy)
+    except PlanningError as err:
+        return _refused(err.limit or "scene", str(err))
     try:
         scene = build_scene(robot, item, options)
     except PlanningError as err:
