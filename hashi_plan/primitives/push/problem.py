@@ -44,6 +44,9 @@ from hashi_plan.primitives.grasp.problem import GraspOptions
 
 #: The push's phases in order, and their names in the plan file.
 PHASES = ("approach", "push", "retreat")
+#: The longest push [m]: the support's extent is not modelled, and a push longer than a
+#: tray's 200 mm is taken as a mistake in the request rather than planned off its edge.
+MAX_DISTANCE = 0.2
 
 
 @dataclass(frozen=True)
@@ -84,8 +87,10 @@ def check_push(options: PushOptions, distance: float) -> None:
             or a container, rack or wrist tilt in its grasp options.
         PlanningError: a turn (``limit="push turn"``).
     """
-    if not (np.isfinite(distance) and 0.0 < distance <= 0.2):
-        raise InputError(f"push distance must lie in (0, 200] mm, got {distance * 1e3!r} mm")
+    if not (np.isfinite(distance) and 0.0 < distance <= MAX_DISTANCE):
+        raise InputError(
+            f"push distance must lie in (0, {MAX_DISTANCE * 1e3:.0f}] mm, got {distance * 1e3!r} mm"
+        )
     for name in ("duration", "approach", "retreat", "standoff", "dt", "raise_idle"):
         value = getattr(options, name)
         if not (np.isfinite(value) and value > 0):
@@ -114,7 +119,8 @@ class PushProblem:
 
     Attributes:
         item: the item; item_rotation: its rotation at rest (item to world).
-        stick: the pushing stick (the one behind the item along the push).
+        stick: the pushing stick: stick 0, behind the item, the gripper's x axis along the
+            push.
         direction: the push's unit direction.
         times: knot times [s]; phases: each knot's phase.
         com: the centre of mass at each knot ``(K, 3)`` [m]; velocity, acceleration: its.
@@ -212,7 +218,7 @@ def build_push(
     return PushProblem(
         item=item,
         item_rotation=rot_item,
-        stick=0 if d[0] >= 0.0 else 1,
+        stick=0,
         direction=d,
         times=times,
         phases=phases,
