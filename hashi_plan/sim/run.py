@@ -167,8 +167,11 @@ def execute_stream_sim(
     )
 
 
-#: How often a run is searched for a stick touching a fixture [steps] (1 ms at 2 kHz).
-FIXTURE_CHECK_STEPS = 2
+#: How often a run is searched for a stick touching a fixture [steps] (2 ms at 2 kHz; each
+#: search costs about 0.3 ms of MuJoCo's collision detection, so a 3.4 s grasp from a box
+#: spends 0.5 s on it beside the simulation's 0.3 s; a touch shorter than 2 ms is a graze the
+#: plan's 2 mm margin already stands off).
+FIXTURE_CHECK_STEPS = 4
 
 
 def fixture_contacts(scene, states: np.ndarray, times: np.ndarray) -> np.ndarray | None:
@@ -192,7 +195,8 @@ def fixture_contacts(scene, states: np.ndarray, times: np.ndarray) -> np.ndarray
     touched = []
     for k in range(0, len(states), FIXTURE_CHECK_STEPS):
         mujoco.mj_setState(model, data, states[k], physics)
-        mujoco.mj_fwdPosition(model, data)
+        mujoco.mj_kinematics(model, data)  # the geoms' poses, then their contacts: no more
+        mujoco.mj_collision(model, data)
         for contact in data.contact[: data.ncon]:
             pair = {int(contact.geom1), int(contact.geom2)}
             if pair & fixtures and pair & sticks and contact.dist < 0.0:
