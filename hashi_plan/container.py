@@ -192,7 +192,7 @@ def check_item_fits(
         for sign in (-1.0, 1.0):
             direction = np.zeros(3)
             direction[axis] = sign
-            reach = com_world[axis] + item.support(rot_item.T @ direction)
+            reach = com_world[axis] + sign * item.support(rot_item.T @ direction)
             room = box.centre[axis] + sign * box.half[axis]
             if sign * (reach - room) > 0.0:
                 raise PlanningError(

@@ -178,6 +178,15 @@ def test_impossible_boxes_are_refused_with_the_binding_limit(paper_robot):
     with pytest.raises(PlanningError, match=r"leave 13\.00 mm") as narrow:
         planner.grasp("grape", GraspOptions(container=Container((0.030, 0.040), 0.030)))
     assert narrow.value.limit == "container wall"
+    # the box 12 mm off to +x: the grape's -x side (9 mm) stands past its -x wall (8 mm)
+    with pytest.raises(PlanningError, match=r"reaches 21\.0 mm from the container's centre"):
+        planner.grasp(
+            "grape", GraspOptions(container=Container((0.04, 0.04), 0.03, centre=(0.012, 0.0)))
+        )
+    with pytest.raises(PlanningError, match=r"reaches 21\.0 mm from the container's centre"):
+        planner.grasp(
+            "grape", GraspOptions(container=Container((0.04, 0.04), 0.03, centre=(-0.012, 0.0)))
+        )
     with pytest.raises(PlanningError, match="walls or rim bind") as deep:
         planner.grasp("grape", GraspOptions(container=Container((0.040, 0.040), 0.2)))
     assert deep.value.limit == "container clearance"
