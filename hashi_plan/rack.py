@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hashi_plan.errors import InputError
+from hashi_plan.errors import InputError, PlanningError
+from hashi_plan.items import Item
 
 #: The clearance the sticks keep from the rails and the floor by default [m].
 DEFAULT_MARGIN = 0.002
@@ -129,3 +130,31 @@ def rack_margins(
     floor = rack.floor(support_height) + rack.margin
     over = np.column_stack([tip[:, 2] - sock_radius - floor, pivot[:, 2] - stick_radius - floor])
     return {"sock": sock, "rod": rod, "floor": over}
+
+
+def check_item_rests(
+    rack: Rack, item: Item, rot_item: NDArray[np.float64], com_world: NDArray[np.float64]
+) -> None:
+    """Refuse an item that would not rest on both rails: it must reach over the slot onto each
+    rail, and its centre of mass lie over the rails' length.
+
+    Raises:
+        PlanningError: ``limit="rack"``, naming the item's reach and the slot.
+    """
+    for sign in (-1.0, 1.0):
+        reach = item.support(rot_item.T @ np.array([0.0, sign, 0.0]))
+        edge = 0.5 * rack.slot - sign * (com_world[1] - rack.centre[1])
+        if reach <= edge:
+            raise PlanningError(
+                f"the {item.name} reaches {reach * 1e3:.1f} mm across from its centre, not over "
+                f"the slot's edge {edge * 1e3:.1f} mm away: it would fall into the "
+                f"{rack.slot * 1e3:.1f} mm slot",
+                limit="rack",
+                needed=float(edge),
+                allowed=float(reach),
+            )
+    if abs(com_world[0] - rack.centre[0]) > 0.5 * rack.length:
+        raise PlanningError(
+            f"the {item.name}'s centre lies off the rails' {rack.length * 1e3:.0f} mm length",
+            limit="rack",
+        )

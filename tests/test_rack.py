@@ -125,6 +125,9 @@ def test_the_pinch_refuses_the_scallop_and_a_flat_support_refuses_the_orthogonal
     assert flat.value.limit == "support clearance"
     with pytest.raises(PlanningError, match="rack's rails or floor bind"):
         planner.grasp("raw_scallop", dataclasses.replace(ORTHOGONAL, rack=Rack(0.010, 0.025)))
+    with pytest.raises(PlanningError, match=r"would fall into the 20\.0 mm slot") as falls:
+        planner.grasp("edamame", ORTHOGONAL)  # 10 mm across
+    assert falls.value.limit == "rack"
     with pytest.raises(InputError, match="wrist_tilt must lie within"):
         planner.grasp("raw_scallop", GraspOptions(wrist_tilt=2.0, rack=RACK))
     with pytest.raises(InputError, match="rack slot must be positive"):

@@ -33,7 +33,7 @@ from hashi_plan.container import Container, check_item_fits, opening_along
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import BaseMotion, BaseState, Segment
-from hashi_plan.rack import Rack
+from hashi_plan.rack import Rack, check_item_rests
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 GRIPPER_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -234,6 +234,8 @@ def make_scene(
         check_item_fits(container, item, rot_item, com_world)
     if container is not None and rack is not None:
         raise PlanningError("an item sits in a container or on a rack, not both", limit="scene")
+    if rack is not None:
+        check_item_rests(rack, item, rot_item, com_world)
     contacts = []
     for side in (-1.0, 1.0):
         direction_item = rot_item.T @ (side * line)
