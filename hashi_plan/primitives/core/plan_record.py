@@ -4,8 +4,16 @@ redo the closed-form kinematics, the tick conversion and the physics from the fi
 from __future__ import annotations
 
 from hashi_plan.items import Item
+from hashi_plan.primitives.core.scene import GRAVITY
 from hashi_plan.primitives.core.stick_model import rod_mass
-from hashi_plan.robot.geometry import tip_bending_stiffness
+from hashi_plan.robot.geometry import SHAFT_HEIGHTS, tip_bending_stiffness
+from hashi_plan.robot.limits import (
+    SENSOR_FORCE_LIMIT,
+    SENSOR_TORQUE_LIMIT,
+    ServoMargins,
+    sensor_limits,
+    usable_limits,
+)
 from hashi_plan.robot.model import Robot
 
 
@@ -97,4 +105,24 @@ def item_record(item: Item) -> dict:
         "torsional_friction": item.torsional_friction,
         "contact_stiffness": item.contact_stiffness,
         "damage_force": item.damage_force,
+    }
+
+
+def hardware_limits(robot: Robot, margins: ServoMargins, sensor_limit: str) -> dict:
+    """The part of a plan's ``limits`` block every primitive shares: the sensor bounds kept
+    and the measuring ranges beyond which readings saturate (``sensor_*_range``), the joint
+    ranges, the servo and leadscrew limits enforced, the roll's and the flip's shaft points
+    above the tip centre on the rod's axis [m], and gravity."""
+    force, torque = sensor_limits(robot, sensor_limit)
+    return {
+        "sensor_force": force,
+        "sensor_torque": torque,
+        "sensor_force_range": SENSOR_FORCE_LIMIT,
+        "sensor_torque_range": SENSOR_TORQUE_LIMIT,
+        "travel": [list(robot.sticks[k].travel_limits) for k in (0, 1)],
+        "pitch": [list(robot.sticks[k].pitch.limits) for k in (0, 1)],
+        "yaw": [list(robot.sticks[k].yaw.limits) for k in (0, 1)],
+        **usable_limits(robot, margins),
+        "shaft_heights": [h * robot.geometry.sock_radius for h in SHAFT_HEIGHTS],
+        "gravity": GRAVITY.tolist(),
     }

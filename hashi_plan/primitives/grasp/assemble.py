@@ -9,18 +9,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.plan.schema import Plan
-from hashi_plan.primitives.core.plan_record import item_record, plan_geometry
+from hashi_plan.primitives.core.plan_record import hardware_limits, item_record, plan_geometry
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.grasp.knot import FORCE, STICK, SUPPORT, TORSION
 from hashi_plan.primitives.grasp.problem import GraspOptions, grasp_shaft_heights
-from hashi_plan.robot.geometry import SHAFT_HEIGHTS
-from hashi_plan.robot.limits import (
-    SENSOR_FORCE_LIMIT,
-    SENSOR_TORQUE_LIMIT,
-    sensor_limits,
-    usable_limits,
-)
 from hashi_plan.robot.model import Robot
 
 
@@ -103,27 +96,16 @@ def assemble_plan(
 def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
     """The ``limits`` block: every value the planner enforced; and the sensors' measuring
     ranges, beyond which their readings saturate (``sensor_*_range``)."""
-    force, torque = sensor_limits(robot, options.sensor_limit)
     return {
-        "sensor_force": force,
-        "sensor_torque": torque,
-        "sensor_force_range": SENSOR_FORCE_LIMIT,
-        "sensor_torque_range": SENSOR_TORQUE_LIMIT,
+        **hardware_limits(robot, options, options.sensor_limit),
         "friction_margin": options.friction_margin,
         "damage_force": scene.item.damage_force,
-        "travel": [list(robot.sticks[k].travel_limits) for k in (0, 1)],
-        "pitch": [list(robot.sticks[k].pitch.limits) for k in (0, 1)],
-        "yaw": [list(robot.sticks[k].yaw.limits) for k in (0, 1)],
-        **usable_limits(robot, options),
         "support_height": scene.support_height,
         "support_clearance": options.support_clearance,
         # the least normal force at each contact while the item is off the support [N]
         "min_squeeze": options.min_squeeze,
-        # the roll's and the flip's shaft points, above the tip centre on the rod's axis [m]
-        "shaft_heights": [h * robot.geometry.sock_radius for h in SHAFT_HEIGHTS],
-        # the grasp's (and its reversal's), likewise [m]
+        # the grasp's (and its reversal's) shaft points, above the tip centre on the rod [m]
         "grasp_shaft_heights": list(grasp_shaft_heights(robot, scene)),
-        "gravity": GRAVITY.tolist(),
         # the walls and rim the sticks kept clear of until the transport, if any
         **({} if scene.container is None else {"container": scene.container.record()}),
         # the rack the item rested on, whose slot and floor the sticks kept in and over

@@ -21,14 +21,13 @@ from hashi_plan.items import Item, signed_distance
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.motion import min_jerk
-from hashi_plan.primitives.core.plan_record import item_record, plan_geometry
+from hashi_plan.primitives.core.plan_record import hardware_limits, item_record, plan_geometry
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRAVITY, GRIPPER_DOWN
 from hashi_plan.primitives.core.stick_model import tree_coordinates
 from hashi_plan.primitives.push.problem import PushOptions, PushProblem, build_push
-from hashi_plan.robot.geometry import SHAFT_HEIGHTS, tip_bending_stiffness
-from hashi_plan.robot.limits import SENSOR_FORCE_LIMIT, SENSOR_TORQUE_LIMIT, usable_limits
+from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
 #: The pushing stick's platform travel [m]: low in its range, so that the idle stick can stand
@@ -183,21 +182,11 @@ def _limits(robot: Robot, item: Item, options: PushOptions) -> dict:
     top = 2.0 * item.support(np.array([0.0, 0.0, 1.0]))
     heights = list(np.linspace(g.sock_radius, max(top, g.sock_radius) + g.sock_radius, 3))
     return {
-        "sensor_force": SENSOR_FORCE_LIMIT,
-        "sensor_torque": SENSOR_TORQUE_LIMIT,
-        "sensor_force_range": SENSOR_FORCE_LIMIT,
-        "sensor_torque_range": SENSOR_TORQUE_LIMIT,
+        **hardware_limits(robot, grasp, "range"),
         "friction_margin": options.friction_margin,
         "damage_force": item.damage_force,
-        "travel": [list(robot.sticks[k].travel_limits) for k in (0, 1)],
-        "pitch": [list(robot.sticks[k].pitch.limits) for k in (0, 1)],
-        "yaw": [list(robot.sticks[k].yaw.limits) for k in (0, 1)],
-        **usable_limits(robot, grasp),
         "support_height": grasp.support_height,
         "support_clearance": grasp.support_clearance,
         "min_squeeze": 0.0,
-        # the roll's and the flip's (no push knot holds the item in hand, so none applies)
-        "shaft_heights": [h * g.sock_radius for h in SHAFT_HEIGHTS],
         "grasp_shaft_heights": [float(h) for h in heights],
-        "gravity": GRAVITY.tolist(),
     }
