@@ -236,53 +236,32 @@ def make_scene(
         raise PlanningError("an item sits in a container or on a rack, not both", limit="scene")
     if rack is not None:
         check_item_rests(rack, item, rot_item, com_world)
-    contacts = []
-    for side in (-1.0, 1.0):
-        direction_item = rot_item.T @ (side * line)
-        point_item, outward_item = item.surface_point(direction_item, origin=centre_item)
-        point = r_gi @ point_item + com_g
-        normal = -(r_gi @ outward_item)
-        helper = [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [1.0, 0.0, 0.0]
-        t1 = np.cross(normal, helper)
-        t1 /= np.linalg.norm(t1)
-        t2 = np.cross(normal, t1)
-        touch = point - sock_radius * normal
-        opening = open_distance
-        if container is not None:
-            opening = opening_along(
-                container, base_position + r_wg @ touch, r_wg @ normal,
-                sock_radius=sock_radius, pre_gap=pre_gap, wanted=open_distance,
-            )  # fmt: skip
-        contacts.append(
-            Contact(
-                point,
-                normal,
-                (t1, t2),
-                touch,
-                touch - pre_gap * normal,
-                touch - opening * normal,
-            )
+    contacts = [
+        _contact(
+            item,
+            rot_item.T @ (side * line),
+            centre_item,
+            r_gi,
+            com_g,
+            sock_radius=sock_radius,
+            pre_gap=pre_gap,
+            open_distance=open_distance,
+            container=container,
+            base_position=base_position,
+            r_wg=r_wg,
         )
+        for side in (-1.0, 1.0)
+    ]
 
     if rack is None:
         _check_socks_over_support(contacts, r_wg, base_position, lowest)
     approach = durations["approach"]
     motion_start = approach + durations["close"] + durations["squeeze"]
     start, moves = base_position, segments
-    shift = None  # the arm's move into the grasp during the approach, if any
-    if rack is not None:
-        # it slides the sticks in along themselves, under and over the item: they start with
-        # their socks the rack's margin short of the item's near side
-        along = r_wg[:, 2]  # the sticks' direction, pivot to tip
-        near = com_world @ along - item.support(rot_item.T @ -along)
-        first = min((base_position + r_wg @ c.open) @ along for c in contacts)
-        shift = max(0.0, first - near + sock_radius + rack.margin) * along
-    if container is not None:
-        # it lowers the open sticks through the opening: they start with their socks the
-        # margin over the rim
-        lowest_touch = min(base_position[2] + (r_wg @ c.touch)[2] for c in contacts)
-        over = container.rim(support_height) + container.margin + sock_radius
-        shift = np.array([0.0, 0.0, -max(0.0, over - lowest_touch)])
+    shift = _arm_approach(
+        contacts, r_wg, base_position, item, rot_item, com_world,
+        container=container, rack=rack, support_height=support_height, sock_radius=sock_radius,
+    )  # fmt: skip
     if shift is not None:
         start = base_position - shift
         moves = (
@@ -292,6 +271,94 @@ def make_scene(
         )
         motion_start = 0.0
     motion = BaseMotion(tuple(start), tuple(map(tuple, r_wg)), moves)
+    times, phases = _timeline(durations, segments, dt, motion_dt)
+    return Scene(
+        item=item,
+        item_rotation=rot_item,
+        com_world=com_world,
+        com_in_gripper=com_g,
+        item_rotation_in_gripper=r_gi,
+        contacts=(contacts[0], contacts[1]),
+        motion=motion,
+        motion_start=motion_start,
+        times=times,
+        phases=phases,
+        support_height=support_height,
+        container=container,
+        rack=rack,
+    )
+
+
+def _contact(
+    item: Item,
+    direction_item: NDArray,
+    centre_item: NDArray,
+    r_gi: NDArray,
+    com_g: NDArray,
+    *,
+    sock_radius: float,
+    pre_gap: float,
+    open_distance: float,
+    container: Container | None,
+    base_position: NDArray,
+    r_wg: NDArray,
+) -> Contact:
+    """The contact where the ray from the grasp centre along ``direction_item`` (item frame)
+    leaves the item, in the gripper frame: its frame, the touching tip, the pre-grasp and open
+    tips (the open one as near as a container's walls allow)."""
+    point_item, outward_item = item.surface_point(direction_item, origin=centre_item)
+    point = r_gi @ point_item + com_g
+    normal = -(r_gi @ outward_item)
+    helper = [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [1.0, 0.0, 0.0]
+    t1 = np.cross(normal, helper)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(normal, t1)
+    touch = point - sock_radius * normal
+    opening = open_distance
+    if container is not None:
+        opening = opening_along(
+            container, base_position + r_wg @ touch, r_wg @ normal,
+            sock_radius=sock_radius, pre_gap=pre_gap, wanted=open_distance,
+        )  # fmt: skip
+    return Contact(
+        point, normal, (t1, t2), touch, touch - pre_gap * normal, touch - opening * normal
+    )
+
+
+def _arm_approach(
+    contacts: list[Contact],
+    r_wg: NDArray,
+    base_position: NDArray,
+    item: Item,
+    rot_item: NDArray,
+    com_world: NDArray,
+    *,
+    container: Container | None,
+    rack: Rack | None,
+    support_height: float,
+    sock_radius: float,
+) -> NDArray[np.float64] | None:
+    """The arm's move into the grasp during the approach [m], world, or ``None`` (it waits at
+    the grasp): along the sticks onto a rack, the sticks starting with their socks the rack's
+    margin short of the item's near side; down into a container, the open socks starting the
+    margin over the rim."""
+    if rack is not None:
+        along = r_wg[:, 2]  # the sticks' direction, pivot to tip
+        near = com_world @ along - item.support(rot_item.T @ -along)
+        first = min((base_position + r_wg @ c.open) @ along for c in contacts)
+        return max(0.0, first - near + sock_radius + rack.margin) * along
+    if container is not None:
+        lowest_touch = min(base_position[2] + (r_wg @ c.touch)[2] for c in contacts)
+        over = container.rim(support_height) + container.margin + sock_radius
+        return np.array([0.0, 0.0, -max(0.0, over - lowest_touch)])
+    return None
+
+
+def _timeline(
+    durations: dict[str, float], segments: tuple[Segment, ...], dt: float, motion_dt: float
+) -> tuple[NDArray[np.float64], tuple[str, ...]]:
+    """The knot times [s] and phases: the approach, close and squeeze at ``dt``, then the lift
+    (the first segment) and the transport (the rest) at ``motion_dt``, and the last knot."""
     times, phases = [], []
     start = 0.0
     for phase in ("approach", "close", "squeeze"):
@@ -306,21 +373,7 @@ def make_scene(
         start += segment.duration
     times.append(start)
     phases.append(phases[-1])
-    return Scene(
-        item=item,
-        item_rotation=rot_item,
-        com_world=com_world,
-        com_in_gripper=com_g,
-        item_rotation_in_gripper=r_gi,
-        contacts=(contacts[0], contacts[1]),
-        motion=motion,
-        motion_start=motion_start,
-        times=np.array(times),
-        phases=tuple(phases),
-        support_height=support_height,
-        container=container,
-        rack=rack,
-    )
+    return np.array(times), tuple(phases)
 
 
 def _check_socks_over_support(
