@@ -9,7 +9,12 @@ from conftest import reachable_samples
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.primitives.core.casadi_model import CasadiKinematics
-from hashi_plan.primitives.core.stick_model import rod_mass, stick_function, tree_coordinates
+from hashi_plan.primitives.core.stick_model import (
+    rod_mass,
+    shaft_stick_function,
+    stick_function,
+    tree_coordinates,
+)
 from hashi_plan.robot.configuration import joint_index
 
 G = np.array([0.0, 0.0, 9.81])  # apparent gravity in the gripper frame (z down the sticks)
@@ -24,6 +29,12 @@ def case(request, paper_robot):
 
 def _eval(fn, x, f=(0.0, 0.0, 0.0), tau=0.0, n=(1.0, 0.0, 0.0), xdot=(0.0, 0.0, 0.0)):
     return [np.asarray(v) for v in fn(x, np.asarray(xdot), np.asarray(f), tau, np.asarray(n), G)]
+
+
+def _named(fn, args) -> dict:
+    """``fn``'s outputs by name, as NumPy arrays."""
+    out = fn.call(dict(zip(fn.name_in(), args, strict=True)))
+    return {name: np.asarray(value).squeeze() for name, value in out.items()}
 
 
 def test_tip_and_servo_angles_match_the_closed_form(case):
@@ -142,3 +153,55 @@ def test_tip_and_rod_velocities_match_finite_differences(case):
         )
         np.testing.assert_allclose(omega, turn.as_rotvec() / (2 * h), atol=1e-8)
         assert np.linalg.norm(omega) > 1e-2
+
+
+def _central(fn, args: tuple, output: str, columns, h: float = 1e-7) -> np.ndarray:
+    """Central differences of ``fn``'s ``output`` over the coordinates ``columns`` of its
+    first input (``args[0]``)."""
+    x, rest = args[0], args[1:]
+    steps = [np.eye(len(x))[j] * h for j in columns]
+    value = lambda xx: _named(fn, (xx, *rest))[output]  # noqa: E731
+    return np.column_stack([(value(x + dx) - value(x - dx)) / (2 * h) for dx in steps])
+
+
+def test_shaft_contact_lies_on_the_rod_and_loads_the_sensor_on_its_shorter_lever(paper_robot):
+    """A contact ``s`` up the rod: on the rod's surface there (``r_rod`` off the axis, ``s``
+    from the tip along it); the sensor wrench is the statics of a force there; the servo
+    torques are the virtual work of that point, by finite differences of its position and of
+    the servo angles."""
+    robot, g = paper_robot, paper_robot.geometry
+    rng = np.random.default_rng(31)
+    m_rod, centre = rod_mass(robot)
+    for stick in (0, 1):
+        sock, shaft = stick_function(robot, stick), shaft_stick_function(robot, stick)
+        for q in robot.sticks[stick].ik(reachable_samples(robot, stick, 4, seed=32)):
+            x = tree_coordinates(robot, stick, q)
+            along = 0.02 + 0.03 * rng.random()
+            f, n = rng.normal(size=3) * 0.3, np.array([1.0, 0.0, 0.0])
+            args = (x, np.zeros(3), f, 0.0, n, G)
+            out = _named(shaft, (*args, along))
+            tip, axis = out["tip"], out["axis"]
+            contact = tip - along * axis + g.stick_radius * n
+            np.testing.assert_allclose(out["contact"], contact, atol=1e-15)
+            np.testing.assert_allclose(tip, _named(sock, args)["tip"], atol=1e-15)  # same stick
+            r_s, p_s = out["sensor_rotation"], out["sensor_origin"]
+            pivot = p_s + g.ft_sensor_offset * axis
+            expected = np.cross(contact - p_s, -f) + np.cross(
+                pivot + centre * axis - p_s, m_rod * G
+            )
+            np.testing.assert_allclose(r_s @ out["wrench"][3:], expected, atol=1e-14)
+            generalised = _central(shaft, (*args, along), "contact", range(3)).T @ (-f)
+            assert out["platform_force"] == pytest.approx(generalised[0], abs=1e-8)
+            big_theta = _central(shaft, (*args, along), "theta", (1, 2))
+            np.testing.assert_allclose(
+                out["servo_torque"],
+                np.linalg.solve(big_theta.T, generalised[1:]),
+                rtol=1e-5,
+                atol=1e-9,
+            )
+    # a lateral 0.5 N 50 mm up the rod loads the sensor by about 0.5 N (l_c + h_ft - 50 mm)
+    x = tree_coordinates(robot, 0, robot.sticks[0].ik(reachable_samples(robot, 0, 1, seed=33))[0])
+    lateral = (x, np.zeros(3), np.array([0.0, 0.5, 0.0]), 0.0, np.array([1.0, 0, 0]), 0 * G, 0.05)
+    torque = _named(shaft_stick_function(robot, 0), lateral)["wrench"][3:]
+    lever = g.stick_length + g.ft_sensor_offset - 0.05
+    assert np.linalg.norm(torque) == pytest.approx(0.5 * lever, rel=0.05)

@@ -226,8 +226,16 @@ def rod_length(geometry: Geometry) -> float:
 def tip_bending_stiffness(geometry: Geometry) -> float:
     """Lateral stiffness of the stick tip [N/m]: the rod as a cantilever clamped in the F/T
     sensor, ``3 E I / L^3`` with ``I = pi r^4 / 4`` and ``L`` the :func:`rod_length`."""
+    return rod_bending_stiffness(geometry, 0.0)
+
+
+def rod_bending_stiffness(geometry: Geometry, distance_from_tip: float) -> float:
+    """Lateral stiffness of the rod [N/m] under a load at ``distance_from_tip`` [m] up the rod
+    (a shaft contact), at that point: the cantilever ``3 E I / x^3`` with ``x`` the load's
+    distance from the clamp in the F/T sensor, ``L - distance_from_tip``."""
     inertia = math.pi * geometry.stick_radius**4 / 4.0
-    return 3.0 * geometry.stick_youngs_modulus * inertia / rod_length(geometry) ** 3
+    arm = rod_length(geometry) - distance_from_tip
+    return 3.0 * geometry.stick_youngs_modulus * inertia / arm**3
 
 
 def rod_bend_profile(distance_from_tip: float, length: float) -> float:

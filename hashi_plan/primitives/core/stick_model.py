@@ -72,6 +72,19 @@ def stick_function(robot: Robot, stick: int) -> ca.Function:
     return functions[stick]
 
 
+def shaft_stick_function(robot: Robot, stick: int) -> ca.Function:
+    r"""The model of ``stick`` touching the item on its shaft, ``along`` [m] up the rod from
+    the tip (the lift's shelf): :func:`stick_function` with one more input, ``along``, and
+    the contact on the rod's cylinder, :math:`p_c = p_{tip} - s\,u + r_{rod}\,n`, ``n``
+    normal to the rod. The sensor's lever and the servos' load follow the contact up the rod;
+    ``tip_velocity`` is still the tip's. Built once per robot, like :func:`stick_function`."""
+    functions = _functions(robot)
+    key = ("shaft", stick)
+    if key not in functions:
+        functions[key] = _build_stick_function(robot, stick, shaft=True)
+    return functions[key]
+
+
 def wrench_function(robot: Robot, stick: int) -> ca.Function:
     """``wrench(x, f, n, g_eff)``: the sensor wrench of :func:`stick_function` alone, with no
     torsion and the rod at rest, for callers that evaluate it over many columns at once
@@ -124,7 +137,7 @@ def _functions(robot: Robot) -> dict:
     return entry[1]
 
 
-def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
+def _build_stick_function(robot: Robot, stick: int, *, shaft: bool = False) -> ca.Function:
     model = robot.pin_model
     g = robot.geometry
     kin = robot.sticks[stick]
@@ -151,7 +164,11 @@ def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
     theta_p, theta_y, margins = servo_angles(kin, u_pivot)
     theta = ca.vertcat(theta_p, theta_y)
 
-    contact = tip.translation + g.sock_radius * n
+    along = ca.SX.sym("along")
+    if shaft:  # on the rod's cylinder, `along` up from the tip
+        contact = tip.translation - along * axis_g + g.stick_radius * n
+    else:  # on the sock
+        contact = tip.translation + g.sock_radius * n
     m_rod, rod_centre = rod_mass(robot)
     rod_point = stick_frame.translation + rod_centre * axis_g
     force_on_stick = -f + m_rod * g_eff
@@ -169,13 +186,16 @@ def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
     big_theta = ca.jacobian(theta, x[1:])
     servo_torque = ca.solve(big_theta.T, generalised[1:])
     servo_rate = big_theta @ xdot[1:]
-    tip_velocity = j_contact @ xdot  # n is an input: the contact's Jacobian is the tip's
+    # n is an input: the sock contact's Jacobian is the tip's; a shaft contact's is not
+    tip_velocity = (ca.jacobian(tip.translation, x) if shaft else j_contact) @ xdot
     # the rod's (and sock's) angular velocity in G: the pivot's two axes at their rates
     angular_velocity = omega_axes @ xdot
 
+    inputs = [x, xdot, f, tau_n, n, g_eff] + ([along] if shaft else [])
+    names = ["x", "xdot", "f", "tau_n", "n", "g_eff"] + (["along"] if shaft else [])
     return ca.Function(
-        f"stick{stick}",
-        [x, xdot, f, tau_n, n, g_eff],
+        f"stick{stick}_shaft" if shaft else f"stick{stick}",
+        inputs,
         [
             tip.translation,
             contact,
@@ -192,7 +212,7 @@ def _build_stick_function(robot: Robot, stick: int) -> ca.Function:
             tip_velocity,
             angular_velocity,
         ],
-        ["x", "xdot", "f", "tau_n", "n", "g_eff"],
+        names,
         [
             "tip",
             "contact",
