@@ -12,7 +12,9 @@ The strategies:
   (:mod:`hashi_plan.container`), its inner size the item's footprint across the grasp plus
   room to open, the walls as high as the item;
 - ``orthogonal``: the gripper turned a quarter turn, one stick under the item, which rests on
-  a rack of two rails 20 mm apart and 25 mm high (:mod:`hashi_plan.rack`).
+  a rack of two rails 20 mm apart and 25 mm high (:mod:`hashi_plan.rack`);
+- ``lift``: the same quarter turn off the same rack, the item resting on the lower stick's
+  shaft (the large-object lift); the tuna nigiri, which only it takes, is listed too.
 
 A strategy the limits refuse prints the binding limit instead. Last, the push
 (``Planner.push``, closed form: statics and IK, no solve) of the salmon slice by 30 mm, for
@@ -42,6 +44,7 @@ BOXES = {
     "cooked_scallop": (0.062, 0.062, 0.020),
     "edamame": (0.034, 0.034, 0.015),
     "broccoli": (0.076, 0.076, 0.030),
+    "tuna_nigiri": (0.057, 0.112, 0.040),
 }
 
 
@@ -71,6 +74,7 @@ def main() -> None:
             ("pinch", GraspOptions()),
             ("container", GraspOptions(container=box)),
             ("orthogonal", GraspOptions(wrist_tilt=0.5 * np.pi, rack=rack)),
+            ("lift", GraspOptions(strategy="lift", rack=rack)),
         ):
             try:
                 median, low, high, its = _times(

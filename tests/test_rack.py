@@ -163,10 +163,15 @@ def test_auto_takes_the_first_strategy_that_plans_and_else_lists_each_refusal(pa
     assert grape.options["strategy"] == "pinch" and grape.options["wrist_tilt"] == 0.0
     rolled = verify_plan(paper_robot, planner.grasp("grape", ORTHOGONAL))
     assert rolled.dropped  # why the pinch comes first
+    # the tuna nigiri: the pinch and the sock under it over the range, the shaft under it not
+    # (tests/test_lift.py); without a rack every strategy refuses it
     with pytest.raises(StrategyError, match="no strategy grasps tuna_nigiri") as tuna:
-        planner.grasp("tuna_nigiri", auto)
-    assert list(tuna.value.refusals) == ["pinch", "orthogonal"]
-    assert {e.limit for e in tuna.value.refusals.values()} == {"sensor torque"}
+        planner.grasp("tuna_nigiri", GraspOptions(strategy="auto"))
+    assert list(tuna.value.refusals) == ["pinch", "orthogonal", "lift"]
+    assert tuna.value.refusals["pinch"].limit == "sensor torque"
+    with pytest.raises(PlanningError, match="sensor torque limit allows") as sock:
+        planner.grasp("tuna_nigiri", ORTHOGONAL)
+    assert sock.value.limit == "sensor torque"
     with pytest.raises(StrategyError) as bare:
         planner.grasp("raw_scallop", GraspOptions(strategy="auto"))  # no rack
     assert bare.value.refusals["orthogonal"].limit == "scene"
@@ -175,7 +180,7 @@ def test_auto_takes_the_first_strategy_that_plans_and_else_lists_each_refusal(pa
     assert on_rack.feasible and on_rack.least_squeeze == pytest.approx(
         float(np.max(scallop.sticks[0].contact_force[:, 2])), rel=1e-3
     )
-    assert not planner.feasible("tuna_nigiri", auto).feasible
+    assert not planner.feasible("tuna_nigiri", GraspOptions(strategy="auto")).feasible
     assert planner.feasible("raw_scallop", GraspOptions(strategy="orthogonal")).limit == "scene"
     with pytest.raises(InputError, match="chooses the wrist's tilt"):
         planner.grasp("raw_scallop", GraspOptions(strategy="orthogonal", wrist_tilt=0.3))

@@ -81,10 +81,11 @@ def _grasp_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--strategy",
-        choices=("auto", "pinch", "orthogonal"),
+        choices=("auto", "pinch", "orthogonal", "lift"),
         help="pinch (default): the socks' friction holds it; orthogonal: a quarter turn, one "
-        "stick under it (needs --rack); auto: the first of them that plans, else each one's "
-        "binding limit",
+        "stick's sock under it (needs --rack); lift: the quarter turn, the item resting on "
+        "that stick's shaft (needs --rack); auto: the first of them that plans, else each "
+        "one's binding limit",
     )
     parser.add_argument(
         "--wrist-tilt",
@@ -171,6 +172,20 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
         )
     if args.warm_start:
         request = {**request, "warm_start": load_plan(args.warm_start)}
+    return options, request
+
+
+def _lift_changes(args: argparse.Namespace, options: Any, request: dict) -> tuple[Any, dict]:
+    if args.strategy not in (None, "lift"):
+        raise InputError(f"plan lift is the lift strategy: --strategy {args.strategy} is not")
+    if args.wrist_tilt is not None:
+        raise InputError("a lift turns the wrist a quarter turn itself: it takes no --wrist-tilt")
+    options, request = _grasp_changes(args, options, request)
+    if options.rack is None:
+        raise InputError(
+            "a lift slides a stick under the item: it needs the item on a rack "
+            "(--rack SLOT,HEIGHT, or a lift task that gives one)"
+        )
     return options, request
 
 
@@ -316,6 +331,17 @@ COMMANDS: dict[str, PlanCommand] = {
         "--container, from inside a box, coming from above and clear of its walls.",
         arguments=_grasp_arguments,
         changes=_grasp_changes,
+        summary=_grasp_summary,
+    ),
+    "lift": PlanCommand(
+        help="lift an item off a rack on one stick's shaft, the other holding it from above",
+        description="The large-object lift under: the arm turns the gripper a quarter turn "
+        "and slides the lower stick in along the rack's slot until its sock is past the "
+        "item's far side; the item rests on its shaft, the upper sock keeping it from "
+        "rolling, and the shaft's contact loads the sensor on a shorter lever than a sock's. "
+        "Needs --rack (or a lift task).",
+        arguments=_grasp_arguments,
+        changes=_lift_changes,
         summary=_grasp_summary,
     ),
     "roll": PlanCommand(

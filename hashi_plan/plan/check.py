@@ -48,6 +48,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.plan.check_fixtures import check_container, check_rack
+from hashi_plan.plan.check_shelf import check_shelf, shelf_stick
 from hashi_plan.plan.check_sticks import (
     check_apart,
     check_contact,
@@ -98,7 +99,10 @@ def check_plan(plan: Plan) -> list[Finding]:
         check_stick_hardware(plan, ctx, found, index)
         fn = check_contact(plan, ctx, found, index)
         check_sensor(plan, ctx, found, index)
-        check_shafts(plan, ctx, found, index, fn)
+        if shelf_stick(plan) == index:  # a shelf lies along the item: its own clearance
+            check_shelf(plan, ctx, found, index, fn)
+        else:
+            check_shafts(plan, ctx, found, index, fn)
         check_container(plan, ctx, found, index)
         check_rack(plan, ctx, found, index)
         floor = ctx.lim["support_height"]

@@ -10,6 +10,7 @@ from hashi_plan.errors import LimitError, LinkageGeometryError
 from hashi_plan.items import signed_distance
 from hashi_plan.kinematics.horn import Horn
 from hashi_plan.kinematics.stick import StickKinematics
+from hashi_plan.plan.check_shelf import contact_on_rod, shelf_stick
 from hashi_plan.plan.findings import TOL, Check, CheckContext, Finding, Findings, rotations
 from hashi_plan.plan.schema import Plan
 from hashi_plan.robot.geometry import rod_bend_profile
@@ -128,18 +129,19 @@ def check_stick_hardware(plan: Plan, ctx: CheckContext, found: Findings, index: 
 
 def check_contact(plan: Plan, ctx: CheckContext, found: Findings, index: int) -> np.ndarray:
     """A contact's geometry, squeeze, friction and torsion; returns its normal force [N]."""
-    stick, lim, item, geo = plan.sticks[index], ctx.lim, ctx.item, ctx.geo
+    stick, lim, item = plan.sticks[index], ctx.lim, ctx.item
     f, n = stick.contact_force, stick.contact_normal
     fn = np.einsum("ki,ki->k", f, n)
     ft = np.linalg.norm(f - fn[:, None] * n, axis=1)
     active = stick.contact_active
     idle = np.linalg.norm(f, axis=1) + np.abs(stick.contact_torsion)
     found.report(Check.FORCE_NOT_TOUCHING, np.where(active, 0.0, idle), TOL["force"], index)
-    # the commanded tip, bent back by the rod, touches the dented item at the contact point
-    bend = (fn / geo["tip_stiffness"])[:, None] * n
-    on_sock = stick.tip + geo["sock_radius"] * n - bend
-    off_sock = np.linalg.norm(stick.contact_point - on_sock, axis=1)
-    found.report(Check.CONTACT_ON_SOCK, np.where(active, off_sock, 0.0), TOL["position"], index)
+    # the commanded stick, bent back, touches the dented item at the contact point: on its
+    # sock, or on a shelf's shaft
+    on_rod, bend = contact_on_rod(plan, ctx, index, fn)
+    off_rod = np.linalg.norm(stick.contact_point - on_rod + bend[:, None] * n, axis=1)
+    where = Check.CONTACT_ON_SHAFT if shelf_stick(plan) == index else Check.CONTACT_ON_SOCK
+    found.report(where, np.where(active, off_rod, 0.0), TOL["position"], index)
     pushed = stick.contact_surface_point + (fn / item["contact_stiffness"])[:, None] * n
     dent = np.linalg.norm(stick.contact_point - pushed, axis=1)
     found.report(Check.PENETRATION, np.where(active, dent, 0.0), TOL["position"], index)
@@ -177,7 +179,8 @@ def check_sensor(plan: Plan, ctx: CheckContext, found: Findings, index: int) -> 
     rod_point = origin + (geo["ft_sensor_offset"] + geo["rod_centre"]) * axis
     weight = geo["rod_mass"] * ctx.rod_g
     force = -f + weight
-    lever = stick.tip + geo["sock_radius"] * n - origin  # rod lever arms taken undeflected
+    fn = np.einsum("ki,ki->k", f, n)
+    lever = contact_on_rod(plan, ctx, index, fn)[0] - origin  # rod lever arms undeflected
     torque = (
         np.cross(lever, -f)
         - stick.contact_torsion[:, None] * n

@@ -38,7 +38,9 @@ Top-level keys (arrays have K rows, one per time point):
   ``container``: its ``inner`` width and depth, ``height``, ``wall`` thickness [m], ``centre``
   (world x, y) [m] and the ``margin`` the sticks kept from its walls and rim [m]; for a grasp
   on a rack, ``rack``: its ``slot`` width, rails' ``height``, ``rail_width`` and ``length``,
-  the slot's ``centre`` (world x, y) and the ``margin`` [m]); ``solver``:
+  the slot's ``centre`` (world x, y) and the ``margin`` [m]; for a lift, ``shelf``: the
+  ``stick`` that carries the item on its shaft, the contact's distance ``along`` the rod
+  from the tip and the item's ``near`` side's [m]); ``solver``:
   ``name``, ``status``,
   ``iterations``, ``solve_time_s`` (wall time of the solve, CasADi's setup of the solver,
   about a second, included; ``benchmarks/`` time solves apart from it), and for a grasp
@@ -284,6 +286,7 @@ def plan_from_dict(doc: dict[str, Any], where: str = "plan") -> Plan:
     for key in ("geometry", "item", "limits"):
         _check_numbers(doc[key], key, where)
     _check_stick_records(doc["geometry"], where)
+    _check_shelf(doc["limits"], where)
     return Plan(
         kind=str(doc.get("kind", "")),
         t=t,
@@ -463,6 +466,27 @@ STICK_RECORD = {
         for key in ("id", "sign", "zero", "tick_min", "tick_max", "ticks_per_unit")
     },
 }
+
+
+def _check_shelf(limits: dict[str, Any], where: str) -> None:
+    """A shelf's record, if any: stick 0 or 1, its contact up the rod before the item's near
+    side, both within the rod.
+
+    Raises:
+        PlanFileError: naming the entry and its value.
+    """
+    shelf = limits.get("shelf")
+    if shelf is None:
+        return
+    if not isinstance(shelf, dict) or shelf.get("stick") not in (0, 1):
+        raise PlanFileError(f"{where}: limits.shelf.stick must be 0 or 1, got {shelf!r}")
+    along, near = shelf.get("along"), shelf.get("near")
+    if not (isinstance(along, (int, float)) and isinstance(near, (int, float))):
+        raise PlanFileError(f"{where}: limits.shelf needs along and near [m], got {shelf!r}")
+    if not 0.0 < along < near:
+        raise PlanFileError(
+            f"{where}: limits.shelf.along {along!r} m must lie between 0 and near {near!r} m"
+        )
 
 
 def _check_stick_records(geometry: dict[str, Any], where: str) -> None:

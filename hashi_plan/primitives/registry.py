@@ -67,6 +67,13 @@ PRIMITIVES: dict[str, Primitive] = {
             "approach, close, squeeze and lift the item; optionally the paper's transport",
         ),
         Primitive(
+            "lift",
+            GraspOptions,
+            (),
+            "hashi_plan.primitives.grasp.solve:plan_lift",
+            "the large-object lift: from a rack, the item resting on the lower stick's shaft",
+        ),
+        Primitive(
             "roll",
             RollOptions,
             (("angle", "rad"), ("axis", "y or z")),

@@ -211,6 +211,9 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
             sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
             sensor.objname = site.name
 
+    if "shelf" in plan.limits:
+        _add_shelf(spec, plan, servo, k_item=item["contact_stiffness"], friction=sock_friction)
+
     floor = spec.worldbody.add_geom()
     floor.name = "support"
     floor.type = mujoco.mjtGeom.mjGEOM_PLANE
@@ -269,6 +272,44 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         "item",
         fixtures=fixtures,
     )
+
+
+def _add_shelf(spec, plan: Plan, servo: ServoModel, *, k_item: float, friction: list) -> None:
+    """A shelf's shaft, the part of the rod the item rests on: a capsule from the sock up the
+    rod to the item's near side, on a body of its own hanging from the tip on a slide joint
+    along the contact normal, with the contact's series stiffness (the item's dent and the
+    rod's bending at the contact, as the planner models it); it touches the item (and the
+    fixtures) through a stiff contact, as the sock does. The rest of the rod stays out of
+    the item's contact, as it is everywhere else."""
+    import mujoco
+
+    geo, shelf = plan.geometry, plan.limits["shelf"]
+    stick, along, near = int(shelf["stick"]), float(shelf["along"]), float(shelf["near"])
+    length = geo["l_c"] + geo["ft_sensor_offset"]
+    k_rod = geo["tip_stiffness"] * (length / (length - along)) ** 3
+    body = spec.body(f"s{stick}_tip").add_body()
+    body.name = f"s{stick}_shelf_body"
+    body.mass = servo.sock_mass
+    body.inertia = [0.4 * servo.sock_mass * geo["sock_radius"] ** 2] * 3
+    body.explicitinertial = True
+    stiffness = 1.0 / (1.0 / k_item + 1.0 / k_rod)
+    _add_spring(body, f"s{stick}_shelf", _normal_in_tip_frame(plan, stick), stiffness)
+    # the tip frame has the sensor frame's orientation, whose z runs along the rod to the tip
+    shaft = body.add_geom()
+    shaft.name = f"s{stick}_shelf"
+    shaft.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+    shaft.fromto = [0.0, 0.0, -geo["sock_radius"], 0.0, 0.0, -near]
+    shaft.size = [geo["stick_radius"], 0.0, 0.0]
+    shaft.contype, shaft.conaffinity, shaft.condim = 1, 1, 4
+    shaft.friction = friction
+    shaft.priority = 2
+    shaft.solref = [servo.contact_timeconst, 1.0]
+    shaft.solimp = list(STIFF_CONTACT)
+    shaft.mass = 0.0
+    shaft.density = 0.0
+    # the shelf and the sock are two bodies on the tip, which MuJoCo would let collide
+    exclude = spec.add_exclude()
+    exclude.bodyname1, exclude.bodyname2 = body.name, f"s{stick}_sock_body"
 
 
 def _add_fixtures(spec, limits: dict) -> tuple[str, ...]:
@@ -394,8 +435,8 @@ def initial_qpos(robot: Robot, scene: VerificationScene, plan: Plan) -> NDArray[
             item = name == "item_free"
             qpos[adr : adr + 3] = plan.object_position[0] if item else plan.base_position[0]
             qpos[adr + 3 : adr + 7] = plan.object_quaternion[0] if item else plan.base_quaternion[0]
-        elif name.endswith(("_sock", "_sock_across")):
-            continue  # the compliant socks start unloaded
+        elif name.endswith(("_sock", "_sock_across", "_shelf")):
+            continue  # the compliant socks and shelf start unloaded
         else:
             qpos[model.jnt_qposadr[j]] = closed.q[joint_index(robot, name)]
     return qpos

@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.plan.schema import StickTrajectory
-from hashi_plan.primitives.core.stick_model import stick_function
+from hashi_plan.primitives.core.stick_model import shaft_stick_function, stick_function
 from hashi_plan.robot.model import Robot
 
 
@@ -26,6 +26,7 @@ def stick_trajectory(
     base_rotation: ArrayLike,
     contact_stiffness: float,
     active: ArrayLike,
+    along: float = 0.0,
 ) -> StickTrajectory:
     """The stick's plan rows at K knots, in the world frame.
 
@@ -40,6 +41,9 @@ def stick_trajectory(
         contact_stiffness: the item's [N/m]: the force acts at the surface point dented by
             :math:`f_n / k`.
         active: whether the stick touches, ``(K,)``.
+        along: where the stick touches, up the rod from the tip [m]: 0 on the sock, else on
+            its shaft (a shelf, :func:`~hashi_plan.primitives.core.stick_model.
+            shaft_stick_function`).
     """
     x, force, normal, surface = (np.asarray(a, dtype=float) for a in (x, force, normal, surface))
     torsion, gravity = np.asarray(torsion, dtype=float), np.asarray(gravity, dtype=float)
@@ -47,14 +51,18 @@ def stick_trajectory(
     base_rotation = np.asarray(base_rotation, dtype=float)
     count = len(x)
     # every knot in one call of the stick model mapped over the knots (columns)
-    out = stick_function(robot, stick).map(count)(
-        x=x.T,
-        xdot=np.zeros((3, count)),
-        f=force.T,
-        tau_n=torsion[None, :],
-        n=normal.T,
-        g_eff=gravity.T,
-    )
+    inputs = {
+        "x": x.T,
+        "xdot": np.zeros((3, count)),
+        "f": force.T,
+        "tau_n": torsion[None, :],
+        "n": normal.T,
+        "g_eff": gravity.T,
+    }
+    model = stick_function(robot, stick)
+    if along > 0.0:
+        model, inputs["along"] = shaft_stick_function(robot, stick), np.full((1, count), along)
+    out = model.map(count)(**inputs)
     column = lambda name: np.asarray(out[name]).T  # noqa: E731  (K, rows)
     sensor_in_gripper = np.asarray(out["sensor_rotation"]).reshape(3, count, 3).transpose(1, 0, 2)
     sensor = Rotation.from_matrix(base_rotation @ sensor_in_gripper)

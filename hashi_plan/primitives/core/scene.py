@@ -22,6 +22,7 @@ slot.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -34,6 +35,7 @@ from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import BaseMotion, BaseState, Segment
 from hashi_plan.rack import Rack, check_item_rests
+from hashi_plan.robot.geometry import Geometry, rod_bending_stiffness
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 GRIPPER_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -51,6 +53,9 @@ class Contact:
         touch: tip sphere centre when touching with no force [m].
         pre: tip sphere centre at the end of the approach, ``gap`` back along the normal [m].
         open: tip sphere centre at the start [m].
+        along: where the stick touches, up the rod from the tip [m]: 0 on the sock; on a
+            shelf (:class:`Shelf`) the contact is on the rod's cylinder this far up, and
+            ``touch`` is the tip of the rod lying along the gripper's z axis.
     """
 
     point: NDArray[np.float64]
@@ -59,6 +64,7 @@ class Contact:
     touch: NDArray[np.float64]
     pre: NDArray[np.float64]
     open: NDArray[np.float64]
+    along: float = 0.0
 
     def force(self, local):
         """Contact-frame force ``(t1, t2, n)`` components -> gripper frame [N] (NumPy or
@@ -69,6 +75,36 @@ class Contact:
         import casadi as ca
 
         return ca.DM(basis) @ local
+
+
+@dataclass(frozen=True)
+class Shelf:
+    """Stick 0 carries the item on its shaft (the lift): the quarter-turned gripper's lower
+    rod lies along the gripper's z axis under the item, its sock past the item's far side.
+
+    Attributes:
+        pivot_x: stick 0's pivot on the gripper's x axis [m]: the rod lies along z there, so
+            the grasp centre is placed for the item's lower face to rest on it.
+        geometry: the robot's (the rod's radius, length and stiffness).
+        margin: how far past the item's far side the sock stays [m].
+        load: what the shelf takes up before the lift [N]: the item's weight and the upper
+            stick's least squeeze. The arm first raises the gripper by this load over the
+            contact's compliance (:func:`shelf_compliance`), the item still on the rack,
+            denting onto the shelf as the rod bends under it; then the lift.
+        take_up_time: how long that takes [s].
+    """
+
+    pivot_x: float
+    geometry: Geometry
+    margin: float
+    load: float = 0.0
+    take_up_time: float = 0.3
+
+
+def shelf_compliance(geometry: Geometry, item: Item, along: float) -> float:
+    """A shaft contact's series compliance [m/N]: the item's dent and the rod's bending at
+    ``along`` [m] up from the tip, ``1/k_item + 1/k_rod(along)``."""
+    return 1.0 / item.contact_stiffness + 1.0 / rod_bending_stiffness(geometry, along)
 
 
 @dataclass(frozen=True)
@@ -91,6 +127,8 @@ class Scene:
         support_height: world z of the support [m].
         container: the container the item sits in, if any.
         rack: the rack the item rests on, if any.
+        take_up_start: when a shelf's take-up starts [s] (the arm raising the gripper, the
+            item still on the rack, until the shelf carries it); ``None`` without one.
     """
 
     item: Item
@@ -106,6 +144,7 @@ class Scene:
     support_height: float
     container: Container | None = None
     rack: Rack | None = None
+    take_up_start: float | None = None
 
     def base(self, t: float) -> BaseState:
         """Gripper state at time ``t`` [s]."""
@@ -155,6 +194,7 @@ def make_scene(
     container: Container | None = None,
     wrist_tilt: float = 0.0,
     rack: Rack | None = None,
+    shelf: Shelf | None = None,
 ) -> Scene:
     """Place the item, the contacts and the gripper; lay out the knots.
 
@@ -188,6 +228,10 @@ def make_scene(
             vertical, stick 0 under the item).
         rack: the rack the item rests on (its rails' tops the support), if any: the lower
             stick may pass under the item, down to the floor beneath the rails.
+        shelf: stick 0 carries the item on its shaft (the lift; a quarter turn off a rack
+            only): the grasp centre moves for the item's lower face to rest on the rod along
+            the gripper's z axis, and back up the sticks by half the contact's distance from
+            the tip, so that the two platforms share the difference.
 
     Raises:
         PlanningError: the grasp line misses the item, puts the socks on the support, or the
@@ -220,6 +264,13 @@ def make_scene(
     r_wg = tilted @ GRIPPER_DOWN
     line = tilted @ level
     centre_world = com_world + [0.0, 0.0, height - com_world[2]] + line_offset * across
+    along = 0.0
+    if shelf is not None:
+        _check_shelf_scene(rack, wrist_tilt)
+        tcp_in_gripper, along = _shelf_centre(
+            item, rot_item, r_wg, line, centre_world - com_world, tcp_in_gripper,
+            shelf=shelf, sock_radius=sock_radius,
+        )  # fmt: skip
     base_position = centre_world - r_wg @ tcp_in_gripper
     r_gi = r_wg.T @ rot_item
     com_g = r_wg.T @ (com_world - base_position)
@@ -252,12 +303,18 @@ def make_scene(
         )
         for side in (-1.0, 1.0)
     ]
+    if shelf is not None:
+        contacts[0] = _on_shaft(contacts[0], along, shelf.geometry.stick_radius, sock_radius)
 
     if rack is None:
         _check_socks_over_support(contacts, r_wg, base_position, lowest)
     approach = durations["approach"]
     motion_start = approach + durations["close"] + durations["squeeze"]
-    start, moves = base_position, segments
+    take_up = None
+    if shelf is not None and shelf.load > 0.0:
+        rise = shelf.load * shelf_compliance(shelf.geometry, item, along)
+        take_up = Segment("translate", shelf.take_up_time, displacement=(0.0, 0.0, rise))
+    start, moves = base_position, segments if take_up is None else (take_up, *segments)
     shift = _arm_approach(
         contacts, r_wg, base_position, item, rot_item, com_world,
         container=container, rack=rack, support_height=support_height, sock_radius=sock_radius,
@@ -267,11 +324,11 @@ def make_scene(
         moves = (
             Segment("translate", approach, displacement=tuple(shift)),
             Segment("hold", motion_start - approach),
-            *segments,
+            *moves,
         )
         motion_start = 0.0
     motion = BaseMotion(tuple(start), tuple(map(tuple, r_wg)), moves)
-    times, phases = _timeline(durations, segments, dt, motion_dt)
+    times, phases = _timeline(durations, segments, dt, motion_dt, take_up)
     return Scene(
         item=item,
         item_rotation=rot_item,
@@ -286,6 +343,7 @@ def make_scene(
         support_height=support_height,
         container=container,
         rack=rack,
+        take_up_start=None if take_up is None else sum(durations[p] for p in PHASES[:3]),
     )
 
 
@@ -325,6 +383,57 @@ def _contact(
     )
 
 
+def _check_shelf_scene(rack: Rack | None, wrist_tilt: float) -> None:
+    """Refuse a shelf without a rack under a quarter-turned gripper.
+
+    Raises:
+        PlanningError: ``limit="scene"``.
+    """
+    if rack is None or abs(wrist_tilt - 0.5 * np.pi) > 1e-12:
+        raise PlanningError(
+            "a lift carries the item on the lower stick's shaft: it needs the gripper a "
+            "quarter turn over the item on a rack",
+            limit="scene",
+        )
+
+
+def _shelf_centre(
+    item: Item,
+    rot_item: NDArray,
+    r_wg: NDArray,
+    line: NDArray,
+    centre_off_com: NDArray,
+    tcp_in_gripper: NDArray,
+    *,
+    shelf: Shelf,
+    sock_radius: float,
+) -> tuple[NDArray[np.float64], float]:
+    """A shelf grasp's centre in the gripper frame [m] and its contact's distance up the rod
+    from the tip [m]: the lower face ``r_rod`` off the pivot's x (the rod along z), the sock
+    ``margin`` past the item's far side along the sticks, the centre moved back up the sticks
+    by half that distance."""
+    sticks = r_wg @ np.array([0.0, 0.0, 1.0])  # world, pivot to tip
+    reach = item.support(rot_item.T @ sticks) - float(centre_off_com @ sticks)
+    along = reach + sock_radius + shelf.margin
+    below = item.support(rot_item.T @ -line) + float(centre_off_com @ line)
+    centre = np.array([shelf.pivot_x + shelf.geometry.stick_radius + below, *tcp_in_gripper[1:]])
+    centre[2] -= 0.5 * along
+    return centre, float(along)
+
+
+def _on_shaft(contact: Contact, along: float, stick_radius: float, sock_radius: float) -> Contact:
+    """``contact`` taken on the rod's cylinder ``along`` up from the tip, the rod along the
+    gripper's z axis: its touching, pre-grasp and open tips moved by the same step."""
+    step = (sock_radius - stick_radius) * contact.normal + along * np.array([0.0, 0.0, 1.0])
+    return dataclasses.replace(
+        contact,
+        touch=contact.touch + step,
+        pre=contact.pre + step,
+        open=contact.open + step,
+        along=along,
+    )
+
+
 def _arm_approach(
     contacts: list[Contact],
     r_wg: NDArray,
@@ -355,17 +464,25 @@ def _arm_approach(
 
 
 def _timeline(
-    durations: dict[str, float], segments: tuple[Segment, ...], dt: float, motion_dt: float
+    durations: dict[str, float],
+    segments: tuple[Segment, ...],
+    dt: float,
+    motion_dt: float,
+    take_up: Segment | None = None,
 ) -> tuple[NDArray[np.float64], tuple[str, ...]]:
-    """The knot times [s] and phases: the approach, close and squeeze at ``dt``, then the lift
-    (the first segment) and the transport (the rest) at ``motion_dt``, and the last knot."""
+    """The knot times [s] and phases: the approach, close and squeeze at ``dt`` (a shelf's
+    take-up too, the item still on the support: squeeze), then the lift (the first segment)
+    and the transport (the rest) at ``motion_dt``, and the last knot."""
     times, phases = [], []
     start = 0.0
-    for phase in ("approach", "close", "squeeze"):
-        n = max(1, round(durations[phase] / dt))
-        times += list(start + np.arange(n) * durations[phase] / n)
+    spans = [(phase, durations[phase]) for phase in PHASES[:3]]
+    if take_up is not None:
+        spans.append(("squeeze", take_up.duration))
+    for phase, duration in spans:
+        n = max(1, round(duration / dt))
+        times += list(start + np.arange(n) * duration / n)
         phases += [phase] * n
-        start += durations[phase]
+        start += duration
     for i, segment in enumerate(segments):
         n = max(1, round(segment.duration / motion_dt))
         times += list(start + np.arange(n) * segment.duration / n)

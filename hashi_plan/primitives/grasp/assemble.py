@@ -13,7 +13,11 @@ from hashi_plan.primitives.core.plan_record import hardware_limits, item_record,
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.grasp.knot import FORCE, STICK, SUPPORT, TORSION
-from hashi_plan.primitives.grasp.problem import GraspOptions, grasp_shaft_heights
+from hashi_plan.primitives.grasp.problem import (
+    GraspOptions,
+    grasp_shaft_heights,
+    shelf_parameters,
+)
 from hashi_plan.robot.model import Robot
 
 
@@ -37,6 +41,7 @@ def assemble_plan(
     # the item's apparent gravity in the gripper frame: R^T (g - a_com)
     gravity = np.einsum("kji,kj->ki", rotation, GRAVITY - com_acceleration)
     count = len(times)
+    settle = shelf_settle(robot, scene, states)
     sticks = []
     for stick in (0, 1):
         contact = scene.contacts[stick]
@@ -49,16 +54,17 @@ def assemble_plan(
                 force=states[:, FORCE[stick]] @ basis.T,
                 torsion=states[:, TORSION[stick]],
                 normal=np.tile(contact.normal, (count, 1)),
-                surface=np.tile(contact.point, (count, 1)),
+                surface=contact.point + settle,
                 gravity=gravity,
                 base_position=position,
                 base_rotation=rotation,
                 contact_stiffness=item.contact_stiffness,
                 active=np.arange(count) >= k_touch,  # touching from k_touch on
+                along=contact.along,
             )
         )
     r_wi = rotation @ scene.item_rotation_in_gripper
-    item_position = position + rotation @ com_g
+    item_position = position + np.einsum("kij,kj->ki", rotation, com_g + settle)
     item_velocity = velocity + np.einsum("kij,kj->ki", rotation, np.cross(omega, com_g))
     item_acceleration = com_acceleration.copy()
     # Until the lift the item rests on the support, wherever the arm is (it lowers the
@@ -93,6 +99,17 @@ def assemble_plan(
     )
 
 
+def shelf_settle(robot: Robot, scene: Scene, states: np.ndarray) -> np.ndarray:
+    """How far the item has settled onto a shelf at each knot ``(K, 3)`` [m], gripper frame:
+    by its dent and the rod's bending at the contact, ``-f_n (1/k_item + 1/k_rod(s)) n``
+    (zero without a shelf, :func:`~hashi_plan.primitives.grasp.problem.shelf_parameters`)."""
+    if scene.contacts[0].along <= 0.0:
+        return np.zeros((len(scene.times), 3))
+    compliance = shelf_parameters(robot, scene)["shelf_compliance"]
+    fn = states[:, FORCE[0]][:, 2]
+    return -(fn * compliance)[:, None] * scene.contacts[0].normal
+
+
 def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
     """The ``limits`` block: every value the planner enforced; and the sensors' measuring
     ranges, beyond which their readings saturate (``sensor_*_range``)."""
@@ -110,4 +127,14 @@ def plan_limits(robot: Robot, scene: Scene, options: GraspOptions) -> dict:
         **({} if scene.container is None else {"container": scene.container.record()}),
         # the rack the item rested on, whose slot and floor the sticks kept in and over
         **({} if scene.rack is None else {"rack": scene.rack.record()}),
+        # stick 0's contact on its shaft, this far up from the tip, its rod along the item's
+        # face from the tip to the item's near side [m]
+        **({} if scene.contacts[0].along <= 0.0 else {"shelf": shelf_record(robot, scene)}),
     }
+
+
+def shelf_record(robot: Robot, scene: Scene) -> dict:
+    """The plan file's ``limits.shelf``: which stick carries the item on its shaft, how far up
+    the rod from the tip the contact lies and how far the item reaches up it [m]."""
+    values = shelf_parameters(robot, scene)
+    return {"stick": 0, "along": values["shelf_along"], "near": values["shelf_near"]}

@@ -14,7 +14,11 @@ import numpy as np
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
-from hashi_plan.primitives.core.stick_model import stick_function, tree_coordinates
+from hashi_plan.primitives.core.stick_model import (
+    shaft_stick_function,
+    stick_function,
+    tree_coordinates,
+)
 from hashi_plan.primitives.grasp.problem import GraspOptions
 from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
@@ -74,18 +78,37 @@ class SqueezeBudget:
     Attributes:
         needed: the least larger normal force friction needs, over the lifted knots [N].
         when: the time it is needed at [s].
-        allowed: the squeeze each limit allows at the touching pose, by the limit's name
-            (``"damage force"``, ``"sensor force"``, ``"sensor torque"``) [N].
+        allowed: the squeeze each limit allows at the touching pose at both contacts, by the
+            limit's name (``"damage force"``, ``"sensor force"``, ``"sensor torque"``) [N].
+        stick_needed: each contact's least normal force over the lifted knots [N] (the
+            larger of the two is ``needed``; they differ where the load has a part along the
+            line: the lower contact of a vertical line carries the weight).
+        stick_allowed: what each limit allows at each contact [N] (a shaft contact's lever
+            on its sensor is shorter than a sock's).
     """
 
     needed: float
     when: float
     allowed: dict[str, float]
+    stick_needed: tuple[float, float] = (0.0, 0.0)
+    stick_allowed: tuple[dict[str, float], dict[str, float]] = ({}, {})
 
     @property
     def binding(self) -> tuple[str, float]:
-        """The tightest limit and the squeeze it allows [N]."""
+        """The tightest limit at either contact and the squeeze it allows [N]."""
         return min(self.allowed.items(), key=lambda kv: kv[1])
+
+    @property
+    def shortfall(self) -> tuple[int, str, float, float]:
+        """The contact that comes nearest its limit (or past it): ``(stick, limit, needed,
+        allowed)`` [N], by the ratio of the force it needs to the least its limits allow."""
+
+        def ratio(stick: int) -> float:
+            return self.stick_needed[stick] / min(self.stick_allowed[stick].values())
+
+        stick = max((0, 1), key=ratio)
+        limit, allowed = min(self.stick_allowed[stick].items(), key=lambda kv: kv[1])
+        return stick, limit, self.stick_needed[stick], allowed
 
 
 def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> SqueezeBudget:
@@ -93,8 +116,8 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
     :func:`check_squeeze_budget` for the derivation)."""
     item = scene.item
     mu = item.friction / options.friction_margin
-    axis = scene.contacts[1].normal
-    needed, when = 0.0, 0.0
+    axis = scene.contacts[1].normal  # from stick 1 toward stick 0
+    needed, when, stick_needed = 0.0, 0.0, np.zeros(2)
     for k, (t, base) in enumerate(zip(scene.times, scene.knot_bases, strict=True)):
         if k < scene.index("lift"):
             continue
@@ -103,19 +126,29 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
         )
         along = float(load @ axis)
         across = float(np.linalg.norm(load - along * axis))
-        value = max(0.5 * (across / mu + abs(along)), abs(along) + options.min_squeeze)
+        # n0 - n1 = -along (the normals push along +-axis); the least n0 with
+        # (n0 + n1) mu >= across and both at least min_squeeze
+        lead = -along
+        n0 = max(0.5 * (across / mu + lead), lead + options.min_squeeze, options.min_squeeze)
+        stick_needed = np.maximum(stick_needed, (n0, n0 - lead))
+        value = max(n0, n0 - lead)
         if value > needed:
             needed, when = value, float(t)
     sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
     allowed = {"damage force": item.damage_force}
-    for stick in (0, 1):
-        joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, scene.contacts[stick].touch))
+    stick_allowed: list[dict[str, float]] = []
+    for stick, contact in enumerate(scene.contacts):
+        joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, contact.touch))
         x = tree_coordinates(robot, stick, joints)
-        f = stick_function(robot, stick)
-        normal = scene.contacts[stick].normal
+        f, up_the_rod = stick_function(robot, stick), ()
+        if contact.along > 0.0:  # on the shaft: the contact's lever is shorter
+            f, up_the_rod = shaft_stick_function(robot, stick), (contact.along,)
+        normal = contact.normal
         g_eff = scene.base(0.0).rotation.T @ GRAVITY
-        w0 = np.asarray(f(x, np.zeros(3), np.zeros(3), 0.0, normal, g_eff)[3]).ravel()
-        w1 = np.asarray(f(x, np.zeros(3), normal, 0.0, normal, g_eff)[3]).ravel() - w0
+        w0 = np.asarray(f(x, np.zeros(3), np.zeros(3), 0.0, normal, g_eff, *up_the_rod)[3])
+        w1 = np.asarray(f(x, np.zeros(3), normal, 0.0, normal, g_eff, *up_the_rod)[3]) - w0
+        w0, w1 = w0.ravel(), w1.ravel()
+        here = {"damage force": item.damage_force}
         for name, rows, limit in (
             ("sensor force", slice(0, 3), sensor_force),
             ("sensor torque", slice(3, 6), sensor_torque),
@@ -125,7 +158,15 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
             with np.errstate(divide="ignore"):
                 value = float(np.min(np.where(per_newton > 0, room / per_newton, np.inf)))
             allowed[name] = min(allowed.get(name, np.inf), value)
-    return SqueezeBudget(needed, when, allowed)
+            here[name] = value
+        stick_allowed.append(here)
+    return SqueezeBudget(
+        needed,
+        when,
+        allowed,
+        (float(stick_needed[0]), float(stick_needed[1])),
+        (stick_allowed[0], stick_allowed[1]),
+    )
 
 
 def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> None:
@@ -144,17 +185,17 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
         PlanningError: naming the binding limit, the squeeze needed and the squeeze allowed.
     """
     budget = squeeze_budget(robot, scene, options)
-    limit, value = budget.binding
-    if budget.needed > value:
+    _, limit, needed, value = budget.shortfall
+    if needed > value:
         item = scene.item
         # the measuring range is not the sensors' strength: say how to plan past it
         past = limit == "sensor torque" and options.sensor_limit == "range"
         hint = " (its measuring range; sensor_limit='proof' plans past it)" if past else ""
         raise PlanningError(
-            f"grasping {item.name} needs {budget.needed:.3g} N squeeze at a contact (friction "
+            f"grasping {item.name} needs {needed:.3g} N squeeze at a contact (friction "
             f"{item.friction:g} with margin {options.friction_margin:g}, at t = "
             f"{budget.when:.2f} s); the {limit} limit allows {value:.3g} N{hint}",
             limit=limit,
-            needed=budget.needed,
+            needed=needed,
             allowed=value,
         )

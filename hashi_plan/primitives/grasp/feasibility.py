@@ -138,9 +138,9 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
                 kinds = (name for kind, name in KINEMATIC_LIMITS if isinstance(err, kind))
                 limit = next(kinds, "joint range")
                 return _refused(limit, f"stick {stick} at its {where} point: {err}")
-    budget = squeeze_budget(robot, scene, options)
-    needed = max(budget.needed, options.min_squeeze)
-    limit, allowed = budget.binding
+    # the contact nearest its limit, as plan_grasp refuses by it
+    _, limit, needed, allowed = squeeze_budget(robot, scene, options).shortfall
+    needed = max(needed, options.min_squeeze)
     if needed > allowed:
         return Feasibility(
             False,
@@ -178,6 +178,8 @@ def _shaft_refusal(robot: Robot, scene: Scene) -> str | None:
     half_width = extent_along_line(scene, line)
     radius = robot.geometry.stick_radius
     for stick, contact in enumerate(scene.contacts):
+        if contact.along > 0.0:  # a shelf lies along the item's face, on it by design
+            continue
         joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, contact.touch))
         pivot = robot.tip_in_gripper(stick, [0.0, 0.0, joints[0]])
         axis = (contact.touch - pivot) / np.linalg.norm(contact.touch - pivot)

@@ -32,12 +32,14 @@ from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.core.stick_rows import LoadLimits, load_rows, pose_rows
 
 #: Layout of the per-knot numbers (:func:`knot_data`): the gripper-to-world rotation
-#: (column-major), the apparent gravity in the gripper frame, the Euler term
-#: :math:`I\alpha + \omega\times I\omega`, the gripper's world height, the knot's quadrature
-#: weight and the interval to the next knot.
-DATA = {"r_wg": slice(0, 9), "g_eff": slice(9, 12), "euler": slice(12, 15)}
+#: (column-major), the apparent gravity in the gripper frame (of the gripper's point at the
+#: item's centre: the rods'), the Euler term :math:`I\alpha + \omega\times I\omega`, the
+#: gripper's world height, the knot's quadrature weight, the interval to the next knot, and
+#: the item's apparent gravity in the gripper frame (the rods' once it moves with the
+#: gripper; gravity alone while it rests and the arm moves).
+DATA = {"r_wg": slice(0, 9), "g_eff": slice(9, 12), "euler": slice(12, 15), "item_g": slice(18, 21)}
 DATA_BASE_Z, DATA_WEIGHT, DATA_DT = 15, 16, 17
-N_DATA = 18
+N_DATA = 21
 
 #: Layout of the state at a knot: both sticks' (d, alpha, beta), each contact's force in its
 #: frame (t1, t2, n), each torsional moment, and the support force (world x, y, z). The controls
@@ -72,7 +74,12 @@ SHAFT_POINTS = 3
 #: height, the margin kept from it, the sticks' length (pivot to tip), its centre from the
 #: gripper's origin (world x and y, the same at every knot it holds at) and its inner half size
 #: less the margin [m]. A rack's (likewise): its slot's centre across it from the gripper's
-#: origin (world y), the slot's half width less the margin, its floor plus the margin [m].
+#: origin (world y), the slot's half width less the margin, its floor plus the margin [m]. A
+#: shelf's (likewise, :func:`shelf_rows`): the contact's distance up the rod from the tip,
+#: its series compliance (item dent and the rod's bending there) [m/N], the item's extent
+#: from its centre toward the tips along the gripper's z, and the distance from the tip up
+#: the rod to the item's near side [m], and the gripper's world height when its take-up
+#: starts [m].
 PARAMETERS = ParameterLayout(
     (
         ("start", NX),
@@ -108,6 +115,11 @@ PARAMETERS = ParameterLayout(
                 "rim",
                 "container_margin",
                 "stick_length",
+                "shelf_along",
+                "shelf_compliance",
+                "shelf_reach",
+                "shelf_near",
+                "shelf_base_z",
             )
         ),
         ("container_centre", 2),
@@ -139,6 +151,10 @@ class KnotKind:
         end_load: the last knot's contact-0 load is pinned.
         contained: in or over a container: the sticks keep clear of its walls and rim.
         racked: by a rack: the sticks keep inside its slot and over its floor.
+        shelf: stick 0 carries the item on its shaft (the lift, :func:`shelf_rows`).
+        below: a shelf still under the item's lower face (the approach, to the pre-grasp).
+        taking_up: a shelf taking up the item's load, the arm raising the gripper while the
+            item still rests on the rack.
     """
 
     first: bool
@@ -150,6 +166,9 @@ class KnotKind:
     end_load: bool
     contained: bool = False
     racked: bool = False
+    shelf: bool = False
+    below: bool = False
+    taking_up: bool = False
 
 
 @dataclass(frozen=True)
@@ -162,11 +181,15 @@ class KnotRows:
     bounds: ca.Function
 
 
-def knot_data(r_wg, g_eff, euler, base_z: float, weight: float, dt: float) -> np.ndarray:
-    """Knot ``k``'s numbers in the layout of :data:`DATA` (``dt`` 0 at the last knot)."""
+def knot_data(
+    r_wg, g_eff, euler, base_z: float, weight: float, dt: float, item_g=None
+) -> np.ndarray:
+    """Knot ``k``'s numbers in the layout of :data:`DATA` (``dt`` 0 at the last knot;
+    ``item_g`` by default ``g_eff``)."""
     data = np.zeros(N_DATA)
     data[DATA["r_wg"]] = np.asarray(r_wg).ravel(order="F")
     data[DATA["g_eff"]] = g_eff
+    data[DATA["item_g"]] = g_eff if item_g is None else item_g
     data[DATA["euler"]] = euler
     data[DATA_BASE_Z], data[DATA_WEIGHT], data[DATA_DT] = base_z, weight, dt
     return data
@@ -212,7 +235,12 @@ def build_knot_rows(
         q["sensor_force_bound"], q["sensor_torque_bound"], q["horn_torque"], q["platform_force"]
     )
     total_force, total_moment, tips = 0, 0, []
+    # a shelf does not press in: the item settles onto it, by its dent and the rod's bending
+    # there, and the other stick follows the item down
+    shelf_normal = ca.reshape(q["basis0"], 3, 3)[:, 2]
+    settle = -x[FORCE[0]][2] * q["shelf_compliance"] * shelf_normal if kind.shelf else 0
     for stick in (0, 1):
+        on_shelf = kind.shelf and stick == 0
         xi = x[STICK[stick]]
         f_local, tn = x[FORCE[stick]], x[TORSION[stick]]
         basis = ca.reshape(q[f"basis{stick}"], 3, 3)  # contact frame (t1, t2, n) in G
@@ -220,25 +248,20 @@ def build_knot_rows(
         touch = q[f"touch{stick}"]
         f_g = basis @ f_local
         rates = ca.DM.zeros(3) if kind.last else u[STICK[stick]]
+        inputs = (xi, rates, f_g, tn, normal, g_eff) + ((q["shelf_along"],) if on_shelf else ())
         tip, _, _, wrench, theta, margins, rate, torque, pforce, axis, *_ = stick_functions[stick](
-            xi, rates, f_g, tn, normal, g_eff
+            *inputs
         )
         tips.append(tip)
         pose_rows(rows, ranges[stick], xi[0], theta, margins)
         tip_z_world = data[DATA_BASE_Z] + r_wg[2, :] @ tip
         rows.at_least(tip_z_world, q["lowest_tip"])
-        # The shaft above the sock stays outside the item's extent along the grasp line, over
-        # the item's height; the item is dented by the sock's penetration n / k_item there,
-        # and the real rod is bent back from the commanded one by the cantilever profile of
-        # its tip deflection n / k_rod.
-        side = -1.0 if stick == 0 else 1.0
         dent = f_local[2] / q["contact_stiffness"]
-        bend = f_local[2] / q["rod_stiffness"]
-        for point in range(SHAFT_POINTS):
-            dist, profile = q["shaft_distance"][point], q["shaft_profile"][point]
-            reach = side * ca.dot(q["line"], tip - dist * axis - q["com"])
-            needed = q["half_width"][stick] + q["stick_radius"] - dent - bend * profile
-            rows.at_least(reach - needed + relax["shaft clearance"], 0.0)
+        if on_shelf:
+            shelf_rows(rows, q, tip, axis, kind, relax)
+        else:
+            centre = q["com"] + settle if kind.shelf else q["com"]  # the item settled
+            shaft_rows(rows, q, tip, axis, stick, f_local[2], relax, centre)
         if kind.contained:
             container_rows(rows, q, tip, axis, r_wg, data[DATA_BASE_Z], relax)
         if kind.racked:
@@ -246,19 +269,34 @@ def build_knot_rows(
         if kind.pre:
             rows.equal(tip, q[f"pre{stick}"])
         fn = f_local[2]
-        if kind.touch:
+        held, target = tip, touch
+        if on_shelf:  # the rod's point at the contact, the rod along z when touching
+            along = q["shelf_along"]
+            held, target = tip - along * axis, touch - along * ca.DM([0.0, 0.0, 1.0])
+        # a shelf carries nothing until the arm takes up the item's load: the item rests on
+        # the rails beside it, at its height, and cannot settle onto it
+        waiting = on_shelf and kind.pressing and not (kind.lifted or kind.taking_up)
+        if kind.touch or waiting:
             # Touching with no force yet; the cones below degenerate at f = 0, so the squeeze
             # only starts at the next knot.
-            rows.equal(tip, touch)
+            rows.equal(held, target)
             rows.equal(ca.vertcat(f_local, tn))
         elif kind.pressing:
-            # The rigid-kinematics tip goes in by the item's dent plus the rod's bending.
-            rows.equal(tip, touch + fn * q["compliance"] * normal)
+            # The rigid-kinematics tip goes in by the item's dent plus the rod's bending (and
+            # follows the item settling onto a shelf); a shelf stays where it touched.
+            press = 0 if on_shelf else fn * q["compliance"] * normal + settle
+            rows.equal(held, target + press)
             rows.at_least(fn, q["min_squeeze"] if kind.lifted else 0.0)
             rows.at_most(pyramid @ f_local[:2] - q["mu"] * fn, 0.0)
             rows.at_least(tn + q["mu_t"] * fn, 0.0)
             rows.at_most(tn - q["mu_t"] * fn, 0.0)
             rows.at_most(fn - relax["damage force"], q["damage_force"])
+            if on_shelf:  # the item no lower than it rested: it dents as the arm rises
+                rise = data[DATA_BASE_Z] - q["shelf_base_z"]
+                if kind.taking_up:
+                    rows.equal(fn * q["shelf_compliance"] - rise)
+                else:
+                    rows.at_least(rise - fn * q["shelf_compliance"], 0.0)
         elif not kind.first:  # knot 0 is fixed whole by the start rows
             rows.equal(ca.vertcat(f_local, tn))
         if kind.pressing:
@@ -303,7 +341,7 @@ def build_knot_rows(
         below = r_wg.T @ ca.vertcat(0.0, 0.0, -0.5 * q["item_height"])  # support point - COM
         total_force = total_force + fs_g
         total_moment = total_moment + ca.cross(below, fs_g)
-        rows.equal(total_force, -q["mass"] * g_eff)
+        rows.equal(total_force, -q["mass"] * data[DATA["item_g"]])
         rows.equal(total_moment, data[DATA["euler"]])
         if kind.end_load:
             rows.equal(ca.vertcat(x[FORCE[0]][2], x[TORSION[0]]), q["end_load"])
@@ -317,6 +355,49 @@ def build_knot_rows(
     )
     bounds = ca.Function("grasp_knot_bounds", [p], [lower, upper], ["p"], ["lower", "upper"])
     return KnotRows(function, bounds)
+
+
+def shaft_rows(rows: Rows, q: dict, tip, axis, stick: int, fn, relax: dict, centre) -> None:
+    """The shaft above the sock stays outside the item's extent along the grasp line from its
+    ``centre`` (where the item is, gripper frame), over the item's height; the item is dented
+    by the sock's penetration ``fn / k_item`` there, and the real rod is bent back from the
+    commanded one by the cantilever profile of its tip deflection ``fn / k_rod``."""
+    side = -1.0 if stick == 0 else 1.0
+    dent, bend = fn / q["contact_stiffness"], fn / q["rod_stiffness"]
+    for point in range(SHAFT_POINTS):
+        dist, profile = q["shaft_distance"][point], q["shaft_profile"][point]
+        reach = side * ca.dot(q["line"], tip - dist * axis - centre)
+        needed = q["half_width"][stick] + q["stick_radius"] - dent - bend * profile
+        rows.at_least(reach - needed + relax["shaft clearance"], 0.0)
+
+
+def shelf_rows(rows: Rows, q: dict, tip, axis, kind: KnotKind, relax: dict) -> None:
+    r"""A shelf's rows (stick 0 carrying the item on its shaft), :math:`n` its contact's
+    normal (up into the item), :math:`p` the contact point on the item's lower face, :math:`s`
+    the contact's distance up the rod and :math:`s_{near}` the item's near side's:
+
+    - under the item until the pre-grasp: the sock under the face's plane,
+      :math:`n\cdot(p_{tip} - p) \le -r_s`, and the rod where it passes the near side,
+      :math:`n\cdot(p_{tip} - s_{near} u - p) \le -r_r` (the rod between is too: the
+      distance is linear along it, and the item lies above its face's plane, being convex);
+    - then, closing: the sock past the item's far side along the sticks,
+      :math:`(p_{tip} - c)_z \ge e_z + r_s`, and the rod under the face at both ends;
+    - touching and pressing: the rod parallel to the face, :math:`u \cdot n = 0` (a line
+      contact), its point at the contact pinned by the caller.
+    """
+    normal = ca.reshape(q["basis0"], 3, 3)[:, 2]
+    point = q["point0"]
+    give = relax["shaft clearance"]
+    near = tip - q["shelf_near"] * axis
+    if kind.touch or kind.pressing:
+        rows.equal(ca.dot(axis, normal))
+    elif kind.below:
+        rows.at_most(ca.dot(normal, tip - point) + q["sock_radius"] - give, 0.0)
+        rows.at_most(ca.dot(normal, near - point) + q["stick_radius"] - give, 0.0)
+    else:
+        rows.at_least(tip[2] - q["com"][2] - q["shelf_reach"] - q["sock_radius"] + give, 0.0)
+        rows.at_most(ca.dot(normal, tip - point) + q["stick_radius"] - give, 0.0)
+        rows.at_most(ca.dot(normal, near - point) + q["stick_radius"] - give, 0.0)
 
 
 def container_rows(rows: Rows, q: dict, tip, axis, r_wg, base_z, relax: dict) -> None:

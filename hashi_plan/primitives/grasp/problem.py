@@ -46,7 +46,14 @@ from hashi_plan.container import Container
 from hashi_plan.errors import InputError, LimitError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import Segment, protocol_segments
-from hashi_plan.primitives.core.scene import GRAVITY, Scene, default_item_yaw, make_scene
+from hashi_plan.primitives.core.scene import (
+    GRAVITY,
+    Scene,
+    Shelf,
+    default_item_yaw,
+    make_scene,
+    shelf_compliance,
+)
 from hashi_plan.primitives.core.stick_model import tree_coordinates
 from hashi_plan.primitives.grasp.fixtures import (
     container_parameters,
@@ -68,7 +75,11 @@ from hashi_plan.primitives.grasp.template import (
     grasp_structure,
 )
 from hashi_plan.rack import Rack
-from hashi_plan.robot.geometry import rod_bend_profile, rod_length, tip_bending_stiffness
+from hashi_plan.robot.geometry import (
+    rod_bend_profile,
+    rod_length,
+    tip_bending_stiffness,
+)
 from hashi_plan.robot.limits import SENSOR_LIMITS, sensor_bounds, usable_limits
 from hashi_plan.robot.model import Robot
 
@@ -136,8 +147,13 @@ class GraspOptions:
             in along the slot between them, under the item.
         strategy: how the gripper takes the item
             (:mod:`~hashi_plan.primitives.grasp.strategy`): ``"pinch"`` (the default, tilted
-            by ``wrist_tilt``), ``"orthogonal"`` (a quarter turn, off a rack) or ``"auto"``
-            (the first of them that plans). A plan records the one that made it.
+            by ``wrist_tilt``), ``"orthogonal"`` (a quarter turn, off a rack), ``"lift"``
+            (the quarter turn with the item on the lower rod) or ``"auto"`` (the first of
+            them that plans). A plan records the one that made it.
+        shelf: the lower stick carries the item on its shaft, past the item's far side
+            (:class:`~hashi_plan.primitives.core.scene.Shelf`), not on its sock: the lever
+            on its sensor is shorter by the contact's distance up the rod. The ``"lift"``
+            strategy sets it; it needs the quarter turn and a rack.
     """
 
     item_yaw: float | None = None
@@ -176,6 +192,7 @@ class GraspOptions:
     wrist_tilt: float = 0.0
     rack: Rack | None = None
     strategy: str = "pinch"
+    shelf: bool = False
 
 
 @dataclass
@@ -228,11 +245,24 @@ class GraspProblem:
         return np.asarray(x)[self.template.x_index]
 
 
-def grasp_centre_in_gripper(robot: Robot) -> np.ndarray:
+def grasp_centre_in_gripper(robot: Robot, travel: float = 0.012) -> np.ndarray:
     """Where the grasp centre sits in the gripper frame [m]: between the tips of upright
-    sticks at 12 mm of platform travel (a third of it, room to squeeze and to lift)."""
+    sticks at ``travel`` of the platforms [m] (by default 12 mm, a third of it: room to
+    squeeze and to lift)."""
     g = robot.geometry
-    return np.array([0.0, 0.0, g.pivot_height + 0.012 + g.stick_length])
+    return np.array([0.0, 0.0, g.pivot_height + travel + g.stick_length])
+
+
+def shelf_of(robot: Robot, item: Item, options: GraspOptions) -> Shelf | None:
+    """The lift's shelf under ``options`` (``None`` unless ``options.shelf``): stick 0's rod
+    under the item, its sock the rack's margin past the item, taking up the item's weight and
+    the least squeeze before the lift."""
+    if not options.shelf:
+        return None
+    margin = options.rack.margin if options.rack is not None else 0.0
+    pivot_x = float(robot.pivot_in_gripper(0)[0, 3])
+    load = item.mass * float(np.linalg.norm(GRAVITY)) + options.min_squeeze
+    return Shelf(pivot_x, robot.geometry, margin, load)
 
 
 def check_grasp_options(options: GraspOptions) -> None:
@@ -334,9 +364,14 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
     yaw = options.item_yaw
     if yaw is None:
         yaw = default_item_yaw(item)
+    keywords = scene_keywords(robot, options)
+    if options.shelf:  # the two tips a shelf's distance apart along the sticks: mid travel
+        keywords["tcp_in_gripper"] = grasp_centre_in_gripper(
+            robot, 0.5 * robot.geometry.platform_travel
+        )
     return make_scene(
         item,
-        **scene_keywords(robot, options),
+        **keywords,
         item_yaw=yaw,
         grasp_yaw=options.grasp_yaw,
         dt=options.dt,
@@ -345,6 +380,7 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
         container=options.container,
         wrist_tilt=options.wrist_tilt,
         rack=options.rack,
+        shelf=shelf_of(robot, item, options),
     )
 
 
@@ -497,6 +533,7 @@ def grasp_parameters(
         "mass": item.mass,
         **container_parameters(scene, g.stick_length),
         **rack_parameters(scene),
+        **shelf_parameters(robot, scene),
         **usable,
         **{f"w_{name}": options.weights[name] for name in WEIGHTS},
     }
@@ -506,6 +543,26 @@ def grasp_parameters(
         values[f"touch{stick}"] = contact.touch
         values[f"pre{stick}"] = contact.pre
     return values
+
+
+def shelf_parameters(robot: Robot, scene: Scene) -> dict:
+    """A shelf's parameters (:func:`~hashi_plan.primitives.grasp.knot.shelf_rows`; unused,
+    and zero or the sock's, without one): the contact's distance up the rod [m], its series
+    compliance (the item's dent and the rod's bending there) [m/N], the item's extent from
+    its centre toward the tips and the tip's distance up the rod to the item's near side [m].
+    """
+    along = scene.contacts[0].along
+    r_ig = scene.item_rotation_in_gripper.T
+    up_the_sticks = np.array([0.0, 0.0, 1.0])  # G's z: pivot to tip
+    reach = scene.item.support(r_ig @ up_the_sticks)
+    back = scene.item.support(r_ig @ -up_the_sticks)
+    return {
+        "shelf_along": along,
+        "shelf_compliance": shelf_compliance(robot.geometry, scene.item, along),
+        "shelf_reach": reach,
+        "shelf_near": along + back if along > 0.0 else 0.0,
+        "shelf_base_z": scene.base(scene.take_up_start or 0.0).position[2],
+    }
 
 
 def grasp_knot_data(scene: Scene) -> np.ndarray:
@@ -520,11 +577,16 @@ def grasp_knot_data(scene: Scene) -> np.ndarray:
     weight_dt = 0.5 * (np.diff(times, prepend=times[0]) + np.diff(times, append=times[-1]))
     intervals = np.append(np.diff(times), 0.0)
     columns = []
+    k_lift = scene.index("lift")
     for k, base in enumerate(scene.knot_bases):
         g_eff = base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
         euler = inertia_g @ base.alpha + np.cross(base.omega, inertia_g @ base.omega)
+        # until the lift the item rests, whatever the arm does (a shelf's take-up raises it)
+        item_g = base.rotation.T @ GRAVITY if k < k_lift else g_eff
         columns.append(
-            knot_data(base.rotation, g_eff, euler, base.position[2], weight_dt[k], intervals[k])
+            knot_data(
+                base.rotation, g_eff, euler, base.position[2], weight_dt[k], intervals[k], item_g
+            )
         )
     return np.column_stack(columns)
 

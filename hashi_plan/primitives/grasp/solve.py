@@ -10,6 +10,8 @@ torque, sensor force and damage limits allow. After solving it re-checks the pla
 from __future__ import annotations
 
 import time
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -89,6 +91,23 @@ def plan_grasp(
     templates = built_problems(robot)
     problem = build_grasp(robot, item, options, scene=scene, end_load=end_load, templates=templates)
     return solve_grasp(robot, problem, warm_start=warm_start, templates=templates)
+
+
+def plan_lift(
+    robot: Robot, item: Item, options: GraspOptions | None = None, **request: Any
+) -> Plan:
+    """The large-object lift under (:mod:`~hashi_plan.primitives.grasp.strategy`'s
+    ``"lift"``): :func:`plan_grasp` of ``item`` resting on ``options.rack``, the lower stick's
+    shaft under it.
+
+    Raises:
+        InputError: ``options`` name another strategy.
+        PlanningError: as :func:`plan_grasp` (``limit="scene"`` without a rack).
+    """
+    options = options or GraspOptions()
+    if options.strategy not in ("pinch", "lift"):  # "pinch": GraspOptions' default
+        raise InputError(f"a lift is the 'lift' strategy; options name {options.strategy!r}")
+    return plan_grasp(robot, item, replace(options, strategy="lift"), **request)
 
 
 def solve_grasp(
@@ -190,8 +209,6 @@ def diagnose(
         The :class:`PlanningError` to raise: the binding limit family, what the best grasp
         needs of it against what it allows, and the squeeze that grasp uses.
     """
-    from dataclasses import replace
-
     item, options = problem.scene.item, problem.options
     head = (
         f"no grasp of {item.name} within the limits ({options.solver} status {status!r}{reached})"

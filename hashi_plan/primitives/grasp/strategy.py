@@ -8,10 +8,15 @@ scene; every one is then the grasp's problem, rows and re-check:
 - ``"orthogonal"``: the gripper a quarter turn about the horizontal axis across the grasp line,
   the line vertical, stick 0 under the item: its sock's normal carries the weight. The item
   must rest on a rack (:mod:`hashi_plan.rack`) for the lower stick to pass under it.
+- ``"lift"``: the large-object lift under, from a rack: the quarter turn, the lower stick
+  slid on under the item until its sock is past the far side, so the item rests on its shaft
+  (:class:`~hashi_plan.primitives.core.scene.Shelf`), the upper sock on top keeping it from
+  rolling. The shaft's contact lies up the rod, its lever on the sensor shorter than a
+  sock's by that distance.
 - ``"auto"``: each of :data:`AUTO_ORDER` in turn; the first whose plan passes its re-check is
   the plan, else a :class:`~hashi_plan.errors.StrategyError` lists each one's refusal. The
   pinch comes first: it takes round items, which a top-and-bottom grasp lets roll (a grape
-  so held dropped in MuJoCo).
+  so held dropped in MuJoCo); the lift last, as it needs the most room under the item.
 """
 
 from __future__ import annotations
@@ -23,9 +28,11 @@ import numpy as np
 from hashi_plan.errors import InputError, PlanningError, StrategyError
 from hashi_plan.primitives.grasp.problem import GraspOptions
 
-STRATEGIES = ("auto", "pinch", "orthogonal")
+STRATEGIES = ("auto", "pinch", "orthogonal", "lift")
 #: The order ``"auto"`` tries the strategies in.
-AUTO_ORDER = ("pinch", "orthogonal")
+AUTO_ORDER = ("pinch", "orthogonal", "lift")
+#: The strategies that turn the gripper a quarter turn over a rack.
+QUARTER_TURNED = ("orthogonal", "lift")
 #: The orthogonal grasp's wrist tilt [rad].
 QUARTER_TURN = 0.5 * np.pi
 
@@ -43,24 +50,32 @@ def check_strategy(options: GraspOptions) -> None:
             f"strategy {options.strategy!r} chooses the wrist's tilt; it takes no wrist_tilt "
             f"(got {np.degrees(options.wrist_tilt):g} deg)"
         )
+    if options.shelf and options.strategy not in ("lift", "auto"):
+        raise InputError(
+            f"a shelf is the lift's: strategy {options.strategy!r} takes no shelf "
+            "(use strategy='lift')"
+        )
 
 
 def strategy_options(options: GraspOptions, strategy: str) -> GraspOptions:
-    """The options of one concrete strategy (``"pinch"`` or ``"orthogonal"``).
+    """The options of one concrete strategy (``"pinch"``, ``"orthogonal"`` or ``"lift"``).
 
     Raises:
-        PlanningError: the scene cannot take it (an orthogonal grasp without a rack), with
-            ``limit="scene"``.
+        PlanningError: the scene cannot take it (an orthogonal grasp or a lift without a
+            rack), with ``limit="scene"``.
     """
-    if strategy == "orthogonal":
+    if strategy in QUARTER_TURNED:
         if options.rack is None:
+            grasp = "an orthogonal grasp" if strategy == "orthogonal" else "a lift"
             raise PlanningError(
-                "an orthogonal grasp puts a stick under the item: it needs the item on a rack",
+                f"{grasp} puts a stick under the item: it needs the item on a rack",
                 limit="scene",
             )
-        return dataclasses.replace(options, strategy=strategy, wrist_tilt=QUARTER_TURN)
+        return dataclasses.replace(
+            options, strategy=strategy, wrist_tilt=QUARTER_TURN, shelf=strategy == "lift"
+        )
     tilt = 0.0 if options.strategy != "pinch" else options.wrist_tilt
-    return dataclasses.replace(options, strategy=strategy, wrist_tilt=tilt)
+    return dataclasses.replace(options, strategy=strategy, wrist_tilt=tilt, shelf=False)
 
 
 def refusal(item: str, refusals: dict[str, PlanningError]) -> StrategyError:

@@ -18,7 +18,7 @@ import numpy as np
 from hashi_plan.primitives.core.interrupt import interruptible
 from hashi_plan.primitives.core.scene import Scene
 from hashi_plan.primitives.core.setup import SetUpNlp, locate
-from hashi_plan.primitives.core.stick_model import stick_function
+from hashi_plan.primitives.core.stick_model import shaft_stick_function, stick_function
 from hashi_plan.primitives.grasp.knot import (
     DATA_DT,
     N_DATA,
@@ -111,6 +111,9 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
     before_transport = [p != "transport" for p in scene.phases]
     over_container = [scene.container is not None and b for b in before_transport]
     over_rack = [scene.rack is not None and b for b in before_transport]
+    shelf = scene.contacts[0].along > 0.0
+    start = np.inf if scene.take_up_start is None else scene.take_up_start
+    taking_up = [start < t and k < k_lift for k, t in enumerate(scene.times)]
     kinds = tuple(
         KnotKind(
             first=k == 0,
@@ -122,6 +125,9 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
             end_load=k == n_knots - 1 and end_load,
             contained=over_container[k],
             racked=over_rack[k],
+            shelf=shelf,
+            below=shelf and k <= k_pre,
+            taking_up=taking_up[k],
         )
         for k in range(n_knots)
     )
@@ -132,7 +138,9 @@ def grasp_structure(scene: Scene, *, elastic: bool, end_load: bool) -> GraspStru
 def build_grasp_template(robot: Robot, structure: GraspStructure) -> GraspTemplate:
     """Build the grasp problem of one structure for ``robot``, its numbers parameters."""
     elastic = structure.elastic
-    stick_functions = (stick_function(robot, 0), stick_function(robot, 1))
+    shelf = any(kind.shelf for kind in structure.kinds)  # stick 0 touches on its shaft
+    lower = shaft_stick_function(robot, 0) if shelf else stick_function(robot, 0)
+    stick_functions = (lower, stick_function(robot, 1))
     ranges = (joint_ranges(robot.sticks[0]), joint_ranges(robot.sticks[1]))
     n_knots = len(structure.kinds)
     opti = ca.Opti()
