@@ -12,17 +12,21 @@ the command: the average of the period's samples, the two contact estimates, the
 the pressed tips through the IK and the ticks). Per item, the p50 and p99 over all periods
 of ``--repeats`` runs, wall clock on this machine, one thread.
 
-``--beside-replans``: meanwhile a second thread, with a robot and planner of its own as on
-the servos (:mod:`hashi_plan.control.replan`), re-plans the item's transport back to back,
-warm-started, its mass 20 % up: the loop's times then include sharing the interpreter with a
-re-plan, and the re-plans' own times (median and most) are printed too, with how many the
-limits refused (the potsticker 20 % heavier needs more than the sensors' range).
+``--beside-replans [thread|process]``: meanwhile a second thread (by default), or a process
+of its own, with a robot and planner of its own as on the servos
+(:mod:`hashi_plan.control.replan`), re-plans the item's transport back to back,
+warm-started, its mass 20 % up: on a thread the loop's times then include sharing the
+interpreter with a re-plan; in a process, sharing the machine's cores. The re-plans' own
+times (median and most) are printed too, with how many the limits refused (the potsticker
+20 % heavier needs more than the sensors' range).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import multiprocessing
+import queue
 import threading
 import time
 from contextlib import contextmanager
@@ -62,49 +66,69 @@ def loop_times(planner: Planner, name: str, repeats: int) -> np.ndarray:
     return np.concatenate(out)
 
 
-@contextmanager
-def replanning(name: str):
-    """A thread re-planning ``name``'s transport back to back until the block ends; yields
-    the list its solve times [s] go to, and the count of re-plans the limits refused (their
-    time includes the elastic diagnosis that names the binding limit, as a replanner's)."""
+def _replans(name: str, stop, ready, out) -> None:
+    """Re-plan ``name``'s transport back to back, warm-started, its mass 20 % up, until
+    ``stop`` is set (after setting ``ready`` once the first warm start has set it up); put
+    the solve times [s] and the count the limits refused on ``out``."""
     planner = Planner()  # a robot and planner of its own, as on the servos
     item, options = load_item(name), PROTOCOLS["transport"]
     plan = planner.grasp(item, options)
     heavier = dataclasses.replace(item, mass=1.2 * item.mass)
-    times: list[float] = []
-    refused = [0]
-
-    def replan() -> None:
+    times, refused = [], 0
+    first = True
+    while first or not stop.is_set():
         began = time.perf_counter()
         try:
             planner.grasp(heavier, options, warm_start=plan)
         except PlanningError:
-            refused[0] += 1
-        times.append(time.perf_counter() - began)
+            refused += 0 if first else 1
+        if first:
+            ready.set()
+            first = False
+        else:
+            times.append(time.perf_counter() - began)
+    out.put((times, refused))
 
-    replan()  # the first warm start sets it up
-    times.clear()
-    refused[0] = 0
-    stop = threading.Event()
 
-    def solve() -> None:
-        while not stop.is_set():
-            replan()
-
-    thread = threading.Thread(target=solve, name="replan")
-    thread.start()
+@contextmanager
+def replanning(name: str, where: str):
+    """Re-plans of ``name``'s transport back to back until the block ends, on a thread of
+    this process or in a process of their own (``where``); yields the list their solve
+    times [s] go to, and the count the limits refused (their time includes the elastic
+    diagnosis that names the binding limit, as a replanner's)."""
+    times: list[float] = []
+    refused = [0]
+    if where == "thread":
+        stop, ready, out = threading.Event(), threading.Event(), queue.Queue()
+        worker = threading.Thread(target=_replans, args=(name, stop, ready, out))
+    else:
+        context = multiprocessing.get_context("spawn")
+        stop, ready, out = context.Event(), context.Event(), context.Queue()
+        worker = context.Process(target=_replans, args=(name, stop, ready, out))
+    worker.start()
+    ready.wait()
     try:
         yield times, refused
     finally:
         stop.set()
-        thread.join()
+        solved, count = out.get()
+        worker.join()
+        times.extend(solved)
+        refused[0] = count
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--items", nargs="+", default=["sushi_roll", "grape", "potsticker"])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--beside-replans", action="store_true")
+    parser.add_argument(
+        "--beside-replans",
+        nargs="?",
+        const="thread",
+        choices=("thread", "process"),
+        help="re-plan meanwhile on a thread of this process (the default) or in a process of "
+        "its own",
+    )
     args = parser.parse_args()
     planner = Planner()
     header = f"{'item':<16} {'periods':>8} {'p50 [ms]':>9} {'p99 [ms]':>9} {'max [ms]':>9}"
@@ -113,7 +137,7 @@ def main() -> None:
         solves: list[float] = []
         refused = [0]
         if args.beside_replans:
-            with replanning(name) as (solves, refused):
+            with replanning(name, args.beside_replans) as (solves, refused):
                 ms = loop_times(planner, name, args.repeats)
         else:
             ms = loop_times(planner, name, args.repeats)

@@ -22,12 +22,15 @@ from hashi_plan.control.replan import (
     MOST_REPLANS,
     InlineExecutor,
     Replanner,
+    warm_up,
 )
+from hashi_plan.control.replan_process import ReplanProcess
 from hashi_plan.control.sensor import SensorModel
 from hashi_plan.control.trace import FIELDS, ControlTrace, Replan
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.core.interrupt import REQUESTED
 from hashi_plan.trials import PROTOCOLS, TrialDraw
 from hashi_plan.trials.closed import closed_loop_run
 
@@ -233,3 +236,48 @@ def test_a_replan_leaves_the_loop_its_headroom_on_the_sensors(paper_robot, proto
     else:
         assert adopted is None and "of a sensor's range" in replanner.records[-1].reason
         assert protocol == "rotate"
+
+
+@pytest.mark.slow
+def test_a_replan_in_a_process_of_its_own_is_the_inline_one_and_stops_when_asked(paper_robot, lift):
+    """As on hardware: the worker's planner (rebuilt from the profile) re-plans to the
+    inline re-plan's squeeze, to round-off; and a re-plan in flight stops when the run ends,
+    the worker solving the next one."""
+    planner, item, options, plan, _, _ = lift
+    inline = Replanner(planner, item, options, plan)
+    inline.request(1.0, 1.2 * item.mass, item.friction)
+    expected = inline.poll(1.0 + LATENCY)
+    with ReplanProcess(planner) as executor:
+        replanner = Replanner(planner, item, options, plan, executor=executor)
+        replanner.prepare()
+        replanner.request(1.0, 1.2 * item.mass, item.friction)
+        replanner.in_flight.result(timeout=120.0)  # a bound on the wait, not a timing check
+        adopted = replanner.poll(1.0 + LATENCY)
+        assert adopted is not None
+        np.testing.assert_allclose(adopted.tables.squeeze, expected.tables.squeeze, atol=1e-9)
+        np.testing.assert_array_equal(adopted.stream.goal, expected.stream.goal)
+        replanner.request(2.0, 1.4 * item.mass, item.friction)
+        future = replanner.in_flight
+        replanner.cancel()
+        assert future.done() and replanner.in_flight is None and len(replanner.records) == 1
+        stopped = future.exception()
+        assert stopped is None or isinstance(stopped, KeyboardInterrupt)
+        again = executor.submit(warm_up, planner, item, options, plan)
+        assert again.result(timeout=120.0) is None  # the stop did not outlive the solve
+        # the relay, proven: while the flag is set the worker's solvers see the stop, and a
+        # solve then ends at its first iteration; cleared, they solve again
+        executor.stop_flag.set()
+        deadline = time.monotonic() + 60.0
+        while not executor.submit(_stop_seen, planner).result() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        stopped = executor.submit(warm_up, planner, item, options, plan).exception(timeout=120.0)
+        assert isinstance(stopped, KeyboardInterrupt)
+        executor.stop_flag.clear()
+        while executor.submit(_stop_seen, planner).result() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert executor.submit(warm_up, planner, item, options, plan).result(timeout=120.0) is None
+
+
+def _stop_seen(planner) -> bool:
+    """In a worker: whether its solvers would stop now."""
+    return REQUESTED.is_set()

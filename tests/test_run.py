@@ -162,14 +162,13 @@ def _sushi_lift(folder, mass: float) -> str:
 @pytest.mark.slow
 def test_a_replan_on_the_bus_follows_a_heavier_item_than_believed(tmp_path, capsys):
     """A 30 g sushi roll's simulated run, replayed on the (emulated) servos for a plan that
-    believes it 25 g: the loop measures the 30 g within 3 % and re-plans on its thread; the
+    believes it 25 g: the loop measures the 30 g within 3 % and re-plans in its process; the
     log keeps the re-plan, and its plot marks it."""
     sim_path, bus_path = tmp_path / "sim.json", tmp_path / "bus.json"
     heavy, believed = _sushi_lift(tmp_path, 30.0), _sushi_lift(tmp_path, 25.0)
     assert main(["run", heavy, "--controller", "closed", "--log", str(sim_path)]) == 0
     capsys.readouterr()
-    # the emulator in a process of its own, as the servos are: the re-plan's thread shares
-    # this one's interpreter with the bus loop only
+    # the emulator in a process of its own, as the servos are, and the re-plans in theirs
     with emulator_process("--homed") as (_, port):
         code = main(
             [

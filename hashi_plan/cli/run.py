@@ -239,26 +239,27 @@ def _loop(robot, task, plan, source, replanner=None):
 
 @contextlib.contextmanager
 def _replanner(args: argparse.Namespace, task, plan):
-    """For ``--controller replan`` on the servos: a replanner on a thread of its own, with a
-    robot and planner of its own (a planner's problems are not shared between threads),
-    prepared before the motion; ``None`` otherwise. The thread is joined on the way out."""
-    from concurrent.futures import ThreadPoolExecutor
-
+    """For ``--controller replan`` on the servos: a replanner in a process of its own, with a
+    robot and planner of its own (the loop's period then shares no interpreter with a
+    solve), prepared before the motion; ``None`` otherwise. The process ends on the way
+    out."""
     from hashi_plan.control.replan import Replanner
+    from hashi_plan.control.replan_process import ReplanProcess
     from hashi_plan.planner import Planner
 
     if args.controller != "replan":
         yield None
         return
-    with ThreadPoolExecutor(1, thread_name_prefix="replan") as executor:
-        replanner = Replanner(Planner(robot_from(args)), task.item, task.options, plan,
+    planner = Planner(robot_from(args))  # what the worker rebuilds its own from
+    with ReplanProcess(planner) as executor:
+        replanner = Replanner(planner, task.item, task.options, plan,
                               executor=executor, rate=args.rate)  # fmt: skip
         try:
             start = _step("  preparing the re-planner")
             replanner.prepare()
             print(f"done ({time.perf_counter() - start:.1f} s)")
             yield replanner
-        finally:  # the run has ended (or Ctrl-C): a solve in flight stops, the thread ends
+        finally:  # the run has ended (or Ctrl-C): a solve in flight stops, the worker ends
             replanner.cancel()
 
 

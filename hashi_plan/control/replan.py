@@ -23,9 +23,13 @@ loop follows the new plan's goals, squeeze and readings. A refusal (no squeeze w
 limits holds the item as measured, or the new plan's readings would come nearer the sensors'
 range than the loop's headroom and the plan in force) leaves the plan in force, and says why.
 
-The solve runs on an executor: a thread on hardware, so the bus period never waits on it; in
-the simulation, where the clock is the simulation's, inline, taking effect at the same
-:data:`LATENCY` so that a trial stays reproducible.
+The solve runs on an executor: on hardware a process of its own
+(:class:`~hashi_plan.control.replan_process.ReplanProcess`), so the bus period never waits on
+it nor shares the interpreter with it (or a thread: the period waits for the interpreter
+then); in the simulation, where the clock is the simulation's, inline, taking effect at the
+same :data:`LATENCY` so that a trial stays reproducible. Every job submitted is a function of
+the planner first (:func:`solve_replan`, :func:`warm_up`), so that a process's worker runs it
+on its own.
 """
 
 from __future__ import annotations
@@ -91,11 +95,13 @@ class Replanner:
 
     Args:
         planner: the persistent planner (its problems built; used from the executor's thread,
-            and by nothing else meanwhile).
+            and by nothing else meanwhile; a :class:`~hashi_plan.control.replan_process.
+            ReplanProcess` runs the solves on its worker's own instead).
         item: the belief's item.
         options: the plan's options.
         plan: the plan in force.
-        executor: where the solves run (``None``: inline).
+        executor: where the solves run (``None``: inline; a thread pool; a
+            :class:`~hashi_plan.control.replan_process.ReplanProcess`).
         rate: the stream's bus rate [Hz].
         sensor: the sensors (their range: a re-plan must leave the loop its headroom).
     """
@@ -133,13 +139,11 @@ class Replanner:
         Raises:
             PlanningError: the belief's own plan does not solve again.
         """
-        future = self.executor.submit(
-            self.planner.grasp, self.item, self.options, warm_start=self.plan
-        )
+        future = self.executor.submit(warm_up, self.planner, self.item, self.options, self.plan)
         try:
             future.result()
         except KeyboardInterrupt:  # Ctrl-C while waiting: stop the solve too
-            _stop(future)
+            self._stop(future)
             raise
 
     def wanted(self, mass: float | None, friction: float | None) -> tuple[float, float] | None:
@@ -169,7 +173,9 @@ class Replanner:
             margin = min(margin, MEASURED_MARGIN)
         item = dataclasses.replace(self.item, mass=mass, friction=friction)
         options = dataclasses.replace(self.options, friction_margin=margin)
-        future = self.executor.submit(self._solve, item, options, self.plan, now)
+        future = self.executor.submit(
+            solve_replan, self.planner, item, options, self.plan, now, self.rate, self.sensor
+        )
         self._pending = (float(now), float(mass), float(friction), margin, future)
 
     def poll(self, now: float) -> Adopted | None:
@@ -193,64 +199,80 @@ class Replanner:
         )
         return adopted
 
-    def _check_headroom(self, plan: Plan, warm: Plan, now: float) -> None:
-        """Refuse a re-plan whose readings from ``now`` [s] on come nearer the sensors'
-        range than :data:`~hashi_plan.control.squeeze.HEADROOM` of it and nearer than the
-        plan in force's. The planner keeps a plan's readings within the range, but the real
-        item reads more than the plan has it, and the loop keeps that headroom for it: a
-        heavier sushi roll re-planned in the rotation trials read up to the range, and three
-        of its trials passed it.
-
-        Raises:
-            ReplanError: the re-plan leaves the sensors less headroom.
-        """
-        ranges = self.sensor.ranges
-        ahead = np.asarray(plan.t) >= now - 1e-9
-
-        def nearest(p: Plan) -> float:
-            readings = np.stack([s.sensor_wrench[ahead] for s in p.sticks], axis=1)
-            return float(np.max(np.abs(readings) / ranges)) if readings.size else 0.0
-
-        new, old = nearest(plan), nearest(warm)
-        if new > max(HEADROOM, old):
-            raise ReplanError(
-                f"the re-plan reads {new:.0%} of a sensor's range, the plan in force "
-                f"{old:.0%}: the loop keeps {HEADROOM:.0%} for the real item's readings"
-            )
-
     def cancel(self) -> None:
         """Stop a re-plan in flight (the run has ended): its solver stops at its next
         iteration (:data:`~hashi_plan.primitives.core.interrupt.REQUESTED`, which every
-        solver's iteration callback reads), and this waits for it. Nothing is recorded."""
+        solver's iteration callback reads, or the executor's ``stop_flag`` that a process's
+        worker relays to it), and this waits for it. Nothing is recorded."""
         if self._pending is None:
             return
         future, self._pending = self._pending[-1], None
-        _stop(future)
+        self._stop(future)
 
-    def _solve(
-        self, item: Item, options: GraspOptions, warm: Plan, now: float
-    ) -> tuple[Adopted | None, float, str]:
-        """The re-plan, its time [s], and why it was refused (``None`` and the reason)."""
-        began = time.perf_counter()
+    def _stop(self, future: Future) -> None:
+        """Stop the solve behind ``future`` at its solver's next iteration and wait for it."""
+        if future.done():
+            return
+        flag = getattr(self.executor, "stop_flag", REQUESTED)
+        flag.set()
         try:
-            plan = self.planner.grasp(item, options, warm_start=warm)
-            if len(plan.t) != len(warm.t) or plan.phases != warm.phases:
-                raise ReplanError(f"the re-plan has {len(plan.t)} knots, the plan {len(warm.t)}")
-            self._check_headroom(plan, warm, now)
-            robot = self.planner.robot
-            stream = build_stream(robot, plan, self.rate)
-            adopted = Adopted(plan, knot_tables(robot, plan), stream)
-        except HashiPlanError as error:  # a refusal: the plan in force stays
-            return None, time.perf_counter() - began, str(error)
-        return adopted, time.perf_counter() - began, ""
+            wait([future])
+        finally:
+            flag.clear()
 
 
-def _stop(future: Future) -> None:
-    """Stop the solve behind ``future`` at its solver's next iteration and wait for it."""
-    if future.done():
-        return
-    REQUESTED.set()
+def warm_up(planner: Planner, item: Item, options: GraspOptions, plan: Plan) -> None:
+    """Solve ``plan`` again warm-started on ``planner``, building what a re-plan needs."""
+    planner.grasp(item, options, warm_start=plan)
+
+
+def solve_replan(
+    planner: Planner,
+    item: Item,
+    options: GraspOptions,
+    warm: Plan,
+    now: float,
+    rate: float,
+    sensor: SensorModel,
+) -> tuple[Adopted | None, float, str]:
+    """The re-plan of ``item`` with ``options`` on ``planner``, warm-started from ``warm``,
+    ready for the loop at ``rate`` [Hz]; its time [s]; and why it was refused (``None`` and
+    the reason: no squeeze holds it, another structure, or less headroom on the sensors)."""
+    began = time.perf_counter()
     try:
-        wait([future])
-    finally:
-        REQUESTED.clear()
+        plan = planner.grasp(item, options, warm_start=warm)
+        if len(plan.t) != len(warm.t) or plan.phases != warm.phases:
+            raise ReplanError(f"the re-plan has {len(plan.t)} knots, the plan {len(warm.t)}")
+        check_headroom(plan, warm, now, sensor)
+        robot = planner.robot
+        stream = build_stream(robot, plan, rate)
+        adopted = Adopted(plan, knot_tables(robot, plan), stream)
+    except HashiPlanError as error:  # a refusal: the plan in force stays
+        return None, time.perf_counter() - began, str(error)
+    return adopted, time.perf_counter() - began, ""
+
+
+def check_headroom(plan: Plan, warm: Plan, now: float, sensor: SensorModel) -> None:
+    """Refuse a re-plan whose readings from ``now`` [s] on come nearer the sensors'
+    range than :data:`~hashi_plan.control.squeeze.HEADROOM` of it and nearer than the
+    plan in force's. The planner keeps a plan's readings within the range, but the real
+    item reads more than the plan has it, and the loop keeps that headroom for it: a
+    heavier sushi roll re-planned in the rotation trials read up to the range, and three
+    of its trials passed it.
+
+    Raises:
+        ReplanError: the re-plan leaves the sensors less headroom.
+    """
+    ranges = sensor.ranges
+    ahead = np.asarray(plan.t) >= now - 1e-9
+
+    def nearest(p: Plan) -> float:
+        readings = np.stack([s.sensor_wrench[ahead] for s in p.sticks], axis=1)
+        return float(np.max(np.abs(readings) / ranges)) if readings.size else 0.0
+
+    new, old = nearest(plan), nearest(warm)
+    if new > max(HEADROOM, old):
+        raise ReplanError(
+            f"the re-plan reads {new:.0%} of a sensor's range, the plan in force "
+            f"{old:.0%}: the loop keeps {HEADROOM:.0%} for the real item's readings"
+        )
