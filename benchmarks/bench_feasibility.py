@@ -24,7 +24,7 @@ import hashi_plan
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import available_items, load_item
 from hashi_plan.primitives.core.scene import default_item_yaw
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 
 
 def sweep(planner, yaws_deg, grasp_yaws_deg):

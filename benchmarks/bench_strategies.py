@@ -32,7 +32,7 @@ import numpy as np
 from hashi_plan.container import Container
 from hashi_plan.errors import PlanningError
 from hashi_plan.planner import Planner
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.rack import Rack
 
 #: Each item and the box it is taken from in the ``container`` strategy: inner width (across

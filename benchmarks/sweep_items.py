@@ -20,7 +20,7 @@ import numpy as np
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import available_items, load_item
 from hashi_plan.planner import Planner
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.robot.limits import SENSOR_LIMITS
 from hashi_plan.verify import verify_plan
 

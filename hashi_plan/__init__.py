@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from hashi_plan.items import Item, load_item
     from hashi_plan.planner import Planner
     from hashi_plan.primitives.flip.problem import FlipOptions
-    from hashi_plan.primitives.grasp.problem import GraspOptions
+    from hashi_plan.primitives.grasp.options import GraspOptions
     from hashi_plan.primitives.push.problem import PushOptions
     from hashi_plan.primitives.roll.problem import RollOptions
     from hashi_plan.rack import Rack

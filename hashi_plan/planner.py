@@ -30,7 +30,7 @@ from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.flip.problem import FlipOptions
 from hashi_plan.primitives.grasp.feasibility import Feasibility, grasp_feasibility
 from hashi_plan.primitives.grasp.feasibility_many import FeasibilityBatch, grasp_feasibility_many
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.primitives.push.problem import PushOptions
 from hashi_plan.primitives.registry import primitive
@@ -79,7 +79,7 @@ class Planner:
         Args:
             item: the item, or the name of a shipped one (:func:`~hashi_plan.items.load_item`).
             options: the grasp's options
-                (:class:`~hashi_plan.primitives.grasp.problem.GraspOptions`).
+                (:class:`~hashi_plan.primitives.grasp.options.GraspOptions`).
             warm_start: a previous plan with the same knots to start from
                 (:func:`~hashi_plan.primitives.grasp.solve.solve_grasp`).
             scene, end_load: a grasp in a given scene, ending on a given load

@@ -49,7 +49,7 @@ from hashi_plan.container import DEFAULT_MARGIN, DEFAULT_WALL, Container
 from hashi_plan.errors import ConfigError, InputError
 from hashi_plan.items import Item, item_from_doc, load_item
 from hashi_plan.plan.schema import Plan
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.registry import PRIMITIVES, primitive
 from hashi_plan.rack import Rack
 from hashi_plan.robot.model import Robot

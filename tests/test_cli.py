@@ -207,7 +207,7 @@ def test_bad_grasp_numbers_are_refused_in_the_users_units_before_planning(
 def test_the_library_refuses_non_finite_grasp_options(paper_robot):
     from hashi_plan.errors import InputError
     from hashi_plan.items import load_item
-    from hashi_plan.primitives.grasp.problem import GraspOptions
+    from hashi_plan.primitives.grasp.options import GraspOptions
     from hashi_plan.primitives.grasp.solve import plan_grasp
 
     grape = load_item("grape")

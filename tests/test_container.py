@@ -24,7 +24,7 @@ from hashi_plan.plan.schema import plan_from_dict
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.grasp.knot import container_rows
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.tasks import load_task
 from hashi_plan.verify import verify_plan
 

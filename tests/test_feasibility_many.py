@@ -16,7 +16,7 @@ from hashi_plan.primitives.core.stick_model import stick_function, wrench_functi
 from hashi_plan.primitives.core.surface import normals, supports, surface_exits
 from hashi_plan.primitives.grasp.feasibility import grasp_feasibility
 from hashi_plan.primitives.grasp.feasibility_many import grasp_feasibility_many
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 
 
 def _item(shape: str, dimensions, axis: str = "z") -> Item:

@@ -15,7 +15,7 @@ from hashi_plan.primitives.flip.problem import FlipOptions
 from hashi_plan.primitives.flip.regrasp import line_height, second_line
 from hashi_plan.primitives.flip.setup import flip_setup
 from hashi_plan.primitives.flip.solve import plan_flip
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.verify import verify_plan
 
 

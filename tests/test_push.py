@@ -89,7 +89,7 @@ def test_pushes_the_contact_tipping_or_reach_forbid_are_refused(paper_robot):
 
 
 def _yaw(yaw):
-    from hashi_plan.primitives.grasp.problem import GraspOptions
+    from hashi_plan.primitives.grasp.options import GraspOptions
 
     return GraspOptions(item_yaw=yaw)
 

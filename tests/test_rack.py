@@ -22,7 +22,7 @@ from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.grasp.knot import rack_rows
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.rack import Rack, rack_margins
 from hashi_plan.tasks import load_task
 from hashi_plan.verify import verify_plan

@@ -20,7 +20,7 @@ from hashi_plan.container import Container
 from hashi_plan.items import load_item
 from hashi_plan.plan.check import PATH_TOL, TOL, TURN_TOL, Check, check_plan
 from hashi_plan.planner import Planner
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.push.problem import PushOptions
 from hashi_plan.primitives.push.solve import plan_push
 from hashi_plan.rack import Rack

@@ -9,7 +9,7 @@ import pytest
 from hashi_plan.errors import PlanningError
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.flip.problem import FlipOptions
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.roll.problem import RollOptions
 
 CUT_SHORT = 2  # iterations: far fewer than any of these solves takes

@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hashi_plan.items import load_item
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.grasp.solve import plan_grasp
 from hashi_plan.verify import ServoModel, verify_plan
 

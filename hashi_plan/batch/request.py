@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from hashi_plan.errors import ConfigError, HashiPlanError, InputError
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.registry import PRIMITIVES
 from hashi_plan.tasks import FIXTURE_KEYS, Task, task_from_doc
 

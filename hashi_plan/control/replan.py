@@ -51,7 +51,7 @@ from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.core.interrupt import REQUESTED
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 
 #: How much heavier than the belief's the estimated mass must be to re-plan [1].
 MASS_MOVED = 0.15

@@ -17,7 +17,7 @@ from hashi_plan.errors import InputError
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.flip.problem import FlipOptions
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.push.problem import PushOptions
 from hashi_plan.primitives.roll.problem import RollOptions
 from hashi_plan.robot.model import Robot

@@ -83,7 +83,7 @@ RANGE_MARGIN = 1e-7
 
 class ServoMargins(Protocol):
     """The usable fractions of the servo and leadscrew ratings a plan may use
-    (:class:`~hashi_plan.primitives.grasp.problem.GraspOptions` has them)."""
+    (:class:`~hashi_plan.primitives.grasp.options.GraspOptions` has them)."""
 
     servo_speed_margin: float
     servo_torque_margin: float

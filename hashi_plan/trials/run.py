@@ -25,7 +25,7 @@ from hashi_plan.execute.stream import ServoStream, build_stream
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.trials.draws import TrialDraw, draw_trials, true_item
 from hashi_plan.trials.trial import PROTOCOLS, TrialResult, run_trial
 

@@ -31,7 +31,7 @@ from hashi_plan.control.trace import Replan
 from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import ServoStream
 from hashi_plan.plan.schema import Plan
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.robot.model import Robot
 from hashi_plan.sim.run import execute_stream_sim
 from hashi_plan.trials.closed import closed_loop_run

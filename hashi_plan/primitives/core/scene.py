@@ -22,7 +22,6 @@ slot.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -34,8 +33,14 @@ from hashi_plan.container import Container, check_item_fits, opening_along
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import BaseMotion, BaseState, Segment
+from hashi_plan.primitives.core.shelf import (
+    Shelf,
+    check_shelf_scene,
+    on_shaft,
+    shelf_centre,
+    shelf_compliance,
+)
 from hashi_plan.rack import Rack, check_item_rests
-from hashi_plan.robot.geometry import Geometry, rod_bending_stiffness
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 GRIPPER_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -54,8 +59,9 @@ class Contact:
         pre: tip sphere centre at the end of the approach, ``gap`` back along the normal [m].
         open: tip sphere centre at the start [m].
         along: where the stick touches, up the rod from the tip [m]: 0 on the sock; on a
-            shelf (:class:`Shelf`) the contact is on the rod's cylinder this far up, and
-            ``touch`` is the tip of the rod lying along the gripper's z axis.
+            shelf (:class:`~hashi_plan.primitives.core.shelf.Shelf`) the contact is on the
+            rod's cylinder this far up, and ``touch`` is the tip of the rod lying along the
+            gripper's z axis.
     """
 
     point: NDArray[np.float64]
@@ -75,36 +81,6 @@ class Contact:
         import casadi as ca
 
         return ca.DM(basis) @ local
-
-
-@dataclass(frozen=True)
-class Shelf:
-    """Stick 0 carries the item on its shaft (the lift): the quarter-turned gripper's lower
-    rod lies along the gripper's z axis under the item, its sock past the item's far side.
-
-    Attributes:
-        pivot_x: stick 0's pivot on the gripper's x axis [m]: the rod lies along z there, so
-            the grasp centre is placed for the item's lower face to rest on it.
-        geometry: the robot's (the rod's radius, length and stiffness).
-        margin: how far past the item's far side the sock stays [m].
-        load: what the shelf takes up before the lift [N]: the item's weight and the upper
-            stick's least squeeze. The arm first raises the gripper by this load over the
-            contact's compliance (:func:`shelf_compliance`), the item still on the rack,
-            denting onto the shelf as the rod bends under it; then the lift.
-        take_up_time: how long that takes [s].
-    """
-
-    pivot_x: float
-    geometry: Geometry
-    margin: float
-    load: float = 0.0
-    take_up_time: float = 0.3
-
-
-def shelf_compliance(geometry: Geometry, item: Item, along: float) -> float:
-    """A shaft contact's series compliance [m/N]: the item's dent and the rod's bending at
-    ``along`` [m] up from the tip, ``1/k_item + 1/k_rod(along)``."""
-    return 1.0 / item.contact_stiffness + 1.0 / rod_bending_stiffness(geometry, along)
 
 
 @dataclass(frozen=True)
@@ -244,19 +220,7 @@ def make_scene(
     com_world = np.array([*centre_xy, support_height + item.support(down_in_item)])
     floor = support_height if rack is None else rack.floor(support_height)
     lowest = floor + sock_radius + support_clearance
-    if line_height is None:  # raise the grasp line only if the tip spheres would touch
-        height = max(com_world[2], lowest)
-    elif line_height + support_height >= lowest:
-        height = support_height + line_height
-    else:
-        raise PlanningError(
-            f"a grasp line {line_height * 1e3:.2f} mm above the support puts the socks on it: "
-            f"it must be at least {(lowest - support_height) * 1e3:.2f} mm (sock radius and "
-            "clearance)",
-            limit="support clearance",
-            needed=lowest - support_height,
-            allowed=line_height,
-        )
+    height = _line_height(com_world[2], line_height, support_height, lowest)
     level = np.array([np.cos(grasp_yaw), np.sin(grasp_yaw), 0.0])
     across = np.array([-level[1], level[0], 0.0])
     # the arm turns the gripper about the horizontal axis across the grasp line
@@ -266,8 +230,8 @@ def make_scene(
     centre_world = com_world + [0.0, 0.0, height - com_world[2]] + line_offset * across
     along = 0.0
     if shelf is not None:
-        _check_shelf_scene(rack, wrist_tilt)
-        tcp_in_gripper, along = _shelf_centre(
+        check_shelf_scene(rack, wrist_tilt)
+        tcp_in_gripper, along = shelf_centre(
             item, rot_item, r_wg, line, centre_world - com_world, tcp_in_gripper,
             shelf=shelf, sock_radius=sock_radius,
         )  # fmt: skip
@@ -281,12 +245,7 @@ def make_scene(
             f"and {line_offset * 1e3:.2f} mm off the centre, misses the {item.name}",
             limit="grasp line",
         )
-    if container is not None:
-        check_item_fits(container, item, rot_item, com_world)
-    if container is not None and rack is not None:
-        raise PlanningError("an item sits in a container or on a rack, not both", limit="scene")
-    if rack is not None:
-        check_item_rests(rack, item, rot_item, com_world)
+    _check_fixtures(item, rot_item, com_world, container, rack)
     contacts = [
         _contact(
             item,
@@ -304,30 +263,22 @@ def make_scene(
         for side in (-1.0, 1.0)
     ]
     if shelf is not None:
-        contacts[0] = _on_shaft(contacts[0], along, shelf.geometry.stick_radius, sock_radius)
+        contacts[0] = on_shaft(contacts[0], along, shelf.geometry.stick_radius, sock_radius)
 
     if rack is None:
         _check_socks_over_support(contacts, r_wg, base_position, lowest)
-    approach = durations["approach"]
-    motion_start = approach + durations["close"] + durations["squeeze"]
     take_up = None
     if shelf is not None and shelf.load > 0.0:
         rise = shelf.load * shelf_compliance(shelf.geometry, item, along)
         take_up = Segment("translate", shelf.take_up_time, displacement=(0.0, 0.0, rise))
-    start, moves = base_position, segments if take_up is None else (take_up, *segments)
     shift = _arm_approach(
         contacts, r_wg, base_position, item, rot_item, com_world,
         container=container, rack=rack, support_height=support_height, sock_radius=sock_radius,
     )  # fmt: skip
-    if shift is not None:
-        start = base_position - shift
-        moves = (
-            Segment("translate", approach, displacement=tuple(shift)),
-            Segment("hold", motion_start - approach),
-            *moves,
-        )
-        motion_start = 0.0
-    motion = BaseMotion(tuple(start), tuple(map(tuple, r_wg)), moves)
+    motion, motion_start = _base_motion(
+        base_position, r_wg, durations, segments if take_up is None else (take_up, *segments),
+        shift,
+    )  # fmt: skip
     times, phases = _timeline(durations, segments, dt, motion_dt, take_up)
     return Scene(
         item=item,
@@ -345,6 +296,74 @@ def make_scene(
         rack=rack,
         take_up_start=None if take_up is None else sum(durations[p] for p in PHASES[:3]),
     )
+
+
+def _line_height(
+    com_z: float, line_height: float | None, support_height: float, lowest: float
+) -> float:
+    """The grasp line's world height [m]: through the centre of mass (``line_height``
+    ``None``), raised only if the tip spheres would touch the support, or ``line_height``
+    over the support.
+
+    Raises:
+        PlanningError: ``line_height`` puts the socks on the support.
+    """
+    if line_height is None:
+        return max(com_z, lowest)
+    if line_height + support_height >= lowest:
+        return support_height + line_height
+    raise PlanningError(
+        f"a grasp line {line_height * 1e3:.2f} mm above the support puts the socks on it: "
+        f"it must be at least {(lowest - support_height) * 1e3:.2f} mm (sock radius and "
+        "clearance)",
+        limit="support clearance",
+        needed=lowest - support_height,
+        allowed=line_height,
+    )
+
+
+def _check_fixtures(
+    item: Item,
+    rot_item: NDArray,
+    com_world: NDArray,
+    container: Container | None,
+    rack: Rack | None,
+) -> None:
+    """Refuse an item that does not fit its container or rest on its rack, or both fixtures.
+
+    Raises:
+        PlanningError: naming the limit.
+    """
+    if container is not None and rack is not None:
+        raise PlanningError("an item sits in a container or on a rack, not both", limit="scene")
+    if container is not None:
+        check_item_fits(container, item, rot_item, com_world)
+    if rack is not None:
+        check_item_rests(rack, item, rot_item, com_world)
+
+
+def _base_motion(
+    base_position: NDArray,
+    r_wg: NDArray,
+    durations: dict[str, float],
+    moves: tuple[Segment, ...],
+    shift: NDArray | None,
+) -> tuple[BaseMotion, float]:
+    """The gripper's motion and when its first segment starts [s]: at rest at the grasp until
+    ``moves`` (a take-up, the lift, the transport) after the squeeze, or first moved by
+    ``shift`` [m] during the approach (the arm's move into the grasp) and held."""
+    approach = durations["approach"]
+    motion_start = approach + durations["close"] + durations["squeeze"]
+    start = base_position
+    if shift is not None:
+        start = base_position - shift
+        moves = (
+            Segment("translate", approach, displacement=tuple(shift)),
+            Segment("hold", motion_start - approach),
+            *moves,
+        )
+        motion_start = 0.0
+    return BaseMotion(tuple(start), tuple(map(tuple, r_wg)), moves), motion_start
 
 
 def _contact(
@@ -380,57 +399,6 @@ def _contact(
         )  # fmt: skip
     return Contact(
         point, normal, (t1, t2), touch, touch - pre_gap * normal, touch - opening * normal
-    )
-
-
-def _check_shelf_scene(rack: Rack | None, wrist_tilt: float) -> None:
-    """Refuse a shelf without a rack under a quarter-turned gripper.
-
-    Raises:
-        PlanningError: ``limit="scene"``.
-    """
-    if rack is None or abs(wrist_tilt - 0.5 * np.pi) > 1e-12:
-        raise PlanningError(
-            "a lift carries the item on the lower stick's shaft: it needs the gripper a "
-            "quarter turn over the item on a rack",
-            limit="scene",
-        )
-
-
-def _shelf_centre(
-    item: Item,
-    rot_item: NDArray,
-    r_wg: NDArray,
-    line: NDArray,
-    centre_off_com: NDArray,
-    tcp_in_gripper: NDArray,
-    *,
-    shelf: Shelf,
-    sock_radius: float,
-) -> tuple[NDArray[np.float64], float]:
-    """A shelf grasp's centre in the gripper frame [m] and its contact's distance up the rod
-    from the tip [m]: the lower face ``r_rod`` off the pivot's x (the rod along z), the sock
-    ``margin`` past the item's far side along the sticks, the centre moved back up the sticks
-    by half that distance."""
-    sticks = r_wg @ np.array([0.0, 0.0, 1.0])  # world, pivot to tip
-    reach = item.support(rot_item.T @ sticks) - float(centre_off_com @ sticks)
-    along = reach + sock_radius + shelf.margin
-    below = item.support(rot_item.T @ -line) + float(centre_off_com @ line)
-    centre = np.array([shelf.pivot_x + shelf.geometry.stick_radius + below, *tcp_in_gripper[1:]])
-    centre[2] -= 0.5 * along
-    return centre, float(along)
-
-
-def _on_shaft(contact: Contact, along: float, stick_radius: float, sock_radius: float) -> Contact:
-    """``contact`` taken on the rod's cylinder ``along`` up from the tip, the rod along the
-    gripper's z axis: its touching, pre-grasp and open tips moved by the same step."""
-    step = (sock_radius - stick_radius) * contact.normal + along * np.array([0.0, 0.0, 1.0])
-    return dataclasses.replace(
-        contact,
-        touch=contact.touch + step,
-        pre=contact.pre + step,
-        open=contact.open + step,
-        along=along,
     )
 
 

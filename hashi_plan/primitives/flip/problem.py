@@ -71,7 +71,7 @@ from hashi_plan.primitives.flip.template import (
     FlipTemplate,
     build_flip_template,
 )
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.robot.limits import sensor_bounds, usable_limits
 from hashi_plan.robot.model import Robot
 

@@ -13,11 +13,8 @@ from hashi_plan.primitives.core.plan_record import hardware_limits, item_record,
 from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
 from hashi_plan.primitives.grasp.knot import FORCE, STICK, SUPPORT, TORSION
-from hashi_plan.primitives.grasp.problem import (
-    GraspOptions,
-    grasp_shaft_heights,
-    shelf_parameters,
-)
+from hashi_plan.primitives.grasp.options import GraspOptions
+from hashi_plan.primitives.grasp.parameters import grasp_shaft_heights, shelf_parameters
 from hashi_plan.robot.model import Robot
 
 
@@ -102,7 +99,7 @@ def assemble_plan(
 def shelf_settle(robot: Robot, scene: Scene, states: np.ndarray) -> np.ndarray:
     """How far the item has settled onto a shelf at each knot ``(K, 3)`` [m], gripper frame:
     by its dent and the rod's bending at the contact, ``-f_n (1/k_item + 1/k_rod(s)) n``
-    (zero without a shelf, :func:`~hashi_plan.primitives.grasp.problem.shelf_parameters`)."""
+    (zero without a shelf, :func:`~hashi_plan.primitives.grasp.parameters.shelf_parameters`)."""
     if scene.contacts[0].along <= 0.0:
         return np.zeros((len(scene.times), 3))
     compliance = shelf_parameters(robot, scene)["shelf_compliance"]

@@ -19,7 +19,7 @@ from hashi_plan.primitives.core.stick_model import (
     stick_function,
     tree_coordinates,
 )
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
 

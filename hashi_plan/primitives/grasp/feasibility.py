@@ -46,14 +46,13 @@ from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import Scene
 from hashi_plan.primitives.grasp.budget import check_line_in_cones, line_tilts, squeeze_budget
 from hashi_plan.primitives.grasp.hold import holds_still, resting_load
-from hashi_plan.primitives.grasp.problem import (
-    GraspOptions,
-    build_scene,
-    check_grasp_options,
+from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
+from hashi_plan.primitives.grasp.parameters import (
     extent_along_line,
     grasp_line,
     grasp_shaft_heights,
 )
+from hashi_plan.primitives.grasp.problem import build_scene
 from hashi_plan.primitives.grasp.strategy import AUTO_ORDER, check_strategy, strategy_options
 from hashi_plan.robot.model import Robot
 

@@ -38,12 +38,8 @@ from hashi_plan.primitives.core.surface import normals, supports, surface_exits
 from hashi_plan.primitives.grasp.feasibility import KINEMATIC_LIMITS, Feasibility
 from hashi_plan.primitives.grasp.hold import holds_still, holds_still_many, resting_load
 from hashi_plan.primitives.grasp.knot import SHAFT_POINTS
-from hashi_plan.primitives.grasp.problem import (
-    GraspOptions,
-    build_scene,
-    check_grasp_options,
-    grasp_centre_in_gripper,
-)
+from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
+from hashi_plan.primitives.grasp.problem import build_scene, grasp_centre_in_gripper
 from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
 

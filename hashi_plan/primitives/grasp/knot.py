@@ -52,10 +52,10 @@ TORSION = (12, 13)
 SUPPORT = slice(14, 17)
 NX = 17
 #: The weights of the grasp's objective
-#: (:class:`~hashi_plan.primitives.grasp.problem.GraspOptions`).
+#: (:class:`~hashi_plan.primitives.grasp.options.GraspOptions`).
 WEIGHTS = ("squeeze", "tangential", "torsion", "rate", "force_rate")
 #: Shaft-clearance points of the grasp
-#: (:func:`~hashi_plan.primitives.grasp.problem.grasp_shaft_heights`).
+#: (:func:`~hashi_plan.primitives.grasp.parameters.grasp_shaft_heights`).
 SHAFT_POINTS = 3
 
 #: What varies between grasps of one structure, all SI units in the gripper frame G: the
@@ -230,7 +230,6 @@ def build_knot_rows(
         )
     if kind.first:
         rows.equal(x, q["start"])
-    pyramid = friction_pyramid()
     loads = LoadLimits(
         q["sensor_force_bound"], q["sensor_torque_bound"], q["horn_torque"], q["platform_force"]
     )
@@ -245,7 +244,6 @@ def build_knot_rows(
         f_local, tn = x[FORCE[stick]], x[TORSION[stick]]
         basis = ca.reshape(q[f"basis{stick}"], 3, 3)  # contact frame (t1, t2, n) in G
         normal = basis[:, 2]
-        touch = q[f"touch{stick}"]
         f_g = basis @ f_local
         rates = ca.DM.zeros(3) if kind.last else u[STICK[stick]]
         inputs = (xi, rates, f_g, tn, normal, g_eff) + ((q["shelf_along"],) if on_shelf else ())
@@ -268,37 +266,7 @@ def build_knot_rows(
             rack_rows(rows, q, tip, axis, r_wg, data[DATA_BASE_Z], relax)
         if kind.pre:
             rows.equal(tip, q[f"pre{stick}"])
-        fn = f_local[2]
-        held, target = tip, touch
-        if on_shelf:  # the rod's point at the contact, the rod along z when touching
-            along = q["shelf_along"]
-            held, target = tip - along * axis, touch - along * ca.DM([0.0, 0.0, 1.0])
-        # a shelf carries nothing until the arm takes up the item's load: the item rests on
-        # the rails beside it, at its height, and cannot settle onto it
-        waiting = on_shelf and kind.pressing and not (kind.lifted or kind.taking_up)
-        if kind.touch or waiting:
-            # Touching with no force yet; the cones below degenerate at f = 0, so the squeeze
-            # only starts at the next knot.
-            rows.equal(held, target)
-            rows.equal(ca.vertcat(f_local, tn))
-        elif kind.pressing:
-            # The rigid-kinematics tip goes in by the item's dent plus the rod's bending (and
-            # follows the item settling onto a shelf); a shelf stays where it touched.
-            press = 0 if on_shelf else fn * q["compliance"] * normal + settle
-            rows.equal(held, target + press)
-            rows.at_least(fn, q["min_squeeze"] if kind.lifted else 0.0)
-            rows.at_most(pyramid @ f_local[:2] - q["mu"] * fn, 0.0)
-            rows.at_least(tn + q["mu_t"] * fn, 0.0)
-            rows.at_most(tn - q["mu_t"] * fn, 0.0)
-            rows.at_most(fn - relax["damage force"], q["damage_force"])
-            if on_shelf:  # the item no lower than it rested: it dents as the arm rises
-                rise = data[DATA_BASE_Z] - q["shelf_base_z"]
-                if kind.taking_up:
-                    rows.equal(fn * q["shelf_compliance"] - rise)
-                else:
-                    rows.at_least(rise - fn * q["shelf_compliance"], 0.0)
-        elif not kind.first:  # knot 0 is fixed whole by the start rows
-            rows.equal(ca.vertcat(f_local, tn))
+        contact_rows(rows, q, data, kind, stick, (tip, axis, f_local, tn), settle, relax)
         if kind.pressing:
             # Load limits. Untouched, the stick carries only its rod's weight (70 mN, 0.2 mN m
             # at the sensor) and nothing loads the servos: these rows could not bind there, so
@@ -320,31 +288,12 @@ def build_knot_rows(
         total_moment = total_moment + ca.cross(lever, f_g) + tn * normal
         tangential = f_local[0] ** 2 + f_local[1] ** 2
         cost += data[DATA_WEIGHT] * (
-            q["w_squeeze"] * fn**2 + q["w_torsion"] * tn**2 + q["w_tangential"] * tangential
+            q["w_squeeze"] * f_local[2] ** 2
+            + q["w_torsion"] * tn**2
+            + q["w_tangential"] * tangential
         )
     rows.at_least(ca.dot(q["line"], tips[1] - tips[0]), 2 * q["sock_radius"])
-    # support and item Newton-Euler
-    fs = x[SUPPORT]
-    if not kind.pressing:
-        # Untouched (or touching, no force yet), the item rests: the support carries its
-        # weight. (Newton-Euler would say the same with a moment row that reads 0 = 0, which
-        # solvers that need full-rank equality Jacobians, like FATROP, do not accept.)
-        if not kind.first:
-            rows.equal(fs, q["resting"])
-    else:
-        if kind.lifted:
-            rows.equal(fs)
-        else:
-            rows.at_least(fs[2], 0.0)
-            rows.at_most(pyramid @ fs[:2] - q["mu_s"] * fs[2], 0.0)
-        fs_g = r_wg.T @ fs
-        below = r_wg.T @ ca.vertcat(0.0, 0.0, -0.5 * q["item_height"])  # support point - COM
-        total_force = total_force + fs_g
-        total_moment = total_moment + ca.cross(below, fs_g)
-        rows.equal(total_force, -q["mass"] * data[DATA["item_g"]])
-        rows.equal(total_moment, data[DATA["euler"]])
-        if kind.end_load:
-            rows.equal(ca.vertcat(x[FORCE[0]][2], x[TORSION[0]]), q["end_load"])
+    item_rows(rows, q, x, data, kind, (total_force, total_moment))
     eq, ineq, lower, upper = rows.stacked(ca.SX(0, 1))
     function = ca.Function(
         "grasp_knot",
@@ -355,6 +304,77 @@ def build_knot_rows(
     )
     bounds = ca.Function("grasp_knot_bounds", [p], [lower, upper], ["p"], ["lower", "upper"])
     return KnotRows(function, bounds)
+
+
+def contact_rows(
+    rows: Rows, q: dict, data, kind: KnotKind, stick: int, at: tuple, settle, relax: dict
+) -> None:
+    r"""A stick's contact rows at a knot, ``at = (tip, axis, f_local, tn)``: touching with no
+    force (and a shelf until the arm takes up the item's load); pressing, the commanded tip
+    pushed in by the item's dent and the rod's bending, :math:`p = t + f_n c\,n` (and by the
+    item ``settle``-d onto a shelf), the force in the cones, the least squeeze once lifted,
+    the damage force; a shelf stays where it touched, its load the arm's rise over its
+    compliance while the item rests, and the item no lower than it rested after."""
+    tip, axis, f_local, tn = at
+    on_shelf = kind.shelf and stick == 0
+    basis = ca.reshape(q[f"basis{stick}"], 3, 3)
+    normal = basis[:, 2]
+    fn = f_local[2]
+    held, target = tip, q[f"touch{stick}"]
+    if on_shelf:  # the rod's point at the contact, the rod along z when touching
+        along = q["shelf_along"]
+        held, target = tip - along * axis, target - along * ca.DM([0.0, 0.0, 1.0])
+    # a shelf carries nothing until the arm takes up the item's load: the item rests on the
+    # rails beside it, at its height, and cannot settle onto it
+    waiting = on_shelf and kind.pressing and not (kind.lifted or kind.taking_up)
+    if kind.touch or waiting:
+        # Touching with no force yet; the cones below degenerate at f = 0, so the squeeze
+        # only starts at the next knot.
+        rows.equal(held, target)
+        rows.equal(ca.vertcat(f_local, tn))
+    elif kind.pressing:
+        press = 0 if on_shelf else fn * q["compliance"] * normal + settle
+        rows.equal(held, target + press)
+        rows.at_least(fn, q["min_squeeze"] if kind.lifted else 0.0)
+        rows.at_most(friction_pyramid() @ f_local[:2] - q["mu"] * fn, 0.0)
+        rows.at_least(tn + q["mu_t"] * fn, 0.0)
+        rows.at_most(tn - q["mu_t"] * fn, 0.0)
+        rows.at_most(fn - relax["damage force"], q["damage_force"])
+        if on_shelf:  # the item no lower than it rested: it dents as the arm rises
+            rise = data[DATA_BASE_Z] - q["shelf_base_z"]
+            if kind.taking_up:
+                rows.equal(fn * q["shelf_compliance"] - rise)
+            else:
+                rows.at_least(rise - fn * q["shelf_compliance"], 0.0)
+    elif not kind.first:  # knot 0 is fixed whole by the start rows
+        rows.equal(ca.vertcat(f_local, tn))
+
+
+def item_rows(rows: Rows, q: dict, x, data, kind: KnotKind, total: tuple) -> None:
+    """The support's and the item's rows at a knot, ``total = (force, moment)`` of the
+    sticks on the item (gripper frame, about its centre): untouched, the support carries its
+    weight; pressing, the support's force in its cone (nothing once lifted) and the item's
+    Newton-Euler with it, and a pinned last load where another plan takes over."""
+    fs = x[SUPPORT]
+    r_wg = ca.reshape(data[DATA["r_wg"]], 3, 3)
+    if not kind.pressing:
+        # Untouched (or touching, no force yet), the item rests: the support carries its
+        # weight. (Newton-Euler would say the same with a moment row that reads 0 = 0, which
+        # solvers that need full-rank equality Jacobians, like FATROP, do not accept.)
+        if not kind.first:
+            rows.equal(fs, q["resting"])
+        return
+    if kind.lifted:
+        rows.equal(fs)
+    else:
+        rows.at_least(fs[2], 0.0)
+        rows.at_most(friction_pyramid() @ fs[:2] - q["mu_s"] * fs[2], 0.0)
+    fs_g = r_wg.T @ fs
+    below = r_wg.T @ ca.vertcat(0.0, 0.0, -0.5 * q["item_height"])  # support point - COM
+    rows.equal(total[0] + fs_g, -q["mass"] * data[DATA["item_g"]])
+    rows.equal(total[1] + ca.cross(below, fs_g), data[DATA["euler"]])
+    if kind.end_load:
+        rows.equal(ca.vertcat(x[FORCE[0]][2], x[TORSION[0]]), q["end_load"])
 
 
 def shaft_rows(rows: Rows, q: dict, tip, axis, stick: int, fn, relax: dict, centre) -> None:

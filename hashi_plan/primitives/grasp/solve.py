@@ -29,13 +29,8 @@ from hashi_plan.primitives.core.stick_model import tree_coordinates
 from hashi_plan.primitives.grasp.assemble import assemble_plan
 from hashi_plan.primitives.grasp.budget import check_line_in_cones, check_squeeze_budget, line_tilts
 from hashi_plan.primitives.grasp.knot import FORCE, NX, STICK, SUPPORT, TORSION
-from hashi_plan.primitives.grasp.problem import (
-    GraspOptions,
-    GraspProblem,
-    build_grasp,
-    build_scene,
-    check_grasp_options,
-)
+from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
+from hashi_plan.primitives.grasp.problem import GraspProblem, build_grasp, build_scene
 from hashi_plan.primitives.grasp.solvers import cold_attempts, solver_options, warm_solver_options
 from hashi_plan.primitives.grasp.strategy import (
     AUTO_ORDER,

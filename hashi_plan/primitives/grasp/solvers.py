@@ -8,7 +8,7 @@ dual values seed it. Each returns CasADi plugin options and solver options, as
 
 from __future__ import annotations
 
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 
 
 def solver_options(options: GraspOptions) -> tuple[dict, dict]:

@@ -10,7 +10,7 @@ scene; every one is then the grasp's problem, rows and re-check:
   must rest on a rack (:mod:`hashi_plan.rack`) for the lower stick to pass under it.
 - ``"lift"``: the large-object lift under, from a rack: the quarter turn, the lower stick
   slid on under the item until its sock is past the far side, so the item rests on its shaft
-  (:class:`~hashi_plan.primitives.core.scene.Shelf`), the upper sock on top keeping it from
+  (:class:`~hashi_plan.primitives.core.shelf.Shelf`), the upper sock on top keeping it from
   rolling. The shaft's contact lies up the rod, its lever on the sensor shorter than a
   sock's by that distance.
 - ``"auto"``: each of :data:`AUTO_ORDER` in turn; the first whose plan passes its re-check is
@@ -26,7 +26,7 @@ import dataclasses
 import numpy as np
 
 from hashi_plan.errors import InputError, PlanningError, StrategyError
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 
 STRATEGIES = ("auto", "pinch", "orthogonal", "lift")
 #: The order ``"auto"`` tries the strategies in.

@@ -40,7 +40,7 @@ from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.motion import min_jerk
 from hashi_plan.primitives.core.scene import GRAVITY, default_item_yaw
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 
 #: The push's phases in order, and their names in the plan file.
 PHASES = ("approach", "push", "retreat")

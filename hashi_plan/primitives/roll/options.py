@@ -9,7 +9,7 @@ import numpy as np
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.primitives.core.parameters import check_weights
 from hashi_plan.primitives.core.setup import MAX_KNOTS
-from hashi_plan.primitives.grasp.problem import GraspOptions
+from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.roll.layout import LAYOUTS
 
 #: The roll axes, in the gripper frame.
