@@ -17,7 +17,8 @@ The strategies:
   shaft (the large-object lift); the tuna nigiri, which only it takes, is listed too.
 
 A strategy the limits refuse prints the binding limit instead. Last, the push
-(``Planner.push``, closed form: statics and IK, no solve) of the salmon slice by 30 mm, for
+(``Planner.push``, closed form: statics and IK, no solve) of the salmon slice by 30 mm, and
+the same turning it 20 degrees on both socks, for
 comparison with the grasps' solves.
 """
 
@@ -33,6 +34,7 @@ from hashi_plan.container import Container
 from hashi_plan.errors import PlanningError
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.grasp.options import GraspOptions
+from hashi_plan.primitives.push.problem import PushOptions
 from hashi_plan.rack import Rack
 
 #: Each item and the box it is taken from in the ``container`` strategy: inner width (across
@@ -85,9 +87,13 @@ def main() -> None:
                 continue
             spread = f"{low:.0f}-{high:.0f} ms"
             print(f"{item:<16} {name:<11} {median:>6.0f} ms {spread:>16} {its:>11}")
-    median, low, high, _ = _times(lambda: planner.push("salmon_sashimi", 0.030), args.repeats)
-    spread = f"{low:.0f}-{high:.0f} ms"
-    print(f"{'salmon_sashimi':<16} {'push 30 mm':<11} {median:>6.0f} ms {spread:>16} {0:>11}")
+    turning = PushOptions(turn=np.radians(20.0))
+    for name, options in (("push 30 mm", None), ("turn 20 deg", turning)):
+        median, low, high, _ = _times(
+            lambda o=options: planner.push("salmon_sashimi", 0.030, o), args.repeats
+        )
+        spread = f"{low:.0f}-{high:.0f} ms"
+        print(f"{'salmon_sashimi':<16} {name:<11} {median:>6.0f} ms {spread:>16} {0:>11}")
 
 
 if __name__ == "__main__":

@@ -82,8 +82,8 @@ def test_pushes_the_contact_tipping_or_reach_forbid_are_refused(paper_robot):
     with pytest.raises(PlanningError, match="raise it further") as tall:
         plan_push(paper_robot, load_item("tuna_nigiri"), distance=0.03)
     assert tall.value.limit == "shaft clearance"
-    with pytest.raises(PlanningError, match="turns the item"):
-        plan_push(paper_robot, salmon, PushOptions(turn=0.3), distance=0.03)
+    with pytest.raises(InputError, match="push turn must lie within"):
+        plan_push(paper_robot, salmon, PushOptions(turn=2.0), distance=0.03)
     with pytest.raises(InputError, match=r"push distance must lie in \(0, 200\] mm"):
         plan_push(paper_robot, salmon, distance=-0.01)
 
@@ -105,7 +105,7 @@ def test_the_command_line_and_the_task_file_push(tmp_path):
     bad = tmp_path / "bad.json"
     for extra, message in (
         ([], "plan push needs --distance"),
-        (["--distance", "30", "--turn", "20"], "turns the item"),
+        (["--distance", "30", "--turn", "120"], "push turn must lie within"),
         (["--distance", "30", "--solver", "ipopt"], "--solver does not apply"),
     ):
         run = subprocess.run([*command, str(bad), *extra], capture_output=True, text=True)

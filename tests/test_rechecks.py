@@ -19,6 +19,7 @@ from scipy.spatial.transform import Rotation
 from hashi_plan.container import Container
 from hashi_plan.items import load_item
 from hashi_plan.plan.check import PATH_TOL, TOL, TURN_TOL, Check, check_plan
+from hashi_plan.plan.check_sliding import RELATIVE_TOL
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.primitives.push.problem import PushOptions
@@ -557,11 +558,11 @@ def _rack_floor(plan, past):
 
 def _sliding_friction(plan, past):
     """The item's support friction believed a little higher than the plan's sliding force: the
-    mismatch is the same at every moving knot, just past (or inside) the force tolerance."""
-    mu, normal = plan.item["support_friction"], float(np.max(plan.support_force[:, 2]))
-    excess = TOL["force"] * (1 + EPS if past else 0.5)
+    mismatch is the same share of the sliding friction at every moving knot, just past (or
+    inside) its tolerance."""
+    share = RELATIVE_TOL * (1 + EPS if past else 0.5)
     return (
-        _item(plan, support_friction=mu + excess / normal),
+        _item(plan, support_friction=plan.item["support_friction"] / (1.0 - share)),
         {(Check.SLIDING_FRICTION, None)},
         None,
     )

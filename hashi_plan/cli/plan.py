@@ -281,10 +281,23 @@ def _flip_summary(plan: Any, item: Any, request: dict) -> list[str]:
 def _push_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--distance", type=float, metavar="MM", help="how far [mm]")
     parser.add_argument(
-        "--direction", type=float, metavar="DEG", help="heading of the push in the world [deg]"
+        "--direction",
+        type=float,
+        metavar="DEG",
+        help="heading of the push in the world [deg] (with --turn: the heading it starts in)",
     )
     parser.add_argument(
-        "--turn", type=float, metavar="DEG", help="heading change of the item [deg] (only 0)"
+        "--turn",
+        type=float,
+        metavar="DEG",
+        help="heading change of the item [deg], within +-90: both socks on its trailing face, "
+        "the item on an arc whose chord is --distance",
+    )
+    parser.add_argument(
+        "--spread",
+        type=float,
+        metavar="MM",
+        help="with --turn: each sock's offset from the line through the centre of mass [mm]",
     )
     parser.add_argument("--duration", type=float, help="push time [s] (default 2)")
 
@@ -294,7 +307,7 @@ def _push_changes(args: argparse.Namespace, options: Any, request: dict) -> tupl
         raise InputError(
             "a push is planned in closed form (statics and IK): --solver does not apply"
         )
-    for name in ("distance", "direction", "turn", "duration"):
+    for name in ("distance", "direction", "turn", "duration", "spread"):
         value = getattr(args, name)
         if value is not None and not np.isfinite(value):
             raise InputError(f"--{name} must be a finite number, got {value:g}")
@@ -303,6 +316,7 @@ def _push_changes(args: argparse.Namespace, options: Any, request: dict) -> tupl
         duration=args.duration,
         direction=None if args.direction is None else float(np.radians(args.direction)),
         turn=None if args.turn is None else float(np.radians(args.turn)),
+        spread=None if args.spread is None else args.spread * 1e-3,
     )
     request = dict(request)
     if args.distance is not None:
@@ -313,9 +327,11 @@ def _push_changes(args: argparse.Namespace, options: Any, request: dict) -> tupl
 def _push_summary(plan: Any, item: Any, request: dict) -> list[str]:
     force = float(np.max(np.linalg.norm(plan.sticks[0].contact_force, axis=1)))
     torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+    turn = plan.options.get("turn", 0.0)
+    turning = f", turning it {np.degrees(turn):g} deg" if turn else ""
     return [
         f"planned push of {item.name} by {request['distance'] * 1e3:g} mm at "
-        f"{np.degrees(plan.options['direction']):g} deg: {plan.knots} knots over "
+        f"{np.degrees(plan.options['direction']):g} deg{turning}: {plan.knots} knots over "
         f"{plan.t[-1]:.2f} s ({plan.solver['name']}, {plan.solver['solve_time_s'] * 1e3:.0f} ms)",
         f"  peak push {force:.3f} N (the support's sliding friction and the item's inertia); "
         f"peak sensor torque {torque * 1e3:.1f} mN m "

@@ -49,6 +49,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.plan.check_fixtures import check_container, check_rack
 from hashi_plan.plan.check_shelf import check_shelf, shelf_stick
+from hashi_plan.plan.check_sliding import check_sliding
 from hashi_plan.plan.check_sticks import (
     check_apart,
     check_contact,
@@ -94,7 +95,7 @@ def check_plan(plan: Plan) -> list[Finding]:
     _check_motion(plan, ctx, found)
     c = plan.object_position
     total_force = plan.support_force.copy()
-    total_moment = np.cross(plan.support_points - c, plan.support_force)
+    total_moment = np.cross(plan.support_points - c, plan.support_force) + plan.support_torques
     for index, stick in enumerate(plan.sticks):
         check_stick_hardware(plan, ctx, found, index)
         fn = check_contact(plan, ctx, found, index)
@@ -201,13 +202,8 @@ def _check_support(plan: Plan, ctx: CheckContext, found: Findings) -> None:
     mu_s = ctx.item["support_friction"]
     cone = np.linalg.norm(fs[:, :2], axis=1) - np.where(sliding, mu_s, ctx.mu_s) * fs[:, 2]
     found.report(Check.SUPPORT_CONE, cone, TOL["force"])
-    speed = np.linalg.norm(plan.object_velocity[:, :2], axis=1)
-    moving = sliding & (speed > 1e-9)
-    along = plan.object_velocity[:, :2] / np.where(speed > 1e-9, speed, 1.0)[:, None]
-    kinetic = fs[:, :2] + mu_s * fs[:, 2:3] * along
-    found.report(
-        Check.SLIDING_FRICTION, np.where(moving, np.linalg.norm(kinetic, axis=1), 0.0), TOL["force"]
-    )
+    if np.any(sliding):
+        check_sliding(plan, ctx, found)
 
 
 def common_spin(plan: Plan) -> np.ndarray:

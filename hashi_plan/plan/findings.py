@@ -63,6 +63,7 @@ class Check(StrEnum):
     SUPPORT_NORMAL = "support normal force >= 0"
     SUPPORT_CONE = "support friction cone"
     SLIDING_FRICTION = "sliding friction on the support"
+    SLIDING_FRICTION_MOMENT = "sliding friction's moment on the support"
     FORCE_BALANCE = "item force balance"
     MOMENT_BALANCE = "item moment balance"
 

@@ -13,7 +13,9 @@ Top-level keys (arrays have K rows, one per time point):
   ``angular_acceleration`` [rad/s^2] (world).
 - ``support_force``: force of the support on the item [N] (world); ``support_point``: where
   it acts [m] (world; optional, by default the point half the item's height below its centre,
-  as for an item resting upright).
+  as for an item resting upright); ``support_torque``: the support's moment beyond that of
+  its force there [N m] (world; optional, zero by default: a turning push's friction about
+  the vertical).
 - ``sticks``: two entries, each with ``joints`` {``platform`` [m], ``pitch``, ``yaw`` [rad]} (the
   commanded joint values), ``ticks`` {``linear``, ``pitch``, ``yaw``}, ``tip`` [m] (sock sphere
   centre, commanded: rigid kinematics), ``contact`` {``active``, ``point`` (where the force acts
@@ -129,9 +131,10 @@ class Plan:
     options: dict[str, Any]
     support_point: NDArray[np.float64] | None = None
     base_acceleration: NDArray[np.float64] | None = None
+    support_torque: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
-        for name in ("support_point", "base_acceleration"):
+        for name in ("support_point", "base_acceleration", "support_torque"):
             value = getattr(self, name)
             if value is not None and np.shape(value) != (len(self.t), 3):
                 raise PlanFileError(
@@ -151,6 +154,14 @@ class Plan:
             return self.support_point
         below = np.array([0.0, 0.0, 0.5 * self.item["dimensions"][2]])
         return self.object_position - below
+
+    @property
+    def support_torques(self) -> NDArray[np.float64]:
+        """The support's moment beyond its force's at its point, world [N m], ``(K, 3)``: the
+        stored one, or zero."""
+        if self.support_torque is not None:
+            return self.support_torque
+        return np.zeros((len(self.t), 3))
 
     @property
     def base_accelerations(self) -> NDArray[np.float64]:
@@ -211,6 +222,11 @@ class Plan:
             },
             "support_force": self.support_force.tolist(),
             "support_point": self.support_points.tolist(),
+            **(
+                {}
+                if self.support_torque is None
+                else {"support_torque": self.support_torque.tolist()}
+            ),
             "sticks": sticks,
             "geometry": self.geometry,
             "item": self.item,
@@ -301,6 +317,7 @@ def plan_from_dict(doc: dict[str, Any], where: str = "plan") -> Plan:
         object_angular_acceleration=get(("object", "angular_acceleration"), 3),
         support_force=get(("support_force",), 3),
         support_point=get(("support_point",), 3) if "support_point" in doc else None,
+        support_torque=get(("support_torque",), 3) if "support_torque" in doc else None,
         base_acceleration=(
             get(("base", "acceleration"), 3)
             if isinstance(doc.get("base"), dict) and "acceleration" in doc["base"]

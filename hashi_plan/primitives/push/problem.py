@@ -54,9 +54,13 @@ class PushOptions:
     """Options of the push (SI units).
 
     Attributes:
-        direction: the push's heading in the world, about z [rad] (0: world +x).
-        turn: the item's heading change [rad]; only 0 is planned (a turn needs a push off
-            the centre of mass, whose limit surface is not modelled): others are refused.
+        direction: the push's heading in the world, about z [rad] (0: world +x): the chord
+            of the centre of mass's path.
+        turn: the item's heading change over the push [rad], within +-90 degrees: 0, one
+            sock through the centre of mass; else both socks on the trailing face
+            (:mod:`~hashi_plan.primitives.push.turn`).
+        spread: a turning push's socks' offset either side of the line through the centre
+            of mass [m] (``None``: as wide as the face allows, up to 30 mm).
         duration: the push's duration [s]; approach, retreat: the tip's to and from the item.
         standoff: how far from the contact the tip starts and ends, along the normal [m].
         dt: knot spacing [s].
@@ -69,6 +73,7 @@ class PushOptions:
 
     direction: float = 0.0
     turn: float = 0.0
+    spread: float | None = None
     duration: float = 2.0
     approach: float = 0.5
     retreat: float = 0.3
@@ -85,7 +90,6 @@ def check_push(options: PushOptions, distance: float) -> None:
     Raises:
         InputError: a number not finite or out of its range (naming it, its value and unit),
             or a container, rack or wrist tilt in its grasp options.
-        PlanningError: a turn (``limit="push turn"``).
     """
     if not (np.isfinite(distance) and 0.0 < distance <= MAX_DISTANCE):
         raise InputError(
@@ -105,12 +109,10 @@ def check_push(options: PushOptions, distance: float) -> None:
         raise InputError(
             "a push slides the item on the open support: it takes no container, rack or wrist tilt"
         )
-    if options.turn != 0.0:
-        raise PlanningError(
-            f"a push that turns the item ({np.degrees(options.turn):g} deg) is not planned: it "
-            "needs a push off the centre of mass against the support's limit surface",
-            limit="push turn",
-        )
+    if abs(options.turn) > 0.5 * np.pi:
+        raise InputError(f"push turn must lie within +-90 deg, got {np.degrees(options.turn):g}")
+    if options.spread is not None and not (np.isfinite(options.spread) and options.spread > 0):
+        raise InputError(f"push spread must be positive, got {options.spread * 1e3:g} mm")
 
 
 @dataclass(frozen=True)
@@ -160,21 +162,11 @@ def build_push(
             friction cone about the push (``limit="friction cone"``); the push tipping the
             item (``limit="tipping"``).
     """
-    check_push(options, distance)
-    grasp = options.grasp
-    yaw = default_item_yaw(item) if grasp.item_yaw is None else grasp.item_yaw
-    rot_item = Rotation.from_euler("z", yaw).as_matrix()
-    bottom = item.support(rot_item.T @ np.array([0.0, 0.0, -1.0]))
-    com0 = np.array([0.0, 0.0, grasp.support_height + bottom])
+    com0, rot_item, origin, times, phases, s, ds, dds = push_layout(
+        item, options, distance, sock_radius=sock_radius
+    )
+    bottom = com0[2] - options.grasp.support_height
     d = np.array([np.cos(options.direction), np.sin(options.direction), 0.0])
-    height = sock_radius + grasp.support_clearance  # the tip centre over the support
-    origin = np.array([0.0, 0.0, grasp.support_height + height]) - com0  # world, from the COM
-    if not item.contains(rot_item.T @ origin):
-        raise PlanningError(
-            f"the {item.name} is {2 * bottom * 1e3:.1f} mm high: a sock {height * 1e3:.1f} mm "
-            "over the support passes over it",
-            limit="support clearance",
-        )
     point_item, outward = item.surface_point(rot_item.T @ -d, origin=rot_item.T @ origin)
     point, normal = com0 + rot_item @ point_item, -(rot_item @ outward)
     cone = np.arctan(item.friction / options.friction_margin)
@@ -187,12 +179,6 @@ def build_push(
             needed=off,
             allowed=cone,
         )
-    times, phases = _timeline(options)
-    start = options.approach
-    tau = np.clip((times - start) / options.duration, 0.0, 1.0)
-    s, ds, dds = min_jerk(tau, options.duration)
-    pushing = np.array([p == "push" for p in phases])
-    ds, dds = np.where(pushing, ds, 0.0), np.where(pushing, dds, 0.0)
     m, g = item.mass, float(np.linalg.norm(GRAVITY))
     com = com0 + distance * s[:, None] * d
     velocity = distance * ds[:, None] * d
@@ -231,8 +217,40 @@ def build_push(
         support_force=support,
         support_point=support_point,
         offset=offset,
-        tip_height=height,
+        tip_height=float(origin[2] + bottom),
     )
+
+
+def push_layout(item: Item, options: PushOptions, distance: float, *, sock_radius: float):
+    """What every push lays out first: the item at rest (its centre of mass ``(3,)`` [m] and
+    rotation), the contacts' height as an origin from the centre of mass (world axes) [m],
+    the knots (times [s], phases) and the path's minimum-jerk law at them (``s``, its rate
+    [1/s] and acceleration [1/s^2], zero off the push).
+
+    Raises:
+        InputError: as :func:`check_push`.
+        PlanningError: a sock at its height passes over the item (``limit="support
+            clearance"``).
+    """
+    check_push(options, distance)
+    grasp = options.grasp
+    yaw = default_item_yaw(item) if grasp.item_yaw is None else grasp.item_yaw
+    rot_item = Rotation.from_euler("z", yaw).as_matrix()
+    bottom = item.support(rot_item.T @ np.array([0.0, 0.0, -1.0]))
+    com0 = np.array([0.0, 0.0, grasp.support_height + bottom])
+    height = sock_radius + grasp.support_clearance  # the tip centre over the support
+    origin = np.array([0.0, 0.0, grasp.support_height + height]) - com0  # world, from the COM
+    if not item.contains(rot_item.T @ origin):
+        raise PlanningError(
+            f"the {item.name} is {2 * bottom * 1e3:.1f} mm high: a sock {height * 1e3:.1f} mm "
+            "over the support passes over it",
+            limit="support clearance",
+        )
+    times, phases = _timeline(options)
+    tau = np.clip((times - options.approach) / options.duration, 0.0, 1.0)
+    s, ds, dds = min_jerk(tau, options.duration)
+    pushing = np.array([p == "push" for p in phases])
+    return com0, rot_item, origin, times, phases, s, *np.where(pushing, [ds, dds], 0.0)
 
 
 def _timeline(options: PushOptions) -> tuple[NDArray[np.float64], tuple[str, ...]]:

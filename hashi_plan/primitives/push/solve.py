@@ -26,7 +26,8 @@ from hashi_plan.primitives.core.plan_rows import stick_trajectory
 from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import GRAVITY, GRIPPER_DOWN
 from hashi_plan.primitives.core.stick_model import tree_coordinates
-from hashi_plan.primitives.push.problem import PushOptions, PushProblem, build_push
+from hashi_plan.primitives.push.problem import PushOptions, PushProblem, build_push, push_layout
+from hashi_plan.primitives.push.turn import build_turning_push, rotate_z
 from hashi_plan.robot.geometry import tip_bending_stiffness
 from hashi_plan.robot.model import Robot
 
@@ -49,6 +50,8 @@ def plan_push(
     """
     options = options or PushOptions()
     start = time.perf_counter()
+    if options.turn != 0.0:
+        return _plan_turning(robot, item, options, distance, start)
     g = robot.geometry
     problem = build_push(item, options, distance, sock_radius=g.sock_radius)
     r_wg = Rotation.from_euler("z", options.direction).as_matrix() @ GRIPPER_DOWN
@@ -119,6 +122,96 @@ def plan_push(
         options={**asdict(options), "distance": distance},
     )
     return recheck(plan, "statics and IK")
+
+
+def _plan_turning(
+    robot: Robot, item: Item, options: PushOptions, distance: float, start: float
+) -> Plan:
+    """A push that turns the item (:mod:`~hashi_plan.primitives.push.turn`): both socks on
+    its trailing face, the gripper's x axis along it, upright at :data:`PUSH_TRAVEL`; the arm
+    carries the gripper with the item, along its path and turning with it."""
+    g = robot.geometry
+    layout = push_layout(item, options, distance, sock_radius=g.sock_radius)
+    push = build_turning_push(item, options, distance, sock_radius=g.sock_radius, layout=layout)
+    along_face = np.cross([0.0, 0.0, 1.0], push.normal)
+    r_wg0 = Rotation.from_euler("z", np.arctan2(along_face[1], along_face[0])).as_matrix()
+    r_wg0 = r_wg0 @ GRIPPER_DOWN  # the gripper's x along the face: stick 0 at its -x end
+    touch_w = push.points - g.sock_radius * push.normal
+    upright = [robot.tip_in_gripper(k, robot.sticks[k].fk([PUSH_TRAVEL, 0.0, 0.0])) for k in (0, 1)]
+    base0 = touch_w.mean(axis=0) - r_wg0 @ np.mean(upright, axis=0)
+    count = len(push.times)
+    rotation = np.einsum("kij,jl->kil", _turns(push.turned), r_wg0)
+    offset = rotate_z(base0 - push.com[0], push.turned)
+    base = push.com + offset
+    # the gripper's origin turning with the item: a = a_com + alpha z x r - omega^2 r
+    spin = np.cross([0.0, 0.0, 1.0], offset)
+    base_acceleration = (
+        push.acceleration + push.alpha[:, None] * spin - push.omega[:, None] ** 2 * offset
+    )
+    base_acceleration[:, 2] = push.acceleration[:, 2]
+    gravity = np.einsum("kji,kj->ki", rotation, GRAVITY - base_acceleration)
+    normal_g = r_wg0.T @ push.normal
+    k_contact = 1.0 / (1.0 / item.contact_stiffness + 1.0 / tip_bending_stiffness(g))
+    active = np.array([p == "push" for p in push.phases])
+    sticks = []
+    for stick in (0, 1):
+        tip_g = r_wg0.T @ (touch_w[stick] - base0)
+        force_g = np.einsum("kji,kj->ki", rotation, push.forces[stick])
+        press = (force_g @ normal_g) / k_contact
+        tips = _pusher_path(push, options, tip_g, normal_g, press)
+        joints = _ik(robot, stick, tips, push)
+        sticks.append(
+            stick_trajectory(
+                robot,
+                stick,
+                x=tree_coordinates(robot, stick, joints),
+                force=force_g,
+                torsion=np.zeros(count),
+                normal=np.tile(normal_g, (count, 1)),
+                surface=np.tile(r_wg0.T @ (push.points[stick] - base0), (count, 1)),
+                gravity=gravity,
+                base_position=base,
+                base_rotation=rotation,
+                contact_stiffness=item.contact_stiffness,
+                active=active,
+            )
+        )
+    plan = Plan(
+        kind="push",
+        t=push.times.copy(),
+        phases=push.phases,
+        base_position=base,
+        base_quaternion=Rotation.from_matrix(rotation).as_quat(scalar_first=True),
+        object_position=push.com,
+        object_quaternion=Rotation.from_matrix(
+            np.einsum("kij,jl->kil", _turns(push.turned), push.item_rotation)
+        ).as_quat(scalar_first=True),
+        object_velocity=push.velocity,
+        object_acceleration=push.acceleration,
+        object_angular_velocity=np.column_stack([np.zeros((count, 2)), push.omega]),
+        object_angular_acceleration=np.column_stack([np.zeros((count, 2)), push.alpha]),
+        support_force=push.support_force,
+        support_point=push.support_point,
+        support_torque=push.support_torque,
+        base_acceleration=base_acceleration,
+        sticks=(sticks[0], sticks[1]),
+        geometry=plan_geometry(robot),
+        item=item_record(item),
+        limits=_limits(robot, item, options),
+        solver={
+            "name": "closed form",
+            "status": "statics and IK",
+            "iterations": 0,
+            "solve_time_s": time.perf_counter() - start,
+        },
+        options={**asdict(options), "distance": distance},
+    )
+    return recheck(plan, "statics and IK")
+
+
+def _turns(angles: np.ndarray) -> np.ndarray:
+    """Rotations about z by ``angles`` ``(K,)`` [rad], ``(K, 3, 3)``."""
+    return Rotation.from_euler("z", np.asarray(angles)[:, None]).as_matrix()
 
 
 def _pusher_path(problem: PushProblem, options: PushOptions, tip, normal_g, press):
