@@ -3,6 +3,7 @@ the plan's own forces and MuJoCo's verification, and the trials' counts."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -17,6 +18,7 @@ from hashi_plan.errors import InputError
 from hashi_plan.execute.stream import build_stream
 from hashi_plan.items import load_item
 from hashi_plan.planner import Planner
+from hashi_plan.rack import Rack
 from hashi_plan.trials import PROTOCOLS, RANGES, TrialDraw, draw_trials, run_trial, run_trials
 from hashi_plan.trials.draws import true_plan
 from hashi_plan.trials.run import holdable
@@ -157,3 +159,24 @@ def test_the_cli_prints_one_json_object():
     assert result.returncode == 0, result.stderr
     record = json.loads(result.stdout)
     assert record["n"] == 2 and len(record["trials"]) == 2
+
+
+@pytest.mark.slow
+def test_a_lift_off_a_rack_runs_open_loop_and_reads_its_shelf(planner):
+    """The tuna nigiri on the lower stick's shaft: its trials run open-loop, and in the
+    believed world the shaft's touch sensor reads the lower contact's squeeze (the plan's,
+    within 5 %); the closed loop, whose estimator models sock contacts, is refused before
+    anything is planned."""
+    rack = Rack(slot=0.020, height=0.025)
+    tuna = load_item("tuna_nigiri")
+    with pytest.raises(InputError, match="a lift's shaft contact is not modelled"):
+        run_trials(planner, tuna, "lift", n=1, seed=0, controller="closed", strategy="lift",
+                   rack=rack)  # fmt: skip
+    summary = run_trials(planner, tuna, "lift", n=2, seed=0, strategy="lift", rack=rack)
+    assert summary.to_record()["n"] == 2
+    options = dataclasses.replace(PROTOCOLS["lift"], strategy="lift", rack=rack)
+    plan = planner.grasp(tuna, options)
+    believed = run_trial(planner.robot, plan, build_stream(planner.robot, plan, 100.0), TrialDraw())
+    planned = max(float(np.max(np.sum(s.contact_force * s.contact_normal, axis=1)))
+                  for s in plan.sticks)  # fmt: skip
+    assert believed.held and believed.peak_squeeze == pytest.approx(planned, rel=0.05)

@@ -33,6 +33,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     trials.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     trials.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     trials.add_argument("--json", action="store_true", help="print one JSON object")
+    trials.add_argument(
+        "--strategy",
+        choices=("pinch", "orthogonal", "lift", "auto"),
+        default="pinch",
+        help="the grasp's strategy (orthogonal and lift need --rack; lift runs open-loop only)",
+    )
+    trials.add_argument(
+        "--rack", metavar="SLOT,HEIGHT", help="the item rests on a rack [mm], as for plan grasp"
+    )
     add_profile_option(trials)
     trials.set_defaults(func=_run, extensions=SIMULATION)  # it steps MuJoCo
 
@@ -40,12 +49,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from hashi_plan.cli.plan import parse_rack
     from hashi_plan.items import load_item
     from hashi_plan.planner import Planner
     from hashi_plan.trials.draws import draw_trials
     from hashi_plan.trials.run import run_trials
 
     draw_trials(args.n, args.seed)  # bad --n or --seed: one line, before anything is planned
+    rack = None if args.rack is None else parse_rack(args.rack)
     item = load_item(args.item)
     planner = Planner(robot_from(args))
     with tqdm(total=args.n, unit="trial", disable=None, leave=False) as bar:
@@ -59,6 +70,8 @@ def _run(args: argparse.Namespace) -> int:
                 controller=args.controller,
                 workers=args.workers,
                 progress=bar.update,
+                strategy=args.strategy,
+                rack=rack,
             )
         except KeyboardInterrupt:
             print("hashi-plan trials: interrupted (Ctrl-C)", file=sys.stderr)

@@ -84,8 +84,9 @@ TOUCH_REACH = 1.1
 
 @dataclass(frozen=True)
 class VerificationScene:
-    """A compiled scene and the names to address it by (``touch``: each sock's touch
-    sensor, the normal force of its contacts)."""
+    """A compiled scene and the names to address it by (``touch``: each stick's touch
+    sensor, the normal force of its contacts with the item: its sock's, or a lift's shelf's
+    on the stick that carries the item on its shaft)."""
 
     model: object
     actuators: tuple[tuple[str, str, str], tuple[str, str, str]]
@@ -211,8 +212,10 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
             sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
             sensor.objname = site.name
 
+    touch = ["s0_touch", "s1_touch"]
     if "shelf" in plan.limits:
         _add_shelf(spec, plan, servo, k_item=item["contact_stiffness"], friction=sock_friction)
+        touch[int(plan.limits["shelf"]["stick"])] = f"s{plan.limits['shelf']['stick']}_shelf_touch"
 
     floor = spec.worldbody.add_geom()
     floor.name = "support"
@@ -270,6 +273,7 @@ def build_scene(robot: Robot, plan: Plan, servo: ServoModel) -> VerificationScen
         (actuators[0], actuators[1]),
         (sensors[0], sensors[1]),
         "item",
+        touch=(touch[0], touch[1]),
         fixtures=fixtures,
     )
 
@@ -307,6 +311,18 @@ def _add_shelf(spec, plan: Plan, servo: ServoModel, *, k_item: float, friction: 
     shaft.solimp = list(STIFF_CONTACT)
     shaft.mass = 0.0
     shaft.density = 0.0
+    # a touch sensor over the shaft: the normal force the item rests on it with (the trials
+    # judge damage by it); the shelf's sock past the item carries nothing
+    site = body.add_site()
+    site.name = f"s{stick}_shelf_touch_site"
+    site.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+    site.fromto = shaft.fromto
+    site.size = [TOUCH_REACH * geo["stick_radius"], 0.0, 0.0]
+    sensor = spec.add_sensor()
+    sensor.name = f"s{stick}_shelf_touch"
+    sensor.type = mujoco.mjtSensor.mjSENS_TOUCH
+    sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
+    sensor.objname = site.name
     # the shelf and the sock are two bodies on the tip, which MuJoCo would let collide
     exclude = spec.add_exclude()
     exclude.bodyname1, exclude.bodyname2 = body.name, f"s{stick}_sock_body"

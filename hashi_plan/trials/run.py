@@ -26,6 +26,7 @@ from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.grasp.options import GraspOptions
+from hashi_plan.rack import Rack
 from hashi_plan.trials.draws import TrialDraw, draw_trials, true_item
 from hashi_plan.trials.trial import PROTOCOLS, TrialResult, run_trial
 
@@ -95,11 +96,18 @@ def run_trials(
     controller: str = "open",
     workers: int = 1,
     progress: Callable[[int], None] | None = None,
+    strategy: str = "pinch",
+    rack: Rack | None = None,
 ) -> TrialsSummary:
     """Plan ``item`` for ``protocol`` from the belief and run ``n`` drawn trials.
 
+    Args:
+        strategy, rack: the grasp's (:class:`~hashi_plan.primitives.grasp.options.
+            GraspOptions`): a strategy off a rack the item rests on.
+
     Raises:
-        InputError: an unknown protocol or controller, bad ``n``, ``seed`` or ``workers``
+        InputError: an unknown protocol or controller, bad ``n``, ``seed`` or ``workers``, or
+            a lift with the loop closed (its estimator models sock contacts, not a shaft's)
             (before anything is planned).
         PlanningError: the belief's plan is refused.
     """
@@ -109,8 +117,13 @@ def run_trials(
         raise InputError(f"controller {controller!r}; valid: {list(CONTROLLERS)}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers must be a whole number >= 1, got {workers!r}")
+    options = dataclasses.replace(PROTOCOLS[protocol], strategy=strategy, rack=rack)
+    if controller != "open" and strategy in ("lift", "auto"):
+        raise InputError(
+            f"the {controller} loop estimates each contact's force on a sock: a lift's shaft "
+            "contact is not modelled in it, so its trials run open-loop only"
+        )
     draws = draw_trials(n, seed)
-    options = PROTOCOLS[protocol]
     plan = planner.grasp(item, options)
     stream = build_stream(planner.robot, plan, 100.0)
     ceiling = squeeze_ceiling(planner.robot, item, options)
