@@ -39,17 +39,20 @@ def check_sliding(plan: Plan, ctx: CheckContext, found: Findings) -> None:
     moving = sliding & ((np.linalg.norm(v, axis=1) > 1e-9) | (np.abs(omega) > 1e-9))
     mu_s = ctx.item["support_friction"]
     force_off, moment_off = np.zeros(len(plan.t)), np.zeros(len(plan.t))
-    face = _face(ctx.item)
+    face = _face(ctx.item) if np.any(np.abs(omega[moving]) > 1e-12) else None
     lever = plan.support_points - plan.object_position
     moment = lever[:, 0] * fs[:, 1] - lever[:, 1] * fs[:, 0] + plan.support_torques[:, 2]
     for k in np.flatnonzero(moving):
-        points, weights = face
-        r = points @ rotations(plan.object_quaternion[k : k + 1])[0][:2, :2].T
-        slip = v[k] + omega[k] * np.column_stack([-r[:, 1], r[:, 0]])
-        unit = slip / np.maximum(np.linalg.norm(slip, axis=1), 1e-15)[:, None]
         scale = mu_s * fs[k, 2]
-        f = -scale * (weights[:, None] * unit).sum(axis=0)
-        m = -scale * np.sum(weights * (r[:, 0] * unit[:, 1] - r[:, 1] * unit[:, 0]))
+        if abs(omega[k]) <= 1e-12:  # translating: every point slides along v
+            f, m = -scale * v[k] / np.linalg.norm(v[k]), 0.0
+        else:
+            points, weights = face
+            r = points @ rotations(plan.object_quaternion[k : k + 1])[0][:2, :2].T
+            slip = v[k] + omega[k] * np.column_stack([-r[:, 1], r[:, 0]])
+            unit = slip / np.maximum(np.linalg.norm(slip, axis=1), 1e-15)[:, None]
+            f = -scale * (weights[:, None] * unit).sum(axis=0)
+            m = -scale * np.sum(weights * (r[:, 0] * unit[:, 1] - r[:, 1] * unit[:, 0]))
         force_off[k] = np.linalg.norm(fs[k, :2] - f) / scale
         moment_off[k] = abs(moment[k] - m) / (scale * _reach(ctx.item))
     found.report(Check.SLIDING_FRICTION, force_off, RELATIVE_TOL)
@@ -58,7 +61,8 @@ def check_sliding(plan: Plan, ctx: CheckContext, found: Findings) -> None:
 
 def _face(item: dict) -> tuple[np.ndarray, np.ndarray]:
     """Quadrature points of the resting face in the item's frame ``(P, 2)`` [m] and their
-    weights ``(P,)`` (summing to 1)."""
+    weights ``(P,)`` (summing to 1): a box's rectangle, else the disc of its half width (the
+    planner turns boxes and upright cylinders only)."""
     half = 0.5 * np.asarray(item["dimensions"], dtype=float)
     nodes, w = np.polynomial.legendre.leggauss(ORDER)
     if item["shape"] == "box":
