@@ -133,22 +133,9 @@ def _plan_turning(
     g = robot.geometry
     layout = push_layout(item, options, distance, sock_radius=g.sock_radius)
     push = build_turning_push(item, options, distance, sock_radius=g.sock_radius, layout=layout)
-    along_face = np.cross([0.0, 0.0, 1.0], push.normal)
-    r_wg0 = Rotation.from_euler("z", np.arctan2(along_face[1], along_face[0])).as_matrix()
-    r_wg0 = r_wg0 @ GRIPPER_DOWN  # the gripper's x along the face: stick 0 at its -x end
     touch_w = push.points - g.sock_radius * push.normal
-    upright = [robot.tip_in_gripper(k, robot.sticks[k].fk([PUSH_TRAVEL, 0.0, 0.0])) for k in (0, 1)]
-    base0 = touch_w.mean(axis=0) - r_wg0 @ np.mean(upright, axis=0)
+    r_wg0, base0, rotation, base, base_acceleration = _carried_gripper(robot, push, touch_w)
     count = len(push.times)
-    rotation = np.einsum("kij,jl->kil", _turns(push.turned), r_wg0)
-    offset = rotate_z(base0 - push.com[0], push.turned)
-    base = push.com + offset
-    # the gripper's origin turning with the item: a = a_com + alpha z x r - omega^2 r
-    spin = np.cross([0.0, 0.0, 1.0], offset)
-    base_acceleration = (
-        push.acceleration + push.alpha[:, None] * spin - push.omega[:, None] ** 2 * offset
-    )
-    base_acceleration[:, 2] = push.acceleration[:, 2]
     gravity = np.einsum("kji,kj->ki", rotation, GRAVITY - base_acceleration)
     normal_g = r_wg0.T @ push.normal
     k_contact = 1.0 / (1.0 / item.contact_stiffness + 1.0 / tip_bending_stiffness(g))
@@ -207,6 +194,27 @@ def _plan_turning(
         options={**asdict(options), "distance": distance},
     )
     return recheck(plan, "statics and IK")
+
+
+def _carried_gripper(robot: Robot, push, touch_w: np.ndarray) -> tuple:
+    """The gripper carried with a turning item: its rotation at rest (its x axis along the
+    face, stick 0 at the -x end, both sticks upright at :data:`PUSH_TRAVEL` about the touching
+    tips ``touch_w``) and origin there, and at every knot its rotation ``(K, 3, 3)``, origin
+    and acceleration ``(K, 3)``: the item's motion applied to it, ``a = a_c + alpha z x r -
+    omega^2 r`` for the origin's ``r`` from the centre of mass."""
+    along_face = np.cross([0.0, 0.0, 1.0], push.normal)
+    r_wg0 = Rotation.from_euler("z", np.arctan2(along_face[1], along_face[0])).as_matrix()
+    r_wg0 = r_wg0 @ GRIPPER_DOWN
+    upright = [robot.tip_in_gripper(k, robot.sticks[k].fk([PUSH_TRAVEL, 0.0, 0.0])) for k in (0, 1)]
+    base0 = touch_w.mean(axis=0) - r_wg0 @ np.mean(upright, axis=0)
+    rotation = np.einsum("kij,jl->kil", _turns(push.turned), r_wg0)
+    offset = rotate_z(base0 - push.com[0], push.turned)
+    spin = np.cross([0.0, 0.0, 1.0], offset)
+    acceleration = (
+        push.acceleration + push.alpha[:, None] * spin - push.omega[:, None] ** 2 * offset
+    )
+    acceleration[:, 2] = push.acceleration[:, 2]
+    return r_wg0, base0, rotation, push.com + offset, acceleration
 
 
 def _turns(angles: np.ndarray) -> np.ndarray:
