@@ -15,13 +15,15 @@ import subprocess
 import numpy as np
 import pytest
 
-from hashi_plan.errors import StrategyError
+from hashi_plan.errors import InputError, StrategyError
 from hashi_plan.items import load_item, signed_distance
 from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.planner import Planner
+from hashi_plan.primitives.flip.problem import FlipOptions
 from hashi_plan.primitives.grasp.budget import squeeze_budget
 from hashi_plan.primitives.grasp.problem import GraspOptions, build_scene
 from hashi_plan.rack import Rack
+from hashi_plan.tasks import load_task
 from hashi_plan.verify import verify_plan
 
 RACK = Rack(slot=0.020, height=0.025)
@@ -193,3 +195,15 @@ def test_the_tuna_nigiri_transports_on_the_shaft(paper_robot):
     assert check_plan(plan) == []
     verdict = verify_plan(paper_robot, plan)
     assert verdict.passed, verdict.reasons
+
+
+def test_a_roll_and_a_flip_refuse_a_grasp_off_a_rack_or_on_the_shaft(paper_robot):
+    """The roll and the flip start from a level open-air pinch: their in-hand models have
+    no shelf and no rack."""
+    planner = Planner(paper_robot)
+    roll = load_task("grape_roll").options
+    for grasp in (LIFT, GraspOptions(rack=RACK), GraspOptions(wrist_tilt=0.3)):
+        with pytest.raises(InputError, match="a roll starts from"):
+            planner.roll("grape", 0.5, "z", dataclasses.replace(roll, grasp=grasp))
+        with pytest.raises(InputError, match="a flip"):
+            planner.flip("sushi_roll", FlipOptions(grasp=grasp))

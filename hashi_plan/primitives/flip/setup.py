@@ -106,8 +106,14 @@ def check_options(options: FlipOptions) -> None:
     Raises:
         InputError: naming the option, its value and the valid choices or range.
     """
-    if options.grasp.container is not None:
-        raise InputError("a flip turns the item on the open support: it takes no container")
+    grasp = options.grasp
+    if grasp.container is not None or grasp.rack is not None:
+        raise InputError("a flip turns the item on the open support: it takes no container or rack")
+    if grasp.wrist_tilt != 0.0 or grasp.strategy != "pinch" or grasp.shelf:
+        raise InputError(
+            f"a flip grasps with a level pinch: it takes no wrist tilt or strategy "
+            f"{grasp.strategy!r}"
+        )
     if options.solver not in SOLVERS:
         raise InputError(f"flip solver must be one of {SOLVERS}, got {options.solver!r}")
     if options.end not in ENDS:

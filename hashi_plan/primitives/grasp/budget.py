@@ -90,8 +90,8 @@ class SqueezeBudget:
     needed: float
     when: float
     allowed: dict[str, float]
-    stick_needed: tuple[float, float] = (0.0, 0.0)
-    stick_allowed: tuple[dict[str, float], dict[str, float]] = ({}, {})
+    stick_needed: tuple[float, float]
+    stick_allowed: tuple[dict[str, float], dict[str, float]]
 
     @property
     def binding(self) -> tuple[str, float]:

@@ -111,11 +111,18 @@ def check_roll_options(options: RollOptions) -> None:
 
     Raises:
         InputError: a friction margin below 1, a non-positive duration or knot spacing, an
-            unknown solver (naming the valid ones), or a grasp in a container.
+            unknown solver (naming the valid ones), or a grasp in a container, off a rack,
+            tilted or of another strategy than the pinch.
     """
-    if options.grasp.container is not None:
+    grasp = options.grasp
+    if grasp.container is not None or grasp.rack is not None:
         raise InputError(
-            "a roll starts from an open-air grasp: a container is planned for grasps only"
+            "a roll starts from an open-air grasp: a container or a rack is planned for grasps only"
+        )
+    if grasp.wrist_tilt != 0.0 or grasp.strategy != "pinch" or grasp.shelf:
+        raise InputError(
+            f"a roll starts from a level pinch: its grasp takes no wrist tilt or strategy "
+            f"{grasp.strategy!r}"
         )
     if options.friction_margin < 1.0 or options.duration <= 0 or options.dt <= 0:
         raise InputError(
