@@ -36,6 +36,14 @@ def shelf_stick(plan: Plan) -> int | None:
     return None if shelf is None else int(shelf["stick"])
 
 
+def shaft_stiffness(geometry: dict, along: float) -> float:
+    """The rod's stiffness under a load ``along`` [m] up from its tip [N/m], from a plan's
+    geometry record: the tip's, :math:`k_{tip} (L / (L - s))^3` (a cantilever clamped in the
+    sensor, ``L = l_c + h_ft``)."""
+    length = geometry["l_c"] + geometry["ft_sensor_offset"]
+    return geometry["tip_stiffness"] * (length / (length - along)) ** 3
+
+
 def contact_on_rod(
     plan: Plan, ctx: CheckContext, index: int, fn: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -48,9 +56,7 @@ def contact_on_rod(
         return stick.tip + geo["sock_radius"] * n, fn / geo["tip_stiffness"]
     along = float(plan.limits["shelf"]["along"])
     axis = rotations(stick.sensor_quaternion)[:, :, 2]
-    length = geo["l_c"] + geo["ft_sensor_offset"]
-    stiffness = geo["tip_stiffness"] * (length / (length - along)) ** 3
-    return stick.tip - along * axis + geo["stick_radius"] * n, fn / stiffness
+    return stick.tip - along * axis + geo["stick_radius"] * n, fn / shaft_stiffness(geo, along)
 
 
 def check_shelf(plan: Plan, ctx: CheckContext, found: Findings, index: int, fn) -> None:

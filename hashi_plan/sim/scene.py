@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.container import Container
 from hashi_plan.errors import ConfigError
+from hashi_plan.plan.check_shelf import shaft_stiffness
 from hashi_plan.plan.phases import phase_mask
 from hashi_plan.plan.schema import Plan
 from hashi_plan.rack import Rack
@@ -289,8 +290,7 @@ def _add_shelf(spec, plan: Plan, servo: ServoModel, *, k_item: float, friction: 
 
     geo, shelf = plan.geometry, plan.limits["shelf"]
     stick, along, near = int(shelf["stick"]), float(shelf["along"]), float(shelf["near"])
-    length = geo["l_c"] + geo["ft_sensor_offset"]
-    k_rod = geo["tip_stiffness"] * (length / (length - along)) ** 3
+    k_rod = shaft_stiffness(geo, along)
     body = spec.body(f"s{stick}_tip").add_body()
     body.name = f"s{stick}_shelf_body"
     body.mass = servo.sock_mass

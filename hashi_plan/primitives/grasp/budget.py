@@ -78,20 +78,24 @@ class SqueezeBudget:
     Attributes:
         needed: the least larger normal force friction needs, over the lifted knots [N].
         when: the time it is needed at [s].
-        allowed: the squeeze each limit allows at the touching pose at both contacts, by the
-            limit's name (``"damage force"``, ``"sensor force"``, ``"sensor torque"``) [N].
         stick_needed: each contact's least normal force over the lifted knots [N] (the
             larger of the two is ``needed``; they differ where the load has a part along the
             line: the lower contact of a vertical line carries the weight).
-        stick_allowed: what each limit allows at each contact [N] (a shaft contact's lever
-            on its sensor is shorter than a sock's).
+        stick_allowed: what each limit allows at each contact, by the limit's name
+            (``"damage force"``, ``"sensor force"``, ``"sensor torque"``) [N] (a shaft
+            contact's lever on its sensor is shorter than a sock's).
     """
 
     needed: float
     when: float
-    allowed: dict[str, float]
     stick_needed: tuple[float, float]
     stick_allowed: tuple[dict[str, float], dict[str, float]]
+
+    @property
+    def allowed(self) -> dict[str, float]:
+        """The squeeze each limit allows at both contacts [N], by the limit's name."""
+        first, second = self.stick_allowed
+        return {name: min(first[name], second[name]) for name in first}
 
     @property
     def binding(self) -> tuple[str, float]:
@@ -135,7 +139,6 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
         if value > needed:
             needed, when = value, float(t)
     sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
-    allowed = {"damage force": item.damage_force}
     stick_allowed: list[dict[str, float]] = []
     for stick, contact in enumerate(scene.contacts):
         joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, contact.touch))
@@ -157,13 +160,11 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
             room = limit - np.abs(w0[rows])
             with np.errstate(divide="ignore"):
                 value = float(np.min(np.where(per_newton > 0, room / per_newton, np.inf)))
-            allowed[name] = min(allowed.get(name, np.inf), value)
             here[name] = value
         stick_allowed.append(here)
     return SqueezeBudget(
         needed,
         when,
-        allowed,
         (float(stick_needed[0]), float(stick_needed[1])),
         (stick_allowed[0], stick_allowed[1]),
     )

@@ -95,8 +95,13 @@ def plan_push(
             )
         )
     quaternion = Rotation.from_matrix(problem.item_rotation).as_quat(scalar_first=True)
-    plan = Plan(
-        kind="push",
+    return _push_plan(
+        robot,
+        item,
+        options,
+        distance,
+        start,
+        sticks,
         t=problem.times.copy(),
         phases=problem.phases,
         base_position=base,
@@ -109,19 +114,7 @@ def plan_push(
         object_angular_acceleration=np.zeros((count, 3)),
         support_force=problem.support_force,
         support_point=problem.support_point,
-        sticks=(sticks[0], sticks[1]),
-        geometry=plan_geometry(robot),
-        item=item_record(item),
-        limits=_limits(robot, item, options),
-        solver={
-            "name": "closed form",
-            "status": "statics and IK",
-            "iterations": 0,
-            "solve_time_s": time.perf_counter() - start,
-        },
-        options={**asdict(options), "distance": distance},
     )
-    return recheck(plan, "statics and IK")
 
 
 def _plan_turning(
@@ -163,8 +156,13 @@ def _plan_turning(
                 active=active,
             )
         )
-    plan = Plan(
-        kind="push",
+    return _push_plan(
+        robot,
+        item,
+        options,
+        distance,
+        start,
+        sticks,
         t=push.times.copy(),
         phases=push.phases,
         base_position=base,
@@ -181,6 +179,24 @@ def _plan_turning(
         support_point=push.support_point,
         support_torque=push.support_torque,
         base_acceleration=base_acceleration,
+    )
+
+
+def _push_plan(
+    robot: Robot,
+    item: Item,
+    options: PushOptions,
+    distance: float,
+    start: float,
+    sticks: list,
+    **motion,
+) -> Plan:
+    """The push's plan from its sticks' rows and the item's and gripper's ``motion`` (the
+    :class:`~hashi_plan.plan.schema.Plan` fields that differ between pushes), with the
+    records every push carries, re-checked; ``start`` the planning's start
+    (``time.perf_counter``)."""
+    plan = Plan(
+        kind="push",
         sticks=(sticks[0], sticks[1]),
         geometry=plan_geometry(robot),
         item=item_record(item),
@@ -192,6 +208,7 @@ def _plan_turning(
             "solve_time_s": time.perf_counter() - start,
         },
         options={**asdict(options), "distance": distance},
+        **motion,
     )
     return recheck(plan, "statics and IK")
 
