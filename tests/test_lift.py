@@ -154,7 +154,7 @@ def test_auto_lifts_the_tuna_nigiri_that_the_pinch_and_the_sock_refuse(paper_rob
     assert planner.feasible("tuna_nigiri", GraspOptions(strategy="auto", rack=RACK)).feasible
     with pytest.raises(StrategyError) as bare:
         planner.grasp("tuna_nigiri", GraspOptions(strategy="auto"))  # no rack
-    assert list(bare.value.refusals) == ["pinch", "orthogonal", "lift"]
+    assert list(bare.value.refusals) == ["pinch", "cradle", "orthogonal", "lift"]
     assert bare.value.refusals["lift"].limit == "scene"
 
 

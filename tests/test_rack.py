@@ -167,7 +167,8 @@ def test_auto_takes_the_first_strategy_that_plans_and_else_lists_each_refusal(pa
     # (tests/test_lift.py); without a rack every strategy refuses it
     with pytest.raises(StrategyError, match="no strategy grasps tuna_nigiri") as tuna:
         planner.grasp("tuna_nigiri", GraspOptions(strategy="auto"))
-    assert list(tuna.value.refusals) == ["pinch", "orthogonal", "lift"]
+    assert list(tuna.value.refusals) == ["pinch", "cradle", "orthogonal", "lift"]
+    assert tuna.value.refusals["cradle"].limit == "scene"  # a box: its sides are upright
     assert tuna.value.refusals["pinch"].limit == "sensor torque"
     with pytest.raises(PlanningError, match="sensor torque limit allows") as sock:
         planner.grasp("tuna_nigiri", ORTHOGONAL)

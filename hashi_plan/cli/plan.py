@@ -21,6 +21,7 @@ import numpy as np
 from hashi_plan.cli.options import add_profile_option, robot_from
 from hashi_plan.container import Container
 from hashi_plan.errors import InputError
+from hashi_plan.primitives.grasp.strategy import STRATEGIES
 from hashi_plan.rack import Rack
 
 
@@ -81,11 +82,20 @@ def _grasp_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--strategy",
-        choices=("auto", "pinch", "orthogonal", "lift"),
-        help="pinch (default): the socks' friction holds it; orthogonal: a quarter turn, one "
+        choices=STRATEGIES,
+        help="pinch (default): the socks' friction holds it; cradle: the pinch below a round "
+        "item's centre, as low as the support, the rods and the friction cone allow, its "
+        "contacts' normals carrying part of the weight; orthogonal: a quarter turn, one "
         "stick's sock under it (needs --rack); lift: the quarter turn, the item resting on "
         "that stick's shaft (needs --rack); auto: the first of them that plans, else each "
         "one's binding limit",
+    )
+    parser.add_argument(
+        "--line-height",
+        type=float,
+        metavar="MM",
+        help="the grasp line's height over the support (default: through the item's centre; "
+        "with --strategy cradle: the lowest that it allows)",
     )
     parser.add_argument(
         "--wrist-tilt",
@@ -162,6 +172,7 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
         rack=None if args.rack is None else parse_rack(args.rack),
         wrist_tilt=None if args.wrist_tilt is None else np.radians(args.wrist_tilt),
         strategy=args.strategy,
+        line_height=None if args.line_height is None else args.line_height * 1e-3,
     )
     if options.rotate and not options.transport:
         raise InputError("--rotate needs --transport (the rotations happen at the top of the lift)")

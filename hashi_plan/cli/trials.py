@@ -35,9 +35,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     trials.add_argument("--json", action="store_true", help="print one JSON object")
     trials.add_argument(
         "--strategy",
-        choices=("pinch", "orthogonal", "lift", "auto"),
+        choices=("pinch", "cradle", "orthogonal", "lift", "auto"),
         default="pinch",
-        help="the grasp's strategy (orthogonal and lift need --rack; lift runs open-loop only)",
+        help="the grasp's strategy (cradle: the pinch below a round item's centre; "
+        "orthogonal and lift need --rack; lift runs open-loop only)",
     )
     trials.add_argument(
         "--rack", metavar="SLOT,HEIGHT", help="the item rests on a rack [mm], as for plan grasp"

@@ -44,6 +44,7 @@ from hashi_plan.execute.stream import ServoStream
 from hashi_plan.items import Item
 from hashi_plan.plan.schema import Plan
 from hashi_plan.primitives.grasp.budget import squeeze_budget
+from hashi_plan.primitives.grasp.cradle import cradle_options
 from hashi_plan.primitives.grasp.problem import GraspOptions, build_scene
 from hashi_plan.robot.model import Robot
 
@@ -63,7 +64,9 @@ LOOK_AHEAD = 0.2
 def squeeze_ceiling(robot: Robot, item: Item, options: GraspOptions) -> float:
     """The most squeeze the loop may command for ``item`` grasped with ``options`` [N]: the
     least of its damage force and the squeeze the sensors' measuring range allows at the
-    touch (the feasibility query's budget)."""
+    touch (the feasibility query's budget; a cradle's at its own line)."""
+    if options.strategy == "cradle":
+        options = cradle_options(robot, item, options)
     budget = squeeze_budget(robot, build_scene(robot, item, options), options)
     return float(budget.binding[1])
 

@@ -171,6 +171,7 @@ def make_scene(
     wrist_tilt: float = 0.0,
     rack: Rack | None = None,
     shelf: Shelf | None = None,
+    approach_along_line: bool = False,
 ) -> Scene:
     """Place the item, the contacts and the gripper; lay out the knots.
 
@@ -208,6 +209,10 @@ def make_scene(
             only): the grasp centre moves for the item's lower face to rest on the rod along
             the gripper's z axis, and back up the sticks by half the contact's distance from
             the tip, so that the two platforms share the difference.
+        approach_along_line: the tips close along the grasp line, not along the contacts'
+            normals (a line below the centre of a round item, whose normals point up: along
+            them the open tips would start under the touching ones, and nearer the support).
+            On a convex item the sock so moved first touches it where it is to touch.
 
     Raises:
         PlanningError: the grasp line misses the item, puts the socks on the support, or the
@@ -259,6 +264,7 @@ def make_scene(
             container=container,
             base_position=base_position,
             r_wg=r_wg,
+            inward=r_wg.T @ (-side * line) if approach_along_line else None,
         )
         for side in (-1.0, 1.0)
     ]
@@ -379,10 +385,12 @@ def _contact(
     container: Container | None,
     base_position: NDArray,
     r_wg: NDArray,
+    inward: NDArray | None = None,
 ) -> Contact:
     """The contact where the ray from the grasp centre along ``direction_item`` (item frame)
     leaves the item, in the gripper frame: its frame, the touching tip, the pre-grasp and open
-    tips (the open one as near as a container's walls allow)."""
+    tips (the open one as near as a container's walls allow), these back from the touching one
+    along ``inward`` (gripper frame, unit), by default the normal."""
     point_item, outward_item = item.surface_point(direction_item, origin=centre_item)
     point = r_gi @ point_item + com_g
     normal = -(r_gi @ outward_item)
@@ -391,14 +399,15 @@ def _contact(
     t1 /= np.linalg.norm(t1)
     t2 = np.cross(normal, t1)
     touch = point - sock_radius * normal
+    inward = normal if inward is None else inward
     opening = open_distance
     if container is not None:
         opening = opening_along(
-            container, base_position + r_wg @ touch, r_wg @ normal,
+            container, base_position + r_wg @ touch, r_wg @ inward,
             sock_radius=sock_radius, pre_gap=pre_gap, wanted=open_distance,
         )  # fmt: skip
     return Contact(
-        point, normal, (t1, t2), touch, touch - pre_gap * normal, touch - opening * normal
+        point, normal, (t1, t2), touch, touch - pre_gap * inward, touch - opening * inward
     )
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
@@ -19,6 +20,7 @@ from hashi_plan.primitives.core.stick_model import (
     stick_function,
     tree_coordinates,
 )
+from hashi_plan.primitives.grasp.hold import least_normal_forces
 from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
@@ -118,26 +120,7 @@ class SqueezeBudget:
 def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> SqueezeBudget:
     """The squeeze friction needs against the squeeze the limits allow (see
     :func:`check_squeeze_budget` for the derivation)."""
-    item = scene.item
-    mu = item.friction / options.friction_margin
-    axis = scene.contacts[1].normal  # from stick 1 toward stick 0
-    needed, when, stick_needed = 0.0, 0.0, np.zeros(2)
-    for k, (t, base) in enumerate(zip(scene.times, scene.knot_bases, strict=True)):
-        if k < scene.index("lift"):
-            continue
-        load = (
-            -item.mass * base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
-        )
-        along = float(load @ axis)
-        across = float(np.linalg.norm(load - along * axis))
-        # n0 - n1 = -along (the normals push along +-axis); the least n0 with
-        # (n0 + n1) mu >= across and both at least min_squeeze
-        lead = -along
-        n0 = max(0.5 * (across / mu + lead), lead + options.min_squeeze, options.min_squeeze)
-        stick_needed = np.maximum(stick_needed, (n0, n0 - lead))
-        value = max(n0, n0 - lead)
-        if value > needed:
-            needed, when = value, float(t)
+    needed, when, stick_needed = _needs(scene, options)
     sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
     stick_allowed: list[dict[str, float]] = []
     for stick, contact in enumerate(scene.contacts):
@@ -151,7 +134,7 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
         w0 = np.asarray(f(x, np.zeros(3), np.zeros(3), 0.0, normal, g_eff, *up_the_rod)[3])
         w1 = np.asarray(f(x, np.zeros(3), normal, 0.0, normal, g_eff, *up_the_rod)[3]) - w0
         w0, w1 = w0.ravel(), w1.ravel()
-        here = {"damage force": item.damage_force}
+        here = {"damage force": scene.item.damage_force}
         for name, rows, limit in (
             ("sensor force", slice(0, 3), sensor_force),
             ("sensor torque", slice(3, 6), sensor_torque),
@@ -170,6 +153,76 @@ def squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> Squeeze
     )
 
 
+def lifted_loads(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """The times [s] of the lifted knots and the force the sticks carry on the item at each,
+    ``-m R^T (g - a_c)`` in the gripper frame [N], ``(K, 3)``."""
+    item, lift = scene.item, scene.index("lift")
+    bases = scene.knot_bases[lift:]
+    loads = [
+        -item.mass * base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
+        for base in bases
+    ]
+    return np.asarray(scene.times[lift:], dtype=float), np.array(loads)
+
+
+def _needs(scene: Scene, options: GraspOptions) -> tuple[float, float, np.ndarray]:
+    """The least larger normal force over the lifted knots [N], when [s], and each contact's
+    least [N] (:class:`SqueezeBudget`'s ``needed``, ``when`` and ``stick_needed``)."""
+    mu = scene.item.friction / options.friction_margin
+    times, loads = lifted_loads(scene)
+    normals = np.array([c.normal for c in scene.contacts])
+    if np.linalg.norm(normals[0] + normals[1]) > 1e-9:  # not opposite: a linear programme
+        return programme_needs(times, loads, normals, mu, options.min_squeeze)
+    axis = normals[1]  # from stick 1 toward stick 0
+    along = loads @ axis
+    across = np.linalg.norm(loads - along[:, None] * axis, axis=1)
+    # n0 - n1 = -along (the normals push along +-axis); the least n0 with
+    # (n0 + n1) mu >= across and both at least min_squeeze
+    lead = -along
+    n0 = np.maximum.reduce(
+        [0.5 * (across / mu + lead), lead + options.min_squeeze,
+         np.full_like(lead, options.min_squeeze)]
+    )  # fmt: skip
+    larger = np.maximum(n0, n0 - lead)
+    k = int(np.argmax(larger))
+    needed, when = (float(larger[k]), float(times[k])) if larger[k] > 0.0 else (0.0, 0.0)
+    return needed, when, np.maximum(0.0, [n0.max(), (n0 - lead).max()])
+
+
+def programme_needs(times, loads, normals, mu: float, min_squeeze: float):
+    """The least larger normal force over the lifted knots' ``loads`` ``(K, 3)`` [N], when
+    (of ``times`` [s]), and each contact's least [N], for ``normals`` ``(2, 3)`` that are not
+    opposite (a line above or below a round item's centre):
+    :func:`~hashi_plan.primitives.grasp.hold.least_normal_forces` at the loads that span the
+    others; ``inf`` where no forces carry one. Each least force is a linear programme's
+    value, convex in the load it carries, so over the knots it is largest at a vertex of
+    their loads' convex hull."""
+    needed, when, stick_needed = 0.0, float(times[0]), np.zeros(2)
+    for k in extreme_points(loads):
+        larger, first, second = least_normal_forces(normals, loads[k], mu, min_squeeze)
+        if not np.isfinite(larger):  # no forces carry it: the cones refuse, not the squeeze
+            larger = first = second = np.inf
+        stick_needed = np.maximum(stick_needed, (first, second))
+        if larger > needed:
+            needed, when = larger, float(times[k])
+    return needed, when, stick_needed
+
+
+def extreme_points(points: np.ndarray) -> np.ndarray:
+    """The indices of ``points`` ``(K, d)`` that are vertices of their convex hull (every
+    point where they span less than ``d`` dimensions' worth of it is reduced to the
+    subspace they span first: a lift's loads lie on a line, a transport's in a plane)."""
+    centred = points - points.mean(axis=0)
+    _, values, directions = np.linalg.svd(centred, full_matrices=False)
+    rank = int(np.sum(values > 1e-9 * max(1.0, float(values[0]) if len(values) else 1.0)))
+    if rank == 0:
+        return np.array([0])
+    coordinates = centred @ directions[:rank].T
+    if rank == 1:
+        return np.unique([int(np.argmin(coordinates)), int(np.argmax(coordinates))])
+    return ConvexHull(coordinates).vertices
+
+
 def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> None:
     """Refuse in closed form a grasp whose friction needs more squeeze than the limits allow.
 
@@ -182,10 +235,18 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
     limit at the touching pose, the item's damage force. The allowance ignores the tangential
     forces' own sensor load, so it is an upper bound: a grasp refused here is impossible.
 
+    Where the normals are not opposite (a cradle) the need is a linear programme's
+    (:func:`~hashi_plan.primitives.grasp.hold.least_normal_forces`), and no forces at all may
+    carry the load: the socks' least squeeze would push the item up out of a cradle whose
+    normals tilt up further than its friction holds them down.
+
     Raises:
-        PlanningError: naming the binding limit, the squeeze needed and the squeeze allowed.
+        PlanningError: naming the binding limit, the squeeze needed and the squeeze allowed;
+            ``limit="friction cone"`` where no forces in the cones carry the load.
     """
     budget = squeeze_budget(robot, scene, options)
+    if not np.isfinite(budget.needed):
+        raise cone_refusal(scene, options, budget.when)
     _, limit, needed, value = budget.shortfall
     if needed > value:
         item = scene.item
@@ -200,3 +261,16 @@ def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> N
             needed=needed,
             allowed=value,
         )
+
+
+def cone_refusal(scene: Scene, options: GraspOptions, when: float) -> PlanningError:
+    """The error of a grasp whose contacts' friction cones carry no forces that balance its
+    load at ``when`` [s] (a cradle too steep for its friction, or its least squeeze)."""
+    item = scene.item
+    return PlanningError(
+        f"no forces within the friction cones carry {item.name} on this line at t = "
+        f"{when:.2f} s (friction {item.friction:g} with margin {options.friction_margin:g}, "
+        f"each contact pressing at least {options.min_squeeze:g} N): its normals tilt too "
+        "far for its friction",
+        limit="friction cone",
+    )

@@ -44,15 +44,17 @@ from hashi_plan.errors import (
 )
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import Scene
-from hashi_plan.primitives.grasp.budget import check_line_in_cones, line_tilts, squeeze_budget
+from hashi_plan.primitives.grasp.budget import (
+    check_line_in_cones,
+    cone_refusal,
+    line_tilts,
+    squeeze_budget,
+)
+from hashi_plan.primitives.grasp.cradle import cradle_options
 from hashi_plan.primitives.grasp.hold import holds_still, resting_load
 from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
-from hashi_plan.primitives.grasp.parameters import (
-    extent_along_line,
-    grasp_line,
-    grasp_shaft_heights,
-)
 from hashi_plan.primitives.grasp.problem import build_scene
+from hashi_plan.primitives.grasp.shafts import shaft_margin
 from hashi_plan.primitives.grasp.strategy import AUTO_ORDER, check_strategy, strategy_options
 from hashi_plan.robot.model import Robot
 
@@ -108,6 +110,8 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
         return verdicts[0]
     try:
         options = strategy_options(options, options.strategy)
+        if options.strategy == "cradle":
+            options = cradle_options(robot, item, options)
     except PlanningError as err:
         return _refused(err.limit or "scene", str(err))
     try:
@@ -138,7 +142,10 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
                 limit = next(kinds, "joint range")
                 return _refused(limit, f"stick {stick} at its {where} point: {err}")
     # the contact nearest its limit, as plan_grasp refuses by it
-    _, limit, needed, allowed = squeeze_budget(robot, scene, options).shortfall
+    budget = squeeze_budget(robot, scene, options)
+    if not np.isfinite(budget.needed):
+        return _refused("friction cone", str(cone_refusal(scene, options, budget.when)))
+    _, limit, needed, allowed = budget.shortfall
     needed = max(needed, options.min_squeeze)
     if needed > allowed:
         return Feasibility(
@@ -168,30 +175,16 @@ def _holds_still(scene: Scene, options: GraspOptions) -> bool:
 
 
 def _shaft_refusal(robot: Robot, scene: Scene) -> str | None:
-    """Why a shaft would cut the item at the touching pose, or ``None``: the grasp's shaft
-    rows with no force yet (no dent, no bending), where every grasp passes. Each shaft point
-    ``d`` above the tip, on the rod's axis ``u`` (pivot to tip), must lie beyond the item's
-    extent along the grasp line by the rod's radius:
-    ``side (touch - d u - com) . line >= half_width + stick_radius``."""
-    line = grasp_line(scene)
-    half_width = extent_along_line(scene, line)
-    radius = robot.geometry.stick_radius
-    for stick, contact in enumerate(scene.contacts):
-        if contact.along > 0.0:  # a shelf lies along the item's face, on it by design
-            continue
-        joints = robot.sticks[stick].ik(robot.tip_in_mount(stick, contact.touch))
-        pivot = robot.tip_in_gripper(stick, [0.0, 0.0, joints[0]])
-        axis = (contact.touch - pivot) / np.linalg.norm(contact.touch - pivot)
-        side = -1.0 if stick == 0 else 1.0
-        for height in grasp_shaft_heights(robot, scene):
-            reach = side * float(line @ (contact.touch - height * axis - scene.com_in_gripper))
-            short = half_width[stick] + radius - reach
-            if short > 0.0:
-                return (
-                    f"stick {stick}'s shaft, {height * 1e3:.1f} mm above its tip, would cut "
-                    f"the {scene.item.name} by {short * 1e3:.2f} mm when it touches"
-                )
-    return None
+    """Why a shaft would cut the item at the touching pose, or ``None``
+    (:func:`~hashi_plan.primitives.grasp.shafts.shaft_margin`: the grasp's shaft rows with no
+    force yet, no dent and no bending, where every grasp passes)."""
+    least = shaft_margin(robot, scene)
+    if least.margin >= 0.0:
+        return None
+    return (
+        f"stick {least.stick}'s shaft, {least.height * 1e3:.1f} mm above its tip, would cut "
+        f"the {scene.item.name} by {-least.margin * 1e3:.2f} mm when it touches"
+    )
 
 
 def _refused(limit: str, reason: str) -> Feasibility:

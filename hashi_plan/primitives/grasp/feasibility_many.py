@@ -35,6 +35,7 @@ from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import GRAVITY, GRIPPER_DOWN, Scene, default_item_yaw
 from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
 from hashi_plan.primitives.core.surface import normals, supports, surface_exits
+from hashi_plan.primitives.grasp.budget import lifted_loads, programme_needs
 from hashi_plan.primitives.grasp.feasibility import KINEMATIC_LIMITS, Feasibility
 from hashi_plan.primitives.grasp.hold import holds_still, holds_still_many, resting_load
 from hashi_plan.primitives.grasp.knot import SHAFT_POINTS
@@ -103,11 +104,19 @@ def grasp_feasibility_many(
     """
     options = options or GraspOptions()
     check_grasp_options(options)
-    if options.container is not None or options.rack is not None or options.wrist_tilt != 0.0:
-        # its closed forms place the contacts of a level gripper over an open support
+    if (
+        options.container is not None
+        or options.rack is not None
+        or options.wrist_tilt != 0.0
+        or options.line_height is not None
+        or options.strategy not in ("pinch", "auto")
+    ):
+        # its closed forms place the contacts of a level gripper over an open support, on a
+        # line through the item's centre
         raise InputError(
-            "feasible_many answers for the open-air pinch: options with a container, a rack "
-            "or a wrist tilt go to Planner.feasible or Planner.grasp"
+            "feasible_many answers for the open-air pinch: options with a container, a rack, "
+            "a wrist tilt, a grasp line's height or another strategy go to Planner.feasible "
+            "or Planner.grasp"
         )
     if item_yaws is None:
         item_yaws = default_item_yaw(item) if options.item_yaw is None else options.item_yaw
@@ -254,19 +263,19 @@ def _budget(robot, scene: Scene, options: GraspOptions, c: _Contacts, joints, ro
     limit's name (:func:`~hashi_plan.primitives.grasp.budget.squeeze_budget`, every row)."""
     item = scene.item
     mu = item.friction / options.friction_margin
-    loads = np.array(
-        [
-            -item.mass * base.rotation.T @ (GRAVITY - base.point_acceleration(scene.com_in_gripper))
-            for k, base in enumerate(scene.knot_bases)
-            if k >= scene.index("lift")
-        ]
-    )  # the same at every yaw: the centre of mass does not move in the gripper
+    # the same at every yaw: the centre of mass does not move in the gripper
+    times, loads = lifted_loads(scene)
     axis = c.normal[1][rows]
     along = axis @ loads.T  # (M, K)
     across = np.linalg.norm(loads[None] - along[..., None] * axis[:, None, :], axis=2)
     # as squeeze_budget: friction across the line, and the smaller normal's least squeeze
     bound = np.maximum(0.5 * (across / mu + np.abs(along)), np.abs(along) + options.min_squeeze)
     needed = np.maximum(np.max(bound, axis=1, initial=0.0), 0.0)
+    # normals that are not opposite (a line off a round item's centre): its programme, per row
+    tilted = np.linalg.norm(c.normal[0][rows] + c.normal[1][rows], axis=1) > 1e-9
+    for j in np.flatnonzero(tilted):
+        normals = np.stack([c.normal[0][rows[j]], c.normal[1][rows[j]]])
+        needed[j] = programme_needs(times, loads, normals, mu, options.min_squeeze)[0]
     sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
     allowed = np.full((3, len(rows)), np.inf)
     allowed[0] = item.damage_force

@@ -74,6 +74,54 @@ def holds_still(
     return result.status != 2  # 2: infeasible; 0 found forces (nothing else can happen here)
 
 
+def least_normal_forces(
+    normals: np.ndarray, load: np.ndarray, mu: float, min_squeeze: float
+) -> tuple[float, float, float]:
+    """The least normal forces two contacts need to carry ``load`` together with friction:
+    ``f_0 + f_1 = load`` with each ``f_i`` in the polygon of :data:`CONE_SIDES` sides around
+    its cone ``|f_t| <= mu f_n`` and ``f_i . n_i >= min_squeeze``.
+
+    Returns the least larger normal force, and each contact's least normal force on its own
+    [N]: three linear programs (SciPy's HiGHS), ``nan`` where no forces carry the load. The
+    moment is not asked (the item may be turning), and the polygon lies outside the cone, so
+    each is a lower bound of what the grasp needs: a necessary condition. Where the normals
+    are opposite, :func:`~hashi_plan.primitives.grasp.budget.squeeze_budget` has the same
+    bounds in closed form.
+
+    Args:
+        normals: the contacts' unit normals into the item ``(2, 3)``.
+        load: the force the contacts carry together [N], ``(3,)``.
+        mu: friction, with the margin [1].
+        min_squeeze: the least normal force at each contact [N].
+    """
+    # x = (f_0, f_1, N): the cones' sides, each normal at least min_squeeze and at most N
+    rows, bounds = [], []
+    for i, cone in enumerate(_cone_rows(normals, mu)):
+        for side in cone:
+            row = np.zeros(7)
+            row[3 * i : 3 * i + 3] = side
+            rows.append(row)
+            bounds.append(0.0)
+        for sign, bound in ((-1.0, -min_squeeze), (1.0, 0.0)):
+            row = np.zeros(7)
+            row[3 * i : 3 * i + 3] = sign * normals[i]
+            row[6] = -1.0 if sign > 0 else 0.0
+            rows.append(row)
+            bounds.append(bound)
+    equal = np.zeros((3, 7))
+    equal[:, :3] = equal[:, 3:6] = np.eye(3)
+    least = []
+    objectives = np.zeros((3, 7))  # the larger normal force, then each one's
+    objectives[0, 6], objectives[1, :3], objectives[2, 3:6] = 1.0, normals[0], normals[1]
+    for objective in objectives:
+        result = linprog(
+            objective, A_ub=np.array(rows), b_ub=np.array(bounds), A_eq=equal, b_eq=load,
+            bounds=[(None, None)] * 7, method="highs",
+        )  # fmt: skip
+        least.append(float(result.fun) if result.status == 0 else np.nan)
+    return least[0], least[1], least[2]
+
+
 def resting_load(scene: Scene) -> np.ndarray:
     """The force the sticks carry at the grasp's last knot, at rest in the gripper: the
     item's weight, ``-m R^T g`` (gripper frame) [N]."""

@@ -83,6 +83,10 @@ class GraspOptions:
             by ``wrist_tilt``), ``"orthogonal"`` (a quarter turn, off a rack), ``"lift"``
             (the quarter turn with the item on the lower rod) or ``"auto"`` (the first of
             them that plans). A plan records the one that made it.
+        line_height: the grasp line's height over the support [m]; ``None`` puts it through
+            the centre of mass. Below the centre, on an item whose sides curve under it (an
+            ellipsoid, a lying cylinder or capsule), the contacts' normals point up and carry
+            part of the weight: the ``"cradle"`` strategy chooses the lowest line that plans.
         shelf: the lower stick carries the item on its shaft, past the item's far side
             (:class:`~hashi_plan.primitives.core.shelf.Shelf`), not on its sock: the lever
             on its sensor is shorter by the contact's distance up the rod. The ``"lift"``
@@ -126,6 +130,7 @@ class GraspOptions:
     rack: Rack | None = None
     strategy: str = "pinch"
     shelf: bool = False
+    line_height: float | None = None
 
 
 def check_grasp_options(options: GraspOptions) -> None:
@@ -194,6 +199,10 @@ def _check_grasp_numbers(options: GraspOptions) -> None:
     for name in ("support_height", "grasp_yaw"):
         if not np.isfinite(getattr(options, name)):
             raise InputError(f"grasp option {name} must be finite, got {getattr(options, name)!r}")
+    if options.line_height is not None and not (
+        np.isfinite(options.line_height) and options.line_height > 0
+    ):
+        raise InputError(f"line_height must be positive or None, got {options.line_height!r} m")
     if options.item_yaw is not None and not np.isfinite(options.item_yaw):
         raise InputError(f"item_yaw must be finite or None, got {options.item_yaw!r} rad")
     for phase, value in options.durations.items():

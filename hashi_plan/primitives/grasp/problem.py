@@ -166,6 +166,8 @@ def build_scene(robot: Robot, item: Item, options: GraspOptions) -> Scene:
         wrist_tilt=options.wrist_tilt,
         rack=options.rack,
         shelf=shelf_of(robot, item, options),
+        line_height=options.line_height,
+        approach_along_line=options.line_height is not None,
     )
 
 

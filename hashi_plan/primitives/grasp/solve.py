@@ -28,6 +28,7 @@ from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.core.stick_model import tree_coordinates
 from hashi_plan.primitives.grasp.assemble import assemble_plan
 from hashi_plan.primitives.grasp.budget import check_line_in_cones, check_squeeze_budget, line_tilts
+from hashi_plan.primitives.grasp.cradle import cradle_options
 from hashi_plan.primitives.grasp.knot import FORCE, NX, STICK, SUPPORT, TORSION
 from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
 from hashi_plan.primitives.grasp.problem import GraspProblem, build_grasp, build_scene
@@ -78,6 +79,8 @@ def plan_grasp(
                 refusals[name] = err
         raise refusal(item.name, refusals)
     options = strategy_options(options, options.strategy)
+    if options.strategy == "cradle":
+        options = cradle_options(robot, item, options)
     if scene is None:
         scene = build_scene(robot, item, options)
     # the closed-form refusals need the scene only, not the NLP

@@ -5,6 +5,9 @@ scene; every one is then the grasp's problem, rows and re-check:
 
 - ``"pinch"``: the open-air pinch, the gripper as the options tilt it (level by default): the
   socks' friction carries the weight.
+- ``"cradle"``: the pinch with its grasp line below a round item's centre
+  (:mod:`~hashi_plan.primitives.grasp.cradle`), as low as the support and the rods allow: the
+  contacts' normals point up and carry part of the weight, so the squeeze is less.
 - ``"orthogonal"``: the gripper a quarter turn about the horizontal axis across the grasp line,
   the line vertical, stick 0 under the item: its sock's normal carries the weight. The item
   must rest on a rack (:mod:`hashi_plan.rack`) for the lower stick to pass under it.
@@ -16,7 +19,9 @@ scene; every one is then the grasp's problem, rows and re-check:
 - ``"auto"``: each of :data:`AUTO_ORDER` in turn; the first whose plan passes its re-check is
   the plan, else a :class:`~hashi_plan.errors.StrategyError` lists each one's refusal. The
   pinch comes first: it takes round items, which a top-and-bottom grasp lets roll (a grape
-  so held dropped in MuJoCo); the lift last, as it needs the most room under the item.
+  so held dropped in MuJoCo); the cradle next (it needs no rack, and refuses at once an item
+  whose sides do not curve under it); the lift last, as it needs the most room under the
+  item.
 """
 
 from __future__ import annotations
@@ -28,9 +33,9 @@ import numpy as np
 from hashi_plan.errors import InputError, PlanningError, StrategyError
 from hashi_plan.primitives.grasp.options import GraspOptions
 
-STRATEGIES = ("auto", "pinch", "orthogonal", "lift")
+STRATEGIES = ("auto", "pinch", "cradle", "orthogonal", "lift")
 #: The order ``"auto"`` tries the strategies in.
-AUTO_ORDER = ("pinch", "orthogonal", "lift")
+AUTO_ORDER = ("pinch", "cradle", "orthogonal", "lift")
 #: The strategies that turn the gripper a quarter turn over a rack.
 QUARTER_TURNED = ("orthogonal", "lift")
 #: The orthogonal grasp's wrist tilt [rad].
@@ -50,6 +55,10 @@ def check_strategy(options: GraspOptions) -> None:
             f"strategy {options.strategy!r} chooses the wrist's tilt; it takes no wrist_tilt "
             f"(got {np.degrees(options.wrist_tilt):g} deg)"
         )
+    if options.line_height is not None and options.strategy not in ("pinch", "cradle"):
+        raise InputError(
+            f"strategy {options.strategy!r} places its own grasp line: it takes no line_height"
+        )
     if options.shelf and options.strategy not in ("lift", "auto"):
         raise InputError(
             f"a shelf is the lift's: strategy {options.strategy!r} takes no shelf "
@@ -58,7 +67,9 @@ def check_strategy(options: GraspOptions) -> None:
 
 
 def strategy_options(options: GraspOptions, strategy: str) -> GraspOptions:
-    """The options of one concrete strategy (``"pinch"``, ``"orthogonal"`` or ``"lift"``).
+    """The options of one concrete strategy (``"pinch"``, ``"cradle"``, ``"orthogonal"`` or
+    ``"lift"``; the cradle's line is then :func:`~hashi_plan.primitives.grasp.cradle.
+    cradle_options`'s).
 
     Raises:
         PlanningError: the scene cannot take it (an orthogonal grasp or a lift without a
@@ -74,8 +85,21 @@ def strategy_options(options: GraspOptions, strategy: str) -> GraspOptions:
         return dataclasses.replace(
             options, strategy=strategy, wrist_tilt=QUARTER_TURN, shelf=strategy == "lift"
         )
+    if strategy == "cradle":
+        if options.rack is not None:
+            raise PlanningError(
+                "a cradle holds the item from its sides over a flat support, not off a rack",
+                limit="scene",
+            )
+        height = options.line_height if options.strategy == "cradle" else None
+        return dataclasses.replace(
+            options, strategy=strategy, wrist_tilt=0.0, shelf=False, line_height=height
+        )
     tilt = 0.0 if options.strategy != "pinch" else options.wrist_tilt
-    return dataclasses.replace(options, strategy=strategy, wrist_tilt=tilt, shelf=False)
+    height = options.line_height if options.strategy == "pinch" else None
+    return dataclasses.replace(
+        options, strategy=strategy, wrist_tilt=tilt, shelf=False, line_height=height
+    )
 
 
 def refusal(item: str, refusals: dict[str, PlanningError]) -> StrategyError:
