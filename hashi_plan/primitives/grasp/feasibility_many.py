@@ -35,9 +35,14 @@ from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import GRAVITY, GRIPPER_DOWN, Scene, default_item_yaw
 from hashi_plan.primitives.core.stick_model import tree_coordinates, wrench_function
 from hashi_plan.primitives.core.surface import normals, supports, surface_exits
-from hashi_plan.primitives.grasp.budget import lifted_loads, programme_needs
+from hashi_plan.primitives.grasp.budget import extreme_points, lifted_loads, programme_needs
 from hashi_plan.primitives.grasp.feasibility import KINEMATIC_LIMITS, Feasibility
-from hashi_plan.primitives.grasp.hold import holds_still, holds_still_many, resting_load
+from hashi_plan.primitives.grasp.hold import (
+    holds_still,
+    holds_still_many,
+    least_symmetric_normals,
+    resting_load,
+)
 from hashi_plan.primitives.grasp.knot import SHAFT_POINTS
 from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
 from hashi_plan.primitives.grasp.problem import build_scene, grasp_centre_in_gripper
@@ -271,11 +276,9 @@ def _budget(robot, scene: Scene, options: GraspOptions, c: _Contacts, joints, ro
     # as squeeze_budget: friction across the line, and the smaller normal's least squeeze
     bound = np.maximum(0.5 * (across / mu + np.abs(along)), np.abs(along) + options.min_squeeze)
     needed = np.maximum(np.max(bound, axis=1, initial=0.0), 0.0)
-    # normals that are not opposite (a line off a round item's centre): its programme, per row
     tilted = np.linalg.norm(c.normal[0][rows] + c.normal[1][rows], axis=1) > 1e-9
-    for j in np.flatnonzero(tilted):
-        normals = np.stack([c.normal[0][rows[j]], c.normal[1][rows[j]]])
-        needed[j] = programme_needs(times, loads, normals, mu, options.min_squeeze)[0]
+    if np.any(tilted):
+        needed[tilted] = _tilted_needs(times, loads, c, rows[tilted], mu, options.min_squeeze)
     sensor_force, sensor_torque = sensor_limits(robot, options.sensor_limit)
     allowed = np.full((3, len(rows)), np.inf)
     allowed[0] = item.damage_force
@@ -295,6 +298,20 @@ def _budget(robot, scene: Scene, options: GraspOptions, c: _Contacts, joints, ro
             allowed[i + 1] = np.minimum(allowed[i + 1], value)
     binding = np.array(FORCE_LIMITS, dtype=object)[np.argmin(allowed, axis=0)]
     return np.maximum(needed, options.min_squeeze), np.min(allowed, axis=0), binding
+
+
+def _tilted_needs(times, loads, c: _Contacts, rows, mu: float, least: float) -> FloatArray:
+    """The squeeze ``rows`` whose normals are not opposite need (a line off a round item's
+    centre; :func:`~hashi_plan.primitives.grasp.budget.programme_needs`): in closed form
+    where the loads are vertical and the contacts half-turn symmetric (a lift of every
+    shipped shape), else one programme per row."""
+    n0, n1 = c.normal[0][rows], c.normal[1][rows]
+    extreme = loads[extreme_points(loads)]
+    vertical = np.all(np.abs(extreme[:, :2]).sum(axis=1) <= 1e-12 * np.abs(extreme[:, 2]))
+    if vertical and np.allclose(n1, [-1.0, -1.0, 1.0] * n0, rtol=0.0, atol=1e-12):
+        return np.max([least_symmetric_normals(n0, load, mu, least) for load in extreme], axis=0)
+    pairs = zip(n0, n1, strict=True)
+    return np.array([programme_needs(times, loads, np.stack(p), mu, least)[0] for p in pairs])
 
 
 def _shafts_cut(robot: Robot, scene: Scene, c: _Contacts, joints, rows) -> NDArray[np.bool_]:

@@ -122,6 +122,54 @@ def least_normal_forces(
     return least[0], least[1], least[2]
 
 
+def least_symmetric_normals(
+    normals: np.ndarray, load: np.ndarray, mu: float, min_squeeze: float
+) -> np.ndarray:
+    """:func:`least_normal_forces`' least larger normal force for many grasps at once,
+    stick 0's normals ``(N, 3)`` with stick 1's their half turn about the vertical, and one
+    vertical ``load`` [N]; ``inf`` where no forces carry it.
+
+    The programme's feasible set is then half-turn symmetric and convex, so it holds a
+    symmetric optimum: ``f_1 = H f_0``, both normals ``a``, and ``f_0`` carries half the
+    load, ``w = L_z / 2`` (the horizontal parts cancel). With ``c`` the normal's vertical
+    part and ``u`` the vertical's direction in its tangent plane, the tangential force's
+    vertical part spans ``+-a sqrt(1 - c^2) h``, ``h`` the cone polygon's reach along ``u``
+    (:func:`_cone_rows`' polygon, per unit normal force). So ``a = max(min_squeeze, w / (c +
+    sqrt(1 - c^2) h))``, where also ``a (c - sqrt(1 - c^2) h) <= w`` (else the least squeeze
+    itself pushes the item away). Hand-written for the same reason as
+    :func:`holds_still_many`.
+
+    Raises:
+        ValueError: a load that is not vertical.
+    """
+    if abs(load[0]) + abs(load[1]) > 1e-12 * abs(load[2]):
+        raise ValueError("least_symmetric_normals needs a vertical load")
+    up = np.array([0.0, 0.0, np.sign(load[2]) or 1.0])
+    w = 0.5 * abs(load[2])
+    c = normals @ up
+    along = up - c[:, None] * normals  # the vertical in each tangent plane, |along| = sin
+    sine = np.linalg.norm(along, axis=1)
+    u = along / np.where(sine > 0.0, sine, 1.0)[:, None]
+    # the polygon: every side t . (cos k t1 + sin k t2) <= spread (n . f); its corners
+    spread = mu / np.cos(np.pi / CONE_SIDES)
+    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(normals, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(normals, t1)
+    corners = np.linspace(0.0, 2.0 * np.pi, CONE_SIDES, endpoint=False) + np.pi / CONE_SIDES
+    radius = spread / np.cos(np.pi / CONE_SIDES)
+    reach = radius * np.max(
+        np.cos(corners)[None, :] * np.sum(t1 * u, axis=1)[:, None]
+        + np.sin(corners)[None, :] * np.sum(t2 * u, axis=1)[:, None],
+        axis=1,
+    )
+    lift, push = c + sine * reach, c - sine * reach
+    with np.errstate(divide="ignore"):
+        least = np.where(lift > 0.0, w / lift, np.inf)
+    least = np.maximum(least, min_squeeze)
+    return np.where(least * push <= w * (1.0 + 1e-12), least, np.inf)
+
+
 def resting_load(scene: Scene) -> np.ndarray:
     """The force the sticks carry at the grasp's last knot, at rest in the gripper: the
     item's weight, ``-m R^T g`` (gripper frame) [N]."""
