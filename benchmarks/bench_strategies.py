@@ -8,6 +8,8 @@ its re-check), after one call that builds the strategy's problem; and the solver
 The strategies:
 
 - ``pinch``: the item on the open support;
+- ``cradle``: the pinch below a round item's centre (:mod:`hashi_plan.primitives.grasp.
+  cradle`: the bisection for its line, then the pinch's solve), ellipsoids only;
 - ``container``: the item in a box the sticks must keep clear of, reached from above
   (:mod:`hashi_plan.container`), its inner size the item's footprint across the grasp plus
   room to open, the walls as high as the item;
@@ -74,6 +76,7 @@ def main() -> None:
         box = Container(inner=(width, depth), height=height)
         for name, options in (
             ("pinch", GraspOptions()),
+            ("cradle", GraspOptions(strategy="cradle")),
             ("container", GraspOptions(container=box)),
             ("orthogonal", GraspOptions(wrist_tilt=0.5 * np.pi, rack=rack)),
             ("lift", GraspOptions(strategy="lift", rack=rack)),
