@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.primitives.core.scene import GRAVITY, Scene
@@ -220,7 +220,10 @@ def extreme_points(points: np.ndarray) -> np.ndarray:
     coordinates = centred @ directions[:rank].T
     if rank == 1:
         return np.unique([int(np.argmin(coordinates)), int(np.argmax(coordinates))])
-    return ConvexHull(coordinates).vertices
+    try:
+        return ConvexHull(coordinates).vertices
+    except QhullError:  # nearly flatter than the rank says: every point, to be sure
+        return np.arange(len(points))
 
 
 def check_squeeze_budget(robot: Robot, scene: Scene, options: GraspOptions) -> None:

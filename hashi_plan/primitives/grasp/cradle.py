@@ -90,11 +90,11 @@ def cradle_height(robot: Robot, item: Item, options: GraspOptions) -> float:
     of mass (the clearances only shrink as the line falls, on a convex item).
 
     Raises:
-        PlanningError: a shape not curved along its length (``limit="scene"``), the centre
-            lower than the socks may go (``limit="support
-            clearance"``: no line runs below it), the line through it is not clear itself
-            (``limit="shaft clearance"``), or the normals at the lowest line tilt up less
-            than :data:`LEAST_TILT` (``limit="scene"``: a cradle of it is a pinch).
+        PlanningError: a shape not curved along its length (``limit="scene"``); the centre
+            lower than the socks may go, so that no line runs below it (``limit="support
+            clearance"``); the line through it not clear itself (``limit="shaft
+            clearance"``); or the normals at the lowest line tilting up less than
+            :data:`LEAST_TILT` (``limit="scene"``: a cradle of it is a pinch).
     """
     if item.shape not in CRADLED_SHAPES:
         raise PlanningError(
