@@ -1,11 +1,13 @@
 """Writing files atomically: a temporary file in the target's folder, then a rename, so a
 reader never sees a half-written URDF, plan, stream or log. The file gets the permissions any
 new file of the user's gets (``0666`` less the umask, typically ``0644``), not the temporary
-file's private ``0600``."""
+file's private ``0600``. A path that is not a regular file (``/dev/null``, a named pipe, a
+terminal) is written in place: renamed over, it would be replaced by a file."""
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -20,6 +22,10 @@ def _umask() -> int:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write ``text`` to ``path`` (UTF-8) atomically; returns the path."""
     target = Path(path)
+    if target.exists() and not stat.S_ISREG(target.stat().st_mode):  # a device or a pipe
+        with open(target, "w", encoding="utf-8", newline="") as stream:
+            stream.write(text)
+        return target
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
     try:

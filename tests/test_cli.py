@@ -185,6 +185,27 @@ def test_files_are_written_with_the_users_umask(tmp_path):
     assert stat.S_IMODE(path.stat().st_mode) == 0o640
 
 
+def test_a_plan_written_to_a_pipe_is_written_through_it_not_renamed_over_it(tmp_path):
+    """``-o /dev/null`` as root once replaced the device by a file: a path that is not a
+    regular file is written in place. A named pipe stands in for the device here."""
+    import os
+    import stat
+    import threading
+
+    from hashi_plan._io import atomic_write_text
+
+    pipe = tmp_path / "pipe"
+    os.mkfifo(pipe)
+    received: list[str] = []
+    reader = threading.Thread(target=lambda: received.append(pipe.read_text()), daemon=True)
+    reader.start()
+    atomic_write_text(pipe, '{"plan": 1}')
+    reader.join(timeout=10)
+    assert received == ['{"plan": 1}']
+    assert stat.S_ISFIFO(pipe.stat().st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]  # no temporary left
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
