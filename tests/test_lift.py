@@ -207,3 +207,9 @@ def test_a_roll_and_a_flip_refuse_a_grasp_off_a_rack_or_on_the_shaft(paper_robot
             planner.roll("grape", 0.5, "z", dataclasses.replace(roll, grasp=grasp))
         with pytest.raises(InputError, match="a flip"):
             planner.flip("sushi_roll", FlipOptions(grasp=grasp))
+    # nor a cradle's, nor a line of the caller's: they place their own lines
+    for grasp in (GraspOptions(strategy="cradle"), GraspOptions(line_height=0.01)):
+        with pytest.raises(InputError, match="a roll"):
+            planner.roll("grape", 0.5, "z", dataclasses.replace(roll, grasp=grasp))
+        with pytest.raises(InputError, match="a flip"):
+            planner.flip("sushi_roll", FlipOptions(grasp=grasp))

@@ -109,6 +109,11 @@ def check_options(options: FlipOptions) -> None:
     grasp = options.grasp
     if grasp.container is not None or grasp.rack is not None:
         raise InputError("a flip turns the item on the open support: it takes no container or rack")
+    if grasp.line_height is not None:
+        raise InputError(
+            f"a flip places its grasp lines itself: its grasp takes no line_height "
+            f"(got {grasp.line_height * 1e3:g} mm)"
+        )
     if grasp.wrist_tilt != 0.0 or grasp.strategy != "pinch" or grasp.shelf:
         raise InputError(
             f"a flip grasps with a level pinch: it takes no wrist tilt or strategy "

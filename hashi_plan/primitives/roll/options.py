@@ -119,6 +119,11 @@ def check_roll_options(options: RollOptions) -> None:
         raise InputError(
             "a roll starts from an open-air grasp: a container or a rack is planned for grasps only"
         )
+    if grasp.line_height is not None:
+        raise InputError(
+            f"a roll places its grasp lines itself: its grasp takes no line_height "
+            f"(got {grasp.line_height * 1e3:g} mm)"
+        )
     if grasp.wrist_tilt != 0.0 or grasp.strategy != "pinch" or grasp.shelf:
         raise InputError(
             f"a roll starts from a level pinch: its grasp takes no wrist tilt or strategy "
