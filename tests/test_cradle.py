@@ -188,7 +188,8 @@ def test_the_command_line_cradles_and_refuses_a_bad_line(tmp_path):
         ["hashi-plan", "plan", "grasp", "--item", "grape", "--line-height", "-3", "-o", str(bad)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
-    assert run.returncode == 2 and "line_height must be positive" in run.stderr
+    assert run.returncode == 2
+    assert "--line-height must be a positive height, got -3 mm" in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1 and not bad.exists()
 
 

@@ -156,6 +156,10 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
 
     if args.lift is not None and not (np.isfinite(args.lift) and args.lift > 0):
         raise InputError(f"--lift must be a positive height, got {args.lift:g} mm")
+    if args.line_height is not None and not (
+        np.isfinite(args.line_height) and args.line_height > 0
+    ):
+        raise InputError(f"--line-height must be a positive height, got {args.line_height:g} mm")
     if args.friction_margin is not None and not (
         np.isfinite(args.friction_margin) and args.friction_margin >= 1
     ):

@@ -125,6 +125,8 @@ def run_trials(
         )
     draws = draw_trials(n, seed)
     plan = planner.grasp(item, options)
+    if strategy == "cradle":  # the belief's line, for the ceiling, the re-plans and holdable
+        options = dataclasses.replace(options, line_height=plan.options["line_height"])
     stream = build_stream(planner.robot, plan, 100.0)
     ceiling = squeeze_ceiling(planner.robot, item, options)
     job = _Job(item, options, plan, stream, controller, ceiling)
