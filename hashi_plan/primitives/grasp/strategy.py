@@ -6,8 +6,9 @@ scene; every one is then the grasp's problem, rows and re-check:
 - ``"pinch"``: the open-air pinch, the gripper as the options tilt it (level by default): the
   socks' friction carries the weight.
 - ``"cradle"``: the pinch with its grasp line below a round item's centre
-  (:mod:`~hashi_plan.primitives.grasp.cradle`), as low as the support and the rods allow: the
-  contacts' normals point up and carry part of the weight, so the squeeze is less.
+  (:mod:`~hashi_plan.primitives.grasp.cradle`), as low as the support, the rods and the
+  friction cone allow: the contacts' normals point up and carry part of the weight, so the
+  squeeze is less (ellipsoids and spheres only).
 - ``"orthogonal"``: the gripper a quarter turn about the horizontal axis across the grasp line,
   the line vertical, stick 0 under the item: its sock's normal carries the weight. The item
   must rest on a rack (:mod:`hashi_plan.rack`) for the lower stick to pass under it.
