@@ -65,8 +65,7 @@ def squeeze_ceiling(robot: Robot, item: Item, options: GraspOptions) -> float:
     """The most squeeze the loop may command for ``item`` grasped with ``options`` [N]: the
     least of its damage force and the squeeze the sensors' measuring range allows at the
     touch (the feasibility query's budget; a cradle's at its own line)."""
-    if options.strategy == "cradle":
-        options = cradle_options(robot, item, options)
+    options = cradle_options(robot, item, options)
     budget = squeeze_budget(robot, build_scene(robot, item, options), options)
     return float(budget.binding[1])
 

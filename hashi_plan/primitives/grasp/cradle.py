@@ -135,12 +135,13 @@ def cradle_height(robot: Robot, item: Item, options: GraspOptions) -> float:
 
 
 def cradle_options(robot: Robot, item: Item, options: GraspOptions) -> GraspOptions:
-    """``options`` with the cradle's grasp line: the caller's ``line_height`` if it gives
-    one, else :func:`cradle_height`.
+    """``options`` with the cradle's grasp line if their strategy is the cradle: the
+    caller's ``line_height`` if it gives one, else :func:`cradle_height`; other strategies'
+    options as they are.
 
     Raises:
         PlanningError: as :func:`cradle_height`.
     """
-    if options.line_height is not None:
+    if options.strategy != "cradle" or options.line_height is not None:
         return options
     return dataclasses.replace(options, line_height=cradle_height(robot, item, options))

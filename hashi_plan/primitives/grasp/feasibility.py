@@ -110,8 +110,7 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
         return verdicts[0]
     try:
         options = strategy_options(options, options.strategy)
-        if options.strategy == "cradle":
-            options = cradle_options(robot, item, options)
+        options = cradle_options(robot, item, options)
     except PlanningError as err:
         return _refused(err.limit or "scene", str(err))
     try:

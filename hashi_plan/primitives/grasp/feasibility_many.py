@@ -316,7 +316,7 @@ def _tilted_needs(times, loads, c: _Contacts, rows, mu: float, least: float) -> 
 
 def _shafts_cut(robot: Robot, scene: Scene, c: _Contacts, joints, rows) -> NDArray[np.bool_]:
     """Which of ``rows`` have a shaft inside the item at the touch
-    (:func:`~hashi_plan.primitives.grasp.feasibility._shaft_refusal`, every row)."""
+    (:func:`~hashi_plan.primitives.grasp.shafts.shaft_margin`, every row)."""
     p0, p1 = c.point[0][rows], c.point[1][rows]
     line = p1 - p0
     line[:, 2] = 0.0

@@ -152,10 +152,7 @@ def least_symmetric_normals(
     u = along / np.where(sine > 0.0, sine, 1.0)[:, None]
     # the polygon: every side t . (cos k t1 + sin k t2) <= spread (n . f); its corners
     spread = mu / np.cos(np.pi / CONE_SIDES)
-    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    t1 = np.cross(normals, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(normals, t1)
+    t1, t2 = _tangents(normals)
     corners = np.linspace(0.0, 2.0 * np.pi, CONE_SIDES, endpoint=False) + np.pi / CONE_SIDES
     radius = spread / np.cos(np.pi / CONE_SIDES)
     reach = radius * np.max(
@@ -238,10 +235,7 @@ def holds_still_many(
 def _cone_rows(normals: np.ndarray, mu: float) -> np.ndarray:
     """The half-spaces ``row . f <= 0`` of each normal's polygon of :data:`CONE_SIDES`
     sides around its cone ``|f_t| <= mu f_n``, ``(N, S, 3)``."""
-    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    t1 = np.cross(normals, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(normals, t1)
+    t1, t2 = _tangents(normals)
     angles = np.linspace(0.0, 2.0 * np.pi, CONE_SIDES, endpoint=False)
     spread = mu / np.cos(np.pi / CONE_SIDES)
     return (
@@ -249,6 +243,14 @@ def _cone_rows(normals: np.ndarray, mu: float) -> np.ndarray:
         + np.sin(angles)[None, :, None] * t2[:, None, :]
         - spread * normals[:, None, :]
     )
+
+
+def _tangents(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The tangent axes ``(N, 3)`` each normal's polygon (:func:`_cone_rows`) is laid out on."""
+    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(normals, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(normals, t1)
 
 
 def _feasible_2d(a: np.ndarray, b: np.ndarray, d: np.ndarray, slack: float) -> np.ndarray:

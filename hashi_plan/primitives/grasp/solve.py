@@ -79,8 +79,7 @@ def plan_grasp(
                 refusals[name] = err
         raise refusal(item.name, refusals)
     options = strategy_options(options, options.strategy)
-    if options.strategy == "cradle":
-        options = cradle_options(robot, item, options)
+    options = cradle_options(robot, item, options)
     if scene is None:
         scene = build_scene(robot, item, options)
     # the closed-form refusals need the scene only, not the NLP
