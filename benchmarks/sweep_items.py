@@ -15,8 +15,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-import numpy as np
-
 from hashi_plan.errors import PlanningError
 from hashi_plan.items import available_items, load_item
 from hashi_plan.planner import Planner
@@ -43,11 +41,7 @@ def sweep(planner: Planner, names, protocols, verify: bool, sensor_limit: str) -
                 allowed = "" if err.allowed is None else f", allows {err.allowed:.3g}"
                 print(f"{name:<16} {protocol:<9} refused: {err.limit}{needed}{allowed}")
                 continue
-            squeeze = max(
-                float(np.max(np.einsum("ki,ki->k", s.contact_force, s.contact_normal)))
-                for s in plan.sticks
-            )
-            torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+            squeeze, torque = plan.peak_squeeze, plan.peak_sensor_torque
             verdict = ""
             if verify:
                 result = verify_plan(planner.robot, plan)

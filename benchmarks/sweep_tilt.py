@@ -49,11 +49,7 @@ def planned(planner: Planner, item, tilt: float, rack: Rack | None) -> str:
         plan = planner.grasp(item, GraspOptions(wrist_tilt=tilt, rack=rack))
     except PlanningError as err:  # no limit named: the solver found no motion at all
         return str(err.limit or "infeasible")
-    squeeze = max(
-        float(np.max(np.einsum("ki,ki->k", s.contact_force, s.contact_normal))) for s in plan.sticks
-    )
-    torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
-    return f"{squeeze:.3f}/{torque * 1e3:.0f}"
+    return f"{plan.peak_squeeze:.3f}/{plan.peak_sensor_torque * 1e3:.0f}"
 
 
 def main() -> None:

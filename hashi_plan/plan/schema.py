@@ -147,6 +147,19 @@ class Plan:
         return len(self.t)
 
     @property
+    def peak_squeeze(self) -> float:
+        """The largest normal force either contact puts on the item over the plan [N]."""
+        return max(
+            float(np.max(np.einsum("ki,ki->k", s.contact_force, s.contact_normal)))
+            for s in self.sticks
+        )
+
+    @property
+    def peak_sensor_torque(self) -> float:
+        """The largest torque component either F/T sensor reads over the plan [N m]."""
+        return max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in self.sticks)
+
+    @property
     def support_points(self) -> NDArray[np.float64]:
         """Where the support force acts, world [m], ``(K, 3)``: the stored points, or half
         the item's height below its centre (an item resting upright)."""
