@@ -87,8 +87,15 @@ def _grasp_arguments(parser: argparse.ArgumentParser) -> None:
         "item's centre, as low as the support, the rods and the friction cone allow, its "
         "contacts' normals carrying part of the weight; orthogonal: a quarter turn, one "
         "stick's sock under it (needs --rack); lift: the quarter turn, the item resting on "
-        "that stick's shaft (needs --rack); auto: the first of them that plans, else each "
-        "one's binding limit",
+        "that stick's shaft (needs --rack); angled: the pinch at the wrist tilt within "
+        "--wrist-range that squeezes least (a search of about 20 plans); auto: the first of "
+        "pinch, cradle, orthogonal and lift that plans, else each one's binding limit",
+    )
+    parser.add_argument(
+        "--wrist-range",
+        type=float,
+        metavar="DEG",
+        help="with --strategy angled: the largest tilt the arm's wrist gives (default 90)",
     )
     parser.add_argument(
         "--line-height",
@@ -175,6 +182,7 @@ def _grasp_changes(args: argparse.Namespace, options: Any, request: dict) -> tup
         container=None if args.container is None else parse_container(args.container),
         rack=None if args.rack is None else parse_rack(args.rack),
         wrist_tilt=None if args.wrist_tilt is None else np.radians(args.wrist_tilt),
+        wrist_range=None if args.wrist_range is None else np.radians(args.wrist_range),
         strategy=args.strategy,
         line_height=None if args.line_height is None else args.line_height * 1e-3,
     )
@@ -205,11 +213,10 @@ def _lift_changes(args: argparse.Namespace, options: Any, request: dict) -> tupl
 
 
 def _grasp_summary(plan: Any, item: Any, request: dict) -> list[str]:
-    squeeze = max(
-        float(np.max(np.einsum("ki,ki->k", s.contact_force, s.contact_normal))) for s in plan.sticks
-    )
-    torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+    squeeze, torque = plan.peak_squeeze, plan.peak_sensor_torque
     strategy = plan.options.get("strategy", "pinch")
+    if strategy == "angled":
+        strategy += f", wrist tilt {np.degrees(plan.options['wrist_tilt']):.1f} deg"
     return [
         f"planned {plan.kind} ({strategy}) of {item.name}: {plan.knots} knots over "
         f"{plan.t[-1]:.2f} s, "
@@ -341,7 +348,7 @@ def _push_changes(args: argparse.Namespace, options: Any, request: dict) -> tupl
 
 def _push_summary(plan: Any, item: Any, request: dict) -> list[str]:
     force = float(np.max(np.linalg.norm(plan.sticks[0].contact_force, axis=1)))
-    torque = max(float(np.max(np.abs(s.sensor_wrench[:, 3:]))) for s in plan.sticks)
+    torque = plan.peak_sensor_torque
     turn = plan.options.get("turn", 0.0)
     turning = f", turning it {np.degrees(turn):g} deg" if turn else ""
     return [

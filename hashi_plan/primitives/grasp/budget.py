@@ -20,7 +20,7 @@ from hashi_plan.primitives.core.stick_model import (
     stick_function,
     tree_coordinates,
 )
-from hashi_plan.primitives.grasp.hold import least_normal_forces
+from hashi_plan.primitives.grasp.hold import holds_still, least_normal_forces, resting_load
 from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.robot.limits import sensor_limits
 from hashi_plan.robot.model import Robot
@@ -70,6 +70,38 @@ def check_line_in_cones(scene: Scene, options: GraspOptions) -> None:
             limit="friction cone",
             needed=angles[stick],
             allowed=cone,
+        )
+
+
+def check_holds_still(scene: Scene, options: GraspOptions) -> None:
+    """Refuse a tilted line on which no forces in the friction cones hold the item at rest.
+
+    Where a contact's normal is not horizontal (a tilted wrist, a cradle) the closed form of
+    :func:`check_line_in_cones` does not apply; the grasp's last knot, at rest in the lifted
+    gripper, asks :func:`~hashi_plan.primitives.grasp.hold.holds_still` of its forces against
+    the weight, with the margin, so a line that fails it cannot be planned.
+
+    Raises:
+        PlanningError: ``limit="friction cone"``.
+    """
+    if line_tilts(scene)[2]:
+        return
+    margin = options.friction_margin
+    points = np.array([c.point for c in scene.contacts])
+    normals = np.array([c.normal for c in scene.contacts])
+    if not holds_still(
+        points,
+        normals,
+        scene.com_in_gripper,
+        resting_load(scene),
+        scene.item.friction / margin,
+        scene.item.torsional_friction / margin,
+    ):
+        raise PlanningError(
+            f"no forces in the friction cones hold the {scene.item.name} still on this line "
+            f"(its normals tilted off the horizontal; friction {scene.item.friction:g} with "
+            f"margin {margin:g})",
+            limit="friction cone",
         )
 
 

@@ -44,14 +44,14 @@ from hashi_plan.errors import (
 )
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import Scene
+from hashi_plan.primitives.grasp.angled import grid_tilts
 from hashi_plan.primitives.grasp.budget import (
+    check_holds_still,
     check_line_in_cones,
     cone_refusal,
-    line_tilts,
     squeeze_budget,
 )
 from hashi_plan.primitives.grasp.cradle import cradle_options
-from hashi_plan.primitives.grasp.hold import holds_still, resting_load
 from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
 from hashi_plan.primitives.grasp.problem import build_scene
 from hashi_plan.primitives.grasp.shafts import shaft_margin
@@ -108,6 +108,8 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
                 return verdict
             verdicts.append(verdict)
         return verdicts[0]
+    if options.strategy == "angled":  # feasible if a tilt of the search's grid is
+        return _angled_feasibility(robot, item, options)
     try:
         options = strategy_options(options, options.strategy)
         options = cradle_options(robot, item, options)
@@ -122,12 +124,10 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
         check_line_in_cones(scene, options)
     except PlanningError as err:
         return _refused("friction cone", str(err))
-    if not line_tilts(scene)[2] and not _holds_still(scene, options):
-        return _refused(
-            "friction cone",
-            f"no forces in the friction cones hold the {item.name} still on this line (its "
-            "normals tilted off the horizontal)",
-        )
+    try:
+        check_holds_still(scene, options)
+    except PlanningError as err:
+        return _refused("friction cone", str(err))
     for stick, contact in enumerate(scene.contacts):
         for where, point in (
             ("open", contact.open),
@@ -160,17 +160,24 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
     return Feasibility(True, None, needed, allowed, f"{needed:.3g} N of {allowed:.3g} N allowed")
 
 
-def _holds_still(scene: Scene, options: GraspOptions) -> bool:
-    """:func:`~hashi_plan.primitives.grasp.hold.holds_still` of the scene's contacts."""
-    margin = options.friction_margin
-    return holds_still(
-        np.array([c.point for c in scene.contacts]),
-        np.array([c.normal for c in scene.contacts]),
-        scene.com_in_gripper,
-        resting_load(scene),
-        scene.item.friction / margin,
-        scene.item.torsional_friction / margin,
-    )
+def _angled_feasibility(robot: Robot, item: Item, options: GraspOptions) -> Feasibility:
+    """The ``"angled"`` strategy's verdict: the pinch's at each tilt of the search's grid
+    (:func:`~hashi_plan.primitives.grasp.angled.grid_tilts`); the feasible one needing the
+    least squeeze, else the refusal nearest to its allowance."""
+    pinch = dataclasses.replace(options, strategy="pinch", wrist_range=GraspOptions.wrist_range)
+    verdicts = [
+        grasp_feasibility(robot, item, dataclasses.replace(pinch, wrist_tilt=float(tilt)))
+        for tilt in grid_tilts(options.wrist_range)
+    ]
+    feasible = [v for v in verdicts if v.feasible]
+    if feasible:
+        return min(feasible, key=lambda v: v.least_squeeze)
+
+    def shortfall(verdict: Feasibility) -> float:  # NaN (refused in closed form): the last
+        ratio = verdict.least_squeeze / verdict.allowed_squeeze
+        return ratio if np.isfinite(ratio) else math.inf
+
+    return min(verdicts, key=shortfall)
 
 
 def _shaft_refusal(robot: Robot, scene: Scene) -> str | None:

@@ -80,13 +80,20 @@ class GraspOptions:
             in along the slot between them, under the item.
         strategy: how the gripper takes the item
             (:mod:`~hashi_plan.primitives.grasp.strategy`): ``"pinch"`` (the default, tilted
-            by ``wrist_tilt``), ``"orthogonal"`` (a quarter turn, off a rack), ``"lift"``
-            (the quarter turn with the item on the lower rod) or ``"auto"`` (the first of
-            them that plans). A plan records the one that made it.
+            by ``wrist_tilt``), ``"cradle"`` (the pinch below a round item's centre),
+            ``"angled"`` (the pinch at the tilt the planner chooses within ``wrist_range``),
+            ``"orthogonal"`` (a quarter turn, off a rack), ``"lift"`` (the quarter turn with
+            the item on the lower rod) or ``"auto"`` (the first of pinch, cradle, orthogonal
+            and lift that plans). A plan records the one that made it (an angled plan, with
+            the tilt it chose as ``wrist_tilt``).
         line_height: the grasp line's height over the support [m]; ``None`` puts it through
             the centre of mass. Below the centre, on an item whose sides curve under it (an
             ellipsoid, a lying cylinder or capsule), the contacts' normals point up and carry
             part of the weight: the ``"cradle"`` strategy chooses the lowest line that plans.
+        wrist_range: the largest tilt the arm's wrist gives the gripper [rad], in
+            (0, pi/2]: the ``"angled"`` strategy
+            (:mod:`~hashi_plan.primitives.grasp.angled`) searches ``[0, wrist_range]`` for
+            the tilt whose plan squeezes least. The other strategies take the default.
         shelf: the lower stick carries the item on its shaft, past the item's far side
             (:class:`~hashi_plan.primitives.core.shelf.Shelf`), not on its sock: the lever
             on its sensor is shorter by the contact's distance up the rod. The ``"lift"``
@@ -131,6 +138,7 @@ class GraspOptions:
     strategy: str = "pinch"
     shelf: bool = False
     line_height: float | None = None
+    wrist_range: float = 0.5 * np.pi
 
 
 def check_grasp_options(options: GraspOptions) -> None:
@@ -150,6 +158,10 @@ def check_grasp_options(options: GraspOptions) -> None:
     if not (np.isfinite(options.wrist_tilt) and abs(options.wrist_tilt) <= 0.5 * np.pi):
         raise InputError(
             f"wrist_tilt must lie within +-90 deg, got {np.degrees(options.wrist_tilt):g} deg"
+        )
+    if not (np.isfinite(options.wrist_range) and 0 < options.wrist_range <= 0.5 * np.pi):
+        raise InputError(
+            f"wrist_range must lie in (0, 90] deg, got {np.degrees(options.wrist_range):g} deg"
         )
     if options.rack is not None and not isinstance(options.rack, Rack):
         raise InputError(f"grasp option rack must be a Rack, got {options.rack!r}")

@@ -1,9 +1,10 @@
 """Solve the grasp problem and turn the solution into a :class:`~hashi_plan.plan.Plan`.
 
-``plan_grasp`` is the thin wrapper a user calls. Before solving it checks two necessary
-conditions that decide most infeasible grasps in closed form: that a squeeze along the grasp
-line lies in the friction cones, and the squeeze friction needs against the squeeze the sensor
-torque, sensor force and damage limits allow. After solving it re-checks the plan with
+``plan_grasp`` is the thin wrapper a user calls. Before solving it checks three necessary
+conditions that decide most infeasible grasps in closed form or by a small linear programme:
+that a squeeze along a level grasp line lies in the friction cones, that forces in the cones
+hold the item at rest on a tilted one, and the squeeze friction needs against the squeeze the
+sensor torque, sensor force and damage limits allow. After solving it re-checks the plan with
 :func:`hashi_plan.plan.check.check_plan`; a plan that violates a limit is never returned.
 """
 
@@ -26,8 +27,14 @@ from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import Scene
 from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.core.stick_model import tree_coordinates
+from hashi_plan.primitives.grasp.angled import TiltSearch, search_tilt
 from hashi_plan.primitives.grasp.assemble import assemble_plan
-from hashi_plan.primitives.grasp.budget import check_line_in_cones, check_squeeze_budget, line_tilts
+from hashi_plan.primitives.grasp.budget import (
+    check_holds_still,
+    check_line_in_cones,
+    check_squeeze_budget,
+    line_tilts,
+)
 from hashi_plan.primitives.grasp.cradle import cradle_options
 from hashi_plan.primitives.grasp.knot import FORCE, NX, STICK, SUPPORT, TORSION
 from hashi_plan.primitives.grasp.options import GraspOptions, check_grasp_options
@@ -78,16 +85,42 @@ def plan_grasp(
             except PlanningError as err:
                 refusals[name] = err
         raise refusal(item.name, refusals)
+    if options.strategy == "angled":
+        if scene is not None:
+            raise InputError("an angled grasp builds its scene at each tilt: it takes no scene")
+        return angled_search(robot, item, options, warm_start=warm_start).plan
     options = strategy_options(options, options.strategy)
     options = cradle_options(robot, item, options)
     if scene is None:
         scene = build_scene(robot, item, options)
     # the closed-form refusals need the scene only, not the NLP
     check_line_in_cones(scene, options)
+    check_holds_still(scene, options)
     check_squeeze_budget(robot, scene, options)
     templates = built_problems(robot)
     problem = build_grasp(robot, item, options, scene=scene, end_load=end_load, templates=templates)
     return solve_grasp(robot, problem, warm_start=warm_start, templates=templates)
+
+
+def angled_search(
+    robot: Robot, item: Item, options: GraspOptions, *, warm_start: Plan | None = None
+) -> TiltSearch:
+    """The ``"angled"`` strategy's search: the pinch planned at the tilts
+    :func:`~hashi_plan.primitives.grasp.angled.search_tilt` tries within
+    ``options.wrist_range``; its plan records the strategy ``"angled"``, the tilt chosen as
+    ``wrist_tilt``, and the range.
+
+    Raises:
+        PlanningError: no tilt in the range plans (each grid tilt's limit named).
+    """
+    pinch = replace(options, strategy="pinch", wrist_range=GraspOptions.wrist_range)
+
+    def plan_at(tilt: float) -> Plan:
+        return plan_grasp(robot, item, replace(pinch, wrist_tilt=tilt), warm_start=warm_start)
+
+    search = search_tilt(plan_at, options.wrist_range, item.name)
+    recorded = {**search.plan.options, "strategy": "angled", "wrist_range": options.wrist_range}
+    return replace(search, plan=replace(search.plan, options=recorded))
 
 
 def plan_lift(

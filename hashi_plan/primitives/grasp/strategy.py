@@ -9,6 +9,11 @@ scene; every one is then the grasp's problem, rows and re-check:
   (:mod:`~hashi_plan.primitives.grasp.cradle`), as low as the support, the rods and the
   friction cone allow: the contacts' normals point up and carry part of the weight, so the
   squeeze is less (ellipsoids and spheres only).
+- ``"angled"``: the pinch at the wrist tilt the planner chooses within the options'
+  ``wrist_range`` (:mod:`~hashi_plan.primitives.grasp.angled`): the tilt whose plan squeezes
+  least. It plans a dozen or so tilts, and ``"auto"`` does not try it: no tilt between the
+  level pinch and the quarter turn changed an item's verdict in the sweep
+  (``docs/strategies.md``).
 - ``"orthogonal"``: the gripper a quarter turn about the horizontal axis across the grasp line,
   the line vertical, stick 0 under the item: its sock's normal carries the weight. The item
   must rest on a rack (:mod:`hashi_plan.rack`) for the lower stick to pass under it.
@@ -34,7 +39,7 @@ import numpy as np
 from hashi_plan.errors import InputError, PlanningError, StrategyError
 from hashi_plan.primitives.grasp.options import GraspOptions
 
-STRATEGIES = ("auto", "pinch", "cradle", "orthogonal", "lift")
+STRATEGIES = ("auto", "pinch", "cradle", "angled", "orthogonal", "lift")
 #: The order ``"auto"`` tries the strategies in.
 AUTO_ORDER = ("pinch", "cradle", "orthogonal", "lift")
 #: The strategies that turn the gripper a quarter turn over a rack.
@@ -51,10 +56,16 @@ def check_strategy(options: GraspOptions) -> None:
     """
     if options.strategy not in STRATEGIES:
         raise InputError(f"unknown grasp strategy {options.strategy!r}; valid: {STRATEGIES}")
-    if options.strategy != "pinch" and options.wrist_tilt not in (0.0, QUARTER_TURN):
+    tilts = (0.0, QUARTER_TURN) if options.strategy in (*QUARTER_TURNED, "auto") else (0.0,)
+    if options.strategy != "pinch" and options.wrist_tilt not in tilts:
         raise InputError(
             f"strategy {options.strategy!r} chooses the wrist's tilt; it takes no wrist_tilt "
             f"(got {np.degrees(options.wrist_tilt):g} deg)"
+        )
+    if options.strategy != "angled" and options.wrist_range != QUARTER_TURN:
+        raise InputError(
+            f"wrist_range bounds the 'angled' strategy's search; strategy {options.strategy!r} "
+            "takes none"
         )
     if options.line_height is not None and options.strategy not in ("pinch", "cradle"):
         raise InputError(
