@@ -16,7 +16,10 @@ The strategies:
 - ``orthogonal``: the gripper turned a quarter turn, one stick under the item, which rests on
   a rack of two rails 20 mm apart and 25 mm high (:mod:`hashi_plan.rack`);
 - ``lift``: the same quarter turn off the same rack, the item resting on the lower stick's
-  shaft (the large-object lift); the tuna nigiri, which only it takes, is listed too.
+  shaft (the large-object lift); the tuna nigiri, which only it takes, is listed too;
+- ``angled``: off the same rack, the pinch at the wrist tilt the planner chooses
+  (:mod:`hashi_plan.primitives.grasp.angled`: some twenty plans; its iterations are the
+  chosen tilt's).
 
 A strategy the limits refuse prints the binding limit instead. Last, the push
 (``Planner.push``, closed form: statics and IK, no solve) of the salmon slice by 30 mm, and
@@ -80,6 +83,7 @@ def main() -> None:
             ("container", GraspOptions(container=box)),
             ("orthogonal", GraspOptions(wrist_tilt=0.5 * np.pi, rack=rack)),
             ("lift", GraspOptions(strategy="lift", rack=rack)),
+            ("angled", GraspOptions(strategy="angled", rack=rack)),
         ):
             try:
                 median, low, high, its = _times(

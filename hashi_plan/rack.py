@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import minimize_scalar
 
 from hashi_plan.errors import InputError, PlanningError
 from hashi_plan.items import Item
@@ -158,3 +159,69 @@ def check_item_rests(
             f"the {item.name}'s centre lies off the rails' {rack.length * 1e3:.0f} mm length",
             limit="rack",
         )
+
+
+#: Directions of the rest height's first search, across the half turn below the item [1].
+_REST_DIRECTIONS = 181
+
+
+def rest_height(
+    rack: Rack, item: Item, rot_item: NDArray[np.float64], com_world: NDArray[np.float64]
+) -> float:
+    r"""How high the item's centre of mass rests over the rails' tops [m].
+
+    An item flat underneath and wider than the slot rests on its lowest point,
+    ``item.support(down)`` above the tops; a curved one (an ellipsoid, a cylinder lying along
+    the slot) sinks into the slot until its surface meets the rails' inner edges. In the
+    world's y-z plane the item's shadow is convex, its support function
+    :math:`h(\varphi)` in the direction :math:`(\sin\varphi, -\cos\varphi)`; the lowest
+    point of the shadow at the offset :math:`y_0` across from the centre is
+
+    .. math:: z(y_0) = \max_{|\varphi| < \pi/2} \frac{y_0 \sin\varphi - h(\varphi)}{\cos\varphi},
+
+    each direction's supporting line crossing the vertical at :math:`y_0`. A rail covers the
+    offsets beyond its edge, :math:`\pm y_0 \ge e_\pm`; the item rests at the higher of the
+    two rails' demands, :math:`\max_\pm -z(\pm e_\pm)`, unless its lowest point lies over a
+    rail (then on it). The maximum is a grid over the directions, refined by scipy's bounded
+    scalar minimiser; hand-written, as no library gives a convex shadow's boundary from its
+    support function. Whether the item would turn about the vertical on the edges, and sink
+    further, is not asked (a long round item across the slot does, in MuJoCo).
+
+    Raises:
+        PlanningError: ``limit="rack"``, the item falling into the slot
+            (:func:`check_item_rests`).
+    """
+    check_item_rests(rack, item, rot_item, com_world)
+
+    def reach(phi: float) -> float:  # h(phi), the shadow's support function
+        return item.support(rot_item.T @ np.array([0.0, np.sin(phi), -np.cos(phi)]))
+
+    lowest_at = 0.5 * (reach(1e-6) - reach(-1e-6)) / 1e-6  # dh/dphi at 0: the lowest point's y
+    demands = []
+    for sign in (-1.0, 1.0):
+        edge = 0.5 * rack.slot - sign * (com_world[1] - rack.centre[1])
+        if sign * lowest_at >= edge:  # the lowest point lies over this rail
+            demands.append(reach(0.0))
+        else:
+            demands.append(-_shadow_bottom(reach, sign * edge))
+    # within a nanometre of its lowest point (a flat bottom: the refinement's round-off), on it
+    lowest = reach(0.0)
+    return float(lowest if lowest - max(demands) < 1e-9 else max(demands))
+
+
+def _shadow_bottom(reach, offset: float) -> float:
+    """:func:`rest_height`'s :math:`z(y_0)` at ``offset`` [m] from the support function
+    ``reach``."""
+
+    def below(phi: float) -> float:
+        return (offset * np.sin(phi) - reach(phi)) / np.cos(phi)
+
+    edge = 0.5 * np.pi * (1.0 - 1e-6)
+    grid = np.linspace(-edge, edge, _REST_DIRECTIONS)
+    values = [below(phi) for phi in grid]
+    best = int(np.argmax(values))
+    low, high = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
+    found = minimize_scalar(
+        lambda phi: -below(phi), bounds=(low, high), method="bounded", options={"xatol": 1e-10}
+    )
+    return max(values[best], -float(found.fun))

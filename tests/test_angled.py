@@ -82,7 +82,7 @@ def test_a_search_every_tilt_refuses_names_the_nearest():
     with pytest.raises(PlanningError) as err:
         search_tilt(plan_at, math.radians(30), "a test item")
     assert err.value.limit == "sensor torque"
-    assert err.value.needed == pytest.approx(1.0)  # the tilt 0, least over its allowance
+    assert err.value.needed == pytest.approx(1.0)  # the level pinch's (the tilt 0)
     assert "0-30 deg grasps a test item" in str(err.value) and "30 deg: sensor torque" in str(
         err.value
     )

@@ -18,12 +18,13 @@ from scipy.spatial.transform import Rotation
 
 from hashi_plan.batch.request import parse_request
 from hashi_plan.errors import InputError, PlanningError, StrategyError
+from hashi_plan.items import load_item
 from hashi_plan.plan.check import Check, check_plan
 from hashi_plan.planner import Planner
 from hashi_plan.primitives.core.rows import Rows
 from hashi_plan.primitives.grasp.knot import rack_rows
 from hashi_plan.primitives.grasp.options import GraspOptions
-from hashi_plan.rack import Rack, rack_margins
+from hashi_plan.rack import Rack, rack_margins, rest_height
 from hashi_plan.tasks import load_task
 from hashi_plan.verify import verify_plan
 
@@ -159,10 +160,12 @@ def test_auto_takes_the_first_strategy_that_plans_and_else_lists_each_refusal(pa
     scallop = planner.grasp("raw_scallop", auto)  # the pinch refused, the orthogonal plans
     assert scallop.options["strategy"] == "orthogonal"
     assert scallop.options["wrist_tilt"] == pytest.approx(np.pi / 2)
-    grape = planner.grasp("grape", auto)  # the pinch first: a grape held top and bottom rolls
+    grape = planner.grasp("grape", auto)  # the pinch first
     assert grape.options["strategy"] == "pinch" and grape.options["wrist_tilt"] == 0.0
-    rolled = verify_plan(paper_robot, planner.grasp("grape", ORTHOGONAL))
-    assert rolled.dropped  # why the pinch comes first
+    # held top and bottom, resting where it sinks between the rails' edges, it holds (planned
+    # with its bottom on the rails' tops, 3.6 mm too high, it fell onto them and dropped)
+    held = verify_plan(paper_robot, planner.grasp("grape", ORTHOGONAL))
+    assert held.passed, held.reasons
     # the tuna nigiri: the pinch and the sock under it over the range, the shaft under it not
     # (tests/test_lift.py); without a rack every strategy refuses it
     with pytest.raises(StrategyError, match="no strategy grasps tuna_nigiri") as tuna:
@@ -218,3 +221,49 @@ def test_a_batch_request_carries_a_rack_or_a_container_and_a_push_refuses_them(p
     )  # fmt: skip
     with pytest.raises(InputError, match="a push slides the item on the open support"):
         push.task.plan(paper_robot)
+
+
+def _shaped(shape: str, dimensions, axis: str = "z"):
+    return dataclasses.replace(
+        load_item("grape"), shape=shape, dimensions=tuple(dimensions), axis=axis
+    )
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.003, -0.002])
+def test_a_curved_item_rests_sunk_into_the_slot_on_the_edges(offset):
+    """Closed forms of the shadow's bottom at the rails' edges ``e`` (``w/2 -+ offset``): an
+    ellipsoid's ``c sqrt(1 - e^2 / b^2)``, a cylinder lying along the slot's
+    ``sqrt(r^2 - e^2)``, the higher edge's demand; a box rests on its bottom."""
+    com = np.array([0.0, offset, 0.0])
+    edges = np.array([0.5 * RACK.slot - offset, 0.5 * RACK.slot + offset])
+    ellipsoid = _shaped("ellipsoid", (0.018, 0.028, 0.024))
+    expected = np.max(0.012 * np.sqrt(1.0 - edges**2 / 0.014**2))
+    assert rest_height(RACK, ellipsoid, np.eye(3), com) == pytest.approx(expected, abs=1e-9)
+    turned = Rotation.from_euler("z", 90, degrees=True).as_matrix()  # its 18 mm across now
+    wide = _shaped("ellipsoid", (0.040, 0.028, 0.024))
+    expected = np.max(0.012 * np.sqrt(1.0 - edges**2 / 0.020**2))
+    assert rest_height(RACK, wide, turned, com) == pytest.approx(expected, abs=1e-9)
+    lying = _shaped("cylinder", (0.040, 0.030, 0.030), axis="x")
+    expected = np.max(np.sqrt(0.015**2 - edges**2))
+    assert rest_height(RACK, lying, np.eye(3), com) == pytest.approx(expected, abs=1e-9)
+    box = _shaped("box", (0.030, 0.040, 0.010))
+    assert rest_height(RACK, box, np.eye(3), com) == 0.005
+
+
+def test_an_item_whose_bottom_lies_over_a_rail_rests_on_it():
+    """Centred 12 mm off the slot's middle, a 50 mm sphere's lowest point is over a rail (and
+    it still reaches the far edge, 22 mm away)."""
+    sphere = _shaped("sphere", (0.050, 0.050, 0.050))
+    assert rest_height(RACK, sphere, np.eye(3), np.array([0.0, 0.012, 0.0])) == pytest.approx(
+        0.025, abs=1e-12
+    )
+
+
+def test_a_grape_planned_on_the_rack_rests_where_mujoco_settles_it(paper_robot):
+    """Before the fix the plan put its centre 12 mm over the rails' tops (its bottom on them);
+    MuJoCo settled it 6 mm lower, and it dropped."""
+    plan = Planner(paper_robot).grasp("grape", GraspOptions(rack=RACK))
+    settled = verify_plan(paper_robot, plan)
+    early = settled.item_positions[np.searchsorted(settled.times, 0.0)]
+    assert abs(early[2] - plan.object_position[0, 2]) < 0.5e-3  # the item's give, no more
+    assert settled.passed, settled.reasons

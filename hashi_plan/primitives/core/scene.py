@@ -40,7 +40,7 @@ from hashi_plan.primitives.core.shelf import (
     shelf_centre,
     shelf_compliance,
 )
-from hashi_plan.rack import Rack, check_item_rests
+from hashi_plan.rack import Rack, check_item_rests, rest_height
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 GRIPPER_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -223,6 +223,8 @@ def make_scene(
     )
     down_in_item = rot_item.T @ np.array([0.0, 0.0, -1.0])
     com_world = np.array([*centre_xy, support_height + item.support(down_in_item)])
+    if rack is not None:  # a curved item sinks into the slot, onto the rails' edges
+        com_world[2] = support_height + rest_height(rack, item, rot_item, com_world)
     floor = support_height if rack is None else rack.floor(support_height)
     lowest = floor + sock_radius + support_clearance
     height = _line_height(com_world[2], line_height, support_height, lowest)

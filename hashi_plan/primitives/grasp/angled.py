@@ -17,7 +17,8 @@ each plan a pinch so tilted, solved on the persistent problem and re-checked; th
 the plan's peak normal force on the item [N] (what the food feels, and with the lever what
 the sensors read), and a refused tilt counts as worse than any plan. The search is a grid
 every :data:`TILT_STEP`, most of whose refused tilts cost only the closed-form checks, then
-scipy's bounded Brent between the best grid tilt's neighbours, to :data:`TILT_TOLERANCE`. The
+scipy's bounded Brent between the best grid tilt's neighbours, to :data:`TILT_TOLERANCE`; a
+refined tilt replaces the grid's best only where it squeezes :data:`PEAK_TOLERANCE` less. The
 peak need not be unimodal in the tilt (over a rack it falls toward the quarter turn after
 rising), which is why the grid comes first.
 
@@ -42,6 +43,9 @@ from hashi_plan.plan.schema import Plan
 TILT_STEP = math.radians(10.0)
 #: The refinement's tolerance on the tilt [rad].
 TILT_TOLERANCE = math.radians(1.0)
+#: How much less a refined tilt must squeeze than the best grid tilt to replace it [N]: the
+#: plans' peaks move by about this between neighbouring tilts from the knots alone.
+PEAK_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -94,7 +98,7 @@ def search_tilt(
 
     Raises:
         PlanningError: no tilt plans; it names each grid tilt's limit, and takes the limit,
-            need and allowance of the tilt that came nearest (the least need over allowance).
+            need and allowance of the level pinch (the tilt 0).
     """
     tried: dict[float, TiltTrial] = {}
     least: dict[str, Plan] = {}  # the plan of the least peak so far
@@ -116,6 +120,7 @@ def search_tilt(
     best = int(np.argmin(peaks))
     if not math.isfinite(peaks[best]):
         raise _refusal(what, wrist_range, list(tried.values()))
+    grid_best = least["plan"]
     # Brent's parabolas need finite values: a refused tilt counts as twice the best peak
     worse = 2.0 * peaks[best]
     low, high = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
@@ -127,28 +132,25 @@ def search_tilt(
             options={"xatol": TILT_TOLERANCE},
         )
     chosen = min(tried.values(), key=lambda trial: trial.peak_squeeze)
+    if chosen.peak_squeeze > peaks[best] - PEAK_TOLERANCE:  # no real gain: the round tilt
+        return TiltSearch(float(grid[best]), grid_best, tuple(tried.values()))
     return TiltSearch(chosen.tilt, least["plan"], tuple(tried.values()))
 
 
 def _refusal(what: str, wrist_range: float, trials: list[TiltTrial]) -> PlanningError:
-    """Every tilt refused: one line with each one's limit, the nearest one's figures."""
-    refusals = [trial.refusal for trial in trials if trial.refusal is not None]
-
-    def shortfall(err: PlanningError) -> float:
-        if err.needed is None or err.allowed is None or err.allowed <= 0:
-            return math.inf
-        return err.needed / err.allowed
-
-    nearest = min(refusals, key=shortfall)
+    """Every tilt refused: one line with each one's limit; the level pinch's figures (the
+    first tilt's, as a refused ``"auto"`` takes its first strategy's)."""
     limits = ", ".join(
         f"{math.degrees(trial.tilt):.0f} deg: {trial.refusal.limit or 'solver'}"
         for trial in trials
         if trial.refusal is not None
     )
+    level = trials[0].refusal
+    assert level is not None  # every tilt tried was refused; internal invariant, not input
     return PlanningError(
         f"no wrist tilt within 0-{math.degrees(wrist_range):.0f} deg grasps {what} ({limits}); "
-        f"nearest: {nearest}",
-        limit=nearest.limit,
-        needed=nearest.needed,
-        allowed=nearest.allowed,
+        f"level: {level}",
+        limit=level.limit,
+        needed=level.needed,
+        allowed=level.allowed,
     )

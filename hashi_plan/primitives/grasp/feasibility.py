@@ -163,7 +163,7 @@ def grasp_feasibility(robot: Robot, item: Item, options: GraspOptions | None = N
 def _angled_feasibility(robot: Robot, item: Item, options: GraspOptions) -> Feasibility:
     """The ``"angled"`` strategy's verdict: the pinch's at each tilt of the search's grid
     (:func:`~hashi_plan.primitives.grasp.angled.grid_tilts`); the feasible one needing the
-    least squeeze, else the refusal nearest to its allowance."""
+    least squeeze, else the level pinch's refusal (as the planner's search names it)."""
     pinch = dataclasses.replace(options, strategy="pinch", wrist_range=GraspOptions.wrist_range)
     verdicts = [
         grasp_feasibility(robot, item, dataclasses.replace(pinch, wrist_tilt=float(tilt)))
@@ -173,11 +173,7 @@ def _angled_feasibility(robot: Robot, item: Item, options: GraspOptions) -> Feas
     if feasible:
         return min(feasible, key=lambda v: v.least_squeeze)
 
-    def shortfall(verdict: Feasibility) -> float:  # NaN (refused in closed form): the last
-        ratio = verdict.least_squeeze / verdict.allowed_squeeze
-        return ratio if np.isfinite(ratio) else math.inf
-
-    return min(verdicts, key=shortfall)
+    return verdicts[0]
 
 
 def _shaft_refusal(robot: Robot, scene: Scene) -> str | None:

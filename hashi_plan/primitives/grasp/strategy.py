@@ -24,10 +24,9 @@ scene; every one is then the grasp's problem, rows and re-check:
   sock's by that distance.
 - ``"auto"``: each of :data:`AUTO_ORDER` in turn; the first whose plan passes its re-check is
   the plan, else a :class:`~hashi_plan.errors.StrategyError` lists each one's refusal. The
-  pinch comes first: it takes round items, which a top-and-bottom grasp lets roll (a grape
-  so held dropped in MuJoCo); the cradle next (it needs no rack, and refuses at once an item
-  whose sides do not curve under it); the lift last, as it needs the most room under the
-  item.
+  pinch comes first, the cradle next: neither needs a rack (the cradle refuses at once an
+  item whose sides do not curve under it); the lift last, as it needs the most room under
+  the item.
 """
 
 from __future__ import annotations
