@@ -20,7 +20,13 @@ from hashi_plan.items import load_item
 from hashi_plan.plan.check import check_plan
 from hashi_plan.plan.schema import load_plan
 from hashi_plan.planner import Planner
-from hashi_plan.primitives.grasp.angled import TILT_STEP, TILT_TOLERANCE, grid_tilts, search_tilt
+from hashi_plan.primitives.grasp.angled import (
+    PEAK_TOLERANCE,
+    TILT_STEP,
+    TILT_TOLERANCE,
+    grid_tilts,
+    search_tilt,
+)
 from hashi_plan.primitives.grasp.options import GraspOptions
 from hashi_plan.rack import Rack
 from hashi_plan.verify import verify_plan
@@ -77,7 +83,28 @@ def test_the_search_takes_the_deeper_of_two_valleys():
     assert search.plan.peak_squeeze == pytest.approx(0.38, abs=4 * TILT_TOLERANCE**2)
 
 
-def test_a_search_every_tilt_refuses_names_the_nearest():
+def test_a_refined_tilt_must_gain_a_millinewton_over_the_grid():
+    """A valley 4 degrees past the grid tilt 60, found 0.7 mN below it: the grid tilt stays;
+    made 2 mN deeper, the refined tilt wins."""
+    best = math.radians(64.0)
+    for depth, wins in ((0.5e-3, False), (2e-3, True)):
+
+        def peak(t, depth=depth):
+            valley = max(0.0, 1.0 - ((t - best) / math.radians(4.0)) ** 2)
+            return 0.4 + 0.05 * (t - best) ** 2 - depth * valley
+
+        search = search_tilt(_curve(peak), 0.5 * math.pi)
+        if wins:
+            assert abs(search.tilt - best) <= TILT_TOLERANCE
+        else:
+            assert search.tilt == pytest.approx(math.radians(60.0))
+            assert search.plan.peak_squeeze == peak(math.radians(60.0))
+            assert peak(math.radians(60.0)) - min(t.peak_squeeze for t in search.trials) < (
+                PEAK_TOLERANCE
+            )
+
+
+def test_a_search_every_tilt_refuses_names_the_level_pinchs_limit():
     plan_at = _curve(lambda t: 0.0, refused=lambda t: True, limit="sensor torque")
     with pytest.raises(PlanningError) as err:
         search_tilt(plan_at, math.radians(30), "a test item")
