@@ -29,6 +29,7 @@ tilt beats the quarter turn by a few per cent (the sushi roll at about 70 degree
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -38,6 +39,7 @@ from scipy.optimize import minimize_scalar
 
 from hashi_plan.errors import PlanningError
 from hashi_plan.plan.schema import Plan
+from hashi_plan.primitives.grasp.options import GraspOptions
 
 #: The grid's spacing over the wrist range [rad].
 TILT_STEP = math.radians(10.0)
@@ -83,6 +85,14 @@ def grid_tilts(wrist_range: float) -> np.ndarray:
     range's end."""
     count = max(1, math.ceil(wrist_range / TILT_STEP - 1e-9))
     return np.linspace(0.0, wrist_range, count + 1)
+
+
+def tilted_pinch(options: GraspOptions, tilt: float) -> GraspOptions:
+    """The angled strategy's candidate at ``tilt`` [rad]: the pinch so tilted, the other
+    options as given (the wrist range the pinch's default, as it takes none)."""
+    return dataclasses.replace(
+        options, strategy="pinch", wrist_tilt=tilt, wrist_range=GraspOptions.wrist_range
+    )
 
 
 def search_tilt(

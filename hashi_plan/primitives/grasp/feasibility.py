@@ -44,7 +44,7 @@ from hashi_plan.errors import (
 )
 from hashi_plan.items import Item
 from hashi_plan.primitives.core.scene import Scene
-from hashi_plan.primitives.grasp.angled import grid_tilts
+from hashi_plan.primitives.grasp.angled import grid_tilts, tilted_pinch
 from hashi_plan.primitives.grasp.budget import (
     check_holds_still,
     check_line_in_cones,
@@ -164,9 +164,8 @@ def _angled_feasibility(robot: Robot, item: Item, options: GraspOptions) -> Feas
     """The ``"angled"`` strategy's verdict: the pinch's at each tilt of the search's grid
     (:func:`~hashi_plan.primitives.grasp.angled.grid_tilts`); the feasible one needing the
     least squeeze, else the level pinch's refusal (as the planner's search names it)."""
-    pinch = dataclasses.replace(options, strategy="pinch", wrist_range=GraspOptions.wrist_range)
     verdicts = [
-        grasp_feasibility(robot, item, dataclasses.replace(pinch, wrist_tilt=float(tilt)))
+        grasp_feasibility(robot, item, tilted_pinch(options, float(tilt)))
         for tilt in grid_tilts(options.wrist_range)
     ]
     feasible = [v for v in verdicts if v.feasible]

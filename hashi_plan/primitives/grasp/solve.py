@@ -27,7 +27,7 @@ from hashi_plan.primitives.core.recheck import recheck
 from hashi_plan.primitives.core.scene import Scene
 from hashi_plan.primitives.core.setup import built_problems
 from hashi_plan.primitives.core.stick_model import tree_coordinates
-from hashi_plan.primitives.grasp.angled import TiltSearch, search_tilt
+from hashi_plan.primitives.grasp.angled import TiltSearch, search_tilt, tilted_pinch
 from hashi_plan.primitives.grasp.assemble import assemble_plan
 from hashi_plan.primitives.grasp.budget import (
     check_holds_still,
@@ -113,10 +113,9 @@ def angled_search(
     Raises:
         PlanningError: no tilt in the range plans (each grid tilt's limit named).
     """
-    pinch = replace(options, strategy="pinch", wrist_range=GraspOptions.wrist_range)
 
     def plan_at(tilt: float) -> Plan:
-        return plan_grasp(robot, item, replace(pinch, wrist_tilt=tilt), warm_start=warm_start)
+        return plan_grasp(robot, item, tilted_pinch(options, tilt), warm_start=warm_start)
 
     search = search_tilt(plan_at, options.wrist_range, item.name)
     recorded = {**search.plan.options, "strategy": "angled", "wrist_range": options.wrist_range}
